@@ -1,0 +1,48 @@
+"""Errors and warnings raised by nldob.
+
+Every error subclasses :class:`NldobError` *and* the built-in exception a
+caller would expect, so ``except ValueError`` keeps working. Messages carry
+the offending value ("tau has shape (6,), expected (7,)").
+"""
+
+from __future__ import annotations
+
+
+class NldobError(Exception):
+    """Base class of every error raised by nldob."""
+
+
+class DimensionError(NldobError, ValueError):
+    """An array has the wrong shape for the robot or the call."""
+
+
+class NonFiniteError(NldobError, ValueError):
+    """An input contains NaN or infinity."""
+
+
+class InvalidParameterError(NldobError, ValueError):
+    """A parameter is out of its domain (a gain or time step that is not positive, ...)."""
+
+
+class UnknownRobotError(NldobError, LookupError):
+    """A robot name is neither a URDF path, ``"slider"`` nor an example-robot-data name."""
+
+
+class RobotFileError(NldobError, ValueError):
+    """A robot description file is missing, unreadable or malformed."""
+
+
+class RobotFileNotFoundError(RobotFileError, FileNotFoundError):
+    """A robot description file does not exist."""
+
+
+class StabilityError(NldobError, RuntimeError):
+    """A discretization is used outside its stability bound."""
+
+
+class StabilityWarning(UserWarning):
+    """Issued instead of :class:`StabilityError` when the caller asked for warnings."""
+
+
+class SingularityWarning(UserWarning):
+    """A Jacobian is close to singular, so a Cartesian estimate is ill-conditioned."""

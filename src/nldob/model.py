@@ -1,0 +1,388 @@
+r"""Robot models: loading a URDF and evaluating its rigid-body dynamics terms.
+
+The library works with the manipulator equation (Gupta & O'Malley, Eq. 1,
+with joint friction made explicit)
+
+.. math::
+
+    D(q)\,\ddot q + C(q,\dot q)\,\dot q + G(q) + F(\dot q) = \tau + d
+
+where :math:`\tau` is the applied actuator torque and :math:`d` the external
+(contact) joint torque, :math:`d = J(q)^\top f` for a force :math:`f` at a point
+with Jacobian :math:`J`. The terms come from Pinocchio:
+
+- :math:`D(q)`: ``pinocchio.crba`` (upper triangle, symmetrized here); it
+  includes ``model.armature`` on the diagonal;
+- :math:`C(q,\dot q)\dot q + G(q)`: ``pinocchio.nonLinearEffects`` (RNEA with
+  :math:`\ddot q = 0`); :math:`G(q)`: ``pinocchio.computeGeneralizedGravity``;
+- :math:`C(q,\dot q)`: ``pinocchio.computeCoriolisMatrix`` (the Christoffel
+  form, so :math:`\dot D - 2C` is skew-symmetric).
+
+Pinocchio's RNEA/ABA/CRBA do not include joint friction; here
+:math:`F(\dot q) = b \odot \dot q + f_c \odot \operatorname{sgn}(\dot q)` with
+the viscous ``b`` and Coulomb ``f_c`` coefficients read from the URDF's
+``<dynamics damping="..." friction="..."/>`` tags (``model.damping`` and
+``model.friction``), overridable per joint with :meth:`RobotModel.set_friction`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from nldob import _checks
+from nldob.exceptions import (
+    DimensionError,
+    InvalidParameterError,
+    RobotFileError,
+    RobotFileNotFoundError,
+    UnknownRobotError,
+)
+from nldob.typing import Matrix, Vector
+
+#: Robots shipped with nldob, by name, with the file under ``robots/``.
+BUILTIN_ROBOTS: dict[str, str] = {"slider": "slider_1dof.urdf"}
+
+_UNIT_NORM_TOLERANCE = 1e-3  # quaternions and (cos, sin) pairs as logged in float32 pass
+
+
+class RobotModel:
+    """A rigid-body robot with its dynamics terms and joint friction.
+
+    Build one with :func:`load_robot`. Every method takes the configuration
+    ``q`` either as a Pinocchio configuration (``nq`` entries: a continuous
+    joint as (cos, sin), a free flyer as position + unit quaternion x, y, z, w)
+    or, for robots whose joints are all one-dimensional, as ``nv`` joint
+    angles, which is what ``sensor_msgs/JointState`` logs.
+
+    Attributes:
+        model: The Pinocchio model (its ``damping``/``friction`` are the URDF's).
+        data: A Pinocchio data owned by this object (not shared with observers).
+        name: The robot's name.
+        source: Path of the URDF the model was built from.
+        floating_base: Whether a free-flyer root joint was added.
+        joint_names: Names of the model's joints in Pinocchio order (the root
+            joint first when ``floating_base``), without ``"universe"``.
+        dof_names: One label per velocity coordinate (``nv`` of them): the joint
+            name for one-dimensional joints, ``"<joint>.<k>"`` for the others.
+    """
+
+    model: pin.Model
+    data: pin.Data
+    name: str
+    source: Path
+    floating_base: bool
+    joint_names: tuple[str, ...]
+    dof_names: tuple[str, ...]
+
+    def __init__(self, model: pin.Model, source: Path, name: str | None = None, floating_base: bool = False) -> None:
+        """Wrap a Pinocchio model; prefer :func:`load_robot`."""
+        if model.nv == 0:
+            raise RobotFileError(f"{source} describes no movable joint: nothing to observe")
+        self.model = model
+        self.data = model.createData()
+        self.name = name or model.name
+        self.source = source
+        self.floating_base = floating_base
+        joints = list(model.joints)[1:]
+        self.joint_names = tuple(model.names[1:])
+        dof_names: list[str] = []
+        for joint_name, joint in zip(self.joint_names, joints):
+            dof_names += [joint_name] if joint.nv == 1 else [f"{joint_name}.{k}" for k in range(joint.nv)]
+        self.dof_names = tuple(dof_names)
+        self._one_dof_joints = all(joint.nv == 1 for joint in joints)
+        self._unit_blocks = [
+            (joint.idx_q, joint.nq)
+            for joint in joints
+            if joint.nq == 2 and joint.nv == 1  # continuous: (cos, sin)
+        ] + [(joint.idx_q + 3, 4) for joint in joints if joint.nq == 7 and joint.nv == 6]  # free flyer quaternion
+        self._angle_joints = [(joint.idx_q, joint.idx_v, joint.nq) for joint in joints]
+        self._viscous = np.array(model.damping, dtype=np.float64)
+        self._coulomb = np.array(model.friction, dtype=np.float64)
+        self._check_inertia()
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def nq(self) -> int:
+        """Size of a Pinocchio configuration."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of velocity coordinates (degrees of freedom)."""
+        return int(self.model.nv)
+
+    @property
+    def accepts_joint_angles(self) -> bool:
+        """Whether ``q`` may also be given as ``nv`` joint angles (all joints one-dimensional)."""
+        return self._one_dof_joints
+
+    def __repr__(self) -> str:
+        """Name, sizes and source, e.g. ``RobotModel('ur5', nq=6, nv=6, ...)``."""
+        base = ", floating_base=True" if self.floating_base else ""
+        return f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}{base}, source='{self.source}')"
+
+    # ----------------------------------------------------------- conversions
+    def configuration(self, q: Any, name: str = "q") -> Vector:
+        """Return ``q`` as a normalized Pinocchio configuration (``nq``,).
+
+        Args:
+            q: ``nq`` Pinocchio coordinates, or ``nv`` joint angles when
+                :attr:`accepts_joint_angles` (continuous joints as angles).
+            name: Argument name used in error messages.
+
+        Raises:
+            DimensionError: Wrong length, or a quaternion / (cos, sin) pair far
+                from unit norm.
+            NonFiniteError: NaN or infinity in ``q``.
+        """
+        array = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+        if array.shape == (self.nq,) and array.dtype == np.float64:
+            if not np.isfinite(array).all():
+                _checks.vector(name, array, self.nq)  # raises with the position of the bad entry
+            if not self._unit_blocks:
+                return array
+            return self._normalized(array, name)
+        if self.nq != self.nv and self._one_dof_joints and array.shape == (self.nv,):
+            return self.from_joint_angles(_checks.vector(name, array, self.nv))
+        if array.shape == (self.nq,):
+            return self.configuration(_checks.vector(name, array, self.nq), name)
+        accepted = f"({self.nq},)" + (f" or ({self.nv},) joint angles" if self.nq != self.nv and self._one_dof_joints else "")
+        raise DimensionError(f"{name} has shape {array.shape}, expected {accepted}")
+
+    def _normalized(self, q: Vector, name: str) -> Vector:
+        out = q.copy()
+        for start, size in self._unit_blocks:
+            norm = float(np.linalg.norm(out[start : start + size]))
+            if abs(norm - 1.0) > _UNIT_NORM_TOLERANCE:
+                raise DimensionError(
+                    f"{name}[{start}:{start + size}] has norm {norm:.6g}; a quaternion or (cos, sin) pair must have norm 1"
+                )
+            out[start : start + size] /= norm
+        return out
+
+    def from_joint_angles(self, angles: Any) -> Vector:
+        """Turn ``nv`` joint angles (continuous joints included) into a configuration."""
+        if not self._one_dof_joints:
+            raise DimensionError(f"{self.name} has multi-DoF joints; give q as a ({self.nq},) configuration")
+        values = _checks.vector("joint angles", angles, self.nv)
+        q = np.empty(self.nq)
+        for idx_q, idx_v, nq in self._angle_joints:
+            if nq == 2:
+                q[idx_q], q[idx_q + 1] = np.cos(values[idx_v]), np.sin(values[idx_v])
+            else:
+                q[idx_q] = values[idx_v]
+        return q
+
+    def joint_angles(self, q: Any) -> Vector:
+        """Inverse of :meth:`from_joint_angles`: one angle per joint, continuous ones in (-pi, pi]."""
+        config = self.configuration(q)
+        if not self._one_dof_joints:
+            raise DimensionError(f"{self.name} has multi-DoF joints, which have no single angle")
+        angles = np.empty(self.nv)
+        for idx_q, idx_v, nq in self._angle_joints:
+            angles[idx_v] = np.arctan2(config[idx_q + 1], config[idx_q]) if nq == 2 else config[idx_q]
+        return angles
+
+    def velocity(self, v: Any, name: str = "v") -> Vector:
+        """Return ``v`` as a finite (``nv``,) float vector or raise."""
+        if isinstance(v, np.ndarray) and v.shape == (self.nv,) and v.dtype == np.float64 and np.isfinite(v).all():
+            return v
+        return _checks.vector(name, v, self.nv)
+
+    # -------------------------------------------------------- dynamics terms
+    def inertia(self, q: Any) -> Matrix:
+        """Joint-space inertia matrix D(q), symmetric positive definite (nv, nv); CRBA."""
+        M = pin.crba(self.model, self.data, self.configuration(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def nonlinear_effects(self, q: Any, v: Any) -> Vector:
+        """C(q, v) v + G(q), (nv,); RNEA with zero acceleration."""
+        return np.array(pin.nonLinearEffects(self.model, self.data, self.configuration(q), self.velocity(v)))
+
+    def coriolis(self, q: Any, v: Any) -> Vector:
+        """Coriolis and centrifugal torque C(q, v) v, (nv,)."""
+        config = self.configuration(q)
+        nle = pin.nonLinearEffects(self.model, self.data, config, self.velocity(v))
+        return np.array(nle - pin.computeGeneralizedGravity(self.model, self.data, config))
+
+    def coriolis_matrix(self, q: Any, v: Any) -> Matrix:
+        """Coriolis matrix C(q, v) in Christoffel form (D-dot minus 2C is skew-symmetric), (nv, nv)."""
+        return np.array(pin.computeCoriolisMatrix(self.model, self.data, self.configuration(q), self.velocity(v)))
+
+    def gravity(self, q: Any) -> Vector:
+        """Generalized gravity G(q), (nv,)."""
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, self.configuration(q)))
+
+    def friction(self, v: Any) -> Vector:
+        """Joint friction F(v) = b * v + f_c * sign(v), (nv,); sign(0) = 0."""
+        velocity = self.velocity(v)
+        return self._viscous * velocity + self._coulomb * np.sign(velocity)
+
+    def inverse_dynamics(self, q: Any, v: Any, a: Any) -> Vector:
+        """Torque D(q) a + C(q, v) v + G(q) + F(v) needed for acceleration ``a`` (no external torque)."""
+        acc = _checks.vector("a", a, self.nv)
+        return np.array(pin.rnea(self.model, self.data, self.configuration(q), self.velocity(v), acc)) + self.friction(v)
+
+    def forward_dynamics(self, q: Any, v: Any, tau: Any, d: Any = None) -> Vector:
+        """Acceleration D(q)^-1 (tau + d - C(q, v) v - G(q) - F(v)), (nv,); ABA."""
+        effort = _checks.vector("tau", tau, self.nv) - self.friction(v)
+        if d is not None:
+            effort = effort + _checks.vector("d", d, self.nv)
+        return np.array(pin.aba(self.model, self.data, self.configuration(q), self.velocity(v), effort))
+
+    # --------------------------------------------------------------- friction
+    @property
+    def viscous(self) -> Vector:
+        """Viscous friction coefficients b per velocity coordinate (a copy)."""
+        return self._viscous.copy()
+
+    @property
+    def coulomb(self) -> Vector:
+        """Coulomb friction levels f_c per velocity coordinate (a copy)."""
+        return self._coulomb.copy()
+
+    def set_friction(self, viscous: Any = None, coulomb: Any = None) -> None:
+        """Override the URDF's joint friction.
+
+        Args:
+            viscous: Viscous coefficients (N s/m or N m s/rad): a scalar for every
+                coordinate, an (nv,) array, or a mapping from joint name to value
+                (joints not named keep their value).
+            coulomb: Coulomb friction levels (N or N m), same forms.
+
+        Raises:
+            DimensionError: Wrong array length.
+            UnknownRobotError: A joint name the robot does not have.
+            InvalidParameterError: A negative or non-finite coefficient.
+        """
+        if viscous is not None:
+            self._viscous = self._coefficients("viscous", viscous, self._viscous)
+        if coulomb is not None:
+            self._coulomb = self._coefficients("coulomb", coulomb, self._coulomb)
+
+    def _coefficients(self, name: str, value: Any, current: Vector) -> Vector:
+        if isinstance(value, Mapping):
+            out = current.copy()
+            for joint, coefficient in value.items():
+                if joint not in self.dof_names:
+                    raise UnknownRobotError(f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}")
+                out[self.dof_names.index(joint)] = float(coefficient)
+        else:
+            array = np.asarray(value, dtype=np.float64)
+            out = np.full(self.nv, float(array)) if array.ndim == 0 else _checks.vector(name, array, self.nv).copy()
+        if not np.isfinite(out).all() or (out < 0).any():
+            raise InvalidParameterError(f"{name} friction must be finite and >= 0, got {out}")
+        return out
+
+    # -------------------------------------------------------------- sampling
+    def neutral(self) -> Vector:
+        """The neutral configuration (zero angles, identity base orientation)."""
+        return np.array(pin.neutral(self.model))
+
+    def random_configuration(self, rng: np.random.Generator) -> Vector:
+        """A configuration drawn uniformly within the joint limits.
+
+        Unbounded revolute limits are replaced by [-pi, pi]; a free flyer's
+        position is drawn in [-1, 1] m (the inertia does not depend on it) and
+        its orientation uniformly on SO(3). Draws from ``rng`` only, so seeded
+        generators give reproducible configurations.
+        """
+        lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
+        upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
+        span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
+        lower = np.where(span_ok, lower, -np.pi)
+        upper = np.where(span_ok, upper, np.pi)
+        q = lower + (upper - lower) * rng.random(self.nq)
+        for start, size in self._unit_blocks:
+            block = rng.normal(size=size)
+            q[start : start + size] = block / np.linalg.norm(block)
+        return q
+
+    # ---------------------------------------------------------------- checks
+    def _check_inertia(self) -> None:
+        rng = np.random.default_rng(0)
+        for q in (self.neutral(), self.random_configuration(rng)):
+            eigenvalues = np.linalg.eigvalsh(self.inertia(q))
+            if not np.isfinite(eigenvalues).all() or eigenvalues[0] <= 0.0:
+                raise RobotFileError(
+                    f"{self.source}: the inertia matrix is not positive definite (smallest eigenvalue "
+                    f"{eigenvalues[0]:.3g}); some moving link has no mass or inertia"
+                )
+
+
+def _builtin_path(filename: str) -> Path:
+    """Path of a built-in URDF, from the installed package or a source checkout."""
+    packaged = resources.files("nldob") / "robots" / filename
+    if packaged.is_file():
+        return Path(str(packaged))
+    checkout = Path(__file__).resolve().parents[2] / "robots" / filename
+    if checkout.is_file():
+        return checkout
+    raise RobotFileError(f"built-in robot file {filename} is missing from the nldob installation")
+
+
+def example_robot_names() -> list[str]:
+    """Names of the example-robot-data robots that have a URDF (``[]`` if the package is absent)."""
+    try:
+        from example_robot_data import robots_loader
+    except ImportError:
+        return []
+    return sorted(name for name, loader in robots_loader.ROBOTS.items() if getattr(loader, "urdf_filename", ""))
+
+
+def _example_robot_path(name: str) -> Path:
+    from example_robot_data import robots_loader
+
+    loader = robots_loader.ROBOTS[name]
+    subpath = os.path.join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    model_path = robots_loader.getModelPath(subpath)
+    return Path(model_path) / subpath
+
+
+def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> RobotModel:
+    """Load a robot from a URDF file, a built-in name or an example-robot-data name.
+
+    Args:
+        source: A path to a ``.urdf`` file; ``"slider"`` (the paper's 1-DOF
+            haptic slider, ``robots/slider_1dof.urdf``); or an
+            example-robot-data name such as ``"ur5"`` or ``"panda"`` (see
+            :func:`example_robot_names`). Only the kinematic tree and inertias
+            are read; meshes are not loaded.
+        floating_base: Add a free-flyer root joint (``nq = nv + 1``); the
+            observers then also estimate the external wrench on the base.
+
+    Returns:
+        The robot model.
+
+    Raises:
+        UnknownRobotError: ``source`` is neither an existing file nor a known name.
+        RobotFileError: The file is missing, malformed or has no movable joint.
+    """
+    text = os.fspath(source)
+    name: str | None = None
+    if text in BUILTIN_ROBOTS:
+        path, name = _builtin_path(BUILTIN_ROBOTS[text]), text
+    elif text in example_robot_names():
+        path, name = _example_robot_path(text), text
+    elif text.lower().endswith(".urdf") or os.sep in text or Path(text).exists():
+        path = Path(text)
+        if not path.is_file():
+            raise RobotFileNotFoundError(f"URDF file not found: {path}")
+    else:
+        known = ", ".join(sorted(BUILTIN_ROBOTS))
+        examples = example_robot_names()
+        extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
+        raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
+    root = pin.JointModelFreeFlyer() if floating_base else None
+    try:
+        model = pin.buildModelFromUrdf(str(path), root) if root is not None else pin.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError, OSError) as error:
+        raise RobotFileError(f"cannot read URDF {path}: {error}") from error
+    return RobotModel(model, path, name=name, floating_base=floating_base)
