@@ -1,0 +1,272 @@
+"""The observers' outputs pinned against a straightforward, independent reference.
+
+The reference below is what the module docstrings of
+:mod:`nldob.observers.nonlinear` and :mod:`nldob.observers.momentum` write
+down, evaluated the plain way: per step one ``crba`` (symmetrized),
+``nonLinearEffects`` / ``computeCoriolisMatrix`` / ``computeGeneralizedGravity``
+and a dense ``numpy.linalg.solve`` or ``eigh``. The library is free to compute
+the same numbers any cheaper way (shifted-armature ABA, RNEA identities,
+batched Pinocchio calls, vectorised filters); these tests check it still
+returns them.
+
+Tolerance: both sides evaluate the same formulas in floating point with a
+different order of operations. Each step's solve with ``D + alpha I`` (or
+``D`` for forward Euler) loses at most ``cond * eps``; over the random
+states used here ``cond(D) < 1e5`` (the Panda's fingers against its base,
+Solo's base against its feet), so the per-step discrepancy is below
+``1e5 * 2.2e-16 ~ 2e-11`` of the estimate's scale, and the filters contract,
+so it does not accumulate. ``1e-9`` relative to the largest entry of the
+reference log leaves a margin of 50 while still catching any real change in
+the formulas (a dropped term moves results by far more than 1e-9).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import nldob
+from nldob.observers import momentum, nonlinear
+
+ROBOTS = {
+    "slider": ("slider", False),
+    "ur5": ("ur5", False),
+    "panda": ("panda", False),
+    "double_pendulum_continuous": ("double_pendulum_continuous", False),
+    "solo12_floating": ("solo12", True),
+}
+RELATIVE_TOLERANCE = 1e-9  # see the module docstring
+SAMPLES = 40
+DT = 1e-3
+
+
+@functools.cache
+def _robot(key: str) -> nldob.RobotModel:
+    """One model per robot, with non-zero viscous and Coulomb friction on every coordinate.
+
+    Friction is set so that every term of the formulas is exercised; loaded
+    privately so the friction override does not leak into other tests.
+    """
+    source, floating = ROBOTS[key]
+    robot = nldob.load_robot(source, floating_base=floating)
+    rng = np.random.default_rng(7)
+    robot.set_friction(viscous=rng.uniform(0.01, 0.2, robot.nv), coulomb=rng.uniform(0.0, 0.1, robot.nv))
+    return robot
+
+
+def _log(robot: nldob.RobotModel, seed: int, samples: int = SAMPLES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A smooth random log: q integrated from v, v a random walk, tau random; one velocity exactly zero."""
+    rng = np.random.default_rng(seed)
+    q = robot.random_configuration(rng)
+    v = rng.normal(0.0, 1.0, robot.nv)
+    Q, V = np.empty((samples, robot.nq)), np.empty((samples, robot.nv))
+    for k in range(samples):
+        Q[k], V[k] = q, v
+        q = pin.integrate(robot.model, q, v * DT)
+        v = v + rng.normal(0.0, 0.5, robot.nv)
+    V[samples // 2, 0] = 0.0  # sign(0) = 0 in the Coulomb term
+    TAU = rng.normal(0.0, 2.0, (samples, robot.nv))
+    return Q, V, TAU
+
+
+# --------------------------------------------------------------- reference
+def _inertia(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    D = pin.crba(model, data, q)
+    return np.triu(D) + np.triu(D, 1).T
+
+
+def _friction(robot: nldob.RobotModel, v: np.ndarray) -> np.ndarray:
+    return robot.viscous * v + robot.coulomb * np.sign(v)
+
+
+def reference_ndob(robot, gain, discretization, Q, V, TAU, steps):
+    """Chen's observer stepped as the module docstring states, with dense linear algebra."""
+    model = robot.model
+    data = model.createData()
+    out = np.zeros((len(Q), robot.nv))
+    d_hat = np.zeros(robot.nv)
+    for k in range(1, len(Q)):
+        dt = steps[k]
+        q, v, tau = Q[k - 1], V[k - 1], TAU[k - 1]
+        D = _inertia(model, data, q)
+        nle = np.array(pin.nonLinearEffects(model, data, q, v))
+        residual = D @ (V[k] - v) / dt + nle + _friction(robot, v) - tau
+        alpha = gain * dt
+        if discretization == "backward_euler":
+            d_hat = d_hat + np.linalg.solve(D + alpha * np.eye(robot.nv), alpha * (residual - d_hat))
+        elif discretization == "exact":
+            lam, U = np.linalg.eigh(D)
+            d_hat = d_hat + U @ ((1.0 - np.exp(-alpha / lam)) * (U.T @ (residual - d_hat)))
+        else:
+            d_hat = d_hat + alpha * np.linalg.solve(D, residual - d_hat)
+        out[k] = d_hat
+    return out
+
+
+def reference_momentum(robot, gain, discretization, Q, V, TAU, steps):
+    """The momentum observer stepped as the module docstring states: p = D v, beta = C^T v - G - F."""
+    model = robot.model
+    data = model.createData()
+    gain = np.broadcast_to(np.asarray(gain, dtype=float), (robot.nv,))
+
+    def terms(q, v):
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, v))
+        G = np.array(pin.computeGeneralizedGravity(model, data, q))
+        return _inertia(model, data, q) @ v, C.T @ v - G - _friction(robot, v)
+
+    out = np.zeros((len(Q), robot.nv))
+    r = np.zeros(robot.nv)
+    p_prev, beta_prev = terms(Q[0], V[0])
+    for k in range(1, len(Q)):
+        dt = steps[k]
+        p, beta = terms(Q[k], V[k])
+        residual = (p - p_prev) / dt - TAU[k - 1] - 0.5 * (beta_prev + beta)
+        kdt = gain * dt
+        g = {"exact": 1.0 - np.exp(-kdt), "backward_euler": kdt / (1.0 + kdt), "euler": kdt}[discretization]
+        r = r + g * (residual - r)
+        out[k] = r
+        p_prev, beta_prev = p, beta
+    return out
+
+
+def _ndob_gain(robot: nldob.RobotModel, discretization: str, Q: np.ndarray) -> float:
+    """A gain of moderate alpha / lambda; for forward Euler, half its stability bound over the log."""
+    data = robot.model.createData()
+    smallest = min(float(np.linalg.eigvalsh(_inertia(robot.model, data, q))[0]) for q in Q)
+    if discretization == "euler":
+        neutral = float(np.linalg.eigvalsh(_inertia(robot.model, data, robot.neutral()))[0])
+        return 0.5 * min(smallest, neutral) / DT
+    return 3.0 * smallest / DT  # alpha / lambda_min = 3: neither the small- nor the large-gain limit
+
+
+def _assert_same(actual: np.ndarray, expected: np.ndarray) -> None:
+    scale = float(np.abs(expected).max())
+    np.testing.assert_allclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=RELATIVE_TOLERANCE * scale)
+
+
+# ------------------------------------------------------------------- tests
+@pytest.mark.parametrize("key", list(ROBOTS))
+@pytest.mark.parametrize("discretization", nonlinear.DISCRETIZATIONS)
+def test_ndob_matches_dense_reference(key, discretization):
+    """Every NDOB discretization, by update and by estimate, equals the dense per-step reference."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=1)
+    gain = _ndob_gain(robot, discretization, Q)
+    expected = reference_ndob(robot, gain, discretization, Q, V, TAU, np.full(len(Q), DT))
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization)
+    _assert_same(obs.estimate(Q, V, TAU), expected)
+    obs.reset()
+    _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
+
+
+@pytest.mark.parametrize("key", list(ROBOTS))
+@pytest.mark.parametrize("discretization", momentum.DISCRETIZATIONS)
+def test_momentum_matches_dense_reference(key, discretization):
+    """Every momentum-observer discretization, by update and by estimate, equals the dense reference."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=2)
+    gain = np.linspace(20.0, 200.0, robot.nv)  # per-coordinate, K dt < 2 for forward Euler
+    expected = reference_momentum(robot, gain, discretization, Q, V, TAU, np.full(len(Q), DT))
+    obs = nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
+    _assert_same(obs.estimate(Q, V, TAU), expected)
+    obs.reset()
+    _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
+
+
+@pytest.mark.parametrize("key", ["panda", "solo12_floating"])
+@pytest.mark.parametrize(
+    ("kind", "discretization"),
+    [("ndob", d) for d in nonlinear.DISCRETIZATIONS] + [("momentum", d) for d in momentum.DISCRETIZATIONS],
+)
+def test_irregular_steps_match_reference(key, kind, discretization):
+    """With sample times t (irregular steps), estimate and update(dt=...) equal the reference."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=3)
+    rng = np.random.default_rng(4)
+    steps = DT * rng.uniform(0.5, 1.5, len(Q))
+    t = np.cumsum(steps)
+    if kind == "ndob":
+        gain = _ndob_gain(robot, discretization, Q) / 1.5  # forward Euler: the longest step stays stable
+        expected = reference_ndob(robot, gain, discretization, Q, V, TAU, steps)
+        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=discretization)
+    else:
+        expected = reference_momentum(robot, 50.0, discretization, Q, V, TAU, steps)
+        obs = nldob.MomentumObserver(robot, gain=50.0, dt=DT, discretization=discretization)
+    _assert_same(obs.estimate(Q, V, TAU, t=t), expected)
+    obs.reset()
+    _assert_same(
+        np.array([obs.update(q, v, tau, dt=s) for q, v, tau, s in zip(Q, V, TAU, steps, strict=True)]), expected
+    )
+
+
+@pytest.mark.parametrize("kind", ["ndob", "momentum"])
+def test_joint_angles_limit_and_initial_estimate(kind):
+    """Joint-angle logs, output saturation and d0 give the reference's values (clipped, offset)."""
+    robot = _robot("double_pendulum_continuous")
+    Q, V, TAU = _log(robot, seed=5)
+    angles = np.array([robot.joint_angles(q) for q in Q])
+    steps = np.full(len(Q), DT)
+    if kind == "ndob":
+        expected = reference_ndob(robot, 2.0, "backward_euler", Q, V, TAU, steps)
+        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, 2.0, dt=DT, limit=0.5)
+    else:
+        expected = reference_momentum(robot, 30.0, "exact", Q, V, TAU, steps)
+        obs = nldob.MomentumObserver(robot, gain=30.0, dt=DT, limit=0.5)
+    _assert_same(obs.estimate(angles, V, TAU), np.clip(expected, -0.5, 0.5))
+    obs.reset()
+    _assert_same(
+        np.array([obs.update(a, v, tau) for a, v, tau in zip(angles, V, TAU, strict=True)]),
+        np.clip(expected, -0.5, 0.5),
+    )
+
+
+def test_caller_buffers_may_be_reused():
+    """Overwriting the arrays passed to update (a driver's reused buffers) does not change the estimates."""
+    robot = _robot("panda")
+    Q, V, TAU = _log(robot, seed=6)
+    for obs in (
+        nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT),
+        nldob.MomentumObserver(robot, gain=50.0, dt=DT),
+    ):
+        expected = obs.estimate(Q, V, TAU)
+        obs.reset()
+        q, v, tau = np.empty(robot.nq), np.empty(robot.nv), np.empty(robot.nv)
+        got = []
+        for k in range(len(Q)):
+            q[:], v[:], tau[:] = Q[k], V[k], TAU[k]
+            got.append(obs.update(q, v, tau))
+            q[:], v[:], tau[:] = 1e3, -1e3, 1e3  # garbage written after the call
+        np.testing.assert_array_equal(np.array(got), expected)
+
+
+def test_returned_estimate_is_a_copy():
+    """Writing into a returned estimate does not change the observer's state."""
+    robot = _robot("ur5")
+    Q, V, TAU = _log(robot, seed=8)
+    for obs in (
+        nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT),
+        nldob.MomentumObserver(robot, gain=50.0, dt=DT),
+    ):
+        expected = obs.estimate(Q, V, TAU)
+        obs.reset()
+        got = []
+        for q, v, tau in zip(Q, V, TAU, strict=True):
+            d = obs.update(q, v, tau)
+            got.append(d.copy())
+            d[:] = 1e6
+        np.testing.assert_array_equal(np.array(got), expected)
+
+
+def test_friction_changed_after_construction_is_used():
+    """set_friction on the robot after building the observer changes the next steps like the reference."""
+    robot = nldob.load_robot("ur5")
+    Q, V, TAU = _log(robot, seed=9)
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT)
+    mo = nldob.MomentumObserver(robot, gain=50.0, dt=DT)
+    robot.set_friction(viscous=0.1, coulomb=0.05)
+    steps = np.full(len(Q), DT)
+    _assert_same(obs.estimate(Q, V, TAU), reference_ndob(robot, 5.0, "backward_euler", Q, V, TAU, steps))
+    _assert_same(mo.estimate(Q, V, TAU), reference_momentum(robot, 50.0, "exact", Q, V, TAU, steps))
