@@ -27,6 +27,7 @@ the viscous ``b`` and Coulomb ``f_c`` coefficients read from the URDF's
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from importlib import resources
@@ -105,6 +106,7 @@ class RobotModel:
         self._angle_joints = [(joint.idx_q, joint.idx_v, joint.nq) for joint in joints]
         self._viscous = np.array(model.damping, dtype=np.float64)
         self._coulomb = np.array(model.friction, dtype=np.float64)
+        self._friction_kind = _friction_kind(self._viscous, self._coulomb)
         self._check_inertia()
 
     # ------------------------------------------------------------------ sizes
@@ -157,14 +159,41 @@ class RobotModel:
         raise DimensionError(f"{name} has shape {array.shape}, expected {accepted}")
 
     def _normalized(self, q: Vector, name: str) -> Vector:
+        """A copy of a finite (nq,) ``q`` with its unit blocks normalized; the hot path of every observer update."""
         out = q.copy()
         for start, size in self._unit_blocks:
-            norm = float(np.linalg.norm(out[start : start + size]))
+            block = out[start : start + size]
+            norm = math.sqrt(block.dot(block))  # what numpy.linalg.norm computes for a vector
             if abs(norm - 1.0) > _UNIT_NORM_TOLERANCE:
                 raise DimensionError(
                     f"{name}[{start}:{start + size}] has norm {norm:.6g}; a quaternion or (cos, sin) pair must have norm 1"
                 )
-            out[start : start + size] /= norm
+            block /= norm
+        return out
+
+    def _normalized_rows(self, Q: Matrix, name: str) -> Matrix:
+        """:meth:`configuration` for every row of a finite (N, nq) array at once (a new array)."""
+        out = np.array(Q, dtype=np.float64, order="C")
+        for start, size in self._unit_blocks:
+            block = out[:, start : start + size]
+            norms = np.sqrt(np.einsum("ij,ij->i", block, block))
+            bad = np.abs(norms - 1.0) > _UNIT_NORM_TOLERANCE
+            if bad.any():
+                k = int(np.argmax(bad))
+                self.configuration(Q[k], name=f"{name}[{k}]")  # raises, naming the row
+            block /= norms[:, np.newaxis]
+        return out
+
+    def _from_joint_angle_rows(self, angles: Matrix) -> Matrix:
+        """:meth:`from_joint_angles` for every row of a finite (N, nv) array at once."""
+        if not self._one_dof_joints:
+            raise DimensionError(f"{self.name} has multi-DoF joints; give q as a ({self.nq},) configuration")
+        out = np.empty((angles.shape[0], self.nq))
+        for idx_q, idx_v, nq in self._angle_joints:
+            if nq == 2:
+                out[:, idx_q], out[:, idx_q + 1] = np.cos(angles[:, idx_v]), np.sin(angles[:, idx_v])
+            else:
+                out[:, idx_q] = angles[:, idx_v]
         return out
 
     def from_joint_angles(self, angles: Any) -> Vector:
@@ -202,6 +231,18 @@ class RobotModel:
         M = pin.crba(self.model, self.data, self.configuration(q))
         return np.triu(M) + np.triu(M, 1).T
 
+    def _inertia_unchecked(self, data: pin.Data, q: Vector) -> Matrix:
+        """D(q) for a checked configuration, with ``data`` of this model; symmetrized only if CRBA left it upper.
+
+        Pinocchio's Python ``crba`` returns the full symmetric matrix in recent
+        versions and only the upper triangle in older ones (checked once, in
+        the constructor).
+        """
+        M = pin.crba(self.model, data, q)
+        if self._crba_full:
+            return M
+        return np.triu(M) + np.triu(M, 1).T
+
     def nonlinear_effects(self, q: Any, v: Any) -> Vector:
         """C(q, v) v + G(q), (nv,); RNEA with zero acceleration."""
         return np.array(pin.nonLinearEffects(self.model, self.data, self.configuration(q), self.velocity(v)))
@@ -224,6 +265,21 @@ class RobotModel:
         """Joint friction F(v) = b * v + f_c * sign(v), (nv,); sign(0) = 0."""
         velocity = self.velocity(v)
         return self._viscous * velocity + self._coulomb * np.sign(velocity)
+
+    def _friction_unchecked(self, v: Vector) -> Vector | None:
+        """F(v) for a checked (nv,) float ``v``, skipping the zero terms; ``None`` when there is no friction.
+
+        The observers call this once per sample: a term whose coefficients are
+        all zero adds exactly zero, so leaving it out changes no result.
+        """
+        kind = self._friction_kind
+        if kind == _VISCOUS:
+            return self._viscous * v
+        if kind == _NONE:
+            return None
+        if kind == _COULOMB:
+            return self._coulomb * np.sign(v)
+        return self._viscous * v + self._coulomb * np.sign(v)
 
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> Vector:
         """Torque D(q) a + C(q, v) v + G(q) + F(v) needed for acceleration ``a`` (no external torque)."""
@@ -266,6 +322,7 @@ class RobotModel:
             self._viscous = self._coefficients("viscous", viscous, self._viscous)
         if coulomb is not None:
             self._coulomb = self._coefficients("coulomb", coulomb, self._coulomb)
+        self._friction_kind = _friction_kind(self._viscous, self._coulomb)
 
     def _coefficients(self, name: str, value: Any, current: Vector) -> Vector:
         if isinstance(value, Mapping):
@@ -307,6 +364,8 @@ class RobotModel:
 
     # ---------------------------------------------------------------- checks
     def _check_inertia(self) -> None:
+        upper = pin.crba(self.model, self.data, self.random_configuration(np.random.default_rng(1)))
+        self._crba_full = bool(np.array_equal(upper, upper.T))
         rng = np.random.default_rng(0)
         for q in (self.neutral(), self.random_configuration(rng)):
             eigenvalues = np.linalg.eigvalsh(self.inertia(q))
@@ -315,6 +374,14 @@ class RobotModel:
                     f"{self.source}: the inertia matrix is not positive definite (smallest eigenvalue "
                     f"{eigenvalues[0]:.3g}); some moving link has no mass or inertia"
                 )
+
+
+_NONE, _VISCOUS, _COULOMB, _BOTH = 0, 1, 2, 3
+
+
+def _friction_kind(viscous: Vector, coulomb: Vector) -> int:
+    """Which friction terms are non-zero: ``_NONE``, ``_VISCOUS``, ``_COULOMB`` or ``_BOTH``."""
+    return (_VISCOUS if viscous.any() else _NONE) | (_COULOMB if coulomb.any() else _NONE)
 
 
 def _builtin_path(filename: str) -> Path:

@@ -10,11 +10,19 @@ given). ``estimate`` row :math:`k` equals the :math:`k`-th ``update``.
 
 Subclasses implement one step from sample :math:`k-1` to :math:`k`
 (:meth:`Observer._advance`); the base class checks every input and keeps the
-previous sample.
+previous sample (copied: callers may reuse their buffers).
+
+Cost. The checks are cheap, not absent: float64 arrays of the right shape
+are accepted after attribute tests and one finiteness test of
+:math:`q\cdot q + \dot q\cdot\dot q + \tau\cdot\tau` (a NaN or infinity
+anywhere makes it non-finite; an overflow of huge finite values falls back to
+the full element-wise check). Anything else goes through the full checks,
+which raise the library's error naming the bad entry.
 """
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import Any
 
@@ -51,6 +59,9 @@ class Observer(ABC):
         self._state = np.zeros(robot.nv)
         self._initial = np.zeros(robot.nv)
         self._previous: tuple[Vector, Vector, Vector] | None = None
+        self._q_shape = (robot.nq,)
+        self._v_shape = (robot.nv,)
+        self._normalizes = bool(robot._unit_blocks)  # quaternions or (cos, sin) pairs to normalize
 
     # ------------------------------------------------------------- interface
     @property
@@ -89,11 +100,21 @@ class Observer(ABC):
         Returns:
             The external-torque estimate at sample k (saturated to ``limit``).
         """
-        config = self.robot.configuration(q)
-        velocity = self.robot.velocity(v)
-        torque = self.robot.velocity(tau, name="tau")
-        step = self.dt if dt is None else _checks.positive("dt", dt)
-        return self._take(config, velocity, torque, step)
+        if (
+            type(q) is _ndarray
+            and type(v) is _ndarray
+            and type(tau) is _ndarray
+            and _F64 is q.dtype is v.dtype is tau.dtype
+            and q.shape == self._q_shape
+            and v.shape == tau.shape == self._v_shape
+            and math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau))
+        ):
+            config, velocity, torque = self.robot._normalized(q, "q") if self._normalizes else q, v, tau
+        else:
+            config = self.robot.configuration(q)
+            velocity = self.robot.velocity(v)
+            torque = self.robot.velocity(tau, name="tau")
+        return self._take(config, velocity, torque, self.dt if dt is None else _checks.positive("dt", dt))
 
     def estimate(self, Q: Any, V: Any, TAU: Any, t: Any = None) -> Matrix:
         """Run the observer over a whole log, resetting at its first sample.
@@ -108,6 +129,15 @@ class Observer(ABC):
         Returns:
             Estimates (N, nv); row k equals the k-th call of :meth:`update`.
         """
+        configs, velocities, torques, steps = self._checked_log(Q, V, TAU, t)
+        self.reset()
+        if configs.shape[0] == 0:
+            return np.empty((0, self.robot.nv))
+        return self._run(configs, velocities, torques, steps, regular=t is None)
+
+    # ----------------------------------------------------------- internals
+    def _checked_log(self, Q: Any, V: Any, TAU: Any, t: Any) -> tuple[Matrix, Matrix, Matrix, Vector]:
+        """The log as checked float arrays: normalized configurations (N, nq), V, TAU and the steps (N,)."""
         robot = self.robot
         widths = (robot.nq, robot.nv) if robot.accepts_joint_angles else (robot.nq,)
         configs = _checks.samples("Q", Q, widths)
@@ -116,25 +146,40 @@ class Observer(ABC):
         torques = _checks.samples("TAU", TAU, robot.nv, n)
         steps = np.full(n, self.dt) if t is None else _time_steps(t, n)
         if configs.shape[1] != robot.nq:
-            configs = np.array([robot.from_joint_angles(row) for row in configs]).reshape(n, robot.nq)
+            configs = robot._from_joint_angle_rows(configs)
         else:
-            configs = np.array([robot.configuration(row, name=f"Q[{k}]") for k, row in enumerate(configs)])
-            configs = configs.reshape(n, robot.nq)
-        self.reset()
-        out = np.empty((n, robot.nv))
-        for k in range(n):
-            out[k] = self._take(configs[k], velocities[k], torques[k], float(steps[k]))
+            configs = robot._normalized_rows(configs, "Q")
+        return configs, velocities, torques, steps
+
+    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
+        """Estimates for a checked log, after :meth:`reset`; one :meth:`_take` per sample.
+
+        Subclasses may batch the work, as long as row k and the final state
+        are those of the k-th update. ``regular`` says every step is ``dt``.
+        """
+        out = np.empty((Q.shape[0], self.robot.nv))
+        for k in range(Q.shape[0]):
+            out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]))
         return out
 
-    # ----------------------------------------------------------- internals
+    def _saturated(self, estimates: Matrix) -> Matrix:
+        """Rows clipped to ``limit`` (in place), as :meth:`_output` does for one estimate."""
+        if self.limit is not None:
+            np.clip(estimates, -self.limit, self.limit, out=estimates)
+        return estimates
+
     def _take(self, q: Vector, v: Vector, tau: Vector, dt: float) -> Vector:
         if self._previous is None:
             self._state = self._initial.copy()
             self._first(q, v)
         else:
             self._state = self._advance(q, v, dt)
-        self._previous = (q.copy(), v.copy(), tau.copy())  # callers may reuse their buffers
+        self._previous = self._remember(q, v, tau)
         return self._output()
+
+    def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
+        """What the next step needs of this sample, as arrays the caller cannot change (copies)."""
+        return (q.copy(), v.copy(), tau.copy())  # callers may reuse their buffers
 
     def _output(self) -> Vector:
         if self.limit is None:
@@ -150,6 +195,10 @@ class Observer(ABC):
     @abstractmethod
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
         """Return the estimate at sample k from ``self._previous`` (sample k-1) and sample k."""
+
+
+_ndarray = np.ndarray
+_F64 = np.dtype(np.float64)
 
 
 def _time_steps(t: Any, n: int) -> Vector:

@@ -27,9 +27,10 @@ frozen at sample :math:`k-1` (:math:`\alpha = c\,\Delta t`):
   Error contraction :math:`\lambda/(\lambda + \alpha) < 1` for every gain and step;
   :math:`\hat d_k \to \bar d_k` as :math:`\alpha/\lambda \to \infty`. Computed with
   one ABA call on a copy of the model whose armature is raised by
-  :math:`\alpha` and whose gravity is scaled by :math:`\alpha`, evaluated at
-  velocity :math:`\sqrt\alpha\,\dot q_{k-1}`, which returns
-  :math:`(D+\alpha I)^{-1}(u - \alpha(C\dot q + G))` in O(n).
+  :math:`\alpha`, which returns :math:`(D+\alpha I)^{-1}(u - C\dot q - G)` in O(n):
+  with :math:`y = \hat d_{k-1} + c\,(\dot q_k - \dot q_{k-1})`,
+  :math:`\hat d_k = y - \alpha\,(D+\alpha I)^{-1}(\tau_{k-1} - F_{k-1} + y - C\dot q - G)`
+  (substitute :math:`c\,D\,\Delta\dot q = c\,(D+\alpha I)\Delta\dot q - \alpha c\,\Delta\dot q`).
 - ``"exact"``: :math:`\hat d_k = \hat d_{k-1} + (I - A)(\bar d_k - \hat d_{k-1})`,
   :math:`A = \exp(-\alpha D^{-1}) = U \exp(-\alpha\Lambda^{-1}) U^\top` from the
   eigendecomposition :math:`D = U\Lambda U^\top` (CRBA + ``numpy.linalg.eigh``).
@@ -115,7 +116,8 @@ class NonlinearDisturbanceObserver(Observer):
         self._shifted_data = self._shifted.createData()
         self._shift_alpha = math.nan
         self._armature = np.array(robot.model.armature, dtype=np.float64)
-        self._gravity = np.array(robot.model.gravity.vector, dtype=np.float64)
+        self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
+        self._alpha_vector = np.zeros(robot.nv)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
@@ -130,43 +132,43 @@ class NonlinearDisturbanceObserver(Observer):
     def _on_reset(self) -> None:
         self._warned = False
 
+    def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
+        """Sample k-1 as the steps use it: q, v (copies) and the effort tau - F(v) (a new array)."""
+        friction = self.robot._friction_unchecked(v)
+        return (q.copy(), v.copy(), tau.copy() if friction is None else tau - friction)
+
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
         del q  # D, C and G are frozen at the previous sample
-        q_prev, v_prev, tau_prev = self._previous  # type: ignore[misc]
-        return self._step(q_prev, v_prev, tau_prev, v - v_prev, dt)
+        q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
+        return self._step(q_prev, v_prev, effort_prev, v, dt)
 
     # --------------------------------------------------------- the three steps
-    def _backward_euler(self, q: Vector, v: Vector, tau: Vector, dv: Vector, dt: float) -> Vector:
+    def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
         alpha = self.gain * dt
         if alpha != self._shift_alpha:
             self._shifted.armature = self._armature + alpha
-            self._shifted.gravity = pin.Motion(self._gravity * alpha)
+            self._alpha_vector = np.full(self.robot.nv, alpha)
             self._shift_alpha = alpha
-        c_dv = self.gain * dv
-        u = alpha * (tau + self._state + c_dv - self.robot.friction(v))
-        # -aba = (D + alpha I)^-1 (alpha (C v + G) + alpha (F - tau - d_hat - c dv))
-        solve = pin.aba(self._shifted, self._shifted_data, q, math.sqrt(alpha) * v, u)
-        return self._state + c_dv - solve
+        y = self._state + self._gain_vector * (v_next - v)
+        # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
+        return y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q, v, effort + y)
 
-    def _exact(self, q: Vector, v: Vector, tau: Vector, dv: Vector, dt: float) -> Vector:
-        D = pin.crba(self._model, self._data, q)
-        D = np.triu(D) + np.triu(D, 1).T
+    def _exact(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
+        D = self.robot._inertia_unchecked(self._data, q)
         nle = pin.nonLinearEffects(self._model, self._data, q, v)
-        residual = D @ dv / dt + nle + self.robot.friction(v) - tau
+        residual = D @ ((v_next - v) / dt) + nle - effort
         eigenvalues, U = np.linalg.eigh(D)
-        keep = np.exp(-self.gain * dt / eigenvalues)
-        innovation = residual - self._state
-        return self._state + U @ ((1.0 - keep) * (U.T @ innovation))
+        gain = -np.expm1(-self.gain * dt / eigenvalues)  # 1 - exp(-alpha / lambda)
+        return self._state + U @ (gain * ((residual - self._state) @ U))
 
-    def _euler(self, q: Vector, v: Vector, tau: Vector, dv: Vector, dt: float) -> Vector:
+    def _euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
         self._check_euler_bound(q, dt, where="at the previous sample")
         # aba(u) = D^-1 (u - C v - G); with u = tau - F + d_hat it is -D^-1 (residual-part - d_hat)
-        solve = pin.aba(self._model, self._data, q, v, tau - self.robot.friction(v) + self._state)
-        return self._state + self.gain * dv - self.gain * dt * solve
+        solve = pin.aba(self._model, self._data, q, v, effort + self._state)
+        return self._state + self._gain_vector * (v_next - v) - (self.gain * dt) * solve
 
     def _check_euler_bound(self, q: Vector, dt: float, where: str) -> None:
-        D = pin.crba(self._model, self._data, q)
-        smallest = float(np.linalg.eigvalsh(np.triu(D) + np.triu(D, 1).T)[0])
+        smallest = float(np.linalg.eigvalsh(pin.crba(self._model, self._data, q), UPLO="U")[0])
         ratio = self.gain * dt / smallest
         if ratio < 2.0:
             return
