@@ -239,7 +239,7 @@ def test_caller_buffers_may_be_reused():
             q[:], v[:], tau[:] = Q[k], V[k], TAU[k]
             got.append(obs.update(q, v, tau))
             q[:], v[:], tau[:] = 1e3, -1e3, 1e3  # garbage written after the call
-        np.testing.assert_array_equal(np.array(got), expected)
+        _assert_same(np.array(got), expected)
 
 
 def test_returned_estimate_is_a_copy():
@@ -257,7 +257,7 @@ def test_returned_estimate_is_a_copy():
             d = obs.update(q, v, tau)
             got.append(d.copy())
             d[:] = 1e6
-        np.testing.assert_array_equal(np.array(got), expected)
+        _assert_same(np.array(got), expected)
 
 
 def test_friction_changed_after_construction_is_used():
@@ -270,3 +270,23 @@ def test_friction_changed_after_construction_is_used():
     steps = np.full(len(Q), DT)
     _assert_same(obs.estimate(Q, V, TAU), reference_ndob(robot, 5.0, "backward_euler", Q, V, TAU, steps))
     _assert_same(mo.estimate(Q, V, TAU), reference_momentum(robot, 50.0, "exact", Q, V, TAU, steps))
+
+
+@pytest.mark.parametrize("key", ["panda", "solo12_floating"])
+@pytest.mark.parametrize(
+    ("kind", "discretization"),
+    [("ndob", d) for d in nonlinear.DISCRETIZATIONS] + [("momentum", d) for d in momentum.DISCRETIZATIONS],
+)
+def test_update_continues_after_estimate(key, kind, discretization):
+    """After estimate over N samples, update with sample N gives row N of the estimate over N + 1 samples."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=10)
+    if kind == "ndob":
+        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(
+            robot, _ndob_gain(robot, discretization, Q), dt=DT, discretization=discretization
+        )
+    else:
+        obs = nldob.MomentumObserver(robot, gain=50.0, dt=DT, discretization=discretization)
+    expected = obs.estimate(Q, V, TAU)
+    obs.estimate(Q[:-1], V[:-1], TAU[:-1])
+    _assert_same(obs.update(Q[-1], V[-1], TAU[-1]), expected[-1])

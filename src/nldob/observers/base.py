@@ -127,7 +127,9 @@ class Observer(ABC):
                 come from ``t`` instead of ``dt`` (irregular sampling).
 
         Returns:
-            Estimates (N, nv); row k equals the k-th call of :meth:`update`.
+            Estimates (N, nv); row k equals the k-th call of :meth:`update`
+            (to rounding: a batch may order the same arithmetic differently),
+            and the observer is left as after those N updates.
         """
         configs, velocities, torques, steps = self._checked_log(Q, V, TAU, t)
         self.reset()

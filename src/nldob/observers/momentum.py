@@ -33,8 +33,11 @@ and :math:`r_k = r_{k-1} + g\,(\bar d_k - r_{k-1})` with, per coordinate,
 - ``"euler"``: :math:`g = K\Delta t`, stable only for :math:`K\Delta t < 2` (checked).
 
 All three stay consistent as :math:`K\Delta t \to \infty` except forward Euler,
-whose bound is enforced. Pinocchio calls per sample: ``crba`` (for
-:math:`p_k`), ``computeCoriolisMatrix`` and ``computeGeneralizedGravity``.
+whose bound is enforced. Pinocchio calls per sample: ``rnea`` of a
+gravity-free copy of the model at zero velocity and acceleration
+:math:`\dot q` (which is :math:`p = D(q)\,\dot q`, cheaper than ``crba`` and a
+product), ``computeCoriolisMatrix`` (then :math:`C^\top\dot q`) and
+``computeGeneralizedGravity``.
 """
 
 from __future__ import annotations
@@ -45,12 +48,13 @@ from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
+import scipy.signal
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
 from nldob.model import RobotModel
 from nldob.observers.base import Observer
-from nldob.typing import Vector
+from nldob.typing import Matrix, Vector
 
 Discretization = Literal["exact", "backward_euler", "euler"]
 DISCRETIZATIONS: tuple[str, ...] = ("exact", "backward_euler", "euler")
@@ -98,6 +102,13 @@ class MomentumObserver(Observer):
         self._filter_gain = np.zeros(robot.nv)
         self._momentum = np.zeros(robot.nv)
         self._balance = np.zeros(robot.nv)
+        self._inertial = robot.model.copy()
+        self._inertial.gravity = pin.Motion.Zero()
+        self._inertial_data = self._inertial.createData()
+        self._zero = np.zeros(robot.nv)
+        self._half = np.full(robot.nv, 0.5)
+        self._step_vector = np.full(robot.nv, self.dt)
+        self._pools: dict[str, pin.ModelPool] = {}
         self._filter_for(self.dt)
 
     def __repr__(self) -> str:
@@ -125,24 +136,85 @@ class MomentumObserver(Observer):
                 warnings.warn(message, StabilityWarning, stacklevel=5)
             gain = kdt
         self._gain_dt, self._filter_gain = dt, gain
+        self._step_vector = np.full(self.robot.nv, dt)
         return gain
 
     def _terms(self, q: Vector, v: Vector) -> tuple[Vector, Vector]:
         """Momentum D(q) v and the balance terms C(q, v)^T v - G(q) - F(v) at one sample."""
         model, data = self._model, self._data
-        D = pin.crba(model, data, q)
-        D = np.triu(D) + np.triu(D, 1).T
-        C = pin.computeCoriolisMatrix(model, data, q, v)
-        G = pin.computeGeneralizedGravity(model, data, q)
-        return D @ v, C.T @ v - G - self.robot.friction(v)
+        momentum = pin.rnea(self._inertial, self._inertial_data, q, self._zero, v)  # D v + C(q, 0) 0 + 0
+        balance = v @ pin.computeCoriolisMatrix(model, data, q, v)  # (C^T v)_j = sum_i v_i C_ij
+        balance -= pin.computeGeneralizedGravity(model, data, q)
+        friction = self.robot._friction_unchecked(v)
+        if friction is not None:
+            balance -= friction
+        return momentum, balance
 
     def _first(self, q: Vector, v: Vector) -> None:
         self._momentum, self._balance = self._terms(q, v)
 
+    def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
+        """Only tau_k is needed of sample k (p_k and beta_k are kept apart); a copy."""
+        return (_UNUSED, _UNUSED, tau.copy())
+
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
         tau_prev = self._previous[2]  # type: ignore[index]
         momentum, balance = self._terms(q, v)
-        residual = (momentum - self._momentum) / dt - tau_prev - 0.5 * (self._balance + balance)
-        self._momentum, self._balance = momentum, balance
         gain = self._filter_for(dt)
+        # numpy multiplies array by array faster than by a Python float: dt and 1/2 as vectors
+        residual = (momentum - self._momentum) / self._step_vector - tau_prev - self._half * (self._balance + balance)
+        self._momentum, self._balance = momentum, balance
         return self._state + gain * (residual - self._state)
+
+    # ------------------------------------------------------------ batch run
+    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
+        r"""The same residuals for a regularly sampled log, with batched Pinocchio calls and ``scipy.signal.lfilter``.
+
+        :math:`p_k` (RNEA of the gravity-free model at zero velocity and
+        acceleration :math:`\dot q_k`) and :math:`G_k` come from
+        ``pinocchio.rneaInParallel`` over the whole log; :math:`C_k^\top \dot q_k`
+        needs one ``computeCoriolisMatrix`` per sample (no batched version),
+        reduced to a vector at once so no matrix is kept per sample. The filter
+        :math:`r_k = (1-g)\,r_{k-1} + g\,\bar d_k` is ``lfilter([g], [1, g - 1])``
+        per distinct gain.
+        """
+        n, nv = V.shape
+        if not regular or n < 2:
+            return super()._run(Q, V, TAU, steps, regular)
+        gain = self._filter_for(self.dt)
+        zero = np.zeros((nv, n), order="F")
+        # (nv, N) results; eigenpy returns a 1-D array when nv = 1, hence the reshape
+        momentum = pin.rneaInParallel(_THREADS, self._pool(True), Q.T, zero, V.T).T.reshape(n, nv)
+        balance = -pin.rneaInParallel(_THREADS, self._pool(False), Q.T, zero, zero).T.reshape(n, nv)  # -G
+        model, data, matmul, coriolis = self._model, self._data, np.matmul, pin.computeCoriolisMatrix
+        transposed = np.empty_like(balance)
+        for q, v, row in zip(Q, V, transposed, strict=True):
+            matmul(v, coriolis(model, data, q, v), row)
+        balance += transposed
+        del transposed
+        friction = self.robot._friction_unchecked(V)
+        if friction is not None:
+            balance -= friction
+        residual = np.diff(momentum, axis=0) / self.dt - TAU[:-1] - 0.5 * (balance[:-1] + balance[1:])
+        out = np.empty((n, nv))
+        out[0] = self._initial
+        for value in np.unique(gain):
+            columns = gain == value
+            out[1:, columns] = scipy.signal.lfilter(
+                [value], [1.0, value - 1.0], residual[:, columns], axis=0, zi=((1.0 - value) * out[:1, columns])
+            )[0]
+        self._state = out[-1].copy()
+        self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
+        self._previous = self._remember(Q[-1], V[-1], TAU[-1])
+        return self._saturated(out)
+
+    def _pool(self, inertial: bool) -> pin.ModelPool:
+        """A ModelPool of the gravity-free model (``inertial``) or of the model, made once."""
+        key = "inertial" if inertial else "model"
+        if key not in self._pools:
+            self._pools[key] = pin.ModelPool(self._inertial if inertial else self._model, _THREADS)
+        return self._pools[key]
+
+
+_UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep
+_THREADS = 1  # pinocchio's batched calls: measured no faster with 2 threads on a shared 2-core machine

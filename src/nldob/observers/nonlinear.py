@@ -65,7 +65,7 @@ from nldob import _checks
 from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
 from nldob.model import RobotModel
 from nldob.observers.base import Observer
-from nldob.typing import Vector
+from nldob.typing import Matrix, Vector
 
 Discretization = Literal["backward_euler", "exact", "euler"]
 DISCRETIZATIONS: tuple[str, ...] = ("backward_euler", "exact", "euler")
@@ -118,6 +118,8 @@ class NonlinearDisturbanceObserver(Observer):
         self._armature = np.array(robot.model.armature, dtype=np.float64)
         self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
         self._alpha_vector = np.zeros(robot.nv)
+        self._batch_alpha = math.nan
+        self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
@@ -141,6 +143,58 @@ class NonlinearDisturbanceObserver(Observer):
         del q  # D, C and G are frozen at the previous sample
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
         return self._step(q_prev, v_prev, effort_prev, v, dt)
+
+    # ------------------------------------------------------------ batch run
+    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
+        r"""Backward Euler over a regularly sampled log: one ABA per sample and two vector additions.
+
+        The step of the module docstring, with :math:`E_j = \tau_j - F(\dot q_j)`,
+        :math:`W_k = c\,(\dot q_k - \dot q_{k-1})` and :math:`u_k = E_{k-1} + \hat d_{k-1} + W_k`
+        (the ABA input), is the linear recursion
+
+        .. math::
+
+            x_k = u_k - \alpha (D_{k-1} + \alpha I)^{-1}(u_k - C\dot q_{k-1} - G_{k-1}), \qquad
+            \hat d_k = x_k - E_{k-1}, \qquad u_{k+1} = x_k + (E_k - E_{k-1} + W_{k+1}),
+
+        whose terms that do not depend on the estimate are computed for the
+        whole log at once. The factor :math:`\alpha` is folded into the model:
+        with inertias scaled by :math:`1/\alpha`, armature :math:`a/\alpha + 1`,
+        gravity :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA
+        returns :math:`(D/\alpha + I)^{-1}(u - C\dot q - G)`, the subtracted term itself.
+        """
+        if self.discretization != "backward_euler" or not regular or Q.shape[0] < 2:
+            return super()._run(Q, V, TAU, steps, regular)
+        alpha = self.gain * self.dt
+        model, data = self._scaled_model(alpha)
+        friction = self.robot._friction_unchecked(V)
+        E = TAU if friction is None else TAU - friction
+        W = self.gain * np.diff(V, axis=0)  # W[k - 1] is W_k
+        R = np.zeros_like(E)
+        R[:-2] = E[1:-1] - E[:-2] + W[1:]  # R[k - 1] is the increment from u_k to u_{k+1}
+        scaled_V = math.sqrt(alpha) * V
+        out = np.empty_like(E)
+        out[0] = self._initial
+        u = E[0] + self._initial + W[0]
+        aba, subtract = pin.aba, np.subtract
+        for q, v, increment, x in zip(Q[:-1], scaled_V[:-1], R[:-1], out[1:], strict=True):
+            subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
+            u = x + increment
+        out[1:] -= E[:-1]
+        self._state = out[-1].copy()
+        self._previous = self._remember(Q[-1], V[-1], TAU[-1])
+        return self._saturated(out)
+
+    def _scaled_model(self, alpha: float) -> tuple[pin.Model, pin.Data]:
+        """The model whose ABA gives alpha (D + alpha I)^-1 (u - C v - G) at velocity sqrt(alpha) v (cached)."""
+        if self._batch_alpha != alpha:
+            model = self._model.copy()
+            for i in range(1, model.njoints):
+                model.inertias[i] = pin.Inertia.FromDynamicParameters(model.inertias[i].toDynamicParameters() / alpha)
+            model.armature = self._armature / alpha + 1.0
+            model.gravity = pin.Motion(np.array(self._model.gravity.vector) * alpha)
+            self._batch, self._batch_alpha = (model, model.createData()), alpha
+        return self._batch
 
     # --------------------------------------------------------- the three steps
     def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
