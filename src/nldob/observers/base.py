@@ -16,8 +16,9 @@ Cost. The checks are cheap, not absent: float64 arrays of the right shape
 are accepted after attribute tests and one finiteness test of
 :math:`q\cdot q + \dot q\cdot\dot q + \tau\cdot\tau` (a NaN or infinity
 anywhere makes it non-finite; an overflow of huge finite values falls back to
-the full element-wise check). Anything else goes through the full checks,
-which raise the library's error naming the bad entry.
+the full element-wise check), or, in a subclass's :meth:`Observer._fast_step`,
+of dot products of what it computed and stores. Anything else goes through the
+full checks, which raise the library's error naming the bad entry.
 """
 
 from __future__ import annotations
@@ -107,13 +108,17 @@ class Observer(ABC):
             and _F64 is q.dtype is v.dtype is tau.dtype
             and q.shape == self._q_shape
             and v.shape == tau.shape == self._v_shape
-            and math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau))
         ):
-            config, velocity, torque = self.robot._normalized(q, "q") if self._normalizes else q, v, tau
-        else:
-            config = self.robot.configuration(q)
-            velocity = self.robot.velocity(v)
-            torque = self.robot.velocity(tau, name="tau")
+            if dt is None and self._previous is not None:
+                estimate = self._fast_step(q, v, tau)
+                if estimate is not None:
+                    return estimate
+            if math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau)):
+                config = self.robot._normalized(q, "q") if self._normalizes else q
+                return self._take(config, v, tau, self.dt if dt is None else _checks.positive("dt", dt))
+        config = self.robot.configuration(q)
+        velocity = self.robot.velocity(v)
+        torque = self.robot.velocity(tau, name="tau")
         return self._take(config, velocity, torque, self.dt if dt is None else _checks.positive("dt", dt))
 
     def estimate(self, Q: Any, V: Any, TAU: Any, t: Any = None) -> Matrix:
@@ -182,6 +187,18 @@ class Observer(ABC):
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
         """What the next step needs of this sample, as arrays the caller cannot change (copies)."""
         return (q.copy(), v.copy(), tau.copy())  # callers may reuse their buffers
+
+    def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
+        """Optional shortcut for :meth:`update` at the default step, after sample 0.
+
+        ``q``, ``v`` and ``tau`` are float64 arrays of the right shapes whose
+        finiteness is *not* checked yet: an implementation checks whatever it
+        stores or returns (one dot product: NaN and infinity propagate) before
+        changing any state, and returns ``None`` to leave the sample to the
+        fully checked path, which raises the library's error. The default has
+        no shortcut.
+        """
+        return None
 
     def _output(self) -> Vector:
         if self.limit is None:

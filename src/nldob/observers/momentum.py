@@ -143,7 +143,7 @@ class MomentumObserver(Observer):
         """Momentum D(q) v and the balance terms C(q, v)^T v - G(q) - F(v) at one sample."""
         model, data = self._model, self._data
         momentum = pin.rnea(self._inertial, self._inertial_data, q, self._zero, v)  # D v + C(q, 0) 0 + 0
-        balance = v @ pin.computeCoriolisMatrix(model, data, q, v)  # (C^T v)_j = sum_i v_i C_ij
+        balance = v.dot(pin.computeCoriolisMatrix(model, data, q, v))  # (C^T v)_j = sum_i v_i C_ij
         balance -= pin.computeGeneralizedGravity(model, data, q)
         friction = self.robot._friction_unchecked(v)
         if friction is not None:
@@ -165,6 +165,27 @@ class MomentumObserver(Observer):
         residual = (momentum - self._momentum) / self._step_vector - tau_prev - self._half * (self._balance + balance)
         self._momentum, self._balance = momentum, balance
         return self._state + gain * (residual - self._state)
+
+    def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
+        r""":meth:`_advance` at the default step with the checks folded in.
+
+        ``q`` is tested first (it enters Pinocchio now); ``v`` reaches the
+        estimate through :math:`p = D\dot q` and ``tau`` is stored, so a
+        finiteness test of :math:`\tau\cdot r` covers both before anything is kept.
+        """
+        if self._gain_dt != self.dt or not math.isfinite(q.dot(q)):
+            return None
+        if self._normalizes:
+            q = self.robot._normalized(q, "q")
+        momentum, balance = self._terms(q, v)
+        tau_prev = self._previous[2]  # type: ignore[index]
+        residual = (momentum - self._momentum) / self._step_vector - tau_prev - self._half * (self._balance + balance)
+        state = self._state + self._filter_gain * (residual - self._state)
+        if not math.isfinite(tau.dot(state)):
+            return None
+        self._momentum, self._balance, self._state = momentum, balance, state
+        self._previous = (_UNUSED, _UNUSED, tau.copy())
+        return state.copy() if self.limit is None else self._output()
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:

@@ -119,6 +119,9 @@ class NonlinearDisturbanceObserver(Observer):
         self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
         self._alpha_vector = np.zeros(robot.nv)
         self._batch_alpha = math.nan
+        self._default_alpha = self.gain * self.dt if discretization == "backward_euler" else math.nan
+        if discretization == "backward_euler":
+            self._shift_to(self._default_alpha)
         self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
         if discretization == "euler":
@@ -143,6 +146,27 @@ class NonlinearDisturbanceObserver(Observer):
         del q  # D, C and G are frozen at the previous sample
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
         return self._step(q_prev, v_prev, effort_prev, v, dt)
+
+    def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
+        r"""Backward Euler at the default step: :meth:`_backward_euler` and :meth:`_remember` inlined.
+
+        ``q`` is only stored (D, C, G are frozen at the previous sample); ``v``
+        reaches the estimate through :math:`c\,\Delta\dot q` and ``tau`` the
+        stored effort, so one finiteness test of :math:`q\cdot q + E\cdot\hat d`
+        covers all three before anything is kept.
+        """
+        if self._shift_alpha != self._default_alpha:  # another discretization, or the last step had its own dt
+            return None
+        q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
+        y = self._state + self._gain_vector * (v - v_prev)
+        d_hat = y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q_prev, v_prev, effort_prev + y)
+        friction = self.robot._friction_unchecked(v)
+        effort = tau.copy() if friction is None else tau - friction
+        if not math.isfinite(q.dot(q) + effort.dot(d_hat)):
+            return None
+        self._previous = (self.robot._normalized(q, "q") if self._normalizes else q.copy(), v.copy(), effort)
+        self._state = d_hat
+        return d_hat.copy() if self.limit is None else self._output()
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
@@ -198,14 +222,17 @@ class NonlinearDisturbanceObserver(Observer):
 
     # --------------------------------------------------------- the three steps
     def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
-        alpha = self.gain * dt
+        self._shift_to(self.gain * dt)
+        y = self._state + self._gain_vector * (v_next - v)
+        # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
+        return y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q, v, effort + y)
+
+    def _shift_to(self, alpha: float) -> None:
+        """Raise the shifted model's armature to ``armature + alpha`` (if not already)."""
         if alpha != self._shift_alpha:
             self._shifted.armature = self._armature + alpha
             self._alpha_vector = np.full(self.robot.nv, alpha)
             self._shift_alpha = alpha
-        y = self._state + self._gain_vector * (v_next - v)
-        # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
-        return y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q, v, effort + y)
 
     def _exact(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
         D = self.robot._inertia_unchecked(self._data, q)
