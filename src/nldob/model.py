@@ -353,7 +353,8 @@ class RobotModel:
         """
         lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
-        span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
+        with np.errstate(over="ignore"):  # free-flyer limits are +-float max: their span overflows to inf
+            span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
         lower = np.where(span_ok, lower, -np.pi)
         upper = np.where(span_ok, upper, np.pi)
         q = lower + (upper - lower) * rng.random(self.nq)
