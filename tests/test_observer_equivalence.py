@@ -290,3 +290,119 @@ def test_update_continues_after_estimate(key, kind, discretization):
     expected = obs.estimate(Q, V, TAU)
     obs.estimate(Q[:-1], V[:-1], TAU[:-1])
     _assert_same(obs.update(Q[-1], V[-1], TAU[-1]), expected[-1])
+
+
+# ------------------------------------------------------- checks stay in place
+def _observer_kinds(robot: nldob.RobotModel) -> list[nldob.Observer]:
+    return [
+        nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT, discretization=name)  # type: ignore[arg-type]
+        for name in ("backward_euler", "exact")
+    ] + [nldob.MomentumObserver(robot, gain=50.0, dt=DT, discretization=name) for name in momentum.DISCRETIZATIONS]
+
+
+@pytest.mark.parametrize("key", ["panda", "solo12_floating"])
+@pytest.mark.parametrize("argument", [0, 1, 2])
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_input_raises_and_changes_nothing(key, argument, bad):
+    """A NaN or infinity in q, v or tau raises NonFiniteError, also after sample 0, and leaves the state as it was."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=12, samples=4)
+    for obs in _observer_kinds(robot):
+        expected = obs.estimate(Q, V, TAU)
+        obs.reset()
+        for k in range(len(Q)):
+            sample = [Q[k].copy(), V[k].copy(), TAU[k].copy()]
+            sample[argument][-1] = bad  # the last entry: a coordinate, not a quaternion's
+            with pytest.raises(nldob.NonFiniteError):
+                obs.update(*sample)
+            _assert_same(obs.update(Q[k], V[k], TAU[k]), expected[k])
+
+
+@pytest.mark.parametrize("key", ["panda", "solo12_floating"])
+def test_bad_shapes_types_and_quaternions(key):
+    """Wrong shapes raise DimensionError; lists, ints and float32 are accepted; a non-unit quaternion is refused."""
+    robot = _robot(key)
+    Q, V, TAU = _log(robot, seed=13, samples=3)
+    for obs in _observer_kinds(robot):
+        expected = obs.estimate(Q, V, TAU)
+        obs.reset()
+        obs.update(Q[0], V[0], TAU[0])
+        for sample in (
+            (Q[1][:-1], V[1], TAU[1]),
+            (Q[1], V[1][:-1], TAU[1]),
+            (Q[1], V[1], np.append(TAU[1], 0.0)),
+            (Q[1], V[1].reshape(1, -1), TAU[1]),
+            (Q[1], V[1], "tau"),
+        ):
+            with pytest.raises(nldob.DimensionError):
+                obs.update(*sample)
+        if robot.floating_base:
+            off = Q[1].copy()
+            off[3:7] *= 1.1
+            with pytest.raises(nldob.DimensionError):
+                obs.update(off, V[1], TAU[1])
+        _assert_same(obs.update(list(Q[1]), list(V[1]), list(TAU[1])), expected[1])
+        got = obs.update(Q[2].astype(np.float32), V[2].astype(np.float32), TAU[2].astype(np.float32))
+        assert got.dtype == np.float64 and got.shape == (robot.nv,)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered in dot:RuntimeWarning")  # the squares overflow, as said
+def test_huge_finite_inputs_are_not_mistaken_for_non_finite():
+    """Values whose squares overflow (1e200) are finite: the cheap test defers to the full check, which accepts them."""
+    robot = _robot("ur5")
+    Q, V, TAU = _log(robot, seed=14, samples=3)
+    for obs in _observer_kinds(robot):
+        obs.update(Q[0], V[0], TAU[0])
+        obs.update(Q[1], V[1], np.full(robot.nv, 1e200))  # no error
+
+
+def test_estimate_checks_its_log():
+    """A NaN anywhere in the log raises NonFiniteError naming the row; a bad quaternion names the row too."""
+    robot = _robot("solo12_floating")
+    Q, V, TAU = _log(robot, seed=15, samples=5)
+    for obs in _observer_kinds(robot):
+        bad = V.copy()
+        bad[3, 2] = np.nan
+        with pytest.raises(nldob.NonFiniteError, match=r"V\[3, 2\]"):
+            obs.estimate(Q, bad, TAU)
+        off = Q.copy()
+        off[2, 3:7] *= 1.1
+        with pytest.raises(nldob.DimensionError, match=r"Q\[2\]"):
+            obs.estimate(off, V, TAU)
+
+
+# ------------------------------------------- identities the fast paths rely on
+def test_identities_used_by_the_fast_paths():
+    """The identities the fast paths use, on every robot.
+
+    RNEA of the gravity-free model at (q, 0, v) is D v; v . C is C^T v = D-dot v - C v (D-dot by central
+    differences along v, error ~1e-8); the shifted and the alpha-scaled ABAs solve with D + alpha I.
+    """
+    for key in ROBOTS:
+        robot = _robot(key)
+        model, data = robot.model, robot.model.createData()
+        rng = np.random.default_rng(16)
+        q, v, u = robot.random_configuration(rng), rng.normal(size=robot.nv), rng.normal(size=robot.nv)
+        D = _inertia(model, data, q)
+        inertial = model.copy()
+        inertial.gravity = pin.Motion.Zero()
+        np.testing.assert_allclose(
+            pin.rnea(inertial, inertial.createData(), q, np.zeros(robot.nv), v), D @ v, atol=1e-12
+        )
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, v))
+        h = 1e-6
+        D_dot = (
+            _inertia(model, data, pin.integrate(model, q, h * v))
+            - _inertia(model, data, pin.integrate(model, q, -h * v))
+        ) / (2 * h)
+        scale = np.abs(D_dot @ v).max() + 1.0
+        np.testing.assert_allclose(v.dot(C), D_dot @ v - C @ v, atol=1e-6 * scale)  # finite-difference error
+        nle = np.array(pin.nonLinearEffects(model, data, q, v))
+        alpha = 0.37
+        expected = np.linalg.solve(D + alpha * np.eye(robot.nv), u - nle)
+        obs = nldob.NonlinearDisturbanceObserver(robot, gain=alpha / DT, dt=DT)
+        shifted = pin.aba(obs._shifted, obs._shifted_data, q, v, u)
+        np.testing.assert_allclose(shifted, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
+        scaled, scaled_data = obs._scaled_model(alpha)
+        folded = pin.aba(scaled, scaled_data, q, np.sqrt(alpha) * v, u)
+        np.testing.assert_allclose(folded, alpha * expected, rtol=1e-10, atol=1e-10 * alpha * np.abs(expected).max())

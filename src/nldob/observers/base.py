@@ -15,10 +15,11 @@ previous sample (copied: callers may reuse their buffers).
 Cost. The checks are cheap, not absent: float64 arrays of the right shape
 are accepted after attribute tests and one finiteness test of
 :math:`q\cdot q + \dot q\cdot\dot q + \tau\cdot\tau` (a NaN or infinity
-anywhere makes it non-finite; an overflow of huge finite values falls back to
-the full element-wise check), or, in a subclass's :meth:`Observer._fast_step`,
-of dot products of what it computed and stores. Anything else goes through the
-full checks, which raise the library's error naming the bad entry.
+anywhere makes it non-finite, without a numpy warning; an overflow of huge
+finite values falls back to the full element-wise check). Anything else goes
+through the full checks, which raise the library's error naming the bad entry.
+A subclass may then take a shortcut for the common case
+(:meth:`Observer._fast_step`).
 """
 
 from __future__ import annotations
@@ -108,14 +109,14 @@ class Observer(ABC):
             and _F64 is q.dtype is v.dtype is tau.dtype
             and q.shape == self._q_shape
             and v.shape == tau.shape == self._v_shape
+            and math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau))  # squares: NaN or inf give no numpy warning
         ):
             if dt is None and self._previous is not None:
                 estimate = self._fast_step(q, v, tau)
                 if estimate is not None:
                     return estimate
-            if math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau)):
-                config = self.robot._normalized(q, "q") if self._normalizes else q
-                return self._take(config, v, tau, self.dt if dt is None else _checks.positive("dt", dt))
+            config = self.robot._normalized(q, "q") if self._normalizes else q
+            return self._take(config, v, tau, self.dt if dt is None else _checks.positive("dt", dt))
         config = self.robot.configuration(q)
         velocity = self.robot.velocity(v)
         torque = self.robot.velocity(tau, name="tau")
@@ -191,12 +192,10 @@ class Observer(ABC):
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
         """Optional shortcut for :meth:`update` at the default step, after sample 0.
 
-        ``q``, ``v`` and ``tau`` are float64 arrays of the right shapes whose
-        finiteness is *not* checked yet: an implementation checks whatever it
-        stores or returns (one dot product: NaN and infinity propagate) before
-        changing any state, and returns ``None`` to leave the sample to the
-        fully checked path, which raises the library's error. The default has
-        no shortcut.
+        ``q``, ``v`` and ``tau`` are finite float64 arrays of the right shapes
+        (``q`` not yet normalized). Return the estimate, or ``None`` to leave
+        the sample to :meth:`_take`; raise only before changing any state.
+        The default has no shortcut.
         """
         return None
 

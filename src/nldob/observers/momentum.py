@@ -167,25 +167,18 @@ class MomentumObserver(Observer):
         return self._state + gain * (residual - self._state)
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
-        r""":meth:`_advance` at the default step with the checks folded in.
-
-        ``q`` is tested first (it enters Pinocchio now); ``v`` reaches the
-        estimate through :math:`p = D\dot q` and ``tau`` is stored, so a
-        finiteness test of :math:`\tau\cdot r` covers both before anything is kept.
-        """
-        if self._gain_dt != self.dt or not math.isfinite(q.dot(q)):
+        """:meth:`_advance`, :meth:`_remember` and the output inlined, at the default step."""
+        if self._gain_dt != self.dt:
             return None
         if self._normalizes:
-            q = self.robot._normalized(q, "q")
+            q = self.robot._normalized(q, "q")  # may raise: before any change
         momentum, balance = self._terms(q, v)
         tau_prev = self._previous[2]  # type: ignore[index]
         residual = (momentum - self._momentum) / self._step_vector - tau_prev - self._half * (self._balance + balance)
-        state = self._state + self._filter_gain * (residual - self._state)
-        if not math.isfinite(tau.dot(state)):
-            return None
-        self._momentum, self._balance, self._state = momentum, balance, state
+        self._state = self._state + self._filter_gain * (residual - self._state)
+        self._momentum, self._balance = momentum, balance
         self._previous = (_UNUSED, _UNUSED, tau.copy())
-        return state.copy() if self.limit is None else self._output()
+        return self._state.copy() if self.limit is None else self._output()
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:

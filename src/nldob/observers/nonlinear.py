@@ -148,23 +148,15 @@ class NonlinearDisturbanceObserver(Observer):
         return self._step(q_prev, v_prev, effort_prev, v, dt)
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
-        r"""Backward Euler at the default step: :meth:`_backward_euler` and :meth:`_remember` inlined.
-
-        ``q`` is only stored (D, C, G are frozen at the previous sample); ``v``
-        reaches the estimate through :math:`c\,\Delta\dot q` and ``tau`` the
-        stored effort, so one finiteness test of :math:`q\cdot q + E\cdot\hat d`
-        covers all three before anything is kept.
-        """
+        """Backward Euler at the default step: :meth:`_backward_euler` and :meth:`_remember` inlined."""
         if self._shift_alpha != self._default_alpha:  # another discretization, or the last step had its own dt
             return None
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
+        config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
         y = self._state + self._gain_vector * (v - v_prev)
         d_hat = y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q_prev, v_prev, effort_prev + y)
         friction = self.robot._friction_unchecked(v)
-        effort = tau.copy() if friction is None else tau - friction
-        if not math.isfinite(q.dot(q) + effort.dot(d_hat)):
-            return None
-        self._previous = (self.robot._normalized(q, "q") if self._normalizes else q.copy(), v.copy(), effort)
+        self._previous = (config, v.copy(), tau.copy() if friction is None else tau - friction)
         self._state = d_hat
         return d_hat.copy() if self.limit is None else self._output()
 
