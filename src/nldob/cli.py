@@ -46,6 +46,14 @@ def cmd_gain(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Time the observers against one pinocchio.aba call and a straightforward implementation."""
+    from nldob import bench
+
+    print(bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="nldob", description="External joint torques without a force sensor.")
@@ -66,6 +74,14 @@ def build_parser() -> argparse.ArgumentParser:
     gain.add_argument("--samples", type=int, default=200, help="random configurations (default: %(default)s)")
     gain.add_argument("--floating-base", action="store_true", help="add a free-flyer root joint")
     gain.set_defaults(func=cmd_gain)
+
+    bench = sub.add_parser("bench", help="time every observer per sample against one pinocchio.aba call")
+    bench.add_argument("--quick", action="store_true", help="short loops, few repeats (noisier, seconds)")
+    bench.add_argument(
+        "--robots", nargs="+", metavar="NAME", help="robots of the main table (default: slider ur5 panda talos)"
+    )
+    bench.add_argument("--no-dof-table", action="store_true", help="skip the cost-versus-DoF table")
+    bench.set_defaults(func=cmd_bench)
     return parser
 
 

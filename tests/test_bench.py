@@ -1,0 +1,61 @@
+"""The benchmark code runs (tiny sizes) and the memory properties it reports hold; no wall-clock assertion."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import nldob
+from nldob import bench, cli
+
+
+def test_straightforward_baseline_computes_the_same_estimates():
+    """The baseline being timed is the same observer: its estimates equal the library's (dense vs ABA, 1e-9)."""
+    robot = nldob.load_robot("ur5")
+    Q, V, TAU = bench.sample_log(robot, 30)
+    naive = bench.Straightforward(robot, bench.NDOB_GAIN, 1e-3)
+    expected = np.array([naive.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
+    got = nldob.NonlinearDisturbanceObserver(robot, bench.NDOB_GAIN).estimate(Q, V, TAU)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+def test_bench_robot_reports_every_operation():
+    """One robot at tiny sizes: a positive time for the floor, the baseline and each update and estimate."""
+    result = bench.bench_robot("slider", nldob.load_robot("slider"), samples=5, repeat=1)
+    names = {timing.name for timing in result.timings}
+    assert len(names) == 12 and "ndob backward_euler update" in names and "momentum euler estimate" in names
+    assert result.floor.median > 0 and result.straightforward.median > 0
+    assert all(timing.median >= timing.minimum > 0 for timing in result.timings)
+    assert "x floor" in bench.format_robot_table([result])
+    assert "slider" in bench.format_dof_table([result])
+
+
+def test_updates_do_not_grow_memory():
+    """Traced memory after 3000 more updates differs by less than a few arrays (no per-sample growth)."""
+    robot = nldob.load_robot("panda")
+    Q, V, TAU = bench.sample_log(robot, 50)
+    rows = list(zip(Q, V, TAU, strict=True))
+    for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
+        assert abs(bench.update_growth(obs, rows, 3000)) < 4096  # a handful of state arrays, not 3000 samples
+
+
+def test_estimate_memory_is_linear_in_the_log_length():
+    """Doubling the log at most doubles the traced peak of estimate (plus a small constant), per observer."""
+    robot = nldob.load_robot("panda")
+    Q, V, TAU = bench.sample_log(robot, 4000)
+    for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
+        small, large = (bench.estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in (2000, 4000))
+        assert large <= 2 * small + 65536
+        assert large - small >= 2000 * 8 * robot.nv  # the output itself is part of the peak
+
+
+def test_cli_bench_quick(capsys):
+    """`nldob bench --quick --robots slider --no-dof-table` prints the table and the memory lines."""
+    assert cli.main(["bench", "--quick", "--robots", "slider", "--no-dof-table"]) == 0
+    out = capsys.readouterr().out
+    assert "pinocchio.aba" in out and "ndob backward_euler update" in out and "memory (tracemalloc)" in out
+
+
+def test_cli_bench_unknown_robot(capsys):
+    """An unknown benchmark robot is a library error: one line, exit code 2."""
+    assert cli.main(["bench", "--quick", "--robots", "nosuchrobot"]) == 2
+    assert "nosuchrobot" in capsys.readouterr().err
