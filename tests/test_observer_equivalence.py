@@ -406,3 +406,22 @@ def test_identities_used_by_the_fast_paths():
         scaled, scaled_data = obs._scaled_model(alpha)
         folded = pin.aba(scaled, scaled_data, q, np.sqrt(alpha) * v, u)
         np.testing.assert_allclose(folded, alpha * expected, rtol=1e-10, atol=1e-10 * alpha * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("kind", ["ndob", "momentum"])
+def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
+    """Batches processed in blocks of 7 samples (several boundaries and a partial last block) equal the reference."""
+    monkeypatch.setattr(nonlinear, "BLOCK", 7)
+    monkeypatch.setattr(momentum, "BLOCK", 7)
+    robot = _robot("solo12_floating")
+    Q, V, TAU = _log(robot, seed=17)
+    steps = np.full(len(Q), DT)
+    gain = np.linspace(20.0, 200.0, robot.nv)
+    if kind == "ndob":
+        expected = reference_ndob(robot, 40.0, "backward_euler", Q, V, TAU, steps)
+        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, 40.0, dt=DT)
+    else:
+        expected = reference_momentum(robot, gain, "exact", Q, V, TAU, steps)
+        obs = nldob.MomentumObserver(robot, gain=gain, dt=DT)
+    for n in (len(Q), 15, 8, 2):  # 40 = 5 * 7 + 5; 15 = 2 * 7 + 1; 8 = 7 + 1; 2
+        _assert_same(obs.estimate(Q[:n], V[:n], TAU[:n]), expected[:n])

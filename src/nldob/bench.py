@@ -16,9 +16,12 @@ For each robot, in one process and at the same states, this times per sample:
       (D + \alpha I)(\hat d_k - \hat d_{k-1})
       = \alpha\big(D\,\Delta\dot q/\Delta t + C\dot q + G + F - \tau - \hat d_{k-1}\big).
 
-Each time is taken with :func:`time.perf_counter` over a loop of calls,
-repeated; the table quotes the median over the repeats and the ratio to the
-floor and to the straightforward implementation measured in the same run.
+Each time is taken with :func:`time.perf_counter` over a loop of calls
+through a log of states, repeated round-robin; the tables quote the minimum
+and the median over the repeats, and the ratios of the minima to the floor
+and to the straightforward implementation measured in the same run (on a
+machine shared with other processes, the minimum is the least disturbed
+estimate of the cost).
 Memory is checked with :mod:`tracemalloc`: the traced size must not grow with
 the number of updates, and the peak of ``estimate`` must grow linearly with
 the log length (:func:`memory_report`).
@@ -138,19 +141,26 @@ def sample_log(robot: RobotModel, samples: int, seed: int = 0, dt: float = 1e-3)
     return Q, V, rng.normal(0.0, 1.0, (samples, robot.nv))
 
 
-def per_sample(run: Callable[[], object], samples: int, repeat: int) -> Timing:
-    """Median and minimum over ``repeat`` runs of ``run()`` (which handles ``samples`` samples), per sample."""
-    run()  # warm-up: caches, lazily built models
-    times = []
+def per_sample(runs: Sequence[tuple[str, Callable[[], object]]], samples: int, repeat: int) -> list[Timing]:
+    """Median and minimum per sample of each ``run()`` (each handles ``samples`` samples).
+
+    The runs are timed round-robin, ``repeat`` times each after one warm-up
+    call, so that load from other processes falls on all of them alike; the
+    garbage collector is off while timing.
+    """
+    for _, run in runs:
+        run()  # warm-up: caches, lazily built models and pools
+    times: list[list[float]] = [[] for _ in runs]
     gc.disable()
     try:
         for _ in range(repeat):
-            start = time.perf_counter()
-            run()
-            times.append((time.perf_counter() - start) / samples)
+            for (_, run), spent in zip(runs, times, strict=True):
+                start = time.perf_counter()
+                run()
+                spent.append((time.perf_counter() - start) / samples)
     finally:
         gc.enable()
-    return Timing("", statistics.median(times), min(times))
+    return [Timing(name, statistics.median(spent), min(spent)) for (name, _), spent in zip(runs, times, strict=True)]
 
 
 def _observers(robot: RobotModel, dt: float) -> dict[str, Observer]:
@@ -181,26 +191,24 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
         label: Name shown in the table.
         robot: The robot.
         samples: Length of the log the loops run over (the same states for every timing).
-        repeat: Repeats of each loop; the median and minimum are kept.
+        repeat: Round-robin repeats of every loop; the median and minimum are kept.
         dt: Sample period.
     """
     Q, V, TAU = sample_log(robot, samples, dt=dt)
     rows = list(zip(Q, V, TAU, strict=True))
     model, data = robot.model, robot.model.createData()
     aba = pin.aba
+    naive = Straightforward(robot, NDOB_GAIN, dt)
 
     def floor() -> None:
         for q, v, tau in rows:
             aba(model, data, q, v, tau)
 
-    naive = Straightforward(robot, NDOB_GAIN, dt)
-
     def straightforward() -> None:
         for q, v, tau in rows:
             naive.update(q, v, tau)
 
-    result = RobotBench(label, robot.nv, _named("floor", per_sample(floor, samples, repeat)), Timing("", 0.0, 0.0))
-    result.straightforward = _named("straightforward", per_sample(straightforward, samples, repeat))
+    runs: list[tuple[str, Callable[[], object]]] = [("floor", floor), ("straightforward", straightforward)]
     for name, obs in _observers(robot, dt).items():
 
         def updates(obs: Observer = obs) -> None:
@@ -208,58 +216,55 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
             for q, v, tau in rows:
                 obs.update(q, v, tau)
 
-        result.timings.append(_named(f"{name} update", per_sample(updates, samples, repeat)))
-
         def batch(obs: Observer = obs) -> None:
             obs.estimate(Q, V, TAU)
 
-        result.timings.append(_named(f"{name} estimate", per_sample(batch, samples, repeat)))
-    return result
-
-
-def _named(name: str, timing: Timing) -> Timing:
-    timing.name = name
-    return timing
+        runs += [(f"{name} update", updates), (f"{name} estimate", batch)]
+    floor_timing, straightforward_timing, *timings = per_sample(runs, samples, repeat)
+    return RobotBench(label, robot.nv, floor_timing, straightforward_timing, timings)
 
 
 def format_robot_table(results: Sequence[RobotBench]) -> str:
-    """One block per robot: microseconds per sample and the ratios to the floor and to the straightforward code."""
+    """One block per robot: microseconds per sample and the ratios to the floor and to the straightforward code.
+
+    Ratios are of the minima over the repeats (the runs least disturbed by
+    other processes); the medians are shown beside them.
+    """
     lines = []
     for res in results:
+        floor, naive = res.floor, res.straightforward
         lines.append(
-            f"{res.label} (nv = {res.nv}): floor = pinocchio.aba {res.floor.median * 1e6:.2f} us, "
-            f"straightforward {res.straightforward.median * 1e6:.2f} us "
-            f"({res.straightforward.median / res.floor.median:.1f} x floor)"
+            f"{res.label} (nv = {res.nv}): floor = one pinocchio.aba {floor.minimum * 1e6:.2f} us "
+            f"(median {floor.median * 1e6:.2f}), straightforward {naive.minimum * 1e6:.2f} us "
+            f"(median {naive.median * 1e6:.2f}) = {naive.minimum / floor.minimum:.1f} x floor"
         )
-        lines.append(f"  {'operation':<30} {'us/sample':>10} {'min':>8} {'x floor':>8} {'x straightforward':>18}")
+        lines.append(f"  {'operation':<34} {'min us':>8} {'median':>8} {'x floor':>8} {'straightforward / this':>23}")
         for timing in res.timings:
             lines.append(
-                f"  {timing.name:<30} {timing.median * 1e6:>10.2f} {timing.minimum * 1e6:>8.2f} "
-                f"{timing.median / res.floor.median:>8.2f} {timing.median / res.straightforward.median:>18.3f}"
+                f"  {timing.name:<34} {timing.minimum * 1e6:>8.2f} {timing.median * 1e6:>8.2f} "
+                f"{timing.minimum / res.floor.minimum:>8.2f} {res.straightforward.minimum / timing.minimum:>23.1f}"
             )
         lines.append("")
     return "\n".join(lines)
 
 
 def format_dof_table(results: Sequence[RobotBench]) -> str:
-    """Cost against the number of degrees of freedom (medians, microseconds per sample)."""
-    header = (
-        f"{'robot':<17} {'nv':>3} {'aba':>7} {'ndob upd':>9} {'x':>5} {'ndob est':>9} {'x':>5} "
-        f"{'mom upd':>8} {'x':>5} {'mom est':>8} {'x':>5} {'straightf.':>10} {'x':>5}"
+    """Cost against the number of degrees of freedom (minima, microseconds per sample, and ratio to aba)."""
+    columns = (
+        ("ndob update", "ndob backward_euler update"),
+        ("ndob estimate", "ndob backward_euler estimate"),
+        ("mom. update", "momentum exact update"),
+        ("mom. estimate", "momentum exact estimate"),
     )
-    lines = [header]
+    header = f"{'robot':<16} {'nv':>3} {'aba':>6} " + " ".join(f"{title:>13} {'x':>5}" for title, _ in columns)
+    lines = [header + f" {'straightfwd':>11} {'x':>5}"]
     for res in results:
-        floor = res.floor.median
-        cells = [f"{res.label:<17} {res.nv:>3} {floor * 1e6:>7.2f}"]
-        for name, width in (
-            ("ndob backward_euler update", 9),
-            ("ndob backward_euler estimate", 9),
-            ("momentum exact update", 8),
-            ("momentum exact estimate", 8),
-        ):
-            value = res.get(name).median
-            cells.append(f"{value * 1e6:>{width}.2f} {value / floor:>5.2f}")
-        cells.append(f"{res.straightforward.median * 1e6:>10.2f} {res.straightforward.median / floor:>5.1f}")
+        floor = res.floor.minimum
+        cells = [f"{res.label:<16} {res.nv:>3} {floor * 1e6:>6.2f}"]
+        for _, name in columns:
+            value = res.get(name).minimum
+            cells.append(f"{value * 1e6:>13.2f} {value / floor:>5.2f}")
+        cells.append(f"{res.straightforward.minimum * 1e6:>11.2f} {res.straightforward.minimum / floor:>5.1f}")
         lines.append(" ".join(cells))
     return "\n".join(lines)
 

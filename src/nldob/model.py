@@ -172,7 +172,9 @@ class RobotModel:
         return out
 
     def _normalized_rows(self, Q: Matrix, name: str) -> Matrix:
-        """:meth:`configuration` for every row of a finite (N, nq) array at once (a new array)."""
+        """:meth:`configuration` for every row of a finite (N, nq) array at once (a copy if normalized)."""
+        if not self._unit_blocks:
+            return Q
         out = np.array(Q, dtype=np.float64, order="C")
         for start, size in self._unit_blocks:
             block = out[:, start : start + size]

@@ -215,6 +215,8 @@ class Observer(ABC):
         """Return the estimate at sample k from ``self._previous`` (sample k-1) and sample k."""
 
 
+#: Samples per block of a batch ``estimate``'s temporaries (bounded memory beside the output).
+BLOCK = 1024
 _ndarray = np.ndarray
 _F64 = np.dtype(np.float64)
 

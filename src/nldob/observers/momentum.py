@@ -53,7 +53,7 @@ import scipy.signal
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
 from nldob.model import RobotModel
-from nldob.observers.base import Observer
+from nldob.observers.base import BLOCK, Observer
 from nldob.typing import Matrix, Vector
 
 Discretization = Literal["exact", "backward_euler", "euler"]
@@ -188,7 +188,9 @@ class MomentumObserver(Observer):
         acceleration :math:`\dot q_k`) and :math:`G_k` come from
         ``pinocchio.rneaInParallel`` over the whole log; :math:`C_k^\top \dot q_k`
         needs one ``computeCoriolisMatrix`` per sample (no batched version),
-        reduced to a vector at once so no matrix is kept per sample. The filter
+        reduced to a vector at once so no matrix is kept per sample. The log is
+        processed a block of samples at a time, so the temporaries stay
+        bounded (memory is the output plus a block). The filter
         :math:`r_k = (1-g)\,r_{k-1} + g\,\bar d_k` is ``lfilter([g], [1, g - 1])``
         per distinct gain.
         """
@@ -196,31 +198,50 @@ class MomentumObserver(Observer):
         if not regular or n < 2:
             return super()._run(Q, V, TAU, steps, regular)
         gain = self._filter_for(self.dt)
+        groups = [(value, gain == value) for value in np.unique(gain)]
+        out = np.empty((n, nv))
+        out[0] = self._initial
+        carry = [(1.0 - value) * self._initial[np.newaxis, columns] for value, columns in groups]  # lfilter state
+        momentum, balance = self._momentum, self._balance
+        for a in range(0, n, BLOCK):  # samples a .. b - 1, and the last one of the previous block
+            b = min(a + BLOCK, n)
+            block_momentum, block_balance = self._batch_terms(Q[a:b], V[a:b])
+            if a == 0:
+                momentum, balance = block_momentum[0], block_balance[0]
+            momentum = np.concatenate((momentum[np.newaxis], block_momentum))
+            balance = np.concatenate((balance[np.newaxis], block_balance))
+            first = max(a, 1) - a  # row 0 has no residual
+            residual = (
+                np.diff(momentum[first:], axis=0) / self.dt
+                - TAU[a + first - 1 : b - 1]
+                - 0.5 * (balance[first:-1] + balance[first + 1 :])
+            )
+            for i, (value, columns) in enumerate(groups):
+                out[a + first : b, columns], carry[i] = scipy.signal.lfilter(
+                    [value], [1.0, value - 1.0], residual[:, columns], axis=0, zi=carry[i]
+                )
+            momentum, balance = momentum[-1], balance[-1]
+        self._state = out[-1].copy()
+        self._momentum, self._balance = momentum.copy(), balance.copy()
+        self._previous = self._remember(Q[-1], V[-1], TAU[-1])
+        return self._saturated(out)
+
+    def _batch_terms(self, Q: Matrix, V: Matrix) -> tuple[Matrix, Matrix]:
+        """p_k and beta_k for every row: two batched RNEAs and one Coriolis matrix per sample, (N, nv) each."""
+        n, nv = V.shape
         zero = np.zeros((nv, n), order="F")
         # (nv, N) results; eigenpy returns a 1-D array when nv = 1, hence the reshape
         momentum = pin.rneaInParallel(_THREADS, self._pool(True), Q.T, zero, V.T).T.reshape(n, nv)
-        balance = -pin.rneaInParallel(_THREADS, self._pool(False), Q.T, zero, zero).T.reshape(n, nv)  # -G
-        model, data, matmul, coriolis = self._model, self._data, np.matmul, pin.computeCoriolisMatrix
-        transposed = np.empty_like(balance)
+        balance = pin.rneaInParallel(_THREADS, self._pool(False), Q.T, zero, zero).T.reshape(n, nv)  # G
+        transposed = np.empty((n, nv))
+        model, data, coriolis = self._model, self._data, pin.computeCoriolisMatrix
         for q, v, row in zip(Q, V, transposed, strict=True):
-            matmul(v, coriolis(model, data, q, v), row)
-        balance += transposed
-        del transposed
+            v.dot(coriolis(model, data, q, v), row)  # C^T v into its row
+        np.subtract(transposed, balance, out=balance)
         friction = self.robot._friction_unchecked(V)
         if friction is not None:
             balance -= friction
-        residual = np.diff(momentum, axis=0) / self.dt - TAU[:-1] - 0.5 * (balance[:-1] + balance[1:])
-        out = np.empty((n, nv))
-        out[0] = self._initial
-        for value in np.unique(gain):
-            columns = gain == value
-            out[1:, columns] = scipy.signal.lfilter(
-                [value], [1.0, value - 1.0], residual[:, columns], axis=0, zi=((1.0 - value) * out[:1, columns])
-            )[0]
-        self._state = out[-1].copy()
-        self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-        self._previous = self._remember(Q[-1], V[-1], TAU[-1])
-        return self._saturated(out)
+        return momentum, balance
 
     def _pool(self, inertial: bool) -> pin.ModelPool:
         """A ModelPool of the gravity-free model (``inertial``) or of the model, made once."""

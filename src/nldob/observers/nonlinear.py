@@ -64,7 +64,7 @@ import pinocchio as pin
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
 from nldob.model import RobotModel
-from nldob.observers.base import Observer
+from nldob.observers.base import BLOCK, Observer
 from nldob.typing import Matrix, Vector
 
 Discretization = Literal["backward_euler", "exact", "euler"]
@@ -173,30 +173,39 @@ class NonlinearDisturbanceObserver(Observer):
             x_k = u_k - \alpha (D_{k-1} + \alpha I)^{-1}(u_k - C\dot q_{k-1} - G_{k-1}), \qquad
             \hat d_k = x_k - E_{k-1}, \qquad u_{k+1} = x_k + (E_k - E_{k-1} + W_{k+1}),
 
-        whose terms that do not depend on the estimate are computed for the
-        whole log at once. The factor :math:`\alpha` is folded into the model:
-        with inertias scaled by :math:`1/\alpha`, armature :math:`a/\alpha + 1`,
-        gravity :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA
-        returns :math:`(D/\alpha + I)^{-1}(u - C\dot q - G)`, the subtracted term itself.
+        whose terms that do not depend on the estimate are computed with
+        whole-array numpy operations, a block of samples at a time (so the
+        temporaries stay bounded: memory is the output plus a block). The
+        factor :math:`\alpha` is folded into the model: with inertias scaled
+        by :math:`1/\alpha`, armature :math:`a/\alpha + 1`, gravity
+        :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA returns
+        :math:`(D/\alpha + I)^{-1}(u - C\dot q - G)`, the subtracted term itself.
         """
-        if self.discretization != "backward_euler" or not regular or Q.shape[0] < 2:
+        n = Q.shape[0]
+        if self.discretization != "backward_euler" or not regular or n < 2:
             return super()._run(Q, V, TAU, steps, regular)
         alpha = self.gain * self.dt
         model, data = self._scaled_model(alpha)
-        friction = self.robot._friction_unchecked(V)
-        E = TAU if friction is None else TAU - friction
-        W = self.gain * np.diff(V, axis=0)  # W[k - 1] is W_k
-        R = np.zeros_like(E)
-        R[:-2] = E[1:-1] - E[:-2] + W[1:]  # R[k - 1] is the increment from u_k to u_{k+1}
-        scaled_V = math.sqrt(alpha) * V
-        out = np.empty_like(E)
-        out[0] = self._initial
-        u = E[0] + self._initial + W[0]
+        root = math.sqrt(alpha)
         aba, subtract = pin.aba, np.subtract
-        for q, v, increment, x in zip(Q[:-1], scaled_V[:-1], R[:-1], out[1:], strict=True):
-            subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
-            u = x + increment
-        out[1:] -= E[:-1]
+        out = np.empty_like(V)
+        out[0] = self._initial
+        u = self._initial
+        for a in range(1, n, BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b
+            b = min(a + BLOCK, n)
+            window = slice(a - 1, min(b + 1, n))
+            friction = self.robot._friction_unchecked(V[window])
+            E = TAU[window] if friction is None else TAU[window] - friction  # E[i] is E_{a-1+i}
+            W = self.gain * np.diff(V[window], axis=0)  # W[i] is W_{a+i}
+            if a == 1:
+                u = E[0] + self._initial + W[0]  # u_1
+            m, valid = b - a, min(b, n - 1) - a  # steps, and those with a successor
+            R = np.zeros((m, V.shape[1]))
+            R[:valid] = E[1 : valid + 1] - E[:valid] + W[1 : valid + 1]  # u_{k+1} - x_k
+            for q, v, increment, x in zip(Q[a - 1 : b - 1], root * V[a - 1 : b - 1], R, out[a:b], strict=True):
+                subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
+                u = x + increment
+            out[a:b] -= E[:m]
         self._state = out[-1].copy()
         self._previous = self._remember(Q[-1], V[-1], TAU[-1])
         return self._saturated(out)
