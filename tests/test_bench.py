@@ -39,13 +39,19 @@ def test_updates_do_not_grow_memory():
 
 
 def test_estimate_memory_is_linear_in_the_log_length():
-    """Doubling the log at most doubles the traced peak of estimate (plus a small constant), per observer."""
-    robot = nldob.load_robot("panda")
-    Q, V, TAU = bench.sample_log(robot, 4000)
-    for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
-        small, large = (bench.estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in (2000, 4000))
-        assert large <= 2 * small + 65536
-        assert large - small >= 2000 * 8 * robot.nv  # the output itself is part of the peak
+    """The traced peak of estimate grows per sample by about the output row: nothing larger is kept per sample.
+
+    Between 3000 and 6000 samples (beyond a 1024-sample block) the growth per sample must stay below 1.5
+    output rows (measured 0.7 to 1.1: the block temporaries alive at the peak vary a little) and above half
+    a row (the output is allocated, so a growth near zero would mean the measurement is broken).
+    """
+    for name in ("slider", "panda"):
+        robot = nldob.load_robot(name)
+        Q, V, TAU = bench.sample_log(robot, 6000)
+        row = 8 * robot.nv
+        for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
+            small, large = (bench.estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in (3000, 6000))
+            assert 0.5 * 3000 * row <= large - small <= 1.5 * 3000 * row
 
 
 def test_cli_bench_quick(capsys):

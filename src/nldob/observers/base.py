@@ -152,7 +152,7 @@ class Observer(ABC):
         n = configs.shape[0]
         velocities = _checks.samples("V", V, robot.nv, n)
         torques = _checks.samples("TAU", TAU, robot.nv, n)
-        steps = np.full(n, self.dt) if t is None else _time_steps(t, n)
+        steps = np.broadcast_to(self.dt, (n,)) if t is None else _time_steps(t, n)  # a view: no memory per sample
         if configs.shape[1] != robot.nq:
             configs = robot._from_joint_angle_rows(configs)
         else:
