@@ -408,7 +408,7 @@ def test_identities_used_by_the_fast_paths():
         np.testing.assert_allclose(folded, alpha * expected, rtol=1e-10, atol=1e-10 * alpha * np.abs(expected).max())
 
 
-@pytest.mark.parametrize("kind", ["ndob", "momentum"])
+@pytest.mark.parametrize("kind", [*nonlinear.DISCRETIZATIONS, "momentum"])
 def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
     """Batches processed in blocks of 7 samples (several boundaries and a partial last block) equal the reference."""
     monkeypatch.setattr(nonlinear, "BLOCK", 7)
@@ -416,12 +416,48 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
     robot = _robot("solo12_floating")
     Q, V, TAU = _log(robot, seed=17)
     steps = np.full(len(Q), DT)
-    gain = np.linspace(20.0, 200.0, robot.nv)
-    if kind == "ndob":
-        expected = reference_ndob(robot, 40.0, "backward_euler", Q, V, TAU, steps)
-        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, 40.0, dt=DT)
-    else:
+    if kind == "momentum":
+        gain = np.linspace(20.0, 200.0, robot.nv)
         expected = reference_momentum(robot, gain, "exact", Q, V, TAU, steps)
-        obs = nldob.MomentumObserver(robot, gain=gain, dt=DT)
+        obs: nldob.Observer = nldob.MomentumObserver(robot, gain=gain, dt=DT)
+    else:
+        c = _ndob_gain(robot, kind, Q)
+        expected = reference_ndob(robot, c, kind, Q, V, TAU, steps)
+        obs = nldob.NonlinearDisturbanceObserver(robot, c, dt=DT, discretization=kind)  # type: ignore[arg-type]
     for n in (len(Q), 15, 8, 2):  # 40 = 5 * 7 + 5; 15 = 2 * 7 + 1; 8 = 7 + 1; 2
         _assert_same(obs.estimate(Q[:n], V[:n], TAU[:n]), expected[:n])
+
+
+@pytest.mark.filterwarnings("ignore::nldob.StabilityWarning")
+def test_forward_euler_bound_is_checked_in_estimate_like_in_update():
+    """Forward Euler's bound is checked by estimate as by update.
+
+    A log reaching a configuration where c dt / lambda_min >= 2 raises StabilityError in both; with
+    on_unstable="warn" both warn once, with the same message, and return the same estimates.
+    """
+    robot = _robot("panda")  # lambda_min: 0.0052 at neutral, down to 0.0045 elsewhere
+    Q, V, TAU = _log(robot, seed=18)
+    data = robot.model.createData()
+    rng = np.random.default_rng(19)
+    candidates = [robot.random_configuration(rng) for _ in range(100)]
+    lowest = min(candidates, key=lambda q: np.linalg.eigvalsh(_inertia(robot.model, data, q))[0])
+    Q[20] = lowest  # the log passes through it
+    smallest = np.linalg.eigvalsh(_inertia(robot.model, data, lowest))[0]
+    neutral = np.linalg.eigvalsh(_inertia(robot.model, data, robot.neutral()))[0]
+    assert smallest < neutral
+    gain = (smallest + neutral) / DT  # 2 lambda / dt for a lambda between the two: fine at neutral, not at Q[20]
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization="euler")
+    with pytest.raises(nldob.StabilityError):
+        obs.estimate(Q, V, TAU)
+    obs.reset()
+    with pytest.raises(nldob.StabilityError):
+        for q, v, tau in zip(Q, V, TAU, strict=True):
+            obs.update(q, v, tau)
+    warned = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization="euler", on_unstable="warn")
+    with pytest.warns(nldob.StabilityWarning) as batch:
+        got = warned.estimate(Q, V, TAU)
+    warned.reset()
+    with pytest.warns(nldob.StabilityWarning) as loop:
+        expected = np.array([warned.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
+    assert len(batch) == len(loop) == 1 and str(batch[0].message) == str(loop[0].message)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())

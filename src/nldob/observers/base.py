@@ -29,6 +29,7 @@ from abc import ABC, abstractmethod
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from nldob import _checks
 from nldob.exceptions import DimensionError, InvalidParameterError
@@ -61,6 +62,7 @@ class Observer(ABC):
         self._state = np.zeros(robot.nv)
         self._initial = np.zeros(robot.nv)
         self._previous: tuple[Vector, Vector, Vector] | None = None
+        self._pools: dict[int, pin.ModelPool] = {}  # for batched Pinocchio calls, by id of a model this object owns
         self._q_shape = (robot.nq,)
         self._v_shape = (robot.nv,)
         self._normalizes = bool(robot._unit_blocks)  # quaternions or (cos, sin) pairs to normalize
@@ -170,6 +172,15 @@ class Observer(ABC):
             out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]))
         return out
 
+    def _batched_rnea(self, model: pin.Model, Q: Matrix, V: Matrix, A: Matrix) -> Matrix:
+        """RNEA of ``model`` at every row of (Q, V, A), by ``pinocchio.rneaInParallel`` (ModelPool made once)."""
+        n, nv = V.shape
+        pool = self._pools.get(id(model))
+        if pool is None:
+            pool = self._pools[id(model)] = pin.ModelPool(model, _THREADS)
+        # (nv, N) result; eigenpy returns a 1-D array when nv = 1, hence the reshape
+        return pin.rneaInParallel(_THREADS, pool, Q.T, V.T, A.T).T.reshape(n, nv)
+
     def _saturated(self, estimates: Matrix) -> Matrix:
         """Rows clipped to ``limit`` (in place), as :meth:`_output` does for one estimate."""
         if self.limit is not None:
@@ -215,6 +226,7 @@ class Observer(ABC):
         """Return the estimate at sample k from ``self._previous`` (sample k-1) and sample k."""
 
 
+_THREADS = 1  # threads of pinocchio's batched calls: 2 were measured no faster on a shared 2-core machine
 #: Samples per block of a batch ``estimate``'s temporaries (bounded memory beside the output).
 BLOCK = 1024
 _ndarray = np.ndarray

@@ -108,7 +108,6 @@ class MomentumObserver(Observer):
         self._zero = np.zeros(robot.nv)
         self._half = np.full(robot.nv, 0.5)
         self._step_vector = np.full(robot.nv, self.dt)
-        self._pools: dict[str, pin.ModelPool] = {}
         self._filter_for(self.dt)
 
     def __repr__(self) -> str:
@@ -229,10 +228,9 @@ class MomentumObserver(Observer):
     def _batch_terms(self, Q: Matrix, V: Matrix) -> tuple[Matrix, Matrix]:
         """p_k and beta_k for every row: two batched RNEAs and one Coriolis matrix per sample, (N, nv) each."""
         n, nv = V.shape
-        zero = np.zeros((nv, n), order="F")
-        # (nv, N) results; eigenpy returns a 1-D array when nv = 1, hence the reshape
-        momentum = pin.rneaInParallel(_THREADS, self._pool(True), Q.T, zero, V.T).T.reshape(n, nv)
-        balance = pin.rneaInParallel(_THREADS, self._pool(False), Q.T, zero, zero).T.reshape(n, nv)  # G
+        zero = np.zeros((n, nv))
+        momentum = self._batched_rnea(self._inertial, Q, zero, V)  # D v
+        balance = self._batched_rnea(self._model, Q, zero, zero)  # G
         transposed = np.empty((n, nv))
         model, data, coriolis = self._model, self._data, pin.computeCoriolisMatrix
         for q, v, row in zip(Q, V, transposed, strict=True):
@@ -243,13 +241,4 @@ class MomentumObserver(Observer):
             balance -= friction
         return momentum, balance
 
-    def _pool(self, inertial: bool) -> pin.ModelPool:
-        """A ModelPool of the gravity-free model (``inertial``) or of the model, made once."""
-        key = "inertial" if inertial else "model"
-        if key not in self._pools:
-            self._pools[key] = pin.ModelPool(self._inertial if inertial else self._model, _THREADS)
-        return self._pools[key]
-
-
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep
-_THREADS = 1  # pinocchio's batched calls: measured no faster with 2 threads on a shared 2-core machine

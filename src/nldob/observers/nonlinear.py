@@ -118,7 +118,8 @@ class NonlinearDisturbanceObserver(Observer):
         self._armature = np.array(robot.model.armature, dtype=np.float64)
         self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
         self._alpha_vector = np.zeros(robot.nv)
-        self._batch_alpha = math.nan
+        self._batch_key = (math.nan, math.nan)
+        self._next_input = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
         self._default_alpha = self.gain * self.dt if discretization == "backward_euler" else math.nan
         if discretization == "backward_euler":
             self._shift_to(self._default_alpha)
@@ -162,63 +163,134 @@ class NonlinearDisturbanceObserver(Observer):
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
-        r"""Backward Euler over a regularly sampled log: one ABA per sample and two vector additions.
+        """A regularly sampled log, a block of samples at a time (memory: the output plus a block).
 
-        The step of the module docstring, with :math:`E_j = \tau_j - F(\dot q_j)`,
-        :math:`W_k = c\,(\dot q_k - \dot q_{k-1})` and :math:`u_k = E_{k-1} + \hat d_{k-1} + W_k`
-        (the ABA input), is the linear recursion
-
-        .. math::
-
-            x_k = u_k - \alpha (D_{k-1} + \alpha I)^{-1}(u_k - C\dot q_{k-1} - G_{k-1}), \qquad
-            \hat d_k = x_k - E_{k-1}, \qquad u_{k+1} = x_k + (E_k - E_{k-1} + W_{k+1}),
-
-        whose terms that do not depend on the estimate are computed with
-        whole-array numpy operations, a block of samples at a time (so the
-        temporaries stay bounded: memory is the output plus a block). The
-        factor :math:`\alpha` is folded into the model: with inertias scaled
-        by :math:`1/\alpha`, armature :math:`a/\alpha + 1`, gravity
-        :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA returns
-        :math:`(D/\alpha + I)^{-1}(u - C\dot q - G)`, the subtracted term itself.
+        Backward Euler and forward Euler need one ABA per sample
+        (:meth:`_run_aba`); ``"exact"`` batches CRBA, RNEA and ``eigh`` over
+        each block and leaves one matrix-vector product per sample
+        (:meth:`_run_exact`). Irregular steps go sample by sample.
         """
-        n = Q.shape[0]
-        if self.discretization != "backward_euler" or not regular or n < 2:
+        if not regular or Q.shape[0] < 2:
             return super()._run(Q, V, TAU, steps, regular)
-        alpha = self.gain * self.dt
-        model, data = self._scaled_model(alpha)
-        root = math.sqrt(alpha)
-        aba, subtract = pin.aba, np.subtract
         out = np.empty_like(V)
         out[0] = self._initial
-        u = self._initial
-        for a in range(1, n, BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b
-            b = min(a + BLOCK, n)
-            window = slice(a - 1, min(b + 1, n))
-            friction = self.robot._friction_unchecked(V[window])
-            E = TAU[window] if friction is None else TAU[window] - friction  # E[i] is E_{a-1+i}
-            W = self.gain * np.diff(V[window], axis=0)  # W[i] is W_{a+i}
-            if a == 1:
-                u = E[0] + self._initial + W[0]  # u_1
-            m, valid = b - a, min(b, n - 1) - a  # steps, and those with a successor
-            R = np.zeros((m, V.shape[1]))
-            R[:valid] = E[1 : valid + 1] - E[:valid] + W[1 : valid + 1]  # u_{k+1} - x_k
-            for q, v, increment, x in zip(Q[a - 1 : b - 1], root * V[a - 1 : b - 1], R, out[a:b], strict=True):
-                subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
-                u = x + increment
-            out[a:b] -= E[:m]
+        run = self._run_exact if self.discretization == "exact" else self._run_aba
+        for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b
+            run(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
         self._state = out[-1].copy()
         self._previous = self._remember(Q[-1], V[-1], TAU[-1])
         return self._saturated(out)
 
-    def _scaled_model(self, alpha: float) -> tuple[pin.Model, pin.Data]:
-        """The model whose ABA gives alpha (D + alpha I)^-1 (u - C v - G) at velocity sqrt(alpha) v (cached)."""
-        if self._batch_alpha != alpha:
+    def _block(self, V: Matrix, TAU: Matrix, a: int, b: int) -> tuple[Matrix, Matrix]:
+        """E_j = tau_j - F(v_j) for j = a - 1 .. b and W_k = c (v_k - v_{k-1}) for k = a .. b (clipped to the log)."""
+        window = slice(a - 1, min(b + 1, V.shape[0]))
+        friction = self.robot._friction_unchecked(V[window])
+        effort = TAU[window] if friction is None else TAU[window] - friction
+        return effort, self.gain * np.diff(V[window], axis=0)
+
+    def _run_aba(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
+        r"""Steps ``a .. b-1`` of backward or forward Euler, one ABA per sample and two vector additions.
+
+        With :math:`E_j = \tau_j - F(\dot q_j)`, :math:`W_k = c\,(\dot q_k - \dot q_{k-1})`
+        and the ABA input :math:`u_k`, the steps of the module docstring are the linear recursions
+
+        .. math::
+
+            \text{backward Euler:}\quad & u_k = E_{k-1} + \hat d_{k-1} + W_k, &
+                x_k &= u_k - \alpha (D + \alpha I)^{-1}(u_k - C\dot q - G), &
+                \hat d_k &= x_k - E_{k-1}, \\
+            \text{forward Euler:}\quad & u_k = E_{k-1} + \hat d_{k-1}, &
+                x_k &= u_k - \alpha D^{-1}(u_k - C\dot q - G), &
+                \hat d_k &= x_k - E_{k-1} + W_k,
+
+        (dynamics at sample :math:`k-1`), so :math:`u_{k+1} = x_k + R_k` with
+        :math:`R_k` known in advance. The factor :math:`\alpha` is folded into
+        the model: with inertias scaled by :math:`1/\alpha`, armature
+        :math:`a/\alpha + 1` (backward) or :math:`a/\alpha` (forward), gravity
+        :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA returns
+        the subtracted term itself. Forward Euler's stability bound is checked
+        for the block first, as every update does.
+        """
+        alpha = self.gain * self.dt
+        backward = self.discretization == "backward_euler"
+        if not backward:
+            self._check_euler_block(Q[a - 1 : b - 1], alpha)
+        model, data = self._scaled_model(alpha, shift=1.0 if backward else 0.0)
+        E, W = self._block(V, TAU, a, b)  # E[i] is E_{a-1+i}, W[i] is W_{a+i}
+        n, m = V.shape[0], b - a
+        valid = min(b, n - 1) - a  # steps with a successor
+        R = np.zeros((m, V.shape[1]))
+        if backward:
+            R[:valid] = E[1 : valid + 1] - E[:valid] + W[1 : valid + 1]
+        else:
+            R[:valid] = E[1 : valid + 1] - E[:valid] + W[:valid]
+        u = self._next_input if a > 1 else E[0] + self._initial + (W[0] if backward else 0.0)
+        aba, subtract = pin.aba, np.subtract
+        for q, v, increment, x in zip(Q[a - 1 : b - 1], math.sqrt(alpha) * V[a - 1 : b - 1], R, out[a:b], strict=True):
+            subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
+            u = x + increment
+        self._next_input = u
+        out[a:b] -= E[:m]
+        if not backward:
+            out[a:b] += W[:m]
+
+    def _check_euler_block(self, Q: Matrix, alpha: float) -> None:
+        """The forward-Euler bound at every configuration of ``Q``: one batched Cholesky of D - alpha/2 I.
+
+        ``alpha / lambda_min < 2`` exactly when ``D - alpha/2 I`` is positive
+        definite; only if the Cholesky fails are the eigenvalues computed, by
+        :meth:`_check_euler_bound` (which raises or warns once) at the first
+        configuration that violates the bound.
+        """
+        if self._warned:
+            return
+        D = np.empty((Q.shape[0], self.robot.nv, self.robot.nv))
+        for q, row in zip(Q, D, strict=True):
+            row[...] = self.robot._inertia_unchecked(self._data, q)
+        try:
+            np.linalg.cholesky(D - 0.5 * alpha * np.eye(self.robot.nv))
+        except np.linalg.LinAlgError:
+            smallest = np.linalg.eigvalsh(D)[:, 0]
+            for q, lam in zip(Q, smallest, strict=True):
+                if alpha / lam >= 2.0:
+                    self._check_euler_bound(q, self.dt, where="at the previous sample")
+                    return
+
+    def _run_exact(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
+        r"""Steps ``a .. b-1`` of the exact step with the per-sample terms batched.
+
+        For the block: ``crba`` per sample into a stack, :math:`C\dot q + G` by
+        ``pinocchio.rneaInParallel``, the residuals :math:`\bar d_k`, one
+        batched ``numpy.linalg.eigh`` and the gains
+        :math:`M_j = U (I - e^{-\alpha\Lambda^{-1}}) U^\top`; then per sample
+        :math:`\hat d_k = \hat d_{k-1} + M_{k-1}(\bar d_k - \hat d_{k-1})`.
+        """
+        nv = V.shape[1]
+        E, _ = self._block(V, TAU, a, b)
+        samples = slice(a - 1, b - 1)
+        D = np.empty((b - a, nv, nv))
+        for q, row in zip(Q[samples], D, strict=True):
+            row[...] = self.robot._inertia_unchecked(self._data, q)
+        nle = self._batched_rnea(self._model, Q[samples], V[samples], np.zeros_like(V[samples]))
+        dv = (V[a:b] - V[samples]) / self.dt
+        residual = np.einsum("kij,kj->ki", D, dv) + nle - E[: b - a]
+        eigenvalues, U = np.linalg.eigh(D)
+        gain = -np.expm1(-self.gain * self.dt / eigenvalues)
+        M = np.matmul(U * gain[:, np.newaxis, :], U.transpose(0, 2, 1))
+        d_hat = out[a - 1]
+        for gains, target, x in zip(M, residual, out[a:b], strict=True):
+            np.add(d_hat, gains.dot(target - d_hat), out=x)
+            d_hat = x
+
+    def _scaled_model(self, alpha: float, shift: float = 1.0) -> tuple[pin.Model, pin.Data]:
+        """The model whose ABA gives alpha (D + shift alpha I)^-1 (u - C v - G) at velocity sqrt(alpha) v (cached)."""
+        if self._batch_key != (alpha, shift):
             model = self._model.copy()
             for i in range(1, model.njoints):
                 model.inertias[i] = pin.Inertia.FromDynamicParameters(model.inertias[i].toDynamicParameters() / alpha)
-            model.armature = self._armature / alpha + 1.0
+            model.armature = self._armature / alpha + shift
             model.gravity = pin.Motion(np.array(self._model.gravity.vector) * alpha)
-            self._batch, self._batch_alpha = (model, model.createData()), alpha
+            self._batch, self._batch_key = (model, model.createData()), (alpha, shift)
         return self._batch
 
     # --------------------------------------------------------- the three steps
