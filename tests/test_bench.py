@@ -12,10 +12,12 @@ def test_straightforward_baseline_computes_the_same_estimates():
     """The baseline being timed is the same observer: its estimates equal the library's (dense vs ABA, 1e-9)."""
     robot = nldob.load_robot("ur5")
     Q, V, TAU = bench.sample_log(robot, 30)
-    naive = bench.Straightforward(robot, bench.NDOB_GAIN, 1e-3)
-    expected = np.array([naive.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
+    robot.set_friction(viscous=0.1, coulomb=0.05)
     got = nldob.NonlinearDisturbanceObserver(robot, bench.NDOB_GAIN).estimate(Q, V, TAU)
-    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    for lean in (False, True):
+        naive = bench.Straightforward(robot, bench.NDOB_GAIN, 1e-3, lean=lean)
+        expected = np.array([naive.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
 def test_bench_robot_reports_every_operation():
@@ -23,7 +25,7 @@ def test_bench_robot_reports_every_operation():
     result = bench.bench_robot("slider", nldob.load_robot("slider"), samples=5, repeat=1)
     names = {timing.name for timing in result.timings}
     assert len(names) == 12 and "ndob backward_euler update" in names and "momentum euler estimate" in names
-    assert result.floor.median > 0 and result.straightforward.median > 0
+    assert result.floor.median > 0 and result.straightforward.median > 0 and result.lean.median > 0
     assert all(timing.median >= timing.minimum > 0 for timing in result.timings)
     assert "x floor" in bench.format_robot_table([result])
     assert "slider" in bench.format_dof_table([result])

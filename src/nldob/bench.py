@@ -90,6 +90,7 @@ class RobotBench:
     nv: int
     floor: Timing
     straightforward: Timing
+    lean: Timing
     timings: list[Timing] = field(default_factory=list)
 
     def get(self, name: str) -> Timing:
@@ -102,14 +103,19 @@ class Straightforward:
 
     Same update rule and timing convention as
     ``NonlinearDisturbanceObserver(robot, gain, dt)`` (backward Euler), no
-    input checks: the baseline a user would write.
+    input checks: the baseline a user would write, following the design note
+    (``crba`` fills the upper triangle: symmetrize) and calling
+    ``robot.friction``. With ``lean=True`` it skips the symmetrization (the
+    Python ``crba`` of recent Pinocchio returns the full matrix) and computes
+    the friction inline: a tighter baseline.
     """
 
-    def __init__(self, robot: RobotModel, gain: float, dt: float) -> None:
+    def __init__(self, robot: RobotModel, gain: float, dt: float, lean: bool = False) -> None:
         """Store the robot, the gain and the step."""
-        self.robot, self.gain, self.dt = robot, gain, dt
+        self.robot, self.gain, self.dt, self.lean = robot, gain, dt, lean
         self.model, self.data = robot.model, robot.model.createData()
         self.identity = np.eye(robot.nv)
+        self.viscous, self.coulomb = robot.viscous, robot.coulomb
         self.d_hat = np.zeros(robot.nv)
         self.previous: tuple[Vector, Vector, Vector] | None = None
 
@@ -118,10 +124,14 @@ class Straightforward:
         if self.previous is not None:
             q0, v0, tau0 = self.previous
             D = pin.crba(self.model, self.data, q0)
-            D = np.triu(D) + np.triu(D, 1).T
             C = pin.computeCoriolisMatrix(self.model, self.data, q0, v0)
             G = pin.computeGeneralizedGravity(self.model, self.data, q0)
-            residual = D @ (v - v0) / self.dt + C @ v0 + G + self.robot.friction(v0) - tau0
+            if self.lean:
+                friction = self.viscous * v0 + self.coulomb * np.sign(v0)
+            else:
+                D = np.triu(D) + np.triu(D, 1).T
+                friction = self.robot.friction(v0)
+            residual = D @ (v - v0) / self.dt + C @ v0 + G + friction - tau0
             alpha = self.gain * self.dt
             self.d_hat = self.d_hat + np.linalg.solve(D + alpha * self.identity, alpha * (residual - self.d_hat))
         self.previous = (q.copy(), v.copy(), tau.copy())
@@ -198,7 +208,7 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
     rows = list(zip(Q, V, TAU, strict=True))
     model, data = robot.model, robot.model.createData()
     aba = pin.aba
-    naive = Straightforward(robot, NDOB_GAIN, dt)
+    naive, lean = Straightforward(robot, NDOB_GAIN, dt), Straightforward(robot, NDOB_GAIN, dt, lean=True)
 
     def floor() -> None:
         for q, v, tau in rows:
@@ -208,7 +218,15 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
         for q, v, tau in rows:
             naive.update(q, v, tau)
 
-    runs: list[tuple[str, Callable[[], object]]] = [("floor", floor), ("straightforward", straightforward)]
+    def straightforward_lean() -> None:
+        for q, v, tau in rows:
+            lean.update(q, v, tau)
+
+    runs: list[tuple[str, Callable[[], object]]] = [
+        ("floor", floor),
+        ("straightforward", straightforward),
+        ("straightforward, lean", straightforward_lean),
+    ]
     for name, obs in _observers(robot, dt).items():
 
         def updates(obs: Observer = obs) -> None:
@@ -220,8 +238,8 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
             obs.estimate(Q, V, TAU)
 
         runs += [(f"{name} update", updates), (f"{name} estimate", batch)]
-    floor_timing, straightforward_timing, *timings = per_sample(runs, samples, repeat)
-    return RobotBench(label, robot.nv, floor_timing, straightforward_timing, timings)
+    floor_timing, straightforward_timing, lean_timing, *timings = per_sample(runs, samples, repeat)
+    return RobotBench(label, robot.nv, floor_timing, straightforward_timing, lean_timing, timings)
 
 
 def format_robot_table(results: Sequence[RobotBench]) -> str:
@@ -232,17 +250,22 @@ def format_robot_table(results: Sequence[RobotBench]) -> str:
     """
     lines = []
     for res in results:
-        floor, naive = res.floor, res.straightforward
+        floor, naive, lean = res.floor, res.straightforward, res.lean
         lines.append(
             f"{res.label} (nv = {res.nv}): floor = one pinocchio.aba {floor.minimum * 1e6:.2f} us "
-            f"(median {floor.median * 1e6:.2f}), straightforward {naive.minimum * 1e6:.2f} us "
-            f"(median {naive.median * 1e6:.2f}) = {naive.minimum / floor.minimum:.1f} x floor"
+            f"(median {floor.median * 1e6:.2f}); straightforward {naive.minimum * 1e6:.2f} us "
+            f"(median {naive.median * 1e6:.2f}) = {naive.minimum / floor.minimum:.1f} x floor; "
+            f"lean straightforward {lean.minimum * 1e6:.2f} us = {lean.minimum / floor.minimum:.1f} x floor"
         )
-        lines.append(f"  {'operation':<34} {'min us':>8} {'median':>8} {'x floor':>8} {'straightforward / this':>23}")
+        lines.append(
+            f"  {'operation':<34} {'min us':>8} {'median':>8} {'x floor':>8} "
+            f"{'straightforward / this':>23} {'lean / this':>12}"
+        )
         for timing in res.timings:
             lines.append(
                 f"  {timing.name:<34} {timing.minimum * 1e6:>8.2f} {timing.median * 1e6:>8.2f} "
-                f"{timing.minimum / res.floor.minimum:>8.2f} {res.straightforward.minimum / timing.minimum:>23.1f}"
+                f"{timing.minimum / floor.minimum:>8.2f} {naive.minimum / timing.minimum:>23.1f} "
+                f"{lean.minimum / timing.minimum:>12.1f}"
             )
         lines.append("")
     return "\n".join(lines)
