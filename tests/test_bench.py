@@ -43,9 +43,9 @@ def test_updates_do_not_grow_memory():
 def test_estimate_memory_is_linear_in_the_log_length():
     """The traced peak of estimate grows per sample by about the output row: nothing larger is kept per sample.
 
-    Between 3000 and 6000 samples (beyond a 1024-sample block) the growth per sample must stay below 1.5
-    output rows (measured 0.7 to 1.1: the block temporaries alive at the peak vary a little) and above half
-    a row (the output is allocated, so a growth near zero would mean the measurement is broken).
+    Between 3000 and 6000 samples (beyond a 1024-sample block) the traced peak grows by 0.9 to 1.25 output
+    rows per sample (measured: 1.00 to 1.02; the margin absorbs allocator bookkeeping), so nothing larger
+    than the output is kept per sample.
     """
     for name in ("slider", "panda"):
         robot = nldob.load_robot(name)
@@ -53,7 +53,7 @@ def test_estimate_memory_is_linear_in_the_log_length():
         row = 8 * robot.nv
         for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
             small, large = (bench.estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in (3000, 6000))
-            assert 0.5 * 3000 * row <= large - small <= 1.5 * 3000 * row
+            assert 0.9 * 3000 * row <= large - small <= 1.25 * 3000 * row
 
 
 def test_cli_bench_quick(capsys):

@@ -295,22 +295,24 @@ def format_dof_table(results: Sequence[RobotBench]) -> str:
 # ------------------------------------------------------------------ memory
 @dataclass
 class MemoryReport:
-    """Traced memory of one observer: growth over many updates, and ``estimate`` peaks for two log lengths."""
+    """Traced memory of one observer: left after n1 and n2 updates, and ``estimate`` peaks for two log lengths."""
 
     label: str
-    update_growth_bytes: int
-    updates: int
+    update_growth_bytes: tuple[int, int]
+    updates: tuple[int, int]
     estimate_peaks: tuple[int, int]
     lengths: tuple[int, int]
     output_bytes_per_sample: int
 
     def __str__(self) -> str:
-        """One line: growth per update, the peak ratio and the peak per sample relative to the output."""
+        """One line: memory left after the updates, the estimate peaks and their growth per sample."""
+        (g1, g2), (u1, u2) = self.update_growth_bytes, self.updates
         (p1, p2), (n1, n2) = self.estimate_peaks, self.lengths
+        per_sample = (p2 - p1) / (n2 - n1)
         return (
-            f"{self.label:<28} update: {self.update_growth_bytes:+d} B after {self.updates} updates; "
-            f"estimate peak {p1 / 1e3:.0f} kB at N={n1}, {p2 / 1e3:.0f} kB at N={n2} "
-            f"(ratio {p2 / p1:.2f}, {(p2 - p1) / (n2 - n1) / self.output_bytes_per_sample:.1f} x the output per sample)"
+            f"{self.label:<28} update: {g1:+d} B left after {u1} updates, {g2:+d} B after {u2}; "
+            f"estimate peak {p1 / 1e3:.0f} kB at N={n1}, {p2 / 1e3:.0f} kB at N={n2}: "
+            f"{per_sample:.0f} B per sample = {per_sample / self.output_bytes_per_sample:.2f} x the output row"
         )
 
 
@@ -334,7 +336,8 @@ def update_growth(obs: Observer, rows: Sequence[tuple[Vector, Vector, Vector]], 
 
 
 def estimate_peak(obs: Observer, Q: Matrix, V: Matrix, TAU: Matrix) -> int:
-    """Traced peak bytes of one ``estimate`` call, its result included."""
+    """Traced peak bytes of one ``estimate`` call, its result included (after a warm-up on 3 samples)."""
+    obs.estimate(Q[:3], V[:3], TAU[:3])  # models and pools built once per observer are not per-sample memory
     gc.collect()
     tracemalloc.start()
     try:
@@ -347,9 +350,9 @@ def estimate_peak(obs: Observer, Q: Matrix, V: Matrix, TAU: Matrix) -> int:
 
 
 def memory_report(
-    label: str, robot: RobotModel, lengths: tuple[int, int] = (2000, 4000), updates: int = 2000
+    label: str, robot: RobotModel, lengths: tuple[int, int] = (2000, 4000), updates: tuple[int, int] = (1000, 4000)
 ) -> list[MemoryReport]:
-    """Per-update growth and estimate peaks for the default discretization of both observers."""
+    """Memory left by updates and the estimate peaks, for the default discretization of both observers."""
     Q, V, TAU = sample_log(robot, max(lengths))
     rows = list(zip(Q[:100], V[:100], TAU[:100], strict=True))
     reports = []
@@ -358,14 +361,10 @@ def memory_report(
         ("momentum exact", MomentumObserver(robot, MOMENTUM_GAIN)),
     ):
         peaks = tuple(estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in lengths)
+        growth = tuple(update_growth(obs, rows, count) for count in updates)
         reports.append(
             MemoryReport(
-                f"{label} {name}",
-                update_growth(obs, rows, updates),
-                updates,
-                (peaks[0], peaks[1]),
-                lengths,
-                8 * robot.nv,
+                f"{label} {name}", (growth[0], growth[1]), updates, (peaks[0], peaks[1]), lengths, 8 * robot.nv
             )
         )
     return reports
@@ -411,5 +410,6 @@ def run(robots: Sequence[str] | None = None, quick: bool = False, dof_table: boo
         parts += ["cost per sample against DoF (us; x = ratio to aba)", format_dof_table(dof_results), ""]
     parts.append("memory (tracemalloc)")
     for label, robot in loaded.items():
-        parts += [str(report) for report in memory_report(label, robot, lengths=(500, 1000) if quick else (2000, 4000))]
+        lengths = (1500, 3000) if quick else (3000, 6000)  # beyond one 1024-sample block of estimate
+        parts += [str(report) for report in memory_report(label, robot, lengths=lengths)]
     return "\n".join(parts)
