@@ -16,7 +16,7 @@ from nldob.exceptions import DimensionError, InvalidParameterError, NonFiniteErr
 from nldob.typing import Matrix, Vector
 
 
-def _as_float_array(name: str, value: Any) -> np.ndarray:
+def as_array(name: str, value: Any) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as error:
@@ -26,7 +26,7 @@ def _as_float_array(name: str, value: Any) -> np.ndarray:
 
 def vector(name: str, value: Any, size: int) -> Vector:
     """Return ``value`` as a finite float vector of length ``size``."""
-    array = _as_float_array(name, value)
+    array = as_array(name, value)
     if array.shape != (size,):
         raise DimensionError(f"{name} has shape {array.shape}, expected ({size},)")
     if not np.isfinite(array).all():
@@ -38,7 +38,7 @@ def vector(name: str, value: Any, size: int) -> Vector:
 def samples(name: str, value: Any, width: int | tuple[int, ...], length: int | None = None) -> Matrix:
     """Return ``value`` as a finite ``(N, width)`` array; ``width`` may list the accepted widths."""
     widths = (width,) if isinstance(width, int) else width
-    array = _as_float_array(name, value)
+    array = as_array(name, value)
     expected = " or ".join(f"(N, {w})" for w in widths)
     if array.ndim != 2 or array.shape[1] not in widths:
         raise DimensionError(f"{name} has shape {array.shape}, expected {expected}")
@@ -63,7 +63,7 @@ def positive(name: str, value: Any) -> float:
 
 def positive_vector(name: str, value: Any, size: int) -> Vector:
     """Return a scalar or per-coordinate ``value`` as a vector of ``size`` finite numbers > 0."""
-    array = _as_float_array(name, value)
+    array = as_array(name, value)
     if array.ndim == 0:
         array = np.full(size, float(array))
     if array.shape != (size,):

@@ -142,7 +142,7 @@ class RobotModel:
                 from unit norm.
             NonFiniteError: NaN or infinity in ``q``.
         """
-        array = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+        array = q if isinstance(q, np.ndarray) and q.dtype == np.float64 else _checks.as_array(name, q)
         if array.shape == (self.nq,) and array.dtype == np.float64:
             if not np.isfinite(array).all():
                 _checks.vector(name, array, self.nq)  # raises with the position of the bad entry
@@ -296,7 +296,7 @@ class RobotModel:
         """
         lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
-        span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
+        span_ok = (np.abs(lower) < 1e6) & (np.abs(upper) < 1e6)  # URDFs mark "unbounded" with huge values
         lower = np.where(span_ok, lower, -np.pi)
         upper = np.where(span_ok, upper, np.pi)
         q = lower + (upper - lower) * rng.random(self.nq)

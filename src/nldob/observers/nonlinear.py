@@ -25,7 +25,10 @@ frozen at sample :math:`k-1` (:math:`\alpha = c\,\Delta t`):
 
 - ``"backward_euler"`` (default): :math:`(D + \alpha I)(\hat d_k - \hat d_{k-1}) = \alpha(\bar d_k - \hat d_{k-1})`.
   Error contraction :math:`\lambda/(\lambda + \alpha) < 1` for every gain and step;
-  :math:`\hat d_k \to \bar d_k` as :math:`\alpha/\lambda \to \infty`. Computed with
+  :math:`\hat d_k \to \bar d_k` as :math:`\alpha/\lambda \to \infty`. Its rate
+  along an eigenvector is :math:`\ln(1 + \alpha/\lambda)/\Delta t`, a little
+  below :math:`c/\lambda` (9 % at :math:`\alpha/\lambda = 0.2`, 76 % at 10): use
+  ``"exact"`` where the continuous-time rate matters in the fast directions. Computed with
   one ABA call on a copy of the model whose armature is raised by
   :math:`\alpha` and whose gravity is scaled by :math:`\alpha`, evaluated at
   velocity :math:`\sqrt\alpha\,\dot q_{k-1}`, which returns
