@@ -136,7 +136,13 @@ def continuous_observer_run(robot, gain, external, duration=0.6, samples=600):
     y0 = np.concatenate([np.zeros(nv), np.zeros(nv), np.zeros(nv)])  # v(0) = 0, d_hat(0) = z(0) = 0
     times = np.linspace(0.0, duration, samples + 1)
     solution = solve_ivp(
-        lambda t, y: rates(t, y)[0], (0.0, duration), y0, method="Radau", t_eval=times, rtol=1e-9, atol=1e-11,
+        lambda t, y: rates(t, y)[0],
+        (0.0, duration),
+        y0,
+        method="Radau",
+        t_eval=times,
+        rtol=1e-9,
+        atol=1e-11,
         jac=stiff_part,
     )
     assert solution.success, solution.message
@@ -293,7 +299,9 @@ def test_discrete_momentum_observer_error_under_envelope(robots, closed_loop_log
     K = 2 * math.pi * 3.0
     estimate = nldob.MomentumObserver(robot, K, DT).estimate(log.q, log.v, log.tau)
     p = np.array([robot.inertia(q) @ v for q, v in zip(log.q, log.v)])
-    beta = np.array([robot.coriolis_matrix(q, v).T @ v - robot.gravity(q) - robot.friction(v) for q, v in zip(log.q, log.v)])
+    beta = np.array(
+        [robot.coriolis_matrix(q, v).T @ v - robot.gravity(q) - robot.friction(v) for q, v in zip(log.q, log.v)]
+    )
     w = d - ((p[1:] - p[:-1]) / DT - log.tau[:-1] - 0.5 * (beta[1:] + beta[:-1]))
     e = np.abs(d - estimate)
     envelope = np.exp(-K * log.t)[:, None] * e[0] + np.abs(w).max(axis=0)

@@ -78,7 +78,7 @@ def test_floating_slider_is_rejected_as_degenerate():
 
 def test_unknown_name_lists_where_names_come_from():
     """An unknown robot name raises UnknownRobotError listing the built-in and example-robot-data names."""
-    with pytest.raises(UnknownRobotError, match="'ur55'.*slider.*example-robot-data.*ur5"):
+    with pytest.raises(UnknownRobotError, match=r"'ur55'.*slider.*example-robot-data.*ur5"):
         nldob.load_robot("ur55")
 
 
@@ -199,11 +199,14 @@ def test_d_dot_minus_2c_is_skew_symmetric(robot, rng):
     for _ in range(3):
         q, v = random_state(robot, rng)
         D_dot = (
-            robot.inertia(pin.integrate(robot.model, q, EPS * v)) - robot.inertia(pin.integrate(robot.model, q, -EPS * v))
+            robot.inertia(pin.integrate(robot.model, q, EPS * v))
+            - robot.inertia(pin.integrate(robot.model, q, -EPS * v))
         ) / (2 * EPS)
         N = D_dot - 2.0 * robot.coriolis_matrix(q, v)
         np.testing.assert_allclose(N, -N.T, atol=1e-6 * scale(D_dot))
-        np.testing.assert_allclose(D_dot, robot.coriolis_matrix(q, v) + robot.coriolis_matrix(q, v).T, atol=1e-6 * scale(D_dot))
+        np.testing.assert_allclose(
+            D_dot, robot.coriolis_matrix(q, v) + robot.coriolis_matrix(q, v).T, atol=1e-6 * scale(D_dot)
+        )
 
 
 def test_coriolis_matches_lagrangian_finite_differences(fixed_robot, rng):
@@ -212,8 +215,13 @@ def test_coriolis_matches_lagrangian_finite_differences(fixed_robot, rng):
     for _ in range(3):
         q, v = random_state(robot, rng)
         D_dot_v = (
-            robot.inertia(pin.integrate(robot.model, q, EPS * v)) - robot.inertia(pin.integrate(robot.model, q, -EPS * v))
-        ) @ v / (2 * EPS)
+            (
+                robot.inertia(pin.integrate(robot.model, q, EPS * v))
+                - robot.inertia(pin.integrate(robot.model, q, -EPS * v))
+            )
+            @ v
+            / (2 * EPS)
+        )
         grad = np.empty(robot.nv)
         for i, e in enumerate(np.eye(robot.nv)):
             plus = v @ robot.inertia(pin.integrate(robot.model, q, EPS * e)) @ v

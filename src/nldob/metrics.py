@@ -2,9 +2,9 @@ r"""Error measures between an estimate and the truth.
 
 - RMS error :math:`\sqrt{\tfrac1N\sum_k \lVert \hat d_k - d_k\rVert^2}` per coordinate;
 - peak error :math:`\max_k |\hat d_k - d_k|` per coordinate;
-- lag: the delay :math:`\tau^\star` maximizing the cross-correlation of the
-  estimate with the delayed truth, refined between samples by a parabola
-  through the three correlations around the best integer shift.
+- lag: the delay :math:`\tau^\star` maximizing the correlation coefficient of
+  the estimate with the delayed truth over their overlap, refined between
+  samples by a parabola through the three values around the best integer shift.
 """
 
 from __future__ import annotations
@@ -45,12 +45,13 @@ def lag(estimate: Any, truth: Any, dt: float, max_lag_s: float = 0.1) -> float:
     if shifts < 1 or not y.any() or not x.any():
         return 0.0
     n = x.size
-    scores = np.array(
-        [
-            np.dot(x[s:], y[: n - s]) / (n - s) if s >= 0 else np.dot(x[: n + s], y[-s:]) / (n + s)
-            for s in range(-shifts, shifts + 1)
-        ]
-    )
+
+    def correlation(shift: int) -> float:
+        a, b = (x[shift:], y[: n - shift]) if shift >= 0 else (x[: n + shift], y[-shift:])
+        norm = float(np.linalg.norm(a) * np.linalg.norm(b))
+        return float(np.dot(a, b)) / norm if norm > 0 else 0.0
+
+    scores = np.array([correlation(s) for s in range(-shifts, shifts + 1)])
     best = int(np.argmax(scores))
     offset = 0.0
     if 0 < best < scores.size - 1:

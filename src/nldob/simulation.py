@@ -85,7 +85,7 @@ def simulate(
     length = _checks.positive("duration", duration)
     if not isinstance(substeps, int) or substeps < 1:
         raise InvalidParameterError(f"substeps must be a positive integer, got {substeps!r}")
-    n = int(round(length / step)) + 1
+    n = round(length / step) + 1
     model, data = robot.model, robot.model.createData()
     q = robot.configuration(q0, "q0").copy()
     v = robot.velocity(v0, "v0").copy()
@@ -95,7 +95,7 @@ def simulate(
         effort = tau + _checks.vector("external(t)", external(t), robot.nv) - robot.friction(vs)
         return np.asarray(pin.aba(model, data, qs, vs, effort))
 
-    times = step * np.arange(n)
+    times = step * np.arange(n, dtype=np.float64)
     Q, V = np.empty((n, robot.nq)), np.empty((n, robot.nv))
     TAU, DIST = np.empty((n, robot.nv)), np.empty((n, robot.nv))
     for k in range(n):

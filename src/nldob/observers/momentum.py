@@ -103,7 +103,10 @@ class MomentumObserver(Observer):
     def __repr__(self) -> str:
         """Gain, step and discretization."""
         gain = f"{self.gain[0]:g}" if np.all(self.gain == self.gain[0]) else np.array2string(self.gain)
-        return f"MomentumObserver({self.robot.name!r}, gain={gain}, dt={self.dt:g}, discretization={self.discretization!r})"
+        return (
+            f"MomentumObserver({self.robot.name!r}, gain={gain}, dt={self.dt:g}, "
+            f"discretization={self.discretization!r})"
+        )
 
     def _filter_for(self, dt: float) -> Vector:
         if dt == self._gain_dt:

@@ -74,7 +74,7 @@ DISCRETIZATIONS: tuple[str, ...] = ("backward_euler", "exact", "euler")
 
 
 class NonlinearDisturbanceObserver(Observer):
-    """Nonlinear disturbance observer with :math:`p(\\dot q) = c\\,\\dot q` (Chen et al. 2000).
+    r"""Nonlinear disturbance observer with :math:`p(\dot q) = c\,\dot q` (Chen et al. 2000).
 
     Args:
         robot: The robot model.
@@ -119,7 +119,9 @@ class NonlinearDisturbanceObserver(Observer):
         self._shift_alpha = math.nan
         self._armature = np.array(robot.model.armature, dtype=np.float64)
         self._gravity = np.array(robot.model.gravity.vector, dtype=np.float64)
-        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
+        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
+            discretization
+        ]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
 

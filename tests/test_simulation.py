@@ -1,0 +1,72 @@
+"""The reference simulator against analytic solutions and conservation laws."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import nldob
+from nldob.exceptions import DimensionError, InvalidParameterError
+
+
+def test_slider_matches_the_analytic_first_order_response():
+    """M v' + b v = F from rest: v(t) = F/b (1 − exp(−b t/m)), x = ∫ v; RK4 at 0.1 ms is exact to ~1e-12."""
+    slider = nldob.load_robot("slider")
+    slider.set_friction(coulomb=0.0)
+    m, b, force = 0.416, 1.272, 2.0
+    log = nldob.simulate(slider, lambda t, q, v: np.array([force]), lambda t: np.zeros(1), [0.0], [0.0], 1.0)
+    tau = m / b
+    v = force / b * (1 - np.exp(-log.t / tau))
+    x = force / b * (log.t - tau * (1 - np.exp(-log.t / tau)))
+    np.testing.assert_allclose(log.v[:, 0], v, atol=1e-11)
+    np.testing.assert_allclose(log.q[:, 0], x, atol=1e-11)
+    np.testing.assert_array_equal(log.tau[:, 0], force)
+
+
+@pytest.mark.parametrize(
+    ("source", "floating"), [("ur5", False), ("double_pendulum_continuous", False), ("solo12", True)]
+)
+def test_energy_is_conserved_without_torque_or_friction(source, floating):
+    """With τ = 0, d = 0 and no friction, kinetic + potential energy stays constant (RK4 error ≪ 1e-6 relative)."""
+    import pinocchio as pin
+
+    robot = nldob.load_robot(source, floating_base=floating)
+    robot.set_friction(viscous=0.0, coulomb=0.0)
+    rng = np.random.default_rng(2)
+    q0, v0 = robot.random_configuration(rng), rng.normal(size=robot.nv)
+    zero = np.zeros(robot.nv)
+    log = nldob.simulate(robot, lambda t, q, v: zero, lambda t: zero, q0, v0, 0.3)
+    data = robot.model.createData()
+    energy = [
+        pin.computeKineticEnergy(robot.model, data, q, v) + pin.computePotentialEnergy(robot.model, data, q)
+        for q, v in zip(log.q, log.v)
+    ]
+    scale = max(abs(energy[0]), pin.computeKineticEnergy(robot.model, data, q0, v0))
+    assert np.ptp(energy) < 1e-6 * scale
+    if floating:
+        np.testing.assert_allclose(np.linalg.norm(log.q[:, 3:7], axis=1), 1.0, atol=1e-12)
+
+
+def test_external_torque_is_recorded_and_held_torque_is_sampled():
+    """The log records d(t_k) and τ_k = torque(t_k, q_k, v_k), one row per sample, round(T/dt) + 1 rows."""
+    slider = nldob.load_robot("slider")
+    log = nldob.simulate(slider, lambda t, q, v: np.array([t]), lambda t: np.array([math.cos(t)]), [0.0], [0.0], 0.05)
+    assert log.q.shape == (51, 1)
+    np.testing.assert_allclose(log.tau[:, 0], log.t)
+    np.testing.assert_allclose(log.d[:, 0], np.cos(log.t))
+
+
+def test_bad_callbacks_and_arguments():
+    """Callbacks returning the wrong shape or NaN, and bad steps, raise the library's errors."""
+    slider = nldob.load_robot("slider")
+    zero = lambda t: np.zeros(1)  # noqa: E731
+    with pytest.raises(DimensionError, match="torque"):
+        nldob.simulate(slider, lambda t, q, v: np.zeros(2), zero, [0.0], [0.0], 0.01)
+    with pytest.raises(ValueError, match="external"):
+        nldob.simulate(slider, lambda t, q, v: np.zeros(1), lambda t: np.array([np.nan]), [0.0], [0.0], 0.01)
+    with pytest.raises(InvalidParameterError, match="substeps"):
+        nldob.simulate(slider, lambda t, q, v: np.zeros(1), zero, [0.0], [0.0], 0.01, substeps=0)
+    with pytest.raises(InvalidParameterError, match="duration"):
+        nldob.simulate(slider, lambda t, q, v: np.zeros(1), zero, [0.0], [0.0], -1.0)
