@@ -11,9 +11,13 @@ Example:
 """
 
 from nldob.bandwidth import GainChoice, gain_for_bandwidth, inertia_eigenvalue_range
+from nldob.estimation import Estimate, estimate_log
 from nldob.exceptions import (
     DimensionError,
     InvalidParameterError,
+    LogFileNotFoundError,
+    LogFormatError,
+    LogWarning,
     NldobError,
     NonFiniteError,
     RobotFileError,
@@ -23,16 +27,26 @@ from nldob.exceptions import (
     StabilityWarning,
     UnknownRobotError,
 )
+from nldob.friction_id import FrictionModel, identify_friction, load_friction, save_friction
+from nldob.io import JointLog, read_log, write_estimate, write_log
 from nldob.model import RobotModel, example_robot_names, load_robot
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
+from nldob.plots import plot_estimate
 from nldob.simulation import Trajectory, simulate
+from nldob.wrench import contact_wrench
 
 __version__ = "0.1.0"
 
 __all__ = [
     "DimensionError",
+    "Estimate",
+    "FrictionModel",
     "GainChoice",
     "InvalidParameterError",
+    "JointLog",
+    "LogFileNotFoundError",
+    "LogFormatError",
+    "LogWarning",
     "MomentumObserver",
     "NldobError",
     "NonFiniteError",
@@ -47,9 +61,18 @@ __all__ = [
     "Trajectory",
     "UnknownRobotError",
     "__version__",
+    "contact_wrench",
+    "estimate_log",
     "example_robot_names",
     "gain_for_bandwidth",
+    "identify_friction",
     "inertia_eigenvalue_range",
+    "load_friction",
     "load_robot",
+    "plot_estimate",
+    "read_log",
+    "save_friction",
     "simulate",
+    "write_estimate",
+    "write_log",
 ]

@@ -8,11 +8,18 @@ standard error and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from nldob.exceptions import NldobError
+
+if TYPE_CHECKING:
+    from nldob.io.log import ExtraJoints, JointLog
+    from nldob.model import RobotModel
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -46,6 +53,88 @@ def cmd_gain(args: argparse.Namespace) -> int:
     return 0
 
 
+@contextlib.contextmanager
+def _one_line_warnings(command: str) -> Iterator[None]:
+    """Print library warnings as ``nldob <command>: warning: ...`` lines on standard error."""
+
+    def show(message: Warning | str, category: type[Warning], *args: object, **kwargs: object) -> None:
+        print(f"nldob {command}: warning: {message}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = show
+        yield
+
+
+def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
+    """Load ``--robot`` and read the log aligned to it; print the log's notes."""
+    from nldob.io import read_log
+    from nldob.model import load_robot
+
+    robot = load_robot(args.robot)
+    extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
+    log = read_log(args.log, robot, topic=args.topic, extra_joints=extra)
+    for note in log.notes:
+        print(f"note: {note}", file=sys.stderr)
+    return robot, log
+
+
+def cmd_estimate(args: argparse.Namespace) -> int:
+    """Estimate external joint torques (and the tool wrench) over a recorded log; write CSV or NPZ."""
+    from nldob.estimation import estimate_log
+    from nldob.io.writers import atomic_path, output_format, write_estimate
+    from nldob.progress import ProgressBar
+
+    output_format(args.out)  # a bad extension fails before the long part
+    with _one_line_warnings("estimate"), contextlib.ExitStack() as outputs:
+        try:
+            # temporary files next to the outputs, renamed only when everything succeeded
+            out = outputs.enter_context(atomic_path(args.out))
+            plot = outputs.enter_context(atomic_path(args.plot)) if args.plot else None
+            robot, log = _read_log_for(args)
+            bar = ProgressBar("estimate")
+            try:
+                result = estimate_log(
+                    log, robot, args.gain, args.observer, args.discretization, args.friction, args.frame, progress=bar
+                )
+            finally:
+                bar.close()
+            if plot is not None:
+                from nldob.plots import plot_estimate
+
+                plot_estimate(result, plot, title=f"{robot.name}: {Path(args.log).name}")
+            write_estimate(out, result)
+        except OSError as error:
+            print(f"nldob estimate: error: {error}", file=sys.stderr)
+            return 2
+    peak = abs(result.external_effort).max(axis=0)
+    print(f"{len(result.t)} samples, {result.t[-1] - result.t[0]:.3f} s; peak |external effort| per joint:")
+    for name, value in zip(result.joint_names, peak, strict=True):
+        print(f"  {name}: {value:.4g}")
+    if result.wrench is not None:
+        force = abs(result.wrench[:, :3]).max()
+        print(f"  peak |force component| at {result.frame}: {force:.4g} N")
+    print(f"estimate written to {args.out}" + (f", plot to {args.plot}" if args.plot else ""))
+    return 0
+
+
+def cmd_identify_friction(args: argparse.Namespace) -> int:
+    """Fit viscous, Coulomb and offset friction per joint on a contact-free log; write YAML."""
+    from nldob.friction_id import identify_friction, save_friction
+
+    with _one_line_warnings("identify-friction"):
+        try:
+            robot, log = _read_log_for(args)
+            friction = identify_friction(log, robot, cutoff_hz=args.cutoff, min_speed=args.min_speed)
+            save_friction(args.out, friction)
+        except OSError as error:
+            print(f"nldob identify-friction: error: {error}", file=sys.stderr)
+            return 2
+    print(friction.table())
+    print(f"friction written to {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="nldob", description="External joint torques without a force sensor.")
@@ -66,7 +155,37 @@ def build_parser() -> argparse.ArgumentParser:
     gain.add_argument("--samples", type=int, default=200, help="random configurations (default: %(default)s)")
     gain.add_argument("--floating-base", action="store_true", help="add a free-flyer root joint")
     gain.set_defaults(func=cmd_gain)
+
+    estimate = sub.add_parser("estimate", help="external joint torques (and tool wrench) from a recorded joint log")
+    _log_arguments(estimate)
+    estimate.add_argument("--gain", type=float, required=True, help="observer gain (NDOB c, or momentum K in 1/s)")
+    estimate.add_argument("--observer", choices=["ndob", "momentum"], default="ndob", help="(default: %(default)s)")
+    estimate.add_argument(
+        "--discretization",
+        choices=["backward_euler", "exact", "euler"],
+        default=None,
+        help="(default: backward_euler for ndob, exact for momentum)",
+    )
+    estimate.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
+    estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
+    estimate.add_argument("--plot", default=None, help="save a PNG of the estimates against time")
+    estimate.add_argument("-o", "--out", required=True, help="output .csv or .npz")
+    estimate.set_defaults(func=cmd_estimate)
+
+    identify = sub.add_parser("identify-friction", help="fit joint friction on a contact-free log (YAML)")
+    _log_arguments(identify)
+    identify.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off [Hz] (default: %(default)s)")
+    identify.add_argument("--min-speed", type=float, default=0.05, help="slowest sample used (default: %(default)s)")
+    identify.add_argument("-o", "--out", required=True, help="output friction .yaml")
+    identify.set_defaults(func=cmd_identify_friction)
     return parser
+
+
+def _log_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("log", help="joint log: .csv, .npz, .bag, .db3, .mcap or a ROS 2 bag directory")
+    parser.add_argument("--robot", required=True, help="URDF path, 'slider' or an example-robot-data name")
+    parser.add_argument("--topic", default="/joint_states", help="JointState topic of a bag (default: %(default)s)")
+    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -36,6 +36,14 @@ class RobotFileNotFoundError(RobotFileError, FileNotFoundError):
     """A robot description file does not exist."""
 
 
+class LogFormatError(NldobError, ValueError):
+    """A joint log (or a file read with it, such as a friction YAML) is malformed or does not fit the robot."""
+
+
+class LogFileNotFoundError(LogFormatError, FileNotFoundError):
+    """A log or friction file does not exist."""
+
+
 class StabilityError(NldobError, RuntimeError):
     """A discretization is used outside its stability bound."""
 
@@ -46,3 +54,7 @@ class StabilityWarning(UserWarning):
 
 class SingularityWarning(UserWarning):
     """A Jacobian is close to singular, so a Cartesian estimate is ill-conditioned."""
+
+
+class LogWarning(UserWarning):
+    """A joint log is usable but not ideal: a gap in time, differentiated velocities, a position outside the limits."""

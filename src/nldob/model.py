@@ -237,6 +237,12 @@ class RobotModel:
             effort = effort + _checks.vector("d", d, self.nv)
         return np.array(pin.aba(self.model, self.data, self.configuration(q), self.velocity(v), effort))
 
+    def contact_wrench(self, q: Any, d_hat: Any, frame: str, **damping: float) -> Vector | Matrix:
+        """Force and torque at ``frame`` explaining the joint estimate ``d_hat``; see :func:`nldob.wrench.contact_wrench`."""
+        from nldob.wrench import contact_wrench  # nldob.wrench imports this module
+
+        return contact_wrench(self, q, d_hat, frame, **damping)
+
     # --------------------------------------------------------------- friction
     @property
     def viscous(self) -> Vector:

@@ -1,0 +1,298 @@
+r"""Joint friction identified from a contact-free log, and its YAML file.
+
+Without contact (:math:`d = 0`) the manipulator equation leaves the friction
+as the residual of the rigid-body model,
+
+.. math::
+
+    r_j(t) = \tau_j - \big(D(q)\,\ddot q + C(q,\dot q)\,\dot q + G(q)\big)_j
+           = b_j\,\dot q_j + f_{c,j}\,\operatorname{sgn}(\dot q_j) + o_j ,
+
+with the rigid-body part from Pinocchio's RNEA (``pinocchio.rnea``, which
+has no friction) and, per joint, a viscous coefficient :math:`b_j \ge 0`, a
+Coulomb level :math:`f_{c,j} \ge 0` and an offset :math:`o_j` (a torque-sensor
+or current bias; it also absorbs a constant model error). The three are found
+by bounded linear least squares (``scipy.optimize.lsq_linear``) on the
+samples where the joint moves faster than ``min_speed`` (near zero speed the
+sign is ill-defined and stiction is not this model).
+
+The acceleration is a filtered derivative: velocity and torque are passed
+through the same zero-phase Butterworth low-pass (``scipy.signal.butter``,
+order 4, ``sosfiltfilt``; the same filter on both sides of the equation, as
+in Gautier's parallel filtering) and :math:`\ddot q` is ``numpy.gradient`` of
+the filtered velocity over the real time steps. The default cut-off, 10 Hz,
+is above the content of identification trajectories (a few Hz, e.g. the
+Fourier-series excitations of Swevers et al. 1997 with fundamentals of
+0.1-0.2 Hz) and below where encoder-differentiation noise dominates.
+``1 / cutoff`` seconds at both ends of the log are left out of the fit
+(filter start-up).
+
+Fit quality per joint: :math:`R^2 = 1 - \sum (r - \hat r)^2 / \sum (r - \bar r)^2`
+and the RMS of :math:`r - \hat r`.
+
+The YAML file (PyYAML) lists, per joint, ``viscous`` [N m s/rad or N s/m],
+``coulomb`` [N m or N], ``offset`` and the fit quality; it is read back by
+:func:`load_friction`, whose :meth:`FrictionModel.apply` sets the robot's
+friction (:meth:`nldob.RobotModel.set_friction`) and whose
+:meth:`FrictionModel.offsets` are subtracted from the logged effort.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+import yaml
+from scipy.optimize import lsq_linear
+from scipy.signal import butter, sosfiltfilt
+
+from nldob import _checks
+from nldob.exceptions import InvalidParameterError, LogFileNotFoundError, LogFormatError, LogWarning
+from nldob.io.log import JointLog, check_aligned
+from nldob.io.writers import atomic_path
+from nldob.model import RobotModel
+from nldob.typing import Matrix, Vector
+
+#: Low-pass cut-off applied to velocity and torque before differentiating [Hz].
+DEFAULT_CUTOFF_HZ = 10.0
+#: Samples slower than this are left out of the fit [rad/s or m/s].
+DEFAULT_MIN_SPEED = 0.05
+#: A joint needs this many moving samples in each direction to separate Coulomb friction from the offset.
+MIN_SAMPLES_PER_DIRECTION = 20
+MODEL_TEXT = "viscous * v + coulomb * sign(v) + offset"
+
+
+@dataclass(frozen=True)
+class FrictionModel:
+    r"""Per-joint friction :math:`F_j(v) = b_j v + f_{c,j}\,\mathrm{sgn}(v) + o_j`.
+
+    Attributes:
+        joint_names: The joints described (a subset of a robot's ``dof_names``).
+        viscous: :math:`b_j` per joint.
+        coulomb: :math:`f_{c,j}` per joint.
+        offset: :math:`o_j` per joint.
+        r2: Coefficient of determination of each joint's fit (``nan`` if not fitted).
+        rms: RMS of each joint's fit residual (``nan`` if not fitted).
+        samples: Samples used in each joint's fit (0 if not fitted).
+        robot: Name of the robot the model belongs to.
+        notes: What the identification left out, and why.
+    """
+
+    joint_names: tuple[str, ...]
+    viscous: Vector
+    coulomb: Vector
+    offset: Vector
+    r2: Vector
+    rms: Vector
+    samples: tuple[int, ...]
+    robot: str = ""
+    notes: tuple[str, ...] = field(default=())
+
+    def apply(self, robot: RobotModel) -> None:
+        """Set ``robot``'s viscous and Coulomb friction for the joints of this model (others keep theirs)."""
+        self._check_joints(robot)
+        robot.set_friction(
+            viscous=dict(zip(self.joint_names, self.viscous.tolist(), strict=True)),
+            coulomb=dict(zip(self.joint_names, self.coulomb.tolist(), strict=True)),
+        )
+
+    def offsets(self, robot: RobotModel) -> Vector:
+        """The offsets in ``robot``'s order (nv,), zero for joints not in this model."""
+        self._check_joints(robot)
+        out = np.zeros(robot.nv)
+        for name, value in zip(self.joint_names, self.offset, strict=True):
+            out[robot.dof_names.index(name)] = value
+        return out
+
+    def table(self) -> str:
+        """A plain-text table of the coefficients and the fit quality."""
+        width = max([5, *(len(name) for name in self.joint_names)])
+        lines = [
+            f"{'joint':<{width}}  {'viscous':>10}  {'coulomb':>10}  {'offset':>10}  {'R^2':>7}  {'RMS':>9}  samples"
+        ]
+        for k, name in enumerate(self.joint_names):
+            lines.append(
+                f"{name:<{width}}  {self.viscous[k]:>10.4g}  {self.coulomb[k]:>10.4g}  {self.offset[k]:>10.4g}  "
+                f"{self.r2[k]:>7.4f}  {self.rms[k]:>9.3g}  {self.samples[k]}"
+            )
+        return "\n".join(lines)
+
+    def _check_joints(self, robot: RobotModel) -> None:
+        unknown = [name for name in self.joint_names if name not in robot.dof_names]
+        if unknown:
+            raise LogFormatError(
+                f"the friction model{f' of {self.robot}' if self.robot else ''} names joint {unknown[0]!r}, "
+                f"which {robot.name} does not have ({', '.join(robot.dof_names)})"
+            )
+
+
+def identify_friction(
+    log: JointLog,
+    robot: RobotModel,
+    cutoff_hz: float = DEFAULT_CUTOFF_HZ,
+    min_speed: float = DEFAULT_MIN_SPEED,
+) -> FrictionModel:
+    """Fit viscous, Coulomb and offset terms per joint on a contact-free log.
+
+    Args:
+        log: A log aligned to the robot (:func:`nldob.read_log` with the robot).
+        robot: The robot; its own friction is ignored (the fit is the total friction).
+        cutoff_hz: Low-pass cut-off for velocity and torque (see the module docstring).
+        min_speed: Samples with ``|v_j|`` below this are not used for joint j.
+
+    Returns:
+        The friction of every joint that moved enough both ways; joints that
+        did not are left out (a :class:`~nldob.exceptions.LogWarning` and a note say so).
+
+    Raises:
+        LogFormatError: The log's joints are not the robot's, or no joint moved enough.
+        InvalidParameterError: A cut-off at or above the Nyquist frequency, or a bad ``min_speed``.
+    """
+    check_aligned(log, robot.dof_names, robot.name)
+    cutoff = _checks.positive("cutoff_hz", cutoff_hz)
+    speed = _checks.positive("min_speed", min_speed)
+    step = float(np.median(log.steps)) if len(log) > 1 else math.nan
+    if not len(log) > 30 or not math.isfinite(step):
+        raise LogFormatError(f"{log.source} has {len(log)} samples; a friction fit needs a longer log")
+    nyquist = 0.5 / step
+    if cutoff >= nyquist:
+        raise InvalidParameterError(
+            f"cutoff_hz = {cutoff:g} must be below the Nyquist frequency {nyquist:g} Hz of the log"
+        )
+    sos = butter(4, cutoff, fs=1.0 / step, output="sos")
+    velocity = sosfiltfilt(sos, log.velocity, axis=0)
+    effort = sosfiltfilt(sos, log.effort, axis=0)
+    acceleration = np.gradient(velocity, log.t, axis=0)
+    residual = effort - _rigid_body_torque(robot, log.position, velocity, acceleration)
+    keep = (log.t >= log.t[0] + 1.0 / cutoff) & (log.t <= log.t[-1] - 1.0 / cutoff)
+    return _fit(log, robot, velocity, residual, keep, speed)
+
+
+def _rigid_body_torque(robot: RobotModel, angles: Matrix, v: Matrix, a: Matrix) -> Matrix:
+    data = robot.model.createData()
+    return np.array(
+        [pin.rnea(robot.model, data, robot.from_joint_angles(angles[k]), v[k], a[k]) for k in range(len(v))]
+    )
+
+
+def _fit(
+    log: JointLog, robot: RobotModel, velocity: Matrix, residual: Matrix, keep: np.ndarray, speed: float
+) -> FrictionModel:
+    names: list[str] = []
+    rows: list[tuple[float, float, float, float, float, int]] = []
+    notes: list[str] = []
+    for j, name in enumerate(robot.dof_names):
+        v = velocity[:, j]
+        use = keep & (np.abs(v) >= speed)
+        forward, backward = int((use & (v > 0)).sum()), int((use & (v < 0)).sum())
+        if min(forward, backward) < MIN_SAMPLES_PER_DIRECTION:
+            notes.append(
+                f"{name}: not fitted, {forward} samples moving forward and {backward} backward faster than "
+                f"{speed:g} (needs {MIN_SAMPLES_PER_DIRECTION} each way to tell Coulomb friction from the offset)"
+            )
+            continue
+        A = np.column_stack([v[use], np.sign(v[use]), np.ones(int(use.sum()))])
+        r = residual[use, j]
+        solution = lsq_linear(A, r, bounds=([0.0, 0.0, -np.inf], [np.inf, np.inf, np.inf]))
+        error = r - A @ solution.x
+        total = float(np.sum((r - r.mean()) ** 2))
+        r2 = 1.0 - float(np.sum(error**2)) / total if total > 0 else 1.0
+        names.append(name)
+        b, fc, o = (float(x) for x in solution.x)
+        rows.append((b, fc, o, r2, float(np.sqrt(np.mean(error**2))), int(use.sum())))
+    if not rows:
+        raise LogFormatError(
+            f"{log.source}: no joint of {robot.name} moved enough to identify friction; " + "; ".join(notes)
+        )
+    for note in notes:
+        warnings.warn(f"{log.source}: {note}", LogWarning, stacklevel=3)
+    table = np.array([row[:5] for row in rows])
+    return FrictionModel(
+        joint_names=tuple(names),
+        viscous=table[:, 0],
+        coulomb=table[:, 1],
+        offset=table[:, 2],
+        r2=table[:, 3],
+        rms=table[:, 4],
+        samples=tuple(row[5] for row in rows),
+        robot=robot.name,
+        notes=tuple(notes),
+    )
+
+
+def save_friction(path: str | os.PathLike[str], friction: FrictionModel) -> Path:
+    """Write ``friction`` as YAML (atomically); returns the path."""
+    joints: dict[str, Any] = {}
+    for k, name in enumerate(friction.joint_names):
+        entry: dict[str, Any] = {
+            "viscous": float(friction.viscous[k]),
+            "coulomb": float(friction.coulomb[k]),
+            "offset": float(friction.offset[k]),
+        }
+        if math.isfinite(friction.r2[k]):
+            entry.update(r2=float(friction.r2[k]), rms=float(friction.rms[k]), samples=int(friction.samples[k]))
+        joints[name] = entry
+    document = {"robot": friction.robot, "model": MODEL_TEXT, "joints": joints}
+    if friction.notes:
+        document["notes"] = list(friction.notes)
+    header = f"# nldob friction model: per joint, F(v) = {MODEL_TEXT} (SI units; rms in N m or N)\n"
+    with atomic_path(path) as temporary:
+        temporary.write_text(header + yaml.safe_dump(document, sort_keys=False), encoding="utf-8")
+    return Path(path)
+
+
+def load_friction(path: str | os.PathLike[str]) -> FrictionModel:
+    """Read a friction YAML written by :func:`save_friction` (or by hand: ``viscous`` and ``coulomb`` per joint).
+
+    Raises:
+        LogFileNotFoundError: No such file.
+        LogFormatError: Not YAML, or a joint entry without numbers ``viscous`` / ``coulomb`` >= 0.
+    """
+    file = Path(path)
+    try:
+        document = yaml.safe_load(file.read_text(encoding="utf-8"))
+    except FileNotFoundError as error:
+        raise LogFileNotFoundError(f"friction file not found: {file}") from error
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise LogFormatError(f"cannot read friction file {file.name}: {' '.join(str(error).split())}") from error
+    joints = document.get("joints") if isinstance(document, dict) else None
+    if not isinstance(joints, dict) or not joints:
+        raise LogFormatError(f"{file.name}: expected a mapping 'joints:' from joint name to viscous/coulomb/offset")
+    values: dict[str, list[float]] = {key: [] for key in ("viscous", "coulomb", "offset", "r2", "rms")}
+    samples = []
+    for name, entry in joints.items():
+        if not isinstance(entry, dict):
+            raise LogFormatError(f"{file.name}: joints.{name} must be a mapping with viscous and coulomb")
+        for key in values:
+            required = key in ("viscous", "coulomb")
+            default = 0.0 if key == "offset" else math.nan
+            values[key].append(_number(file.name, name, key, entry.get(key), required, default))
+        samples.append(int(entry.get("samples", 0) or 0))
+    return FrictionModel(
+        joint_names=tuple(str(name) for name in joints),
+        viscous=np.array(values["viscous"]),
+        coulomb=np.array(values["coulomb"]),
+        offset=np.array(values["offset"]),
+        r2=np.array(values["r2"]),
+        rms=np.array(values["rms"]),
+        samples=tuple(samples),
+        robot=str(document.get("robot", "") or ""),
+    )
+
+
+def _number(source: str, joint: str, key: str, value: Any, required: bool, default: float) -> float:
+    if value is None:
+        if required:
+            raise LogFormatError(f"{source}: joints.{joint} has no {key!r}")
+        return default
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise LogFormatError(f"{source}: joints.{joint}.{key} is {value!r}, expected a finite number")
+    if key in ("viscous", "coulomb") and value < 0:
+        raise LogFormatError(f"{source}: joints.{joint}.{key} is {value!r}; friction coefficients must be >= 0")
+    return float(value)

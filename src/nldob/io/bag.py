@@ -1,0 +1,205 @@
+"""Joint logs from ROS bags, read without a ROS install (the ``rosbags`` package).
+
+ROS 1 ``.bag`` files and ROS 2 bags (a directory with ``metadata.yaml``, or a
+bare ``.db3`` / ``.mcap`` storage file) are opened with
+``rosbags.highlevel.AnyReader``; messages of a ``sensor_msgs/JointState``
+topic are deserialized with the bag's own message definitions, or with the
+ROS 2 Humble typestore for bags that carry none.
+
+Joints are mapped by name. A message may carry only some joints (arm and
+gripper published separately) or joints the robot does not have: messages
+with the same stamp form one sample, and a joint absent from a sample keeps
+its last value (zero-order hold); samples before every joint of the robot has
+been seen are dropped. Both are said in the log's notes. Times are the header
+stamps, or the bag's receive times when some stamps are zero, measured from
+the first sample (integer nanoseconds, so no float64 precision is lost on
+epoch times).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.log import ExtraJoints, JointLog, check_values, differentiate, differentiation_note, select_joints
+
+DEFAULT_TOPIC = "/joint_states"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+BAG_SUFFIXES: tuple[str, ...] = (".bag", ".db3", ".mcap")
+
+
+def is_bag(path: str | Path) -> bool:
+    """Whether ``path`` names a ROS bag: a ``.bag``/``.db3``/``.mcap`` file or a ROS 2 bag directory."""
+    path = Path(path)
+    return path.suffix.lower() in BAG_SUFFIXES or (path.is_dir() and (path / "metadata.yaml").is_file())
+
+
+def read_bag(
+    path: str | Path,
+    joints: Sequence[str] | None = None,
+    robot_name: str = "the robot",
+    extra_joints: ExtraJoints = "ignore",
+    topic: str = DEFAULT_TOPIC,
+) -> JointLog:
+    """Read the ``sensor_msgs/JointState`` messages of ``topic`` from a ROS 1 or ROS 2 bag.
+
+    Args:
+        path: The bag (``.bag``, ``.db3``, ``.mcap`` or a ROS 2 bag directory).
+        joints: The robot's joint names (``None``: every joint in the bag).
+        robot_name: For messages.
+        extra_joints: ``"ignore"`` (default: grippers and other devices often
+            share the topic) or ``"error"``.
+        topic: The JointState topic.
+
+    Returns:
+        The log, one row per distinct stamp, columns in the order of ``joints``.
+
+    Raises:
+        LogFileNotFoundError: No such bag.
+        LogFormatError: Unreadable bag, no such topic, another message type,
+            inconsistent messages, joints that do not fit, NaN, time going back.
+    """
+    path = Path(path)
+    source = path.name
+    if not path.exists():
+        raise LogFileNotFoundError(f"bag not found: {path}")
+    messages = _messages(path, topic)
+    if not messages:
+        raise LogFormatError(f"{source}: topic {topic} has no messages")
+    seen: list[str] = []
+    for message in messages:
+        seen += [name for name in message["name"] if name not in seen]
+    indices, notes = select_joints(seen, joints, source, robot_name, extra_joints, what="JointState entry")
+    wanted = [seen[i] for i in indices]
+    rows, first_message, held, dropped = _samples(messages, wanted)
+    if not rows:
+        raise LogFormatError(f"{source}: no message of {topic} carries a joint of {robot_name} ({', '.join(wanted)})")
+    stamps = np.array([row[0] for row in rows], dtype=np.int64)
+    t = (stamps - stamps[0]).astype(np.float64) * 1e-9
+    position, velocity, effort = (np.array([row[k] for row in rows]) for k in (1, 2, 3))
+    stamp_kind = "header stamps" if all(message["stamp"] > 0 for message in messages) else "bag receive times"
+    notes.append(f"t from the {stamp_kind} of {topic}, 0 at {stamps[0] * 1e-9:.9f} s")
+    if dropped:
+        notes.append(f"dropped {dropped} message(s) before every joint of {robot_name} had been seen")
+    if held:
+        notes.append(f"{held} sample(s) hold joints from earlier messages (messages with a subset of the joints)")
+
+    def row_label(k: int) -> str:
+        return f"message {first_message[k]} of {topic} (t = {t[k]:.6f} s)"
+
+    def column_label(field: str, j: int) -> str:
+        return f"{field} of joint {wanted[j]!r}"
+
+    no_velocity = [j for j in range(len(wanted)) if np.isnan(velocity[:, j]).all()]
+    measured = [j for j in range(len(wanted)) if j not in no_velocity]
+    check_values(
+        source,
+        t,
+        {"position": position, "velocity": velocity[:, measured], "effort": effort},
+        row_label,
+        lambda field, j: column_label(field, measured[j] if field == "velocity" else j),
+    )
+    if no_velocity:
+        velocity[:, no_velocity] = differentiate(t, position[:, no_velocity])
+        notes.append(differentiation_note([wanted[j] for j in no_velocity]))
+    return JointLog(
+        t=t,
+        position=position,
+        velocity=velocity,
+        effort=effort,
+        joint_names=tuple(wanted),
+        source=source,
+        notes=tuple(notes),
+    )
+
+
+def _messages(path: Path, topic: str) -> list[dict[str, Any]]:
+    """The JointState messages of ``topic`` as plain dicts, in bag order."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
+    source = path.name
+    out: list[dict[str, Any]] = []
+    try:
+        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+            connections = [c for c in reader.connections if c.topic == topic]
+            if not connections:
+                topics = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+                raise LogFormatError(
+                    f"{source} has no topic {topic}; it has {', '.join(topics) or 'no topics'} (--topic)"
+                )
+            types = {c.msgtype for c in connections}
+            if types != {JOINT_STATE}:
+                raise LogFormatError(f"{source}: topic {topic} carries {', '.join(sorted(types))}, not {JOINT_STATE}")
+            for number, (connection, timestamp, raw) in enumerate(reader.messages(connections=connections)):
+                message = reader.deserialize(raw, connection.msgtype)
+                out.append(_as_dict(source, topic, number, message, int(timestamp)))
+    except (AnyReaderError, OSError, KeyError) as error:
+        if isinstance(error, FileNotFoundError):
+            raise LogFileNotFoundError(f"bag not found: {path}") from error
+        raise LogFormatError(f"cannot read bag {source}: {error}") from error
+    if out and any(message["stamp"] <= 0 for message in out):
+        for message in out:
+            message["stamp"] = message["received"]
+    return out
+
+
+def _as_dict(source: str, topic: str, number: int, message: Any, received: int) -> dict[str, Any]:
+    names = [str(name) for name in message.name]
+    values = {}
+    for field in ("position", "velocity", "effort"):
+        array = np.asarray(getattr(message, field), dtype=np.float64)
+        if array.size not in (0, len(names)):
+            raise LogFormatError(
+                f"{source}: message {number} of {topic} has {len(names)} names but {array.size} {field} values"
+            )
+        values[field] = array
+    if values["position"].size == 0 and names:
+        raise LogFormatError(f"{source}: message {number} of {topic} has names but no position")
+    stamp = int(message.header.stamp.sec) * 1_000_000_000 + int(message.header.stamp.nanosec)
+    return {"number": number, "stamp": stamp, "received": received, "name": names, **values}
+
+
+def _samples(messages: list[dict[str, Any]], wanted: list[str]) -> tuple[list[tuple[Any, ...]], list[int], int, int]:
+    """Merge messages into samples: one per stamp, joints held from earlier messages."""
+    column = {name: j for j, name in enumerate(wanted)}
+    n = len(wanted)
+    state = {field: np.full(n, np.nan) for field in ("position", "velocity", "effort")}
+    known = np.zeros(n, dtype=bool)
+    rows: list[tuple[Any, ...]] = []
+    first_message: list[int] = []
+    held = dropped = 0
+    group_stamp: int | None = None
+    group_first = 0
+    updated = np.zeros(n, dtype=bool)
+
+    def close_group() -> None:
+        nonlocal held, dropped
+        if group_stamp is None:
+            return
+        if not known.all():
+            dropped += 1
+            return
+        rows.append((group_stamp, *(state[field].copy() for field in ("position", "velocity", "effort"))))
+        first_message.append(group_first)
+        held += int(not updated.all())
+
+    for message in messages:
+        mine = [(k, column[name]) for k, name in enumerate(message["name"]) if name in column]
+        if not mine:
+            continue
+        if message["stamp"] != group_stamp:
+            close_group()
+            group_stamp, group_first = message["stamp"], message["number"]
+            updated[:] = False
+        for k, j in mine:
+            for field in ("position", "velocity", "effort"):
+                values = message[field]
+                state[field][j] = values[k] if values.size else np.nan
+            known[j] = updated[j] = True
+    close_group()
+    return rows, first_message, held, dropped

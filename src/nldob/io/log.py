@@ -1,0 +1,203 @@
+r"""A recorded joint log and the checks every log format shares.
+
+A log holds the three fields of ROS ``sensor_msgs/JointState`` per joint,
+sampled at times :math:`t_k` (seconds, strictly increasing, not necessarily
+regular): ``position`` (joint angles as logged, one per joint, continuous
+joints included), ``velocity`` and ``effort`` (the applied torque
+:math:`\tau_k`, held until :math:`t_{k+1}` by the observers' convention).
+
+When a log has no velocity for a joint, it is differentiated from the
+positions with ``numpy.gradient`` (second-order central differences on the
+real, possibly irregular, time steps) after ``numpy.unwrap``, so a continuous
+joint logged in :math:`(-\pi, \pi]` does not jump by :math:`2\pi`. The log's
+``notes`` say so.
+
+The readers (:mod:`nldob.io.csv`, :mod:`nldob.io.npz`, :mod:`nldob.io.bag`)
+select the robot's joints by name with :func:`select_joints` and validate the
+numbers with :func:`check_values`, which raise
+:class:`~nldob.exceptions.LogFormatError` with a one-line message naming the
+file, the row and the column or joint.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from nldob.exceptions import LogFormatError
+from nldob.typing import Matrix, Vector
+
+#: The per-joint fields of ``sensor_msgs/JointState`` a log carries.
+FIELDS: tuple[str, ...] = ("position", "velocity", "effort")
+#: What to do with joints the robot does not have.
+ExtraJoints = Literal["error", "ignore"]
+
+
+@dataclass(frozen=True)
+class JointLog:
+    """Joint samples, one row per sample and one column per joint.
+
+    Attributes:
+        t: Sample times in seconds (N,), strictly increasing.
+        position: Joint angles (or slider positions) as logged (N, n).
+        velocity: Joint velocities (N, n); differentiated where the log had none.
+        effort: Applied joint torques or forces (N, n).
+        joint_names: The joint of each column (n names).
+        source: Where the log came from (a file name), for messages.
+        notes: What was done to the data on the way in ("velocity differentiated", ...).
+    """
+
+    t: Vector
+    position: Matrix
+    velocity: Matrix
+    effort: Matrix
+    joint_names: tuple[str, ...]
+    source: str = "<memory>"
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        """Check that every array has N rows and n columns."""
+        n, width = len(self.t), len(self.joint_names)
+        for name in FIELDS:
+            array = getattr(self, name)
+            if array.shape != (n, width):
+                raise LogFormatError(f"{self.source}: {name} has shape {array.shape}, expected ({n}, {width})")
+
+    def __len__(self) -> int:
+        """Number of samples."""
+        return len(self.t)
+
+    @property
+    def steps(self) -> Vector:
+        """Time steps :math:`t_k - t_{k-1}` (N - 1,)."""
+        return np.diff(self.t)
+
+
+def select_joints(
+    available: Sequence[str],
+    wanted: Sequence[str] | None,
+    source: str,
+    robot_name: str = "the robot",
+    extra_joints: ExtraJoints = "error",
+    what: str = "joint",
+) -> tuple[list[int], list[str]]:
+    """Map the robot's joints to the log's columns by name.
+
+    Args:
+        available: Joint names the log has, in its order.
+        wanted: Joint names the robot has, in its order (``None``: keep the log's).
+        source: The log's name, for messages.
+        robot_name: The robot's name, for messages.
+        extra_joints: ``"error"``: a joint the robot lacks is an error;
+            ``"ignore"``: it is dropped (and said in the notes).
+        what: How the log names a joint's data in messages (``"column 'position.J'"``...).
+
+    Returns:
+        For each wanted joint, the index of its column in ``available``; and notes.
+
+    Raises:
+        LogFormatError: A log of another robot (no joint in common), a joint of
+            the robot that the log lacks, or (with ``"error"``) a joint the robot lacks.
+    """
+    if wanted is None:
+        return list(range(len(available))), []
+    index = {name: k for k, name in enumerate(available)}
+    present = [name for name in wanted if name in index]
+    extra = [name for name in available if name not in set(wanted)]
+    if not present:
+        raise LogFormatError(
+            f"{source} is not a log of {robot_name}: none of its joints ({_short(available)}) is one of "
+            f"{robot_name}'s ({_short(wanted)})"
+        )
+    missing = [name for name in wanted if name not in index]
+    if missing:
+        raise LogFormatError(
+            f"{source} has no {what} for joint {missing[0]!r} of {robot_name}"
+            + (f" (nor for {_short(missing[1:])})" if len(missing) > 1 else "")
+            + f"; it has {_short(available)}"
+        )
+    notes = []
+    if extra:
+        if extra_joints == "error":
+            raise LogFormatError(
+                f"{source}: joint {extra[0]!r} is not a joint of {robot_name} ({_short(wanted)}); "
+                "drop it or pass extra_joints='ignore' (--ignore-extra-joints)"
+            )
+        notes.append(f"ignored joints that {robot_name} does not have: {', '.join(extra)}")
+    return [index[name] for name in wanted], notes
+
+
+def check_values(
+    source: str,
+    t: Vector,
+    fields: dict[str, Matrix],
+    row_label: Callable[[int], str],
+    column_label: Callable[[str, int], str],
+) -> None:
+    """Raise on a non-finite number or on time that does not increase strictly.
+
+    Args:
+        source: The log's name, for messages.
+        t: Sample times (N,).
+        fields: Arrays (N, n) by field name (``"position"``, ...).
+        row_label: Names row k as the file does (``"line 12"``, ``"message 57"``).
+        column_label: Names column j of a field as the file does.
+
+    Raises:
+        LogFormatError: With the first offending row and column.
+    """
+    if len(t) == 0:
+        raise LogFormatError(f"{source} has no samples")
+    bad_t = np.flatnonzero(~np.isfinite(t))
+    if bad_t.size:
+        k = int(bad_t[0])
+        raise LogFormatError(f"{source}: {row_label(k)}: t is {t[k]}, expected a finite time in seconds")
+    for name, array in fields.items():
+        bad = np.argwhere(~np.isfinite(array))
+        if bad.size:
+            k, j = (int(i) for i in bad[0])
+            count = int(np.any(~np.isfinite(array), axis=1).sum())
+            raise LogFormatError(
+                f"{source}: {row_label(k)}: {column_label(name, j)} is {array[k, j]} "
+                f"({count} row{'s' if count > 1 else ''} with non-finite {name}); drop or fill these rows"
+            )
+    back = np.flatnonzero(np.diff(t) <= 0.0)
+    if back.size:
+        k = int(back[0]) + 1
+        verb = "repeats" if t[k] == t[k - 1] else "goes back to"
+        raise LogFormatError(
+            f"{source}: {row_label(k)}: time {verb} t = {t[k]!r} s after t = {t[k - 1]!r} s "
+            "(time must increase strictly; sort the log or drop duplicate rows)"
+        )
+
+
+def check_aligned(log: JointLog, names: Sequence[str], robot_name: str) -> None:
+    """Raise unless the log's columns are exactly ``names`` (a robot's ``dof_names``) in order."""
+    if tuple(log.joint_names) != tuple(names):
+        raise LogFormatError(
+            f"{log.source}: columns {', '.join(log.joint_names)} are not {robot_name}'s "
+            f"{', '.join(names)}; read it with read_log(path, robot)"
+        )
+
+
+def differentiate(t: Vector, position: Matrix) -> Matrix:
+    """Velocities from positions: ``numpy.gradient`` of the unwrapped angles over the real times."""
+    if len(t) < 2:
+        return np.zeros_like(position)
+    return np.asarray(np.gradient(np.unwrap(position, axis=0), t, axis=0, edge_order=1), dtype=np.float64)
+
+
+def differentiation_note(joints: Sequence[str]) -> str:
+    """The note a reader adds when it differentiated velocities."""
+    return (
+        f"velocity differentiated from position for {_short(joints)} "
+        "(numpy.gradient over the real time steps; no velocity in the log)"
+    )
+
+
+def _short(names: Sequence[str], most: int = 6) -> str:
+    shown = ", ".join(names[:most])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > most else "")

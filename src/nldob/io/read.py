@@ -1,0 +1,99 @@
+"""``read_log``: any supported log, aligned to a robot's joints and checked against it.
+
+The format is chosen by the extension: ``.csv`` (:mod:`nldob.io.csv`),
+``.npz`` (:mod:`nldob.io.npz`), ``.bag`` / ``.db3`` / ``.mcap`` or a ROS 2 bag
+directory (:mod:`nldob.io.bag`). Columns come back in the robot's order
+(``robot.dof_names``); positions are joint angles, which the observers accept
+directly. Positions beyond the URDF's joint limits (by more than
+:data:`LIMIT_TOLERANCE`) raise a :class:`~nldob.exceptions.LogWarning`: a log
+of another robot with the same joint names would show that way.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from nldob.exceptions import LogFileNotFoundError, LogFormatError, LogWarning
+from nldob.io.bag import DEFAULT_TOPIC, is_bag, read_bag
+from nldob.io.csv import read_csv
+from nldob.io.log import ExtraJoints, JointLog
+from nldob.io.npz import read_npz
+from nldob.model import RobotModel
+
+#: Slack on the URDF position limits before warning [rad or m]: logged encoders overshoot a little.
+LIMIT_TOLERANCE = 0.05
+
+
+def read_log(
+    path: str | os.PathLike[str],
+    robot: RobotModel | None = None,
+    topic: str = DEFAULT_TOPIC,
+    extra_joints: ExtraJoints | None = None,
+) -> JointLog:
+    """Read a joint log, with its columns in the robot's joint order.
+
+    Args:
+        path: A ``.csv``, ``.npz``, ``.bag``, ``.db3`` or ``.mcap`` file, or a ROS 2 bag directory.
+        robot: The robot the log was recorded on (``None``: keep the log's own joints and order).
+        topic: The ``sensor_msgs/JointState`` topic of a bag.
+        extra_joints: ``"error"`` or ``"ignore"`` for joints the robot does not have;
+            ``None``: ``"ignore"`` for bags (grippers share ``/joint_states``), ``"error"`` for tables.
+
+    Returns:
+        The log; ``log.joint_names == robot.dof_names`` when a robot is given.
+
+    Raises:
+        LogFileNotFoundError: No such file.
+        LogFormatError: An unknown extension, a malformed file, joints that do not fit the robot,
+            NaN, or time that does not increase strictly (the message names the row and column).
+    """
+    file = Path(path)
+    joints: list[str] | None = None
+    name = "the robot"
+    if robot is not None:
+        if not robot.accepts_joint_angles:
+            raise LogFormatError(
+                f"{robot.name} has multi-DoF joints (a floating base?); joint logs give one angle per joint"
+            )
+        joints, name = list(robot.dof_names), robot.name
+    suffix = file.suffix.lower()
+    if is_bag(file):
+        log = read_bag(file, joints, name, extra_joints or "ignore", topic=topic)
+    elif suffix == ".csv":
+        log = read_csv(file, joints, name, extra_joints or "error")
+    elif suffix == ".npz":
+        log = read_npz(file, joints, name, extra_joints or "error")
+    elif not file.exists():
+        raise LogFileNotFoundError(f"log file not found: {file}")
+    else:
+        raise LogFormatError(
+            f"{file.name}: unknown log format {suffix or '(no extension)'!r}; use .csv, .npz, .bag, .db3 or .mcap"
+        )
+    if robot is not None:
+        _warn_outside_limits(log, robot)
+    return log
+
+
+def _warn_outside_limits(log: JointLog, robot: RobotModel) -> None:
+    model = robot.model
+    for joint in list(model.joints)[1:]:
+        if joint.nq != 1:
+            continue  # continuous joints have no limit
+        lower, upper = float(model.lowerPositionLimit[joint.idx_q]), float(model.upperPositionLimit[joint.idx_q])
+        column = log.position[:, joint.idx_v]
+        outside = np.flatnonzero((column < lower - LIMIT_TOLERANCE) | (column > upper + LIMIT_TOLERANCE))
+        if outside.size:
+            k = int(outside[0])
+            warnings.warn(
+                f"{log.source}: position of {robot.dof_names[joint.idx_v]!r} is {column[k]:.4g} "
+                f"at t = {log.t[k]:.4g} s, "
+                f"outside {robot.name}'s limits [{lower:.4g}, {upper:.4g}] ({outside.size} samples); "
+                "is this a log of another robot?",
+                LogWarning,
+                stacklevel=3,
+            )
+            return

@@ -1,0 +1,78 @@
+"""Plots of an estimate: one panel per joint against time, and the wrench when there is one.
+
+Drawn with matplotlib's Agg backend (no display needed) and saved atomically
+(:func:`nldob.io.writers.atomic_path`), so a failed plot leaves no file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nldob.estimation import Estimate
+from nldob.io.writers import atomic_path
+
+
+def plot_estimate(
+    estimate: Estimate,
+    path: str | os.PathLike[str],
+    truth: Any = None,
+    wrench_truth: Any = None,
+    title: str | None = None,
+) -> Path:
+    """Save a figure of the joint estimates (and the force and torque at the frame).
+
+    Args:
+        estimate: The estimate to draw.
+        path: The image file (PNG, or any extension matplotlib knows).
+        truth: Optional known external joint torques (N, nv), drawn dashed.
+        wrench_truth: Optional known wrench (N, 6), drawn dashed.
+        title: Optional figure title.
+
+    Returns:
+        The path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = estimate.joint_names
+    panels = len(names) + (2 if estimate.wrench is not None else 0)
+    columns = 2 if panels > 3 else 1
+    rows = -(-panels // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(6 * columns, 1.9 * rows + 0.8), sharex=True, squeeze=False)
+    flat = axes.ravel()
+    for j, name in enumerate(names):
+        ax = flat[j]
+        ax.plot(estimate.t, estimate.external_effort[:, j], lw=1.0, label="estimate")
+        if truth is not None:
+            ax.plot(estimate.t, np.asarray(truth)[:, j], "k--", lw=0.8, label="known")
+        ax.set_ylabel(f"{name}\n[N m or N]", fontsize=8)
+        ax.grid(alpha=0.3)
+    if estimate.wrench is not None:
+        for p, (start, unit, kind) in enumerate(((0, "N", "force"), (3, "N m", "torque"))):
+            ax = flat[len(names) + p]
+            for i, axis in enumerate("xyz"):
+                (line,) = ax.plot(estimate.t, estimate.wrench[:, start + i], lw=1.0, label=f"{kind}.{axis}")
+                if wrench_truth is not None:
+                    ax.plot(estimate.t, np.asarray(wrench_truth)[:, start + i], "--", color=line.get_color(), lw=0.8)
+            ax.set_ylabel(f"{kind} at {estimate.frame}\n[{unit}]", fontsize=8)
+            ax.legend(fontsize=7, ncol=3, loc="upper right")
+            ax.grid(alpha=0.3)
+    for ax in flat[panels:]:
+        ax.set_visible(False)
+    flat[0].legend(fontsize=7, loc="upper right")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    figure.suptitle(title or "external joint torque estimate")
+    figure.tight_layout()
+    try:
+        with atomic_path(path) as temporary:
+            figure.savefig(temporary, dpi=110, format=Path(path).suffix.lstrip(".") or "png")
+    finally:
+        plt.close(figure)
+    return Path(path)
