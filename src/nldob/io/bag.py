@@ -67,7 +67,7 @@ def read_bag(
     source = path.name
     if not path.exists():
         raise LogFileNotFoundError(f"bag not found: {path}")
-    messages = _messages(path, topic)
+    messages, received = _messages(path, topic)
     if not messages:
         raise LogFormatError(f"{source}: topic {topic} has no messages")
     seen: list[str] = []
@@ -81,10 +81,10 @@ def read_bag(
     stamps = np.array([row[0] for row in rows], dtype=np.int64)
     t = (stamps - stamps[0]).astype(np.float64) * 1e-9
     position, velocity, effort = (np.array([row[k] for row in rows]) for k in (1, 2, 3))
-    stamp_kind = "header stamps" if all(message["stamp"] > 0 for message in messages) else "bag receive times"
+    stamp_kind = "bag receive times (some header stamps are zero)" if received else "header stamps"
     notes.append(f"t from the {stamp_kind} of {topic}, 0 at {stamps[0] * 1e-9:.9f} s")
     if dropped:
-        notes.append(f"dropped {dropped} message(s) before every joint of {robot_name} had been seen")
+        notes.append(f"dropped {dropped} sample(s) before every joint of {robot_name} had been seen")
     if held:
         notes.append(f"{held} sample(s) hold joints from earlier messages (messages with a subset of the joints)")
 
@@ -117,8 +117,8 @@ def read_bag(
     )
 
 
-def _messages(path: Path, topic: str) -> list[dict[str, Any]]:
-    """The JointState messages of ``topic`` as plain dicts, in bag order."""
+def _messages(path: Path, topic: str) -> tuple[list[dict[str, Any]], bool]:
+    """The JointState messages of ``topic`` as plain dicts, in bag order; whether receive times replace stamps."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
@@ -142,10 +142,11 @@ def _messages(path: Path, topic: str) -> list[dict[str, Any]]:
         if isinstance(error, FileNotFoundError):
             raise LogFileNotFoundError(f"bag not found: {path}") from error
         raise LogFormatError(f"cannot read bag {source}: {error}") from error
-    if out and any(message["stamp"] <= 0 for message in out):
+    received = any(message["stamp"] <= 0 for message in out)
+    if received:
         for message in out:
             message["stamp"] = message["received"]
-    return out
+    return out, received
 
 
 def _as_dict(source: str, topic: str, number: int, message: Any, received: int) -> dict[str, Any]:

@@ -11,6 +11,7 @@ scanned again with :mod:`csv` to name the line and column of the bad cell.
 from __future__ import annotations
 
 import csv
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -120,14 +121,16 @@ def _header(path: Path) -> list[str]:
 
 def _numbers(path: Path, header: list[str]) -> Matrix:
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64, encoding="utf-8")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": raised below instead
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64, encoding="utf-8")
     except ValueError:
         _raise_bad_cell(path, header)
         raise  # pragma: no cover - _raise_bad_cell always raises
     if data.size == 0:
         raise LogFormatError(f"{path.name} has a header but no samples")
     if data.shape[1] != len(header):
-        raise LogFormatError(f"{path.name}: rows have {data.shape[1]} cells, the header has {len(header)} columns")
+        _raise_bad_cell(path, header)
     return np.asarray(data)
 
 

@@ -1,0 +1,143 @@
+"""Helpers for the log tests: small simulated logs and files written with csv, numpy and rosbags directly.
+
+The files are written here with the standard library, numpy and rosbags, not
+with nldob's own writers, so the readers are tested against independent files.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+import nldob
+
+
+@functools.cache
+def robot(name: str) -> nldob.RobotModel:
+    """A robot loaded once per session (do not change its friction in a test)."""
+    return nldob.load_robot(name)
+
+
+@functools.cache
+def pushed_ur5(duration: float = 1.0, substeps: int = 4) -> nldob.Trajectory:
+    """A UR5 tracking slow sines under inertia-scaled PD + gravity, pushed by a known joint torque."""
+    ur5 = robot("ur5")
+    q0 = np.array([0.0, -1.2, 1.4, -1.8, -1.571, 0.0])
+    omega = 2 * math.pi * 3.0
+
+    def controller(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        reference = q0 + 0.2 * np.sin(2 * math.pi * 0.5 * t + np.arange(6))
+        return ur5.gravity(q) + ur5.inertia(q) @ (omega**2 * (reference - q) - 2 * omega * v)
+
+    def external(t: float) -> np.ndarray:
+        return np.array([0.5, 4.0, 3.0, 1.0, 0.2, 0.05]) * (0.5 - 0.5 * math.cos(2 * math.pi * 0.5 * t))
+
+    return nldob.simulate(ur5, controller, external, q0, np.zeros(6), duration, dt=1e-3, substeps=substeps)
+
+
+def write_csv(path: Path, header: Sequence[str], rows: np.ndarray) -> Path:
+    """Write a CSV with the csv module (repr of floats, so values round-trip exactly)."""
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([repr(float(x)) for x in row])
+    return path
+
+
+def joint_state_csv(
+    path: Path,
+    t: np.ndarray,
+    names: Sequence[str],
+    position: np.ndarray,
+    velocity: np.ndarray | None,
+    effort: np.ndarray,
+    order: Sequence[int] | None = None,
+) -> Path:
+    """A JointState-style CSV; ``order`` permutes the columns (``None``: t first, then field by field)."""
+    header, columns = ["t"], [t]
+    fields = [("position", position), ("velocity", velocity), ("effort", effort)]
+    for field, values in fields:
+        if values is None:
+            continue
+        for j, name in enumerate(names):
+            header.append(f"{field}.{name}")
+            columns.append(values[:, j])
+    table = np.column_stack(columns)
+    if order is not None:
+        header = [header[k] for k in order]
+        table = table[:, list(order)]
+    return write_csv(path, header, table)
+
+
+def write_bag(
+    path: Path, messages: Sequence[dict], version: int = 2, storage: str = "sqlite3", topic: str = "/joint_states"
+) -> Path:
+    """Write ``sensor_msgs/JointState`` messages with rosbags.
+
+    Each message is a dict with ``stamp`` (ns), ``name`` and ``position``,
+    ``velocity``, ``effort`` (lists, possibly empty); ``received`` (ns)
+    defaults to the stamp. ``version`` 1 writes a ROS 1 ``.bag`` (Noetic
+    types), 2 a ROS 2 bag directory (Humble types, ``storage`` ``"sqlite3"`` or ``"mcap"``).
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS1_NOETIC if version == 1 else Stores.ROS2_HUMBLE)
+    JointState = store.types["sensor_msgs/msg/JointState"]
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    msgtype = "sensor_msgs/msg/JointState"
+
+    def build(message: dict) -> object:
+        stamp = Time(sec=message["stamp"] // 1_000_000_000, nanosec=message["stamp"] % 1_000_000_000)
+        header = Header(seq=0, stamp=stamp, frame_id="") if version == 1 else Header(stamp=stamp, frame_id="")
+        arrays = {f: np.asarray(message.get(f, []), dtype=np.float64) for f in ("position", "velocity", "effort")}
+        return JointState(header=header, name=list(message["name"]), **arrays)
+
+    if version == 1:
+        from rosbags.rosbag1 import Writer as Writer1
+
+        with Writer1(path) as writer:
+            connection = writer.add_connection(topic, msgtype, typestore=store)
+            for message in messages:
+                data = store.serialize_ros1(build(message), msgtype)
+                writer.write(connection, message.get("received", message["stamp"]), data)
+    else:
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        with Writer2(path, version=9, storage_plugin=plugin) as writer:
+            connection = writer.add_connection(topic, msgtype, typestore=store)
+            for message in messages:
+                data = store.serialize_cdr(build(message), msgtype)
+                writer.write(connection, message.get("received", message["stamp"]), data)
+    return path
+
+
+def messages_from(
+    t: np.ndarray, names: Sequence[str], position: np.ndarray, velocity: np.ndarray, effort: np.ndarray, t0_ns: int
+) -> list[dict]:
+    """One full JointState message per sample, stamped ``t0_ns + t``."""
+    return [
+        {
+            "stamp": t0_ns + round(t[k] * 1e9),
+            "name": list(names),
+            "position": position[k].tolist(),
+            "velocity": velocity[k].tolist(),
+            "effort": effort[k].tolist(),
+        }
+        for k in range(len(t))
+    ]
+
+
+def sines(n: int, joints: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """t, q and q' of q_j = 0.5 sin(pi t + j): |q''| <= 4.9 rad/s^2, |q'''| <= 15.5 rad/s^3."""
+    t = dt * np.arange(n)
+    phase = np.pi * t[:, None] + np.arange(joints)
+    return t, 0.5 * np.sin(phase), 0.5 * np.pi * np.cos(phase)

@@ -1,0 +1,172 @@
+"""Tests of nldob.io.bag on ROS 1 and ROS 2 bags written with rosbags."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _logs import messages_from, robot, sines, write_bag
+
+from nldob.exceptions import LogFormatError
+from nldob.io.bag import is_bag, read_bag
+
+T0 = 1_700_000_000_123_456_789  # an epoch stamp in ns: float64 seconds would lose the last digits
+
+
+def _ur5_messages(n=50):
+    ur5 = robot("ur5")
+    t, q, v = sines(n, 6)
+    effort = np.arange(n * 6, dtype=float).reshape(n, 6)
+    return ur5, t, q, v, effort, messages_from(t, ur5.dof_names, q, v, effort, T0)
+
+
+@pytest.mark.parametrize(
+    ("version", "storage", "name"),
+    [(1, "", "log.bag"), (2, "sqlite3", "log_db3"), (2, "mcap", "log_mcap")],
+)
+def test_full_messages_round_trip(tmp_path, version, storage, name):
+    """ROS 1 .bag and ROS 2 (sqlite3, mcap) bags give back the logged arrays, t from the header stamps."""
+    ur5, t, q, v, effort, messages = _ur5_messages()
+    path = write_bag(tmp_path / name, messages, version=version, storage=storage)
+    log = read_bag(path, ur5.dof_names, "ur5")
+    np.testing.assert_allclose(log.t, t, atol=1e-9)  # stamps rounded to whole ns
+    np.testing.assert_array_equal(log.position, q)
+    np.testing.assert_array_equal(log.velocity, v)
+    np.testing.assert_array_equal(log.effort, effort)
+    assert any("header stamps" in note for note in log.notes)
+
+
+def test_bare_storage_files(tmp_path):
+    """The .db3 or .mcap file inside a ROS 2 bag directory can be given directly."""
+    ur5, t, q, _, _, messages = _ur5_messages()
+    for storage, suffix in (("sqlite3", ".db3"), ("mcap", ".mcap")):
+        directory = write_bag(tmp_path / storage, messages, storage=storage)
+        (storage_file,) = directory.glob(f"*{suffix}")
+        assert is_bag(storage_file) and is_bag(directory)
+        np.testing.assert_array_equal(read_bag(storage_file, ur5.dof_names).position, q)
+
+
+def test_partial_and_extra_joint_messages(tmp_path):
+    """Arm joints split over two messages per stamp, plus gripper-only messages, merge into one sample per stamp."""
+    ur5, t, q, v, effort, _ = _ur5_messages(40)
+    names = list(ur5.dof_names)
+    messages = []
+    for k in range(len(t)):
+        stamp = T0 + round(t[k] * 1e9)
+        order = [5, 0, 3] if k % 2 else [0, 3, 5]  # a driver that lists joints in another order
+        for part in (order, [1, 2, 4]):
+            messages.append(
+                {
+                    "stamp": stamp,
+                    "name": [names[j] for j in part] + (["gripper_finger"] if k % 3 == 0 else []),
+                    "position": [*q[k, part], *([0.01] if k % 3 == 0 else [])],
+                    "velocity": [*v[k, part], *([0.0] if k % 3 == 0 else [])],
+                    "effort": [*effort[k, part], *([5.0] if k % 3 == 0 else [])],
+                }
+            )
+        messages.append(
+            {"stamp": stamp + 300_000, "name": ["gripper_finger"], "position": [0.02], "velocity": [], "effort": []}
+        )
+    path = write_bag(tmp_path / "split", messages)
+    log = read_bag(path, names, "ur5")
+    np.testing.assert_array_equal(log.position, q)
+    np.testing.assert_array_equal(log.effort, effort)
+    assert any("gripper_finger" in note for note in log.notes)
+    with pytest.raises(LogFormatError, match="'gripper_finger' is not a joint of ur5"):
+        read_bag(path, names, "ur5", extra_joints="error")
+
+
+def test_joints_held_between_messages(tmp_path):
+    """A joint published at half the rate keeps its last value (zero-order hold) and the note says so."""
+    ur5, t, q, v, effort, _ = _ur5_messages(20)
+    names = list(ur5.dof_names)
+    messages = []
+    for k in range(len(t)):
+        part = list(range(6)) if k % 2 == 0 else list(range(5))  # wrist_3 only every other sample
+        messages.append(
+            {
+                "stamp": T0 + round(t[k] * 1e9),
+                "name": [names[j] for j in part],
+                "position": q[k, part].tolist(),
+                "velocity": v[k, part].tolist(),
+                "effort": effort[k, part].tolist(),
+            }
+        )
+    log = read_bag(write_bag(tmp_path / "held", messages), names)
+    held = q[:, 5].copy()
+    held[1::2] = held[0::2][: len(held[1::2])]
+    np.testing.assert_array_equal(log.position[:, 5], held)
+    np.testing.assert_array_equal(log.position[:, :5], q[:, :5])
+    assert any("hold joints from earlier messages" in note for note in log.notes)
+
+
+def test_messages_before_every_joint_is_known_are_dropped(tmp_path):
+    """Samples before the first message of some joint cannot be filled and are dropped, with a note."""
+    ur5, t, q, v, effort, messages = _ur5_messages(10)
+    for message in messages[:3]:
+        for key in ("name", "position", "velocity", "effort"):
+            message[key] = message[key][:5]
+    log = read_bag(write_bag(tmp_path / "late", messages), ur5.dof_names)
+    assert len(log) == 7 and log.t[0] == 0.0
+    np.testing.assert_array_equal(log.position, q[3:])
+    assert any("dropped 3" in note for note in log.notes)
+
+
+def test_without_velocity_and_stamps(tmp_path):
+    """Empty velocity lists are differentiated; zero header stamps fall back to the bag's receive times."""
+    ur5, t, q, v, effort, messages = _ur5_messages(300)
+    for k, message in enumerate(messages):
+        message["velocity"] = []
+        message["received"] = message["stamp"]
+        message["stamp"] = 0
+    log = read_bag(write_bag(tmp_path / "novel", messages, version=2), ur5.dof_names)
+    np.testing.assert_allclose(log.t, t, atol=1e-9)
+    np.testing.assert_allclose(log.velocity[1:-1], v[1:-1], atol=1e-5)  # bounds as in test_io_csv
+    assert any("receive times" in note for note in log.notes)
+    assert any("differentiated" in note for note in log.notes)
+
+
+def test_bad_bags(tmp_path):
+    """Wrong topic, another message type, inconsistent messages, NaN and time going back are named."""
+    ur5, t, q, v, effort, messages = _ur5_messages(10)
+    path = write_bag(tmp_path / "ok.bag", messages, version=1)
+    with pytest.raises(
+        LogFormatError, match=r"has no topic /robot/joint_states; it has /joint_states \(sensor_msgs/msg/JointState\)"
+    ):
+        read_bag(path, ur5.dof_names, topic="/robot/joint_states")
+    bad = [dict(m) for m in messages]
+    bad[4]["effort"] = bad[4]["effort"][:3]
+    with pytest.raises(LogFormatError, match="message 4 of /joint_states has 6 names but 3 effort values"):
+        read_bag(write_bag(tmp_path / "short.bag", bad, version=1), ur5.dof_names)
+    nan = [dict(m) for m in messages]
+    nan[6]["position"] = [np.nan] + nan[6]["position"][1:]
+    with pytest.raises(
+        LogFormatError,
+        match=r"message 6 of /joint_states \(t = 0.006000 s\): position of joint 'shoulder_pan_joint' is nan",
+    ):
+        read_bag(write_bag(tmp_path / "nan.bag", nan, version=1), ur5.dof_names)
+    back = [dict(m) for m in messages]
+    back[5] = {**back[5], "received": back[5]["stamp"], "stamp": back[2]["stamp"]}  # header stamp only
+    with pytest.raises(LogFormatError, match="message 5 of /joint_states .*: time goes back"):
+        read_bag(write_bag(tmp_path / "back.bag", back, version=1), ur5.dof_names)
+    slider = [
+        {"stamp": T0 + k, "name": ["slider"], "position": [0.0], "velocity": [0.0], "effort": [0.0]} for k in range(3)
+    ]
+    with pytest.raises(LogFormatError, match="is not a log of ur5"):
+        read_bag(write_bag(tmp_path / "slider.bag", slider, version=1), ur5.dof_names, "ur5")
+    (tmp_path / "junk.bag").write_bytes(b"not a bag")
+    with pytest.raises(LogFormatError, match="cannot read bag junk.bag"):
+        read_bag(tmp_path / "junk.bag", ur5.dof_names)
+
+
+def test_other_message_type(tmp_path):
+    """A topic of another type is refused, naming the type."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    String = store.types["std_msgs/msg/String"]
+    with Writer(tmp_path / "strings", version=9) as writer:
+        connection = writer.add_connection("/joint_states", "std_msgs/msg/String", typestore=store)
+        writer.write(connection, 1, store.serialize_cdr(String(data="hi"), "std_msgs/msg/String"))
+    with pytest.raises(LogFormatError, match="carries std_msgs/msg/String, not sensor_msgs/msg/JointState"):
+        read_bag(tmp_path / "strings")

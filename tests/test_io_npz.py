@@ -1,0 +1,78 @@
+"""Tests of nldob.io.npz on archives written with numpy.savez."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _logs import robot, sines
+
+from nldob.exceptions import LogFormatError
+from nldob.io.npz import read_npz
+
+
+def _arrays(n=100):
+    ur5 = robot("ur5")
+    t, q, v = sines(n, 6)
+    effort = np.arange(n * 6, dtype=float).reshape(n, 6)
+    return ur5, {"t": t, "position": q, "velocity": v, "effort": effort, "joint_names": np.array(ur5.dof_names)}
+
+
+def test_shuffled_joint_names_come_back_in_robot_order(tmp_path):
+    """Joints stored in another order are reordered by name, values unchanged."""
+    ur5, arrays = _arrays()
+    order = np.random.default_rng(0).permutation(6)
+    shuffled = {
+        key: value[:, order] if key in ("position", "velocity", "effort") else value for key, value in arrays.items()
+    }
+    shuffled["joint_names"] = arrays["joint_names"][order]
+    np.savez(tmp_path / "log.npz", **shuffled)
+    log = read_npz(tmp_path / "log.npz", ur5.dof_names, "ur5")
+    for key in ("position", "velocity", "effort"):
+        np.testing.assert_array_equal(getattr(log, key), arrays[key])
+    np.testing.assert_array_equal(log.t, arrays["t"])
+
+
+def test_without_velocity(tmp_path):
+    """A log without a velocity array has it differentiated (error bounds as in test_io_csv)."""
+    ur5, arrays = _arrays(300)
+    velocity = arrays.pop("velocity")
+    np.savez(tmp_path / "log.npz", **arrays)
+    log = read_npz(tmp_path / "log.npz", ur5.dof_names, "ur5")
+    np.testing.assert_allclose(log.velocity[1:-1], velocity[1:-1], atol=1e-5)
+    assert any("differentiated" in note for note in log.notes)
+
+
+@pytest.mark.parametrize(
+    ("change", "expected"),
+    [
+        (lambda a: a.pop("effort"), "has no array 'effort'"),
+        (
+            lambda a: a.__setitem__("position", a["position"][:, :5]),
+            r"position has shape \(100, 5\), expected \(100, 6\)",
+        ),
+        (
+            lambda a: a.__setitem__("joint_names", np.array([1, 2, 3, 4, 5, 6])),
+            "joint_names must be a 1-D string array",
+        ),
+        (
+            lambda a: a["velocity"].__setitem__((42, 1), np.inf),
+            r"sample 42: velocity\[:, 1\] \(joint 'shoulder_lift_joint'\) is inf",
+        ),
+        (lambda a: a["t"].__setitem__(7, 0.0), "sample 7: time goes back"),
+        (lambda a: a.__setitem__("joint_names", np.array(["a", "b", "c", "d", "e", "f"])), "is not a log of ur5"),
+    ],
+)
+def test_bad_archives(tmp_path, change, expected):
+    """Missing arrays, wrong shapes, non-string names, NaN, time going back and foreign joints are named."""
+    ur5, arrays = _arrays()
+    change(arrays)
+    np.savez(tmp_path / "log.npz", **arrays)
+    with pytest.raises(LogFormatError, match=expected):
+        read_npz(tmp_path / "log.npz", ur5.dof_names, "ur5")
+
+
+def test_not_an_archive(tmp_path):
+    """A file that is not an npz archive gives a LogFormatError, not a zipfile traceback."""
+    (tmp_path / "log.npz").write_text("hello")
+    with pytest.raises(LogFormatError, match="cannot read log.npz"):
+        read_npz(tmp_path / "log.npz")
