@@ -1,9 +1,9 @@
-"""A UR5 pushed at its tool by a known force, recorded to CSV and estimated end to end.
+r"""A UR5 pushed at its tool by a known force, recorded to CSV and estimated end to end.
 
 1. Simulate (``nldob.simulate``) a UR5 following a slow joint-space motion
    under a PD + gravity-compensation controller while a known force
    :math:`f(t)` pushes at ``tool0``: the external joint torque is
-   :math:`d = J(q)^\\top f` with the ``LOCAL_WORLD_ALIGNED`` Jacobian, taken at
+   :math:`d = J(q)^\top f` with the ``LOCAL_WORLD_ALIGNED`` Jacobian, taken at
    the configuration of the last sample (held over the 1 ms sample period).
 2. Write the samples as a ``sensor_msgs/JointState``-style CSV log
    (``t, position.J, velocity.J, effort.J``), the way a real robot's log looks.

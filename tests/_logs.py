@@ -141,3 +141,25 @@ def sines(n: int, joints: int, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray
     t = dt * np.arange(n)
     phase = np.pi * t[:, None] + np.arange(joints)
     return t, 0.5 * np.sin(phase), 0.5 * np.pi * np.cos(phase)
+
+
+#: Friction of the simulated UR5 for identification: viscous [N m s/rad], Coulomb [N m], effort offset [N m].
+UR5_VISCOUS = np.array([0.8, 0.8, 0.6, 0.3, 0.3, 0.2])
+UR5_COULOMB = np.array([1.5, 1.5, 1.0, 0.5, 0.4, 0.3])
+UR5_OFFSET = np.array([0.2, -0.3, 0.1, 0.0, -0.05, 0.02])
+
+
+@functools.cache
+def ur5_with_friction(duration: float = 4.0) -> tuple[nldob.Trajectory, np.ndarray]:
+    """A contact-free UR5 log with known friction (sines of 0.4 rad at 0.5 Hz); logged effort = tau + offset."""
+    ur5 = nldob.load_robot("ur5")  # its own instance: its friction is changed
+    ur5.set_friction(viscous=UR5_VISCOUS, coulomb=UR5_COULOMB)
+    q0 = np.array([0.0, -1.2, 1.4, -1.8, -1.571, 0.0])
+    omega = 2 * math.pi * 3.0
+
+    def controller(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        reference = q0 + 0.4 * np.sin(2 * math.pi * 0.5 * t + np.arange(6))
+        return ur5.gravity(q) + ur5.inertia(q) @ (omega**2 * (reference - q) - 2 * omega * v)
+
+    trajectory = nldob.simulate(ur5, controller, lambda t: np.zeros(6), q0, np.zeros(6), duration, substeps=4)
+    return trajectory, trajectory.tau + UR5_OFFSET

@@ -37,7 +37,7 @@ def test_full_messages_round_trip(tmp_path, version, storage, name):
 
 def test_bare_storage_files(tmp_path):
     """The .db3 or .mcap file inside a ROS 2 bag directory can be given directly."""
-    ur5, t, q, _, _, messages = _ur5_messages()
+    ur5, _t, q, _, _, messages = _ur5_messages()
     for storage, suffix in (("sqlite3", ".db3"), ("mcap", ".mcap")):
         directory = write_bag(tmp_path / storage, messages, storage=storage)
         (storage_file,) = directory.glob(f"*{suffix}")
@@ -101,7 +101,7 @@ def test_joints_held_between_messages(tmp_path):
 
 def test_messages_before_every_joint_is_known_are_dropped(tmp_path):
     """Samples before the first message of some joint cannot be filled and are dropped, with a note."""
-    ur5, t, q, v, effort, messages = _ur5_messages(10)
+    ur5, _t, q, _v, _effort, messages = _ur5_messages(10)
     for message in messages[:3]:
         for key in ("name", "position", "velocity", "effort"):
             message[key] = message[key][:5]
@@ -113,8 +113,8 @@ def test_messages_before_every_joint_is_known_are_dropped(tmp_path):
 
 def test_without_velocity_and_stamps(tmp_path):
     """Empty velocity lists are differentiated; zero header stamps fall back to the bag's receive times."""
-    ur5, t, q, v, effort, messages = _ur5_messages(300)
-    for k, message in enumerate(messages):
+    ur5, t, _q, v, _effort, messages = _ur5_messages(300)
+    for _k, message in enumerate(messages):
         message["velocity"] = []
         message["received"] = message["stamp"]
         message["stamp"] = 0
@@ -127,7 +127,7 @@ def test_without_velocity_and_stamps(tmp_path):
 
 def test_bad_bags(tmp_path):
     """Wrong topic, another message type, inconsistent messages, NaN and time going back are named."""
-    ur5, t, q, v, effort, messages = _ur5_messages(10)
+    ur5, _t, _q, _v, _effort, messages = _ur5_messages(10)
     path = write_bag(tmp_path / "ok.bag", messages, version=1)
     with pytest.raises(
         LogFormatError, match=r"has no topic /robot/joint_states; it has /joint_states \(sensor_msgs/msg/JointState\)"
@@ -138,7 +138,7 @@ def test_bad_bags(tmp_path):
     with pytest.raises(LogFormatError, match="message 4 of /joint_states has 6 names but 3 effort values"):
         read_bag(write_bag(tmp_path / "short.bag", bad, version=1), ur5.dof_names)
     nan = [dict(m) for m in messages]
-    nan[6]["position"] = [np.nan] + nan[6]["position"][1:]
+    nan[6]["position"] = [np.nan, *nan[6]["position"][1:]]
     with pytest.raises(
         LogFormatError,
         match=r"message 6 of /joint_states \(t = 0.006000 s\): position of joint 'shoulder_pan_joint' is nan",
@@ -146,7 +146,7 @@ def test_bad_bags(tmp_path):
         read_bag(write_bag(tmp_path / "nan.bag", nan, version=1), ur5.dof_names)
     back = [dict(m) for m in messages]
     back[5] = {**back[5], "received": back[5]["stamp"], "stamp": back[2]["stamp"]}  # header stamp only
-    with pytest.raises(LogFormatError, match="message 5 of /joint_states .*: time goes back"):
+    with pytest.raises(LogFormatError, match=r"message 5 of /joint_states .*: time goes back"):
         read_bag(write_bag(tmp_path / "back.bag", back, version=1), ur5.dof_names)
     slider = [
         {"stamp": T0 + k, "name": ["slider"], "position": [0.0], "velocity": [0.0], "effort": [0.0]} for k in range(3)
@@ -154,7 +154,7 @@ def test_bad_bags(tmp_path):
     with pytest.raises(LogFormatError, match="is not a log of ur5"):
         read_bag(write_bag(tmp_path / "slider.bag", slider, version=1), ur5.dof_names, "ur5")
     (tmp_path / "junk.bag").write_bytes(b"not a bag")
-    with pytest.raises(LogFormatError, match="cannot read bag junk.bag"):
+    with pytest.raises(LogFormatError, match="cannot read bag junk\\.bag"):
         read_bag(tmp_path / "junk.bag", ur5.dof_names)
 
 

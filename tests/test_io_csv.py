@@ -116,7 +116,7 @@ def test_joint_errors(tmp_path):
     zeros = np.zeros((5, 6))
     names = list(ur5.dof_names)
     extra = joint_state_csv(tmp_path / "extra.csv", t, [*names[:5], "gripper"], zeros, zeros, zeros)
-    with pytest.raises(LogFormatError, match="has no column 'position.J' for joint 'wrist_3_joint' of ur5"):
+    with pytest.raises(LogFormatError, match="has no column 'position\\.J' for joint 'wrist_3_joint' of ur5"):
         read_csv(extra, names, "ur5")
     more = joint_state_csv(tmp_path / "more.csv", t, [*names, "gripper"], np.zeros((5, 7)), None, np.zeros((5, 7)))
     with pytest.raises(LogFormatError, match="joint 'gripper' is not a joint of ur5"):

@@ -74,5 +74,5 @@ def test_bad_archives(tmp_path, change, expected):
 def test_not_an_archive(tmp_path):
     """A file that is not an npz archive gives a LogFormatError, not a zipfile traceback."""
     (tmp_path / "log.npz").write_text("hello")
-    with pytest.raises(LogFormatError, match="cannot read log.npz"):
+    with pytest.raises(LogFormatError, match="cannot read log\\.npz"):
         read_npz(tmp_path / "log.npz")

@@ -1,0 +1,108 @@
+"""Tests of nldob.friction_id: friction identified from a simulated contact-free log, and its YAML file."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _logs import UR5_COULOMB, UR5_OFFSET, UR5_VISCOUS, robot, ur5_with_friction
+
+import nldob
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
+from nldob.friction_id import identify_friction, load_friction, save_friction
+
+
+def _log():
+    trajectory, effort = ur5_with_friction()
+    return nldob.JointLog(trajectory.t, trajectory.q, trajectory.v, effort, robot("ur5").dof_names, "ur5.csv")
+
+
+def test_recovers_known_coefficients():
+    """The fit recovers the simulated viscous, Coulomb and offset terms of every UR5 joint.
+
+    Tolerances: the simulator's Coulomb law chatters on its 4-step RK4 grid at each velocity reversal, so
+    the plant's friction there is not exactly b v + f_c sgn(v) on the samples; with 0.4 rad sines at
+    0.5 Hz this leaves errors of at most 2.1 % (viscous), 1.3 % (Coulomb) and 6e-4 N m (offset) with
+    the defaults; the bounds leave a factor of about 2.
+    """
+    fit = identify_friction(_log(), robot("ur5"))
+    assert fit.joint_names == robot("ur5").dof_names
+    np.testing.assert_allclose(fit.viscous, UR5_VISCOUS, rtol=0.05)
+    np.testing.assert_allclose(fit.coulomb, UR5_COULOMB, rtol=0.03)
+    np.testing.assert_allclose(fit.offset, UR5_OFFSET, atol=2e-3)
+    assert (fit.r2 > 0.999).all() and (fit.rms < 0.02).all()  # residual RMS well below f_c
+    assert min(fit.samples) > 2000  # 4 s at 1 kHz less the edges and the slow samples
+
+
+def test_joint_that_does_not_move_is_left_out():
+    """A joint without motion both ways is not fitted: a LogWarning names it and the model omits it."""
+    log = _log()
+    frozen = log.velocity.copy()
+    frozen[:, 5] = 0.0
+    still = nldob.JointLog(log.t, log.position, frozen, log.effort, log.joint_names, log.source)
+    with pytest.warns(LogWarning, match="wrist_3_joint: not fitted"):
+        fit = identify_friction(still, robot("ur5"))
+    assert "wrist_3_joint" not in fit.joint_names and len(fit.joint_names) == 5
+    assert fit.offsets(robot("ur5"))[5] == 0.0
+
+
+def test_bad_inputs():
+    """Logs not aligned to the robot, too short, or a cut-off above Nyquist are refused."""
+    log = _log()
+    with pytest.raises(LogFormatError, match="are not slider's"):
+        identify_friction(log, robot("slider"))
+    with pytest.raises(InvalidParameterError, match="Nyquist"):
+        identify_friction(log, robot("ur5"), cutoff_hz=600.0)
+    short = nldob.JointLog(log.t[:10], log.position[:10], log.velocity[:10], log.effort[:10], log.joint_names)
+    with pytest.raises(LogFormatError, match="10 samples"):
+        identify_friction(short, robot("ur5"))
+
+
+def test_yaml_round_trip_and_apply(tmp_path):
+    """save_friction then load_friction gives the same model, which sets the robot's friction and offsets."""
+    fit = identify_friction(_log(), robot("ur5"))
+    path = save_friction(tmp_path / "friction.yaml", fit)
+    assert path.read_text().startswith("# nldob friction model")
+    loaded = load_friction(path)
+    assert loaded.joint_names == fit.joint_names and loaded.robot == "ur5"
+    for key in ("viscous", "coulomb", "offset", "r2", "rms"):
+        np.testing.assert_allclose(getattr(loaded, key), getattr(fit, key), rtol=1e-15)
+    target = nldob.load_robot("ur5")
+    loaded.apply(target)
+    np.testing.assert_allclose(target.viscous, fit.viscous, rtol=1e-15)
+    np.testing.assert_allclose(target.coulomb, fit.coulomb, rtol=1e-15)
+    np.testing.assert_allclose(loaded.offsets(target), fit.offset, rtol=1e-15)
+    with pytest.raises(LogFormatError, match="names joint 'shoulder_pan_joint', which slider does not have"):
+        loaded.apply(robot("slider"))
+
+
+def test_hand_written_yaml(tmp_path):
+    """A minimal hand-written file (viscous and coulomb per joint) is accepted; offset defaults to 0."""
+    path = tmp_path / "f.yaml"
+    path.write_text("joints:\n  slider: {viscous: 1.2, coulomb: 0.3}\n")
+    model = load_friction(path)
+    assert model.joint_names == ("slider",) and model.offset[0] == 0.0 and np.isnan(model.r2[0])
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("joints: [1, 2]", "expected a mapping 'joints:'"),
+        ("joints:\n  a: {coulomb: 1}\n", "joints.a has no 'viscous'"),
+        ("joints:\n  a: {viscous: -1, coulomb: 1}\n", "joints.a.viscous is -1; friction coefficients must be >= 0"),
+        ("joints:\n  a: {viscous: fast, coulomb: 1}\n", "joints.a.viscous is 'fast', expected a finite number"),
+        ("joints: {a: [1\n", "cannot read friction file"),
+    ],
+)
+def test_bad_yaml(tmp_path, text, expected):
+    """Malformed friction files give a one-line LogFormatError naming the key."""
+    path = tmp_path / "f.yaml"
+    path.write_text(text)
+    with pytest.raises(LogFormatError, match=expected) as info:
+        load_friction(path)
+    assert "\n" not in str(info.value)
+
+
+def test_missing_file(tmp_path):
+    """A missing friction file is a FileNotFoundError with the path."""
+    with pytest.raises(FileNotFoundError, match="friction file not found"):
+        load_friction(tmp_path / "none.yaml")

@@ -1,0 +1,99 @@
+"""Tests of nldob.wrench: the wrench that explains a joint estimate."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from _logs import robot
+
+from nldob.exceptions import InvalidParameterError, SingularityWarning
+from nldob.wrench import MAX_DAMPING, SINGULAR_THRESHOLD, contact_wrench, frame_jacobian
+
+
+def _jacobian_by_finite_differences(r, q, frame, h=1e-6):
+    """J (6 x nv, world-aligned) from the frame's placement at q +- h e_j: an independent reference."""
+    model, data = r.model, r.model.createData()
+    fid = model.getFrameId(frame)
+
+    def placement(config):
+        pin.framesForwardKinematics(model, data, config)
+        return data.oMf[fid].copy()
+
+    J = np.empty((6, r.nv))
+    for j in range(r.nv):
+        step = np.zeros(r.nv)
+        step[j] = h
+        plus, minus = placement(pin.integrate(model, q, step)), placement(pin.integrate(model, q, -step))
+        J[:3, j] = (plus.translation - minus.translation) / (2 * h)
+        J[3:, j] = pin.log3(plus.rotation @ minus.rotation.T) / (2 * h)
+    return J
+
+
+def _nonsingular(r, frame, rng):
+    while True:
+        q = r.random_configuration(rng)
+        if np.linalg.svd(frame_jacobian(r, q, frame), compute_uv=False)[-1] > 5 * SINGULAR_THRESHOLD:
+            return q
+
+
+@pytest.mark.parametrize(("name", "frame"), [("ur5", "tool0"), ("panda", "panda_hand_tcp")])
+def test_recovers_a_known_wrench(name, frame):
+    """A wrench w at the frame, turned into d = J^T w by virtual work, is recovered away from singularities."""
+    r = robot(name)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = _nonsingular(r, frame, rng)
+        w = rng.normal(size=6) * [20, 20, 20, 2, 2, 2]
+        d = _jacobian_by_finite_differences(r, q, frame).T @ w
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", SingularityWarning)  # no warning away from singularities
+            estimate = r.contact_wrench(q, d, frame)
+        # central differences with h = 1e-6 have error ~1e-9 relative, amplified by 1/sigma_min < 20: 1e-6 of |w|
+        np.testing.assert_allclose(estimate, w, atol=1e-5 * np.abs(w).max())
+
+
+def test_batch_equals_rows():
+    """(N, nv) estimates give the same wrenches as one call per sample."""
+    r = robot("ur5")
+    rng = np.random.default_rng(2)
+    Q = np.array([_nonsingular(r, "tool0", rng) for _ in range(4)])
+    D = rng.normal(size=(4, 6))
+    batch = contact_wrench(r, Q, D, "tool0")
+    np.testing.assert_allclose(batch, [contact_wrench(r, q, d, "tool0") for q, d in zip(Q, D, strict=True)], rtol=1e-12)
+
+
+def test_singularity_warns_and_stays_bounded():
+    """At the neutral UR5 (wrist singular) a warning is issued and the damped wrench stays bounded."""
+    r = robot("ur5")
+    q = r.neutral()
+    sigma = np.linalg.svd(frame_jacobian(r, q, "tool0"), compute_uv=False)
+    assert sigma[-1] < 1e-12  # exactly singular
+    d = np.ones(6)
+    with pytest.warns(SingularityWarning, match="near a singularity"):
+        w = r.contact_wrench(q, d, "tool0")
+    # at sigma_min = 0 the damping is MAX_DAMPING on every direction, so each gain sigma / (sigma^2 + lambda^2)
+    # is at most 1 / (2 lambda) = 50 and |w| <= 50 |d| (orthonormal U, V)
+    assert np.all(np.isfinite(w)) and np.linalg.norm(w) <= 1 / (2 * MAX_DAMPING) * np.linalg.norm(d)
+
+
+def test_fewer_joints_than_six_gives_the_minimum_norm_wrench():
+    """With 2 joints, J^T w_hat reproduces d, and w_hat has no component that no joint feels."""
+    r = robot("double_pendulum_continuous")
+    q = np.array([0.4, 0.7])  # joint angles of the continuous joints
+    d = np.array([1.5, -0.5])
+    w = r.contact_wrench(q, d, "link2")
+    J = frame_jacobian(r, q, "link2")
+    np.testing.assert_allclose(J.T @ w, d, atol=1e-12)
+    np.testing.assert_allclose(w, np.linalg.pinv(J.T) @ d, atol=1e-12)  # minimum norm, by another algorithm
+
+
+def test_bad_arguments():
+    """Unknown frames and mismatched shapes are named."""
+    r = robot("ur5")
+    with pytest.raises(InvalidParameterError, match="ur5 has no frame 'tool'"):
+        r.contact_wrench(r.neutral(), np.zeros(6), "tool")
+    with pytest.raises(ValueError, match="one row per row of d_hat"):
+        contact_wrench(r, np.zeros((3, 6)), np.zeros((4, 6)), "tool0")
