@@ -74,9 +74,7 @@ def run(duration: float = 5.0, cutoff_hz: float = CUTOFF_HZ, dt: float = 1e-3) -
         "nonlinear DOB": NonlinearDisturbanceObserver(robot, gain=omega * mass, dt=dt),
         "momentum": MomentumObserver(robot, gain=omega, dt=dt),
     }
-    estimates = {
-        name: obs.estimate(trajectory.q, trajectory.v, trajectory.tau)[:, 0] for name, obs in observers.items()
-    }
+    estimates = {name: obs.estimate(trajectory.q, trajectory.v, trajectory.tau)[:, 0] for name, obs in observers.items()}
     truth = trajectory.d[:, 0]
     summaries = {name: summarize(estimate, truth, dt) for name, estimate in estimates.items()}
     return DemoResult(trajectory, estimates, summaries)
@@ -88,10 +86,8 @@ def table(result: DemoResult) -> str:
     for name, s in result.summaries.items():
         lines.append(f"{name:<16}{s.rms:>15.4f}{s.peak:>16.4f}{1e3 * s.lag_s:>10.2f}")
     truth_rms = next(iter(result.summaries.values())).truth_rms
-    lines.append(
-        f"(true force RMS {truth_rms:.3f} N; first-order lag 1/(2 pi {CUTOFF_HZ:g} Hz) = "
-        f"{1e3 / (2 * math.pi * CUTOFF_HZ):.2f} ms)"
-    )
+    lines.append(f"(true force RMS {truth_rms:.3f} N; first-order lag 1/(2 pi {CUTOFF_HZ:g} Hz) = "
+                 f"{1e3 / (2 * math.pi * CUTOFF_HZ):.2f} ms)")
     return "\n".join(lines)
 
 

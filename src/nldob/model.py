@@ -153,9 +153,7 @@ class RobotModel:
             return self.from_joint_angles(_checks.vector(name, array, self.nv))
         if array.shape == (self.nq,):
             return self.configuration(_checks.vector(name, array, self.nq), name)
-        accepted = f"({self.nq},)" + (
-            f" or ({self.nv},) joint angles" if self.nq != self.nv and self._one_dof_joints else ""
-        )
+        accepted = f"({self.nq},)" + (f" or ({self.nv},) joint angles" if self.nq != self.nv and self._one_dof_joints else "")
         raise DimensionError(f"{name} has shape {array.shape}, expected {accepted}")
 
     def _normalized(self, q: Vector, name: str) -> Vector:
@@ -230,9 +228,7 @@ class RobotModel:
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> Vector:
         """Torque D(q) a + C(q, v) v + G(q) + F(v) needed for acceleration ``a`` (no external torque)."""
         acc = _checks.vector("a", a, self.nv)
-        return np.array(pin.rnea(self.model, self.data, self.configuration(q), self.velocity(v), acc)) + self.friction(
-            v
-        )
+        return np.array(pin.rnea(self.model, self.data, self.configuration(q), self.velocity(v), acc)) + self.friction(v)
 
     def forward_dynamics(self, q: Any, v: Any, tau: Any, d: Any = None) -> Vector:
         """Acceleration D(q)^-1 (tau + d - C(q, v) v - G(q) - F(v)), (nv,); ABA."""
@@ -242,7 +238,7 @@ class RobotModel:
         return np.array(pin.aba(self.model, self.data, self.configuration(q), self.velocity(v), effort))
 
     def contact_wrench(self, q: Any, d_hat: Any, frame: str, **damping: float) -> Vector | Matrix:
-        """Force and torque at ``frame`` explaining the joint estimate ``d_hat``; see :func:`nldob.wrench.contact_wrench`."""
+        """Force and torque at ``frame`` explaining the estimate ``d_hat``; see :func:`nldob.wrench.contact_wrench`."""
         from nldob.wrench import contact_wrench  # nldob.wrench imports this module
 
         return contact_wrench(self, q, d_hat, frame, **damping)
@@ -282,9 +278,7 @@ class RobotModel:
             out = current.copy()
             for joint, coefficient in value.items():
                 if joint not in self.dof_names:
-                    raise UnknownRobotError(
-                        f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}"
-                    )
+                    raise UnknownRobotError(f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}")
                 out[self.dof_names.index(joint)] = float(coefficient)
         else:
             array = np.asarray(value, dtype=np.float64)

@@ -162,7 +162,5 @@ def _time_steps(t: Any, n: int) -> Vector:
     steps[1:] = np.diff(times)
     if n > 1 and (steps[1:] <= 0).any():
         k = int(np.flatnonzero(steps[1:] <= 0)[0]) + 1
-        raise InvalidParameterError(
-            f"t must increase strictly: t[{k}] = {times[k]!r} follows t[{k - 1}] = {times[k - 1]!r}"
-        )
+        raise InvalidParameterError(f"t must increase strictly: t[{k}] = {times[k]!r} follows t[{k - 1}] = {times[k - 1]!r}")
     return steps

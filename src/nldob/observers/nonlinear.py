@@ -116,9 +116,7 @@ class NonlinearDisturbanceObserver(Observer):
         self._shift_alpha = math.nan
         self._armature = np.array(robot.model.armature, dtype=np.float64)
         self._gravity = np.array(robot.model.gravity.vector, dtype=np.float64)
-        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
-            discretization
-        ]
+        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
 
