@@ -128,7 +128,7 @@ def estimate_log(
 def _run(estimator: Observer, log: JointLog, effort: Matrix, steps: Vector, progress: Progress | None) -> Matrix:
     n = len(log)
     out = np.empty((n, log.position.shape[1]))
-    every = max(1, n // 200)
+    every = max(1, -(-n // 200))  # at most 200 calls
     estimator.reset()
     for k in range(n):
         dt = None if k == 0 else float(steps[k - 1])
