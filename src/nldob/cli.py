@@ -66,6 +66,14 @@ def _one_line_warnings(command: str) -> Iterator[None]:
         yield
 
 
+def _os_error(command: str, error: OSError) -> int:
+    """Report a file-system error (missing output directory, permissions) in one line; library errors pass."""
+    if isinstance(error, NldobError):
+        raise error  # main() reports it
+    print(f"nldob {command}: error: {error}", file=sys.stderr)
+    return 2
+
+
 def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
     """Load ``--robot`` and read the log aligned to it; print the log's notes."""
     from nldob.io import read_log
@@ -86,9 +94,9 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     from nldob.progress import ProgressBar
 
     output_format(args.out)  # a bad extension fails before the long part
-    with _one_line_warnings("estimate"), contextlib.ExitStack() as outputs:
-        try:
-            # temporary files next to the outputs, renamed only when everything succeeded
+    try:
+        with _one_line_warnings("estimate"), contextlib.ExitStack() as outputs:
+            # temporary files next to the outputs, renamed only if everything succeeds, deleted on any error
             out = outputs.enter_context(atomic_path(args.out))
             plot = outputs.enter_context(atomic_path(args.plot)) if args.plot else None
             robot, log = _read_log_for(args)
@@ -104,9 +112,8 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
                 plot_estimate(result, plot, title=f"{robot.name}: {Path(args.log).name}")
             write_estimate(out, result)
-        except OSError as error:
-            print(f"nldob estimate: error: {error}", file=sys.stderr)
-            return 2
+    except OSError as error:
+        return _os_error("estimate", error)
     peak = abs(result.external_effort).max(axis=0)
     print(f"{len(result.t)} samples, {result.t[-1] - result.t[0]:.3f} s; peak |external effort| per joint:")
     for name, value in zip(result.joint_names, peak, strict=True):
@@ -122,14 +129,13 @@ def cmd_identify_friction(args: argparse.Namespace) -> int:
     """Fit viscous, Coulomb and offset friction per joint on a contact-free log; write YAML."""
     from nldob.friction_id import identify_friction, save_friction
 
-    with _one_line_warnings("identify-friction"):
-        try:
+    try:
+        with _one_line_warnings("identify-friction"):
             robot, log = _read_log_for(args)
             friction = identify_friction(log, robot, cutoff_hz=args.cutoff, min_speed=args.min_speed)
             save_friction(args.out, friction)
-        except OSError as error:
-            print(f"nldob identify-friction: error: {error}", file=sys.stderr)
-            return 2
+    except OSError as error:
+        return _os_error("identify-friction", error)
     print(friction.table())
     print(f"friction written to {args.out}")
     return 0

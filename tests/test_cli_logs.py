@@ -1,0 +1,259 @@
+"""Tests of the ``nldob estimate`` and ``nldob identify-friction`` subcommands, end to end on real files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _logs import joint_state_csv, messages_from, pushed_ur5, robot, ur5_with_friction, write_bag, write_csv
+
+from nldob.cli import main
+from nldob.friction_id import load_friction
+
+
+def _ur5_csv(path, rows=slice(0, 400), effort=None, trajectory=None):
+    trajectory = trajectory or pushed_ur5()
+    effort = trajectory.tau if effort is None else effort
+    ur5 = robot("ur5")
+    return joint_state_csv(
+        path, trajectory.t[rows], ur5.dof_names, trajectory.q[rows], trajectory.v[rows], effort[rows]
+    )
+
+
+def _read_table(path):
+    header = path.read_text().split("\n", 1)[0].split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def test_estimate_csv_with_frame_and_plot(tmp_path, capsys):
+    """A CSV log gives a CSV with t, external_effort.J per joint and force/torque columns, and a PNG."""
+    log = _ur5_csv(tmp_path / "log.csv")
+    out, png = tmp_path / "est.csv", tmp_path / "est.png"
+    code = main(
+        [
+            "estimate",
+            str(log),
+            "--robot",
+            "ur5",
+            "--gain",
+            "300",
+            "--frame",
+            "tool0",
+            "--plot",
+            str(png),
+            "-o",
+            str(out),
+        ]
+    )
+    assert code == 0
+    header, table = _read_table(out)
+    names = robot("ur5").dof_names
+    assert header == [
+        "t",
+        *(f"external_effort.{n}" for n in names),
+        "force.x",
+        "force.y",
+        "force.z",
+        "torque.x",
+        "torque.y",
+        "torque.z",
+    ]
+    assert table.shape == (400, 13)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    captured = capsys.readouterr()
+    assert "estimate written to" in captured.out
+    assert "\r" not in captured.err  # no progress bar: stderr is not a terminal here
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv", "est.png", "log.csv"]  # no temporary left
+
+
+def test_estimate_npz_from_ros1_and_ros2_bags(tmp_path):
+    """ROS 1 and ROS 2 bags of /joint_states give the same NPZ estimate."""
+    trajectory = pushed_ur5()
+    ur5 = robot("ur5")
+    rows = slice(0, 200)
+    messages = messages_from(
+        trajectory.t[rows], ur5.dof_names, trajectory.q[rows], trajectory.v[rows], trajectory.tau[rows], 10**18
+    )
+    results = []
+    for name, version in (("log.bag", 1), ("log2", 2)):
+        bag = write_bag(tmp_path / name, messages, version=version)
+        out = tmp_path / f"{name}.npz"
+        assert main(["estimate", str(bag), "--robot", "ur5", "--gain", "300", "-o", str(out)]) == 0
+        with np.load(out) as archive:
+            assert list(archive["joint_names"]) == list(ur5.dof_names)
+            results.append(archive["external_effort"])
+    np.testing.assert_array_equal(results[0], results[1])
+
+
+def _bad_inputs(tmp_path):
+    """(name, argv tail, message part) for each bad input; each writes its own log."""
+    trajectory = pushed_ur5()
+    ur5 = robot("ur5")
+    t, q, v, tau = trajectory.t[:50], trajectory.q[:50], trajectory.v[:50], trajectory.tau[:50]
+    cases = []
+    nan = q.copy()
+    nan[20, 2] = np.nan
+    cases.append(
+        (
+            "nan",
+            joint_state_csv(tmp_path / "nan.csv", t, ur5.dof_names, nan, v, tau),
+            "line 22: column 'position.elbow_joint' is nan",
+        )
+    )
+    back = t.copy()
+    back[30] = back[10]
+    cases.append(
+        ("time", joint_state_csv(tmp_path / "time.csv", back, ur5.dof_names, q, v, tau), "line 32: time goes back")
+    )
+    names = [*ur5.dof_names[:5], "gripper"]
+    cases.append(
+        ("unknown", joint_state_csv(tmp_path / "unknown.csv", t, names, q, v, tau), "for joint 'wrist_3_joint' of ur5")
+    )
+    more = [*ur5.dof_names, "gripper"]
+    wide = np.hstack([q, q[:, :1]])
+    cases.append(
+        (
+            "extra",
+            joint_state_csv(tmp_path / "extra.csv", t, more, wide, None, wide),
+            "joint 'gripper' is not a joint of ur5",
+        )
+    )
+    cases.append(
+        (
+            "other robot",
+            joint_state_csv(tmp_path / "slider.csv", t, ["slider"], q[:, :1], v[:, :1], tau[:, :1]),
+            "is not a log of ur5",
+        )
+    )
+    cases.append(("missing file", tmp_path / "absent.csv", "log file not found"))
+    text = tmp_path / "log.txt"
+    text.write_text("t\n0\n")
+    cases.append(("format", text, "unknown log format '.txt'"))
+    bag = write_bag(tmp_path / "bag.bag", messages_from(t, ur5.dof_names, q, v, tau, 10**18), version=1)
+    cases.append(("topic", bag, "has no topic /arm/joint_states"))
+    return cases
+
+
+def test_each_bad_input_fails_cleanly(tmp_path, capsys):
+    """Every bad input: exit code 2, one line on stderr naming the problem, no traceback, no output file."""
+    for name, log, message in _bad_inputs(tmp_path):
+        out = tmp_path / "out" / f"{name}.csv"
+        out.parent.mkdir(exist_ok=True)
+        argv = ["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(out)]
+        if name == "topic":
+            argv += ["--topic", "/arm/joint_states"]
+        assert main(argv) == 2, name
+        err = capsys.readouterr().err.strip()
+        errors = [line for line in err.splitlines() if line.startswith("nldob estimate: error: ")]
+        assert len(errors) == 1 and message in errors[0], (name, err)
+        assert "Traceback" not in err, (name, err)
+        assert list(out.parent.iterdir()) == [], name  # neither the output nor a temporary file
+
+
+def test_ignore_extra_joints_flag(tmp_path):
+    """--ignore-extra-joints accepts a CSV with a gripper column."""
+    trajectory = pushed_ur5()
+    ur5 = robot("ur5")
+    q = np.hstack([trajectory.q[:50], np.zeros((50, 1))])
+    log = joint_state_csv(tmp_path / "g.csv", trajectory.t[:50], [*ur5.dof_names, "gripper"], q, None, q)
+    assert (
+        main(
+            [
+                "estimate",
+                str(log),
+                "--robot",
+                "ur5",
+                "--gain",
+                "300",
+                "--ignore-extra-joints",
+                "-o",
+                str(tmp_path / "o.npz"),
+            ]
+        )
+        == 0
+    )
+
+
+def test_bad_output_and_frame_leave_nothing(tmp_path, capsys):
+    """A bad output extension, a missing output directory or an unknown frame fail with one line and no file."""
+    log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 30))
+    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "o.txt")]) == 2
+    assert "extension must be .csv or .npz" in capsys.readouterr().err
+    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "no" / "o.csv")]) == 2
+    assert "No such file or directory" in capsys.readouterr().err
+    argv = [
+        "estimate",
+        str(log),
+        "--robot",
+        "ur5",
+        "--gain",
+        "300",
+        "--frame",
+        "hand",
+        "--plot",
+        str(tmp_path / "p.png"),
+    ]
+    assert main([*argv, "-o", str(tmp_path / "o.csv")]) == 2
+    assert "ur5 has no frame 'hand'" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
+
+
+def test_identify_friction_then_estimate_with_it(tmp_path, capsys):
+    """identify-friction writes a YAML that estimate --friction accepts; with it a contact-free log reads ~0."""
+    trajectory, effort = ur5_with_friction()
+    log = _ur5_csv(tmp_path / "free.csv", rows=slice(None), effort=effort, trajectory=trajectory)
+    yaml_path = tmp_path / "friction.yaml"
+    assert main(["identify-friction", str(log), "--robot", "ur5", "-o", str(yaml_path)]) == 0
+    assert "R^2" in capsys.readouterr().out
+    assert load_friction(yaml_path).joint_names == robot("ur5").dof_names
+    out = tmp_path / "est.npz"
+    assert (
+        main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "--friction", str(yaml_path), "-o", str(out)])
+        == 0
+    )
+    with np.load(out) as archive:
+        settled = archive["t"] > 0.3
+        # identified (not true) friction: the test_friction_id tolerances (5 % of b |v| <= 0.05 N m) plus the
+        # Coulomb transients of test_estimation (< 0.05 N m RMS)
+        assert np.sqrt(np.mean(archive["external_effort"][settled] ** 2)) < 0.1
+
+
+def test_identify_friction_errors(tmp_path, capsys):
+    """A bad friction file for estimate, and a log without motion for identify-friction, fail in one line."""
+    log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 60))
+    bad = tmp_path / "f.yaml"
+    bad.write_text("joints:\n  elbow_joint: {viscous: -2, coulomb: 0}\n")
+    assert (
+        main(
+            [
+                "estimate",
+                str(log),
+                "--robot",
+                "ur5",
+                "--gain",
+                "300",
+                "--friction",
+                str(bad),
+                "-o",
+                str(tmp_path / "o.csv"),
+            ]
+        )
+        == 2
+    )
+    assert "joints.elbow_joint.viscous is -2" in capsys.readouterr().err
+    still = write_csv(
+        tmp_path / "still.csv",
+        ["t", "position.slider", "effort.slider"],
+        np.column_stack([np.arange(100) * 1e-3, np.zeros(100), np.zeros(100)]),
+    )
+    assert main(["identify-friction", str(still), "--robot", "slider", "-o", str(tmp_path / "s.yaml")]) == 2
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if "error:" in line]
+    assert len(errors) == 1 and "no joint of slider moved enough" in errors[0] and "Traceback" not in err
+    assert not (tmp_path / "s.yaml").exists() and not (tmp_path / "o.csv").exists()
+
+
+@pytest.mark.parametrize("flag", ["--observer=momentum", "--discretization=exact"])
+def test_observer_options(tmp_path, flag):
+    """The observer and discretization options run."""
+    log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 50))
+    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "60", flag, "-o", str(tmp_path / "o.csv")]) == 0

@@ -1,0 +1,20 @@
+"""Tests of nldob.plots: a figure is written, atomically."""
+
+from __future__ import annotations
+
+import numpy as np
+from _logs import robot
+
+from nldob.estimation import Estimate
+from nldob.plots import plot_estimate
+
+
+def test_writes_a_png_with_and_without_wrench(tmp_path):
+    """The PNG exists and is a PNG, for joint-only and joint + wrench estimates; no temporary file is left."""
+    t = np.linspace(0, 1, 50)
+    effort = np.sin(t)[:, None] * np.arange(1, 7)
+    for name, wrench in (("joints.png", None), ("wrench.png", np.cos(t)[:, None] * np.ones(6))):
+        estimate = Estimate(t, effort, robot("ur5").dof_names, "tool0" if wrench is not None else None, wrench)
+        path = plot_estimate(estimate, tmp_path / name, truth=effort, wrench_truth=wrench)
+        assert path.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["joints.png", "wrench.png"]
