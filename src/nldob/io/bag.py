@@ -119,8 +119,11 @@ def read_bag(
 
 def _messages(path: Path, topic: str) -> tuple[list[dict[str, Any]], bool]:
     """The JointState messages of ``topic`` as plain dicts, in bag order; whether receive times replace stamps."""
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.typesys import Stores, get_typestore
+    try:
+        from rosbags.highlevel import AnyReader, AnyReaderError
+        from rosbags.typesys import Stores, get_typestore
+    except ImportError as error:  # a core dependency, but say what to do if it was left out
+        raise LogFormatError(f"reading ROS bags needs the rosbags package (pip install rosbags): {error}") from error
 
     source = path.name
     out: list[dict[str, Any]] = []
