@@ -19,6 +19,11 @@ def _ur5_csv(path, rows=slice(0, 400), effort=None, trajectory=None):
     )
 
 
+def _estimate(log, out, *options, gain="300"):
+    """Run ``nldob estimate LOG --robot ur5 --gain GAIN [options] -o OUT``; return the exit code."""
+    return main(["estimate", str(log), "--robot", "ur5", "--gain", gain, *options, "-o", str(out)])
+
+
 def _read_table(path):
     header = path.read_text().split("\n", 1)[0].split(",")
     return header, np.loadtxt(path, delimiter=",", skiprows=1)
@@ -28,22 +33,7 @@ def test_estimate_csv_with_frame_and_plot(tmp_path, capsys):
     """A CSV log gives a CSV with t, external_effort.J per joint and force/torque columns, and a PNG."""
     log = _ur5_csv(tmp_path / "log.csv")
     out, png = tmp_path / "est.csv", tmp_path / "est.png"
-    code = main(
-        [
-            "estimate",
-            str(log),
-            "--robot",
-            "ur5",
-            "--gain",
-            "300",
-            "--frame",
-            "tool0",
-            "--plot",
-            str(png),
-            "-o",
-            str(out),
-        ]
-    )
+    code = _estimate(log, (out), "--frame", "tool0", "--plot", str(png))
     assert code == 0
     header, table = _read_table(out)
     names = robot("ur5").dof_names
@@ -77,7 +67,7 @@ def test_estimate_npz_from_ros1_and_ros2_bags(tmp_path):
     for name, version in (("log.bag", 1), ("log2", 2)):
         bag = write_bag(tmp_path / name, messages, version=version)
         out = tmp_path / f"{name}.npz"
-        assert main(["estimate", str(bag), "--robot", "ur5", "--gain", "300", "-o", str(out)]) == 0
+        assert _estimate(bag, out) == 0
         with np.load(out) as archive:
             assert list(archive["joint_names"]) == list(ur5.dof_names)
             results.append(archive["external_effort"])
@@ -138,10 +128,8 @@ def test_each_bad_input_fails_cleanly(tmp_path, capsys):
     for name, log, message in _bad_inputs(tmp_path):
         out = tmp_path / "out" / f"{name}.csv"
         out.parent.mkdir(exist_ok=True)
-        argv = ["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(out)]
-        if name == "topic":
-            argv += ["--topic", "/arm/joint_states"]
-        assert main(argv) == 2, name
+        options = ["--topic", "/arm/joint_states"] if name == "topic" else []
+        assert _estimate(log, out, *options) == 2, name
         err = capsys.readouterr().err.strip()
         errors = [line for line in err.splitlines() if line.startswith("nldob estimate: error: ")]
         assert len(errors) == 1 and message in errors[0], (name, err)
@@ -155,44 +143,17 @@ def test_ignore_extra_joints_flag(tmp_path):
     ur5 = robot("ur5")
     q = np.hstack([trajectory.q[:50], np.zeros((50, 1))])
     log = joint_state_csv(tmp_path / "g.csv", trajectory.t[:50], [*ur5.dof_names, "gripper"], q, None, q)
-    assert (
-        main(
-            [
-                "estimate",
-                str(log),
-                "--robot",
-                "ur5",
-                "--gain",
-                "300",
-                "--ignore-extra-joints",
-                "-o",
-                str(tmp_path / "o.npz"),
-            ]
-        )
-        == 0
-    )
+    assert _estimate(log, (tmp_path / "o.npz"), "--ignore-extra-joints") == 0
 
 
 def test_bad_output_and_frame_leave_nothing(tmp_path, capsys):
     """A bad output extension, a missing output directory or an unknown frame fail with one line and no file."""
     log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 30))
-    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "o.txt")]) == 2
+    assert _estimate(log, (tmp_path / "o.txt")) == 2
     assert "extension must be .csv or .npz" in capsys.readouterr().err
-    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "no" / "o.csv")]) == 2
+    assert _estimate(log, (tmp_path / "no" / "o.csv")) == 2
     assert "No such file or directory" in capsys.readouterr().err
-    argv = [
-        "estimate",
-        str(log),
-        "--robot",
-        "ur5",
-        "--gain",
-        "300",
-        "--frame",
-        "hand",
-        "--plot",
-        str(tmp_path / "p.png"),
-    ]
-    assert main([*argv, "-o", str(tmp_path / "o.csv")]) == 2
+    assert _estimate(log, tmp_path / "o.csv", "--frame", "hand", "--plot", str(tmp_path / "p.png")) == 2
     assert "ur5 has no frame 'hand'" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
 
@@ -206,10 +167,7 @@ def test_identify_friction_then_estimate_with_it(tmp_path, capsys):
     assert "R^2" in capsys.readouterr().out
     assert load_friction(yaml_path).joint_names == robot("ur5").dof_names
     out = tmp_path / "est.npz"
-    assert (
-        main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "--friction", str(yaml_path), "-o", str(out)])
-        == 0
-    )
+    assert _estimate(log, (out), "--friction", str(yaml_path)) == 0
     with np.load(out) as archive:
         settled = archive["t"] > 0.3
         # identified (not true) friction: the test_friction_id tolerances (5 % of b |v| <= 0.05 N m) plus the
@@ -222,23 +180,7 @@ def test_identify_friction_errors(tmp_path, capsys):
     log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 60))
     bad = tmp_path / "f.yaml"
     bad.write_text("joints:\n  elbow_joint: {viscous: -2, coulomb: 0}\n")
-    assert (
-        main(
-            [
-                "estimate",
-                str(log),
-                "--robot",
-                "ur5",
-                "--gain",
-                "300",
-                "--friction",
-                str(bad),
-                "-o",
-                str(tmp_path / "o.csv"),
-            ]
-        )
-        == 2
-    )
+    assert _estimate(log, (tmp_path / "o.csv"), "--friction", str(bad)) == 2
     assert "joints.elbow_joint.viscous is -2" in capsys.readouterr().err
     still = write_csv(
         tmp_path / "still.csv",
@@ -256,4 +198,4 @@ def test_identify_friction_errors(tmp_path, capsys):
 def test_observer_options(tmp_path, flag):
     """The observer and discretization options run."""
     log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 50))
-    assert main(["estimate", str(log), "--robot", "ur5", "--gain", "60", flag, "-o", str(tmp_path / "o.csv")]) == 0
+    assert _estimate(log, tmp_path / "o.csv", flag, gain="60") == 0

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import ExtraJoints, JointLog, check_values, differentiate, differentiation_note, select_joints
+from nldob.io.log import ExtraJoints, JointLog, assemble, check_values, select_joints
 
 DEFAULT_TOPIC = "/joint_states"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -103,18 +103,8 @@ def read_bag(
         row_label,
         lambda field, j: column_label(field, measured[j] if field == "velocity" else j),
     )
-    if no_velocity:
-        velocity[:, no_velocity] = differentiate(t, position[:, no_velocity])
-        notes.append(differentiation_note([wanted[j] for j in no_velocity]))
-    return JointLog(
-        t=t,
-        position=position,
-        velocity=velocity,
-        effort=effort,
-        joint_names=tuple(wanted),
-        source=source,
-        notes=tuple(notes),
-    )
+    fields = {"position": position, "velocity": np.nan_to_num(velocity), "effort": effort}
+    return assemble(source, t, fields, wanted, notes, no_velocity)
 
 
 def _messages(path: Path, topic: str) -> tuple[list[dict[str, Any]], bool]:

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import FIELDS, ExtraJoints, JointLog, check_values, differentiate, differentiation_note, select_joints
+from nldob.io.log import FIELDS, ExtraJoints, JointLog, assemble, check_values, select_joints
 from nldob.typing import Matrix
 
 
@@ -83,22 +83,10 @@ def read_csv(
     fields = {"position": take("position", selected), "effort": take("effort", selected)}
     fields["velocity"] = take("velocity", with_velocity)
     check_values(source, t, fields, lambda k: f"line {k + 2}", lambda f, j: _column(f, selected, with_velocity, j))
-    velocity = np.empty_like(fields["position"])
     missing = [j for j, joint in enumerate(selected) if joint not in columns["velocity"]]
-    present = [j for j in range(len(selected)) if j not in missing]
-    velocity[:, present] = fields["velocity"]
-    if missing:
-        velocity[:, missing] = differentiate(t, fields["position"][:, missing])
-        notes.append(differentiation_note([selected[j] for j in missing]))
-    return JointLog(
-        t=t.copy(),
-        position=fields["position"],
-        velocity=velocity,
-        effort=fields["effort"],
-        joint_names=tuple(selected),
-        source=source,
-        notes=tuple(notes),
-    )
+    velocity = np.zeros_like(fields["position"])
+    velocity[:, [j for j in range(len(selected)) if j not in missing]] = fields["velocity"]
+    return assemble(source, t, {**fields, "velocity": velocity}, selected, notes, missing)
 
 
 def _column(field: str, selected: Sequence[str], with_velocity: Sequence[str], j: int) -> str:

@@ -190,11 +190,32 @@ def differentiate(t: Vector, position: Matrix) -> Matrix:
     return np.asarray(np.gradient(np.unwrap(position, axis=0), t, axis=0, edge_order=1), dtype=np.float64)
 
 
-def differentiation_note(joints: Sequence[str]) -> str:
-    """The note a reader adds when it differentiated velocities."""
-    return (
-        f"velocity differentiated from position for {_short(joints)} "
-        "(numpy.gradient over the real time steps; no velocity in the log)"
+def assemble(
+    source: str,
+    t: Vector,
+    fields: dict[str, Matrix],
+    joint_names: Sequence[str],
+    notes: list[str],
+    no_velocity: Sequence[int] = (),
+) -> JointLog:
+    """Build the log, differentiating the velocity of the columns ``no_velocity`` (the log had none)."""
+    velocity = fields["velocity"].copy()
+    if len(no_velocity):
+        columns = list(no_velocity)
+        velocity[:, columns] = differentiate(t, fields["position"][:, columns])
+        notes = [
+            *notes,
+            f"velocity differentiated from position for {_short([joint_names[j] for j in columns])} "
+            "(numpy.gradient over the real time steps; no velocity in the log)",
+        ]
+    return JointLog(
+        t=np.array(t, dtype=np.float64),
+        position=fields["position"],
+        velocity=velocity,
+        effort=fields["effort"],
+        joint_names=tuple(joint_names),
+        source=source,
+        notes=tuple(notes),
     )
 
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import ExtraJoints, JointLog, check_values, differentiate, differentiation_note, select_joints
+from nldob.io.log import ExtraJoints, JointLog, assemble, check_values, select_joints
 from nldob.typing import Matrix
 
 REQUIRED: tuple[str, ...] = ("t", "position", "effort", "joint_names")
@@ -68,19 +68,9 @@ def read_npz(
         source, t, fields, lambda k: f"sample {k}", lambda f, j: f"{f}[:, {indices[j]}] (joint {selected[j]!r})"
     )
     if "velocity" in fields:
-        velocity = fields["velocity"]
-    else:
-        velocity = differentiate(t, fields["position"])
-        notes.append(differentiation_note(selected))
-    return JointLog(
-        t=t,
-        position=fields["position"],
-        velocity=velocity,
-        effort=fields["effort"],
-        joint_names=tuple(selected),
-        source=source,
-        notes=tuple(notes),
-    )
+        return assemble(source, t, fields, selected, notes)
+    velocity = np.zeros_like(fields["position"])
+    return assemble(source, t, {**fields, "velocity": velocity}, selected, notes, range(len(selected)))
 
 
 def _numeric(source: str, key: str, array: np.ndarray) -> np.ndarray:
