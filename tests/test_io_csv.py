@@ -93,7 +93,7 @@ def test_bad_values_name_the_line_and_column(tmp_path, edit, expected):
     write_csv(path, header.split(","), table)
     with pytest.raises(LogFormatError, match=expected) as info:
         read_csv(path, robot("ur5").dof_names, "ur5")
-    assert "\n" not in str(info.value)
+    assert "\n" not in str(info.value) and "np.float64" not in str(info.value)
 
 
 def test_non_numeric_cell(tmp_path):

@@ -169,7 +169,7 @@ def check_values(
         k = int(back[0]) + 1
         verb = "repeats" if t[k] == t[k - 1] else "goes back to"
         raise LogFormatError(
-            f"{source}: {row_label(k)}: time {verb} t = {t[k]!r} s after t = {t[k - 1]!r} s "
+            f"{source}: {row_label(k)}: time {verb} t = {float(t[k])!r} s after t = {float(t[k - 1])!r} s "
             "(time must increase strictly; sort the log or drop duplicate rows)"
         )
 
