@@ -151,6 +151,8 @@ def test_bad_output_and_frame_leave_nothing(tmp_path, capsys):
     log = _ur5_csv(tmp_path / "log.csv", rows=slice(0, 30))
     assert _estimate(log, (tmp_path / "o.txt")) == 2
     assert "extension must be .csv or .npz" in capsys.readouterr().err
+    assert _estimate(log, tmp_path / "o.csv", "--plot", str(tmp_path / "p.xyz")) == 2
+    assert "cannot plot to" in capsys.readouterr().err
     assert _estimate(log, (tmp_path / "no" / "o.csv")) == 2
     assert "No such file or directory" in capsys.readouterr().err
     assert _estimate(log, tmp_path / "o.csv", "--frame", "hand", "--plot", str(tmp_path / "p.png")) == 2

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from _logs import robot
 
 from nldob.estimation import Estimate
+from nldob.exceptions import InvalidParameterError
 from nldob.plots import plot_estimate
 
 
@@ -18,3 +20,11 @@ def test_writes_a_png_with_and_without_wrench(tmp_path):
         path = plot_estimate(estimate, tmp_path / name, truth=effort, wrench_truth=wrench)
         assert path.read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["joints.png", "wrench.png"]
+
+
+def test_unknown_image_format(tmp_path):
+    """An extension matplotlib cannot write is refused before drawing, naming the formats it can."""
+    estimate = Estimate(np.zeros(2), np.zeros((2, 6)), robot("ur5").dof_names)
+    with pytest.raises(InvalidParameterError, match=r"cannot plot to .*plot\.xyz: use one of .*\.png"):
+        plot_estimate(estimate, tmp_path / "plot.xyz")
+    assert list(tmp_path.iterdir()) == []

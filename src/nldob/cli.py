@@ -93,7 +93,11 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     from nldob.io.writers import atomic_path, output_format, write_estimate
     from nldob.progress import ProgressBar
 
-    output_format(args.out)  # a bad extension fails before the long part
+    output_format(args.out)  # bad extensions fail before the long part
+    if args.plot:
+        from nldob.plots import plot_format
+
+        plot_format(args.plot)
     try:
         with _one_line_warnings("estimate"), contextlib.ExitStack() as outputs:
             # temporary files next to the outputs, renamed only if everything succeeds, deleted on any error

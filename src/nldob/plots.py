@@ -13,7 +13,19 @@ from typing import Any
 import numpy as np
 
 from nldob.estimation import Estimate
+from nldob.exceptions import InvalidParameterError
 from nldob.io.writers import atomic_path
+
+
+def plot_format(path: str | os.PathLike[str]) -> str:
+    """The image format of ``path`` by extension (``"png"``, ``"pdf"``, ``"svg"``...), or raise before any work."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    suffix = Path(path).suffix.lower().lstrip(".")
+    supported = FigureCanvasBase.get_supported_filetypes()
+    if suffix not in supported:
+        raise InvalidParameterError(f"cannot plot to {path}: use one of .{', .'.join(sorted(supported))}")
+    return suffix
 
 
 def plot_estimate(
@@ -35,6 +47,7 @@ def plot_estimate(
     Returns:
         The path written.
     """
+    image_format = plot_format(path)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -51,7 +64,7 @@ def plot_estimate(
         ax.plot(estimate.t, estimate.external_effort[:, j], lw=1.0, label="estimate")
         if truth is not None:
             ax.plot(estimate.t, np.asarray(truth)[:, j], "k--", lw=0.8, label="known")
-        ax.set_ylabel(f"{name}\n[N m or N]", fontsize=8)
+        ax.set_ylabel(name, fontsize=8)
         ax.grid(alpha=0.3)
     if estimate.wrench is not None:
         for p, (start, unit, kind) in enumerate(((0, "N", "force"), (3, "N m", "torque"))):
@@ -68,11 +81,11 @@ def plot_estimate(
     flat[0].legend(fontsize=7, loc="upper right")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    figure.suptitle(title or "external joint torque estimate")
+    figure.suptitle((title + "\n" if title else "") + "external joint torque [N m] (force [N] on prismatic joints)")
     figure.tight_layout()
     try:
         with atomic_path(path) as temporary:
-            figure.savefig(temporary, dpi=110, format=Path(path).suffix.lstrip(".") or "png")
+            figure.savefig(temporary, dpi=110, format=image_format)
     finally:
         plt.close(figure)
     return Path(path)
