@@ -57,4 +57,4 @@ class SingularityWarning(UserWarning):
 
 
 class LogWarning(UserWarning):
-    """A joint log is usable but not ideal: a gap in time, differentiated velocities, a position outside the limits."""
+    """A joint log is usable but suspect: a gap in time, positions outside the limits, a joint too still to fit."""

@@ -65,8 +65,6 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import yaml
-from scipy.optimize import lsq_linear
-from scipy.signal import butter, sosfiltfilt
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, LogFileNotFoundError, LogFormatError, LogWarning
@@ -173,6 +171,8 @@ def identify_friction(
         InvalidParameterError: A cut-off at or above the Nyquist frequency, or a bad ``min_speed``.
     """
     check_aligned(log, robot.dof_names, robot.name)
+    from scipy.signal import butter, sosfiltfilt  # imported here: scipy.signal takes ~0.6 s to import
+
     cutoff = _checks.positive("cutoff_hz", cutoff_hz)
     speed = _checks.positive("min_speed", min_speed)
     step = float(np.median(log.steps)) if len(log) > 1 else math.nan
@@ -214,6 +214,8 @@ def _rigid_body_torque(robot: RobotModel, angles: Matrix, v: Matrix, a: Matrix) 
 def _fit(
     log: JointLog, robot: RobotModel, velocity: Matrix, signs: Matrix, residual: Matrix, keep: np.ndarray, speed: float
 ) -> FrictionModel:
+    from scipy.optimize import lsq_linear
+
     names: list[str] = []
     rows: list[tuple[float, float, float, float, float, int]] = []
     notes: list[str] = []

@@ -74,11 +74,11 @@ def plot_estimate(
                 if wrench_truth is not None:
                     ax.plot(estimate.t, np.asarray(wrench_truth)[:, start + i], "--", color=line.get_color(), lw=0.8)
             ax.set_ylabel(f"{kind} at {estimate.frame}\n[{unit}]", fontsize=8)
-            ax.legend(fontsize=7, ncol=3, loc="upper right")
+            ax.legend(fontsize=7, ncol=3, loc="best")
             ax.grid(alpha=0.3)
     for ax in flat[panels:]:
         ax.set_visible(False)
-    flat[0].legend(fontsize=7, loc="upper right")
+    flat[0].legend(fontsize=7, loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     figure.suptitle((title + "\n" if title else "") + "external joint torque [N m] (force [N] on prismatic joints)")
