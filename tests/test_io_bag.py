@@ -158,6 +158,17 @@ def test_bad_bags(tmp_path):
         read_bag(tmp_path / "junk.bag", ur5.dof_names)
 
 
+def test_no_effort_at_all(tmp_path):
+    """A driver that publishes no effort gets a message saying the observers need it."""
+    ur5, _, _, _, _, messages = _ur5_messages(5)
+    for message in messages:
+        message["effort"] = []
+    with pytest.raises(
+        LogFormatError, match="no message of /joint_states carries an effort for joint 'shoulder_pan_joint'"
+    ):
+        read_bag(write_bag(tmp_path / "noeffort.bag", messages, version=1), ur5.dof_names)
+
+
 def test_other_message_type(tmp_path):
     """A topic of another type is refused, naming the type."""
     from rosbags.rosbag2 import Writer

@@ -94,6 +94,13 @@ def read_bag(
     def column_label(field: str, j: int) -> str:
         return f"{field} of joint {wanted[j]!r}"
 
+    no_effort = [wanted[j] for j in range(len(wanted)) if np.isnan(effort[:, j]).all()]
+    if no_effort:
+        raise LogFormatError(
+            f"{source}: no message of {topic} carries an effort for joint {no_effort[0]!r}"
+            f"{f' (nor for {len(no_effort) - 1} more)' if len(no_effort) > 1 else ''}; "
+            "the observers need the applied torque (a position-controlled driver may not publish it)"
+        )
     no_velocity = [j for j in range(len(wanted)) if np.isnan(velocity[:, j]).all()]
     measured = [j for j in range(len(wanted)) if j not in no_velocity]
     check_values(
