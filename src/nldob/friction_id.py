@@ -33,7 +33,9 @@ sides (fitting against :math:`\operatorname{sgn}(H\dot q)` instead biases
 above the content of identification trajectories (a few Hz, e.g. the
 Fourier-series excitations of Swevers et al. 1997 with fundamentals of
 0.1-0.2 Hz) and below where encoder-differentiation noise dominates.
-``3 / cutoff`` seconds at both ends of the log (0.3 s at 10 Hz) are left out
+The digital filter is designed for the median time step, so the log should
+be close to regularly sampled (jitter of a few percent is harmless; resample
+a log with large gaps first). ``3 / cutoff`` seconds at both ends of the log (0.3 s at 10 Hz) are left out
 of the fit: there the zero-phase filter runs on its padding.
 
 The logged torque :math:`\tau_k` is held from :math:`t_k` to
