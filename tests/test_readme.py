@@ -24,7 +24,7 @@ def test_urdf_example_runs(tmp_path, monkeypatch):
     np.savez(tmp_path / "log.npz", q=log.q, v=log.v, tau=log.tau)
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    exec(code.replace("path/to/robot.urdf", str(robot.source)), namespace)  # noqa: S102
+    exec(code.replace("path/to/robot.urdf", str(robot.source)), namespace)
     assert namespace["D_hat"].shape == (len(log.t), 6)
     assert np.isfinite(namespace["D_hat"]).all()
     assert namespace["wrench"].shape == (6,)
