@@ -296,7 +296,7 @@ class RobotModel:
         """
         lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
-        span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
+        span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper < lower + 1e6)  # no overflow at +-float max
         lower = np.where(span_ok, lower, -np.pi)
         upper = np.where(span_ok, upper, np.pi)
         q = lower + (upper - lower) * rng.random(self.nq)
