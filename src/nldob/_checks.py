@@ -16,17 +16,36 @@ from nldob.exceptions import DimensionError, InvalidParameterError, NonFiniteErr
 from nldob.typing import Matrix, Vector
 
 
-def _as_float_array(name: str, value: Any) -> np.ndarray:
+def real_array(name: str, value: Any) -> np.ndarray:
+    """Return ``value`` as a float64 array of any shape, or raise :class:`DimensionError` if it is not real numbers."""
     try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as error:
+        complex_values = np.iscomplexobj(value)
+        array = None if complex_values else np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as error:
         raise DimensionError(f"{name} must be numeric, got {value!r:.80}") from error
+    if array is None:
+        raise DimensionError(f"{name} must be real numbers, got complex values {value!r:.80}")
     return array
+
+
+def scalar(name: str, value: Any) -> float:
+    """Return ``value`` as one float (NaN and infinity pass; the caller checks the domain)."""
+    array = real_array(name, value)
+    if array.ndim != 0:
+        raise DimensionError(f"{name} has shape {array.shape}, expected a single number")
+    return float(array)
+
+
+def count(name: str, value: Any, minimum: int = 0) -> int:
+    """Return ``value`` as an int >= ``minimum`` (bools and floats refused)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer) or value < minimum:
+        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
 
 
 def vector(name: str, value: Any, size: int) -> Vector:
     """Return ``value`` as a finite float vector of length ``size``."""
-    array = _as_float_array(name, value)
+    array = real_array(name, value)
     if array.shape != (size,):
         raise DimensionError(f"{name} has shape {array.shape}, expected ({size},)")
     if not np.isfinite(array).all():
@@ -38,7 +57,7 @@ def vector(name: str, value: Any, size: int) -> Vector:
 def samples(name: str, value: Any, width: int | tuple[int, ...], length: int | None = None) -> Matrix:
     """Return ``value`` as a finite ``(N, width)`` array; ``width`` may list the accepted widths."""
     widths = (width,) if isinstance(width, int) else width
-    array = _as_float_array(name, value)
+    array = real_array(name, value)
     expected = " or ".join(f"(N, {w})" for w in widths)
     if array.ndim != 2 or array.shape[1] not in widths:
         raise DimensionError(f"{name} has shape {array.shape}, expected {expected}")
@@ -63,7 +82,7 @@ def positive(name: str, value: Any) -> float:
 
 def positive_vector(name: str, value: Any, size: int) -> Vector:
     """Return a scalar or per-coordinate ``value`` as a vector of ``size`` finite numbers > 0."""
-    array = _as_float_array(name, value)
+    array = real_array(name, value)
     if array.ndim == 0:
         array = np.full(size, float(array))
     if array.shape != (size,):

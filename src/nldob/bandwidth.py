@@ -24,7 +24,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 
 
@@ -64,9 +63,10 @@ class GainChoice:
 
 def inertia_eigenvalue_range(robot: RobotModel, samples: int = 200, seed: int = 0) -> tuple[float, float]:
     """Smallest and largest eigenvalue of D(q) over the neutral and ``samples`` random configurations."""
-    if samples < 0:
-        raise InvalidParameterError(f"samples must be >= 0, got {samples}")
-    rng = np.random.default_rng(seed)
+    if not isinstance(robot, RobotModel):
+        raise TypeError(f"robot must be a RobotModel from nldob.load_robot, got {type(robot).__name__}")
+    rng = np.random.default_rng(_checks.count("seed", seed))
+    samples = _checks.count("samples", samples)
     configurations = [robot.neutral()] + [robot.random_configuration(rng) for _ in range(samples)]
     smallest, largest = math.inf, 0.0
     for q in configurations:

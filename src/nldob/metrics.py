@@ -37,9 +37,15 @@ class ErrorSummary:
 
 def lag(estimate: Any, truth: Any, dt: float, max_lag_s: float = 0.1) -> float:
     """Delay in seconds of ``estimate`` behind ``truth`` (negative if it leads)."""
-    x = _checks.vector("estimate", estimate, np.size(estimate))
+    x = _checks.real_array("estimate", estimate)
+    if x.ndim != 1:
+        raise DimensionError(f"estimate has shape {x.shape}, expected (N,)")
+    x = _checks.vector("estimate", x, x.size)
     y = _checks.vector("truth", truth, x.size)
+    if x.size == 0:
+        raise DimensionError("estimate and truth are empty; the lag needs at least one sample")
     step = _checks.positive("dt", dt)
+    max_lag_s = _checks.positive("max_lag_s", max_lag_s)
     x, y = x - x.mean(), y - y.mean()
     shifts = int(min(max_lag_s / step, x.size // 2))
     if shifts < 1 or not y.any() or not x.any():
@@ -62,10 +68,11 @@ def lag(estimate: Any, truth: Any, dt: float, max_lag_s: float = 0.1) -> float:
 
 def summarize(estimate: Any, truth: Any, dt: float) -> ErrorSummary:
     """RMS, peak error and lag of a one-dimensional estimate."""
-    x = np.asarray(estimate, dtype=np.float64)
-    y = np.asarray(truth, dtype=np.float64)
-    if x.ndim != 1 or x.shape != y.shape:
-        raise DimensionError(f"estimate has shape {x.shape} and truth {y.shape}; expected equal (N,) shapes")
+    x = _checks.real_array("estimate", estimate)
+    y = _checks.real_array("truth", truth)
+    if x.ndim != 1 or x.shape != y.shape or x.size == 0:
+        raise DimensionError(f"estimate has shape {x.shape} and truth {y.shape}; expected equal (N,) shapes, N >= 1")
+    x, y = _checks.vector("estimate", x, x.size), _checks.vector("truth", y, y.size)
     error = x - y
     return ErrorSummary(
         rms=float(np.sqrt(np.mean(error**2))),

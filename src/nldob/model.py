@@ -142,7 +142,7 @@ class RobotModel:
                 from unit norm.
             NonFiniteError: NaN or infinity in ``q``.
         """
-        array = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+        array = q if isinstance(q, np.ndarray) and q.dtype == np.float64 else _checks.real_array(name, q)
         if array.shape == (self.nq,) and array.dtype == np.float64:
             if not np.isfinite(array).all():
                 _checks.vector(name, array, self.nq)  # raises with the position of the bad entry
@@ -273,9 +273,9 @@ class RobotModel:
             for joint, coefficient in value.items():
                 if joint not in self.dof_names:
                     raise UnknownRobotError(f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}")
-                out[self.dof_names.index(joint)] = float(coefficient)
+                out[self.dof_names.index(joint)] = _checks.scalar(f"{name}[{joint!r}]", coefficient)
         else:
-            array = np.asarray(value, dtype=np.float64)
+            array = _checks.real_array(name, value)
             out = np.full(self.nv, float(array)) if array.ndim == 0 else _checks.vector(name, array, self.nv).copy()
         if not np.isfinite(out).all() or (out < 0).any():
             raise InvalidParameterError(f"{name} friction must be finite and >= 0, got {out}")
@@ -294,6 +294,10 @@ class RobotModel:
         its orientation uniformly on SO(3). Draws from ``rng`` only, so seeded
         generators give reproducible configurations.
         """
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidParameterError(
+                f"rng must be a numpy.random.Generator (numpy.random.default_rng(seed)), got {type(rng).__name__}"
+            )
         lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
         span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper < lower + 1e6)  # no overflow at +-float max
@@ -365,6 +369,11 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         UnknownRobotError: ``source`` is neither an existing file nor a known name.
         RobotFileError: The file is missing, malformed or has no movable joint.
     """
+    if not isinstance(source, str | os.PathLike):
+        kind = type(source).__name__
+        raise UnknownRobotError(f"robot source must be a URDF path or a robot name, got {kind} {source!r:.80}")
+    if not isinstance(floating_base, bool | np.bool_):
+        raise InvalidParameterError(f"floating_base must be True or False, got {floating_base!r}")
     text = os.fspath(source)
     name: str | None = None
     if text in BUILTIN_ROBOTS:
@@ -380,9 +389,9 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         examples = example_robot_names()
         extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
         raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
-    root = pin.JointModelFreeFlyer() if floating_base else None
+    root = pin.JointModelFreeFlyer() if bool(floating_base) else None
     try:
         model = pin.buildModelFromUrdf(str(path), root) if root is not None else pin.buildModelFromUrdf(str(path))
     except (ValueError, RuntimeError, OSError) as error:
         raise RobotFileError(f"cannot read URDF {path}: {error}") from error
-    return RobotModel(model, path, name=name, floating_base=floating_base)
+    return RobotModel(model, path, name=name, floating_base=bool(floating_base))

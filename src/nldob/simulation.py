@@ -81,6 +81,11 @@ def simulate(
     Returns:
         The trajectory sampled every ``dt``, ``round(duration / dt) + 1`` rows.
     """
+    if not isinstance(robot, RobotModel):
+        raise TypeError(f"robot must be a RobotModel from nldob.load_robot, got {type(robot).__name__}")
+    for label, law in (("torque", torque), ("external", external)):
+        if not callable(law):
+            raise TypeError(f"{label} must be a function of time (and state), got {type(law).__name__}")
     step = _checks.positive("dt", dt)
     length = _checks.positive("duration", duration)
     if not isinstance(substeps, int) or substeps < 1:
@@ -95,9 +100,13 @@ def simulate(
         effort = tau + _checks.vector("external(t)", external(t), robot.nv) - robot.friction(vs)
         return np.asarray(pin.aba(model, data, qs, vs, effort))
 
-    times = step * np.arange(n)
-    Q, V = np.empty((n, robot.nq)), np.empty((n, robot.nv))
-    TAU, DIST = np.empty((n, robot.nv)), np.empty((n, robot.nv))
+    try:
+        times: Vector = step * np.arange(n, dtype=np.float64)
+        Q, V = np.empty((n, robot.nq)), np.empty((n, robot.nv))
+        TAU, DIST = np.empty((n, robot.nv)), np.empty((n, robot.nv))
+    except (ValueError, MemoryError) as error:
+        message = f"duration / dt = {length:g} / {step:g} asks for {n} samples, too many to store"
+        raise InvalidParameterError(message) from error
     for k in range(n):
         t = times[k]
         Q[k], V[k] = q, v
