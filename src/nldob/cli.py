@@ -46,6 +46,15 @@ def cmd_gain(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Cross-check against MuJoCo and run the noise, model-error and gain studies; write the report."""
+    from nldob.validation.report import write_report
+
+    path = write_report(Path(args.out), quick=args.quick)
+    print(f"validation report written to {path.resolve()}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="nldob", description="External joint torques without a force sensor.")
@@ -66,6 +75,13 @@ def build_parser() -> argparse.ArgumentParser:
     gain.add_argument("--samples", type=int, default=200, help="random configurations (default: %(default)s)")
     gain.add_argument("--floating-base", action="store_true", help="add a free-flyer root joint")
     gain.set_defaults(func=cmd_gain)
+
+    validate = sub.add_parser(
+        "validate", help="MuJoCo cross-check and noise / model-error / gain studies: md + PNG + JSON"
+    )
+    validate.add_argument("--out", required=True, help="directory for validation.md, validation.json and the figures")
+    validate.add_argument("--quick", action="store_true", help="shorter runs (under a minute)")
+    validate.set_defaults(func=cmd_validate)
     return parser
 
 

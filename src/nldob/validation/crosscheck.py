@@ -254,3 +254,54 @@ def error_model(sim: MujocoRobot, run: MujocoRun, observer: str, discretization:
         rate = np.diff(run.fine_d, axis=0) / float(run.fine_t[1] - run.fine_t[0])
         lag = 0.5 * dt * float(np.sqrt(np.mean(_norms(rate) ** 2))) / truth_rms
     return math.hypot(lead, lag)
+
+
+def cross_validate(
+    duration: float = 1.2, bandwidths_hz: tuple[float, ...] = (10.0, 100.0), names: tuple[str, ...] | None = None
+) -> dict[str, Any]:
+    """Every scenario, both observers (default discretizations), each bandwidth: the numbers of the report.
+
+    Returns:
+        ``{"duration_s", "bandwidths_hz", "scenarios": {name: {"nv", "truth_rms_nm", "runs": [...]}}}``;
+        each run has the observer, bandwidth, gain, discretization, the errors of :class:`Comparison`,
+        the error model and whether the ISS bound held. The ``"samples"`` entry keeps the UR5 run
+        (time, truth, estimates, ideals) for the report's figure.
+    """
+    out: dict[str, Any] = {"duration_s": duration, "bandwidths_hz": list(bandwidths_hz), "scenarios": {}}
+    for name in names or tuple(SCENARIOS):
+        scenario = SCENARIOS[name]
+        sim, run = simulate_scenario(scenario, duration=duration)
+        robot = scenario.load()
+        entry: dict[str, Any] = {
+            "robot": scenario.robot,
+            "floating_base": scenario.floating_base,
+            "nv": robot.nv,
+            "truth_rms_nm": float(np.sqrt(np.mean(_norms(run.trajectory.d) ** 2))),
+            "runs": [],
+        }
+        for bandwidth in bandwidths_hz:
+            gains = scenario_gains(robot, bandwidth)
+            for observer in OBSERVERS:
+                result = compare(robot, run, observer, gains[observer])
+                ideal_error = float(_norms(result.ideal - run.trajectory.d).max())
+                entry["runs"].append(
+                    {
+                        "observer": observer,
+                        "bandwidth_hz": bandwidth,
+                        "gain": result.gain,
+                        "discretization": result.discretization,
+                        "vs_truth": result.vs_truth,
+                        "vs_ideal": result.vs_ideal,
+                        "peak_vs_ideal": result.peak_vs_ideal,
+                        "error_model": error_model(sim, run, observer, result.discretization),
+                        "peak_vs_truth_nm": result.peak_vs_truth,
+                        "iss_bound_nm": result.bound,
+                        "ideal_within_bound": ideal_error <= 1.02 * result.bound,
+                    }
+                )
+                if name == "ur5" and bandwidth == bandwidths_hz[0]:
+                    samples = entry.setdefault("samples", {"t": run.trajectory.t, "truth": run.trajectory.d})
+                    samples[observer] = result.estimate
+                    samples[f"{observer}_ideal"] = result.ideal
+        out["scenarios"][name] = entry
+    return out

@@ -1,0 +1,272 @@
+"""``nldob validate``: run the cross-check and the studies, write markdown, PNG figures and JSON.
+
+Output in ``DIR``: ``validation.md`` (tables and figures), ``validation.json``
+(every number), ``mujoco_ur5.png``, ``noise_tradeoff.png``, ``model_error.png``
+and ``gain_choice.png``. The MuJoCo section is skipped, with a note, when the
+optional ``validate`` extra is not installed. Figures use matplotlib's Agg
+backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nldob.validation import studies
+
+OBSERVER_LABELS = {"ndob": "NDOB", "momentum": "momentum"}
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _percent(x: float | None) -> str:
+    return "diverged" if x is None else f"{100 * x:.3g} %"
+
+
+# ------------------------------------------------------------------ MuJoCo
+def mujoco_section(data: dict[str, Any] | None, reason: str, out: Path) -> list[str]:
+    """Markdown of the cross-validation (and its figure), or the reason it was skipped."""
+    lines = ["## Against MuJoCo (an independent engine)", ""]
+    if data is None:
+        return [*lines, f"Skipped: {reason}", ""]
+    lines += [
+        f"Each robot tracks joint sinusoids under PD + MuJoCo's own bias force for {data['duration_s']:g} s "
+        "(MuJoCo RK4 at 10 kHz, torque held over each 1 ms sample) while a smooth three-axis force pushes a "
+        "distal body; the truth is J^T f from MuJoCo's `mj_jac`. Errors are RMS over the run relative to the "
+        "RMS truth. *vs ideal* compares with the continuous-time observer response to the truth "
+        "(`nldob.validation.ideal`); *model* is the first-order prediction of that discrepancy from MuJoCo's "
+        "own terms (`crosscheck.error_model`); the test tolerance is 1.25 x model + 0.1 %.",
+        "",
+        "| robot | nv | observer | bandwidth | gain | vs truth | vs ideal | model | peak error / ISS bound (N m) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, entry in data["scenarios"].items():
+        for run in entry["runs"]:
+            lines.append(
+                f"| {name}{' (free joint)' if entry['floating_base'] else ''} | {entry['nv']} | "
+                f"{OBSERVER_LABELS[run['observer']]} ({run['discretization']}) | {run['bandwidth_hz']:g} Hz | "
+                f"{run['gain']:.4g} | {_percent(run['vs_truth'])} | {_percent(run['vs_ideal'])} | "
+                f"{_percent(run['error_model'])} | {run['peak_vs_truth_nm']:.3g} / {run['iss_bound_nm']:.3g} |"
+            )
+    ur5 = data["scenarios"].get("ur5", {}).get("samples")
+    if ur5 is not None:
+        plt = _pyplot()
+        fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for axis, joint in zip(axes, (1, 2), strict=True):
+            axis.plot(ur5["t"], ur5["truth"][:, joint], "k", lw=2, label="truth J^T f (MuJoCo)")
+            for kind, style in (("ndob", "C0"), ("momentum", "C1")):
+                axis.plot(ur5["t"], ur5[kind][:, joint], style, label=OBSERVER_LABELS[kind])
+                axis.plot(ur5["t"], ur5[f"{kind}_ideal"][:, joint], style + ":", label=f"{OBSERVER_LABELS[kind]} ideal")
+            axis.set_ylabel(f"joint {joint} torque [N m]")
+        axes[0].legend(fontsize=8, ncol=3)
+        axes[-1].set_xlabel("time [s]")
+        fig.suptitle(f"UR5 in MuJoCo, {data['bandwidths_hz'][0]:g} Hz observers")
+        fig.tight_layout()
+        fig.savefig(out / "mujoco_ur5.png", dpi=110)
+        plt.close(fig)
+        lines += ["", "![UR5 in MuJoCo](mujoco_ur5.png)"]
+    return [*lines, ""]
+
+
+def run_cross_validation(quick: bool, names: tuple[str, ...] | None = None) -> tuple[dict[str, Any] | None, str]:
+    """The cross-validation numbers (``names``: scenarios, default all), or ``None`` and why (MuJoCo missing)."""
+    try:
+        from nldob.validation import crosscheck
+        from nldob.validation.mujoco_sim import import_mujoco
+
+        import_mujoco()
+    except ImportError as error:
+        return None, str(error)
+    return crosscheck.cross_validate(duration=0.6 if quick else 1.2, names=names), ""
+
+
+# ----------------------------------------------------------------- studies
+def noise_section(data: dict[str, Any], out: Path) -> list[str]:
+    """Markdown and figure of the sensor-noise study."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for axis, kind in zip(axes, studies.DISCRETIZATIONS, strict=True):
+        for case, rows in data["errors"].items():
+            axis.loglog(data["bandwidths_hz"], rows[kind], "o-", label=case)
+        axis.set_title(OBSERVER_LABELS[kind])
+        axis.set_xlabel("bandwidth [Hz]")
+        axis.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("RMS error / RMS truth")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "noise_tradeoff.png", dpi=110)
+    plt.close(fig)
+    bands = data["bandwidths_hz"]
+    lines = [
+        "## Sensor noise: the noise / bandwidth trade-off",
+        "",
+        f"UR5 with a 2 kg payload ({studies.__name__}, truth from `nldob.simulate`), pushed on every joint "
+        f"(RMS truth {data['truth_rms_nm']:.3g} N m). Velocity from backward differences of the quantized angle; "
+        f"torque noise white, sigma = {studies.TORQUE_NOISE_NM:g} N m. RMS error / RMS truth:",
+        "",
+        "| sensors | observer | " + " | ".join(f"{b:g} Hz" for b in bands) + " | best |",
+        "|---|---|" + "---|" * (len(bands) + 1),
+    ]
+    for case, rows in data["errors"].items():
+        for kind, row in rows.items():
+            cells = " | ".join(_percent(x) for x in row)
+            lines.append(
+                f"| {case} | {OBSERVER_LABELS[kind]} | {cells} | {data['best_bandwidth_hz'][case][kind]:g} Hz |"
+            )
+    return [*lines, "", "![noise trade-off](noise_tradeoff.png)", ""]
+
+
+def model_section(data: dict[str, Any], out: Path) -> list[str]:
+    """Markdown and figure of the model-error study."""
+    joints = data["joints"]
+    labels = [label for label in data["cases"] if label != "exact model"]
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    width = 0.8 / len(labels)
+    for axis, key, title in zip(axes, ("rest_nm", "motion_rms_nm"), ("at rest", "in motion (RMS)"), strict=True):
+        for i, label in enumerate(labels):
+            values = np.abs(data["cases"][label]["ndob"][key])
+            axis.bar(np.arange(len(joints)) + i * width, values, width, label=label)
+        axis.set_xticks(np.arange(len(joints)) + 0.4 - width / 2, [f"j{k + 1}" for k in range(len(joints))])
+        axis.set_title(f"NDOB bias {title}")
+        axis.set_ylabel("|bias| [N m]")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "model_error.png", dpi=110)
+    plt.close(fig)
+    header = "| model given to the observer | observer | " + " | ".join(f"j{k + 1}" for k in range(len(joints))) + " |"
+    rule = "|---|---|" + "---|" * len(joints)
+    lines = [
+        "## Model error: bias per joint",
+        "",
+        f"Plant: UR5 + {studies.PAYLOAD_KG:g} kg payload, viscous {studies.PLANT_VISCOUS.tolist()} N m s/rad and "
+        f"Coulomb {studies.PLANT_COULOMB.tolist()} N m friction; observers at {data['bandwidth_hz']:g} Hz given a "
+        "wrong model, no external force (so the estimate is all bias). At rest the observers converge to "
+        "G_model(q) - G(q) (static friction taken as zero); in motion: RMS after the first fifth of the run.",
+        "",
+        "Bias at rest (N m):",
+        "",
+        header,
+        rule,
+    ]
+    for label, case in data["cases"].items():
+        for kind in studies.DISCRETIZATIONS:
+            lines.append(
+                f"| {label} | {OBSERVER_LABELS[kind]} | " + " | ".join(f"{x:.3g}" for x in case[kind]["rest_nm"]) + " |"
+            )
+    lines += ["", "Bias in motion, RMS (N m):", "", header, rule]
+    for label, case in data["cases"].items():
+        for kind in studies.DISCRETIZATIONS:
+            cells = " | ".join(f"{x:.3g}" for x in case[kind]["motion_rms_nm"])
+            lines.append(f"| {label} | {OBSERVER_LABELS[kind]} | {cells} |")
+    return [*lines, "", "![model error](model_error.png)", ""]
+
+
+def gain_section(data: dict[str, Any], out: Path) -> list[str]:
+    """Markdown and figure of the gain study."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    bands = data["bandwidths_hz"]
+    for axis, kind in zip(axes, studies.DISCRETIZATIONS, strict=True):
+        for name, row in data["errors"][kind].items():
+            points = [(b, e) for b, e in zip(bands, row, strict=True) if e is not None]
+            if points:
+                axis.loglog(*zip(*points, strict=True), "o-", label=name)
+        axis.set_title(OBSERVER_LABELS[kind])
+        axis.set_xlabel("bandwidth [Hz]")
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend(fontsize=8)
+    axes[0].set_ylabel("RMS error / RMS truth")
+    fig.tight_layout()
+    fig.savefig(out / "gain_choice.png", dpi=110)
+    plt.close(fig)
+    lines = [
+        "## Gain choice: every discretization over the gain range",
+        "",
+        "Same UR5 run as the noise study, exact samples. NDOB gain c from `gain_for_bandwidth` (slowest "
+        "direction), momentum K = 2 pi f. Forward Euler is run with `on_unstable='warn'` to show what the "
+        f"refused gains would do (NDOB bound c < {data['euler_max_gain_ndob']:.3g}, momentum K < "
+        f"{data['euler_max_gain_momentum']:.4g} rad/s); *diverged* = non-finite or above 1000x the truth.",
+        "",
+        "| observer | discretization | " + " | ".join(f"{b:g} Hz" for b in bands) + " |",
+        "|---|---|" + "---|" * len(bands),
+    ]
+    for kind, rows in data["errors"].items():
+        lines.append(
+            f"| {OBSERVER_LABELS[kind]} | gain | " + " | ".join(f"{g:.4g}" for g in data["gains"][kind]) + " |"
+        )
+        for name, row in rows.items():
+            lines.append(f"| {OBSERVER_LABELS[kind]} | {name} | " + " | ".join(_percent(x) for x in row) + " |")
+    return [*lines, "", "![gain choice](gain_choice.png)", ""]
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copy: arrays to lists, the figure samples dropped."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items() if k != "samples"}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.floating | np.integer | np.bool_):
+        return value.item()
+    return value
+
+
+def write_report(
+    out: Path,
+    quick: bool = False,
+    config: studies.StudyConfig | None = None,
+    mujoco_names: tuple[str, ...] | None = None,
+) -> Path:
+    """Run everything and write the report into ``out``; return the markdown's path.
+
+    Args:
+        out: Output directory (created if needed).
+        quick: Shorter runs.
+        config: Study sizes, overriding ``quick``'s.
+        mujoco_names: Cross-validation scenarios (default: all of them).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    if config is None:
+        config = studies.StudyConfig.quick() if quick else studies.StudyConfig.full()
+    timings: dict[str, float] = {}
+    start = time.perf_counter()
+    mujoco_data, reason = run_cross_validation(quick, mujoco_names)
+    timings["mujoco_s"] = time.perf_counter() - start
+    results: dict[str, Any] = {"quick": quick, "mujoco": mujoco_data, "mujoco_skipped": reason or None}
+    for name, study in (
+        ("noise", studies.noise_study),
+        ("model_error", studies.model_error_study),
+        ("gain", studies.gain_study),
+    ):
+        start = time.perf_counter()
+        results[name] = study(config)
+        timings[f"{name}_s"] = time.perf_counter() - start
+    results["timings"] = timings
+    lines = [
+        "# nldob validation report",
+        "",
+        f"Generated by `nldob validate{' --quick' if quick else ''}` in {sum(timings.values()):.0f} s; every number is "
+        "also in `validation.json`.",
+        "",
+        *mujoco_section(mujoco_data, reason, out),
+        *noise_section(results["noise"], out),
+        *model_section(results["model_error"], out),
+        *gain_section(results["gain"], out),
+    ]
+    (out / "validation.json").write_text(json.dumps(_plain(results), indent=1))
+    path = out / "validation.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
