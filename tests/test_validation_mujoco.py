@@ -174,3 +174,19 @@ def test_ndob_residual_is_first_order_momentum_second_order(mujoco):
         errors[dt] = {kind: compare(SCENARIOS[name].load(), run, kind, gains[kind]).vs_ideal for kind in gains}
     assert 1.7 < errors[1e-3]["ndob"] / errors[5e-4]["ndob"] < 2.3
     assert errors[1e-3]["momentum"] / errors[5e-4]["momentum"] > 3.0
+
+
+@pytest.mark.parametrize("name", ["double_pendulum_continuous", "solo12"])
+def test_second_order_residual_prototype(mujoco, name):
+    """The trapezoidal-residual NDOB prototype removes the first-order discrepancy (measured 0.03 %, 0.07 %).
+
+    Tolerance 0.2 % of the RMS truth: the second-order remainder, as for the momentum observer.
+    """
+    _, run = _run(name)
+    gain = _gains(name, 10.0)["ndob"]
+    robot = SCENARIOS[name].load()
+    reference = compare(robot, run, "ndob", gain)
+    estimate = crosscheck.second_order_ndob(robot, run, gain)
+    truth_rms = np.sqrt(np.mean(np.sum(run.trajectory.d**2, axis=1)))
+    error = np.sqrt(np.mean(np.sum((estimate - reference.ideal) ** 2, axis=1))) / truth_rms
+    assert error < 2e-3 < reference.vs_ideal
