@@ -17,8 +17,8 @@ def test_report_files(tmp_path):
     pytest.importorskip("mujoco", reason="the MuJoCo section needs the 'validate' extra")
     path = report.write_report(tmp_path, quick=True, config=TINY, mujoco_names=("double_pendulum_continuous",))
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"validation.md", "validation.json", "mujoco_ur5.png", "noise_tradeoff.png"} - names == {"mujoco_ur5.png"}
-    assert {"model_error.png", "gain_choice.png"} <= names
+    # the MuJoCo figure shows the UR5, which this short run leaves out
+    assert names == {"validation.md", "validation.json", "noise_tradeoff.png", "model_error.png", "gain_choice.png"}
     data = json.loads((tmp_path / "validation.json").read_text())
     runs = data["mujoco"]["scenarios"]["double_pendulum_continuous"]["runs"]
     text = path.read_text()

@@ -69,6 +69,7 @@ def wrong_shape(draw: st.DrawFn, good: tuple[int, ...]) -> tuple[int, ...]:
 
 METHODS_Q = ("inertia", "gravity", "joint_angles")
 METHODS_QV = ("nonlinear_effects", "coriolis", "coriolis_matrix")
+METHODS_V = ("friction", "velocity")
 
 
 def call(robot: nldob.RobotModel, method: str, q, v, tau):
@@ -76,8 +77,8 @@ def call(robot: nldob.RobotModel, method: str, q, v, tau):
         return getattr(robot, method)(q)
     if method in METHODS_QV:
         return getattr(robot, method)(q, v)
-    if method == "friction":
-        return robot.friction(v)
+    if method in METHODS_V:
+        return getattr(robot, method)(v)
     if method == "forward_dynamics":
         return robot.forward_dynamics(q, v, tau, d=tau)
     if method == "inverse_dynamics":
@@ -87,12 +88,12 @@ def call(robot: nldob.RobotModel, method: str, q, v, tau):
     raise AssertionError(method)
 
 
-ALL_METHODS = (*METHODS_Q, *METHODS_QV, "friction", "forward_dynamics", "inverse_dynamics", "configuration")
+ALL_METHODS = (*METHODS_Q, *METHODS_QV, *METHODS_V, "forward_dynamics", "inverse_dynamics", "configuration")
 #: The arguments each method reads.
 USES = {
     **dict.fromkeys((*METHODS_Q, "configuration"), ("q",)),
     **dict.fromkeys(METHODS_QV, ("q", "v")),
-    "friction": ("v",),
+    **dict.fromkeys(METHODS_V, ("v",)),
     "forward_dynamics": ("q", "v", "tau"),
     "inverse_dynamics": ("q", "v", "tau"),
 }
@@ -219,6 +220,23 @@ def test_set_friction_bad_joint_and_value():
         robot.set_friction(coulomb={"no_such_joint": 1.0})
     with pytest.raises(DimensionError):
         robot.set_friction(coulomb={"elbow_joint": "high"})
+
+
+@FAST
+@given(robots, seeds)
+def test_joint_angles_round_trip(robot, seed):
+    """from_joint_angles(joint_angles(q)) is q for one-DoF robots; multi-DoF robots refuse both with DimensionError."""
+    q = robot.random_configuration(np.random.default_rng(seed))
+    if not robot.accepts_joint_angles:
+        with pytest.raises(DimensionError):
+            robot.joint_angles(q)
+        with pytest.raises(DimensionError):
+            robot.from_joint_angles(np.zeros(robot.nv))
+        return
+    np.testing.assert_allclose(robot.from_joint_angles(robot.joint_angles(q)), q, atol=1e-12)
+    for bad in (np.zeros(robot.nv + 1), [math.nan] * robot.nv, "angles"):
+        with pytest.raises(NldobError):
+            robot.from_joint_angles(bad)
 
 
 @pytest.mark.parametrize("rng", [0, None, "seed", np.random.RandomState(0)])

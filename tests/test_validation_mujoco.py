@@ -99,7 +99,9 @@ def test_floating_base_conversion(mujoco):
         D = robot.inertia(q)
         np.testing.assert_allclose(sim.inertia(q), D, rtol=0, atol=1e-11 * np.abs(D).max())
         np.testing.assert_allclose(sim.nonlinear_effects(q, v), robot.nonlinear_effects(q, v), rtol=1e-10, atol=1e-10)
-        M_naive = sim._mujoco_inertia(sim._forward(q, v))  # MuJoCo's qvel coordinates, no T
+        sim.data.qpos[:], sim.data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(sim.model, sim.data)
+        M_naive = sim.full_inertia(sim.data)  # MuJoCo's qvel coordinates, no T
         assert np.abs(M_naive - D).max() > 1e-3
 
 
@@ -118,10 +120,10 @@ def test_truth_is_what_mujoco_applies(mujoco):
         body, point, force = sim.body_id(scenario.body), np.array(scenario.point), np.array([3.0, -2.0, 5.0])
         mujoco.mj_forward(sim.model, data)
         free = data.qacc.copy()
-        truth = sim._truth(data, body, point, force, q)
-        sim._apply(data, body, point, force)
+        truth = sim.push_torque(data, body, point, force, q)
+        sim.apply_push(data, body, point, force)
         mujoco.mj_forward(sim.model, data)
-        pushed = sim._mujoco_inertia(data) @ (data.qacc - free)
+        pushed = sim.full_inertia(data) @ (data.qacc - free)
         # Two LDL solves of a matrix with condition number <= 1e6: relative round-off below 1e-9.
         np.testing.assert_allclose(sim.generalized_force(q, pushed), truth, rtol=1e-8, atol=1e-9 * np.abs(truth).max())
 

@@ -16,7 +16,9 @@ the applied torques; they are compared with
     between the engines, the quantity that would expose a wrong sign or a
     missed term.
 
-Errors are reported relative to the RMS of :math:`\lVert d\rVert` over the run.
+Errors are reported relative to the RMS of :math:`\lVert d\rVert` over the run. The floating
+Solo12 has no contacts: it falls under gravity while its legs move, which exercises the
+free-joint conversion with large base velocities.
 """
 
 from __future__ import annotations

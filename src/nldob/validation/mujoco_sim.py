@@ -304,7 +304,8 @@ class MujocoRobot:
         mujoco.mj_forward(self.model, data)
         return data
 
-    def _mujoco_inertia(self, data: Any) -> Matrix:
+    def full_inertia(self, data: Any) -> Matrix:
+        """MuJoCo's dense inertia matrix (MuJoCo dof order) of a ``mujoco.MjData`` after ``mj_forward``."""
         M = np.zeros((self.model.nv, self.model.nv))
         if hasattr(data, "qM"):  # MuJoCo 3: mj_fullM(m, dst, qM)
             self._mujoco.mj_fullM(self.model, M, data.qM)
@@ -317,7 +318,7 @@ class MujocoRobot:
         config = self.robot.configuration(q)
         data = self._forward(config, np.zeros(self.robot.nv))
         T = self._transform(config)
-        return T.T @ self._mujoco_inertia(data) @ T
+        return T.T @ self.full_inertia(data) @ T
 
     def nonlinear_effects(self, q: Any, v: Any) -> Vector:
         """MuJoCo's bias force (``qfrc_bias``) in Pinocchio coordinates, ``T^T (b + M Tdot v)``."""
@@ -330,7 +331,7 @@ class MujocoRobot:
             omega_world = T[dof : dof + 3, self._free[1] : self._free[1] + 3] @ data.qvel[dof + 3 : dof + 6]
             drift = np.zeros(self.model.nv)
             drift[dof : dof + 3] = np.cross(omega_world, data.qvel[dof : dof + 3])
-            bias = bias + self._mujoco_inertia(data) @ drift
+            bias = bias + self.full_inertia(data) @ drift
         return T.T @ bias
 
     def friction(self, v: Any, q: Any = None) -> Vector:
@@ -375,16 +376,16 @@ class MujocoRobot:
             raise UnknownRobotError(f"MuJoCo model of {self.robot.name} has no moving body {body!r}")
         return index
 
-    def _apply(self, data: Any, body: int, point: Vector, force: Vector) -> Vector:
-        """Set ``xfrc_applied`` for ``force`` at the body-fixed ``point``; return the world point."""
+    def apply_push(self, data: Any, body: int, point: Vector, force: Vector) -> Vector:
+        """Set ``data.xfrc_applied`` for a world-frame ``force`` at the body-fixed ``point``; return the world point."""
         world = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
         data.xfrc_applied[:] = 0.0
         data.xfrc_applied[body, :3] = force
         data.xfrc_applied[body, 3:] = np.cross(world - data.xipos[body], force)
         return world
 
-    def _truth(self, data: Any, body: int, point: Vector, force: Vector, q: Vector) -> Vector:
-        """``J^T f`` with MuJoCo's point Jacobian ``mj_jac``, in Pinocchio coordinates."""
+    def push_torque(self, data: Any, body: int, point: Vector, force: Vector, q: Vector) -> Vector:
+        """The truth ``J^T f``: MuJoCo's point Jacobian ``mj_jac`` at the body-fixed ``point``, Pinocchio coordinates."""
         world = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
         jacp = np.zeros((3, self.model.nv))
         self._mujoco.mj_jac(self.model, data, jacp, None, world.reshape(3, 1), body)
@@ -435,8 +436,8 @@ def simulate_mujoco(
         mujoco.mj_forward(m, data)
         q, v = sim.to_pinocchio(data.qpos, data.qvel)
         T = sim._transform(q)
-        fine_d[j] = sim._truth(data, body, point, _checks.vector("push.force(t)", push.force(t), 3), q)
-        fine_inertia[j] = T.T @ sim._mujoco_inertia(data) @ T
+        fine_d[j] = sim.push_torque(data, body, point, _checks.vector("push.force(t)", push.force(t), 3), q)
+        fine_inertia[j] = T.T @ sim.full_inertia(data) @ T
         if j % substeps == 0:
             k = j // substeps
             Q[k], V[k], DIST[k] = q, v, fine_d[j]
@@ -444,7 +445,7 @@ def simulate_mujoco(
             data.qfrc_applied[:] = T @ TAU[k]
         if j == fine - 1:
             break
-        sim._apply(data, body, point, _checks.vector("push.force(t)", push.force(t + 0.5 * h), 3))
+        sim.apply_push(data, body, point, _checks.vector("push.force(t)", push.force(t + 0.5 * h), 3))
         mujoco.mj_step(m, data)
     times: Vector = step * np.arange(n, dtype=np.float64)
     fine_t: Vector = h * np.arange(fine, dtype=np.float64)
