@@ -385,7 +385,7 @@ class MujocoRobot:
         return world
 
     def push_torque(self, data: Any, body: int, point: Vector, force: Vector, q: Vector) -> Vector:
-        """The truth ``J^T f``: MuJoCo's point Jacobian ``mj_jac`` at the body-fixed ``point``, Pinocchio coordinates."""
+        """The truth ``J^T f``: MuJoCo's ``mj_jac`` at the body-fixed ``point``, in Pinocchio coordinates."""
         world = data.xpos[body] + data.xmat[body].reshape(3, 3) @ point
         jacp = np.zeros((3, self.model.nv))
         self._mujoco.mj_jac(self.model, data, jacp, None, world.reshape(3, 1), body)
