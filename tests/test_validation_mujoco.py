@@ -192,3 +192,14 @@ def test_second_order_residual_prototype(mujoco, name):
     truth_rms = np.sqrt(np.mean(np.sum(run.trajectory.d**2, axis=1)))
     error = np.sqrt(np.mean(np.sum((estimate - reference.ideal) ** 2, axis=1))) / truth_rms
     assert error < 2e-3 < reference.vs_ideal
+
+
+@pytest.mark.parametrize(("observer", "discretization"), [("ndob", "exact"), ("momentum", "backward_euler")])
+@pytest.mark.parametrize("name", ["ur5", "solo12"])
+def test_other_discretizations_match_their_ideal_response(mujoco, name, observer, discretization):
+    """The non-default steps also stay within their error model (same tolerance as the defaults)."""
+    sim, run = _run(name)
+    robot = SCENARIOS[name].load()
+    result = compare(robot, run, observer, _gains(name, 10.0)[observer], discretization)
+    tolerance = 1.25 * error_model(sim, run, observer, discretization) + 1e-3
+    assert result.vs_ideal < tolerance, f"{result.vs_ideal:.3e} >= {tolerance:.3e}"
