@@ -239,7 +239,7 @@ def test_caller_buffers_may_be_reused():
             q[:], v[:], tau[:] = Q[k], V[k], TAU[k]
             got.append(obs.update(q, v, tau))
             q[:], v[:], tau[:] = 1e3, -1e3, 1e3  # garbage written after the call
-        _assert_same(np.array(got), expected)
+        np.testing.assert_array_equal(np.array(got), expected)
 
 
 def test_returned_estimate_is_a_copy():
@@ -257,7 +257,7 @@ def test_returned_estimate_is_a_copy():
             d = obs.update(q, v, tau)
             got.append(d.copy())
             d[:] = 1e6
-        _assert_same(np.array(got), expected)
+        np.testing.assert_array_equal(np.array(got), expected)
 
 
 def test_friction_changed_after_construction_is_used():
@@ -376,7 +376,7 @@ def test_identities_used_by_the_fast_paths():
     """The identities the fast paths use, on every robot.
 
     RNEA of the gravity-free model at (q, 0, v) is D v; v . C is C^T v = D-dot v - C v (D-dot by central
-    differences along v, error ~1e-8); the shifted and the alpha-scaled ABAs solve with D + alpha I.
+    differences along v, error ~1e-8); the shifted and the alpha-scaled ABAs solve with D + alpha I (and D).
     """
     for key in ROBOTS:
         robot = _robot(key)
@@ -401,16 +401,24 @@ def test_identities_used_by_the_fast_paths():
         alpha = 0.37
         expected = np.linalg.solve(D + alpha * np.eye(robot.nv), u - nle)
         obs = nldob.NonlinearDisturbanceObserver(robot, gain=alpha / DT, dt=DT)
+        obs._shift_to(alpha)
         shifted = pin.aba(obs._shifted, obs._shifted_data, q, v, u)
         np.testing.assert_allclose(shifted, expected, rtol=1e-10, atol=1e-10 * np.abs(expected).max())
-        scaled, scaled_data = obs._scaled_model(alpha)
+        scaled, scaled_data = obs._scaled_model(alpha, 1.0)
         folded = pin.aba(scaled, scaled_data, q, np.sqrt(alpha) * v, u)
         np.testing.assert_allclose(folded, alpha * expected, rtol=1e-10, atol=1e-10 * alpha * np.abs(expected).max())
+        plain = np.linalg.solve(D, u - nle)  # forward Euler's solve: shift 0
+        scaled, scaled_data = obs._scaled_model(alpha, 0.0)
+        folded = pin.aba(scaled, scaled_data, q, np.sqrt(alpha) * v, u)
+        np.testing.assert_allclose(folded, alpha * plain, rtol=1e-9, atol=1e-9 * alpha * np.abs(plain).max())
 
 
 @pytest.mark.parametrize("kind", [*nonlinear.DISCRETIZATIONS, "momentum"])
 def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
-    """Batches processed in blocks of 7 samples (several boundaries and a partial last block) equal the reference."""
+    """Batches in blocks of 7 samples equal the reference, and the update loop bit for bit.
+
+    Several block boundaries and a partial last block are crossed.
+    """
     monkeypatch.setattr(nonlinear, "BLOCK", 7)
     monkeypatch.setattr(momentum, "BLOCK", 7)
     robot = _robot("solo12_floating")
@@ -426,6 +434,9 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
         obs = nldob.NonlinearDisturbanceObserver(robot, c, dt=DT, discretization=kind)  # type: ignore[arg-type]
     for n in (len(Q), 15, 8, 2):  # 40 = 5 * 7 + 5; 15 = 2 * 7 + 1; 8 = 7 + 1; 2
         _assert_same(obs.estimate(Q[:n], V[:n], TAU[:n]), expected[:n])
+    obs.reset()
+    loop = np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
+    np.testing.assert_array_equal(obs.estimate(Q, V, TAU), loop)  # the batch does the update's arithmetic
 
 
 @pytest.mark.filterwarnings("ignore::nldob.StabilityWarning")

@@ -2,9 +2,9 @@ r"""Error measures between an estimate and the truth.
 
 - RMS error :math:`\sqrt{\tfrac1N\sum_k \lVert \hat d_k - d_k\rVert^2}` per coordinate;
 - peak error :math:`\max_k |\hat d_k - d_k|` per coordinate;
-- lag: the delay :math:`\tau^\star` maximizing the cross-correlation of the
-  estimate with the delayed truth, refined between samples by a parabola
-  through the three correlations around the best integer shift.
+- lag: the delay :math:`\tau^\star` maximizing the correlation coefficient of
+  the estimate with the delayed truth over their overlap, refined between
+  samples by a parabola through the three values around the best integer shift.
 """
 
 from __future__ import annotations
@@ -37,20 +37,27 @@ class ErrorSummary:
 
 def lag(estimate: Any, truth: Any, dt: float, max_lag_s: float = 0.1) -> float:
     """Delay in seconds of ``estimate`` behind ``truth`` (negative if it leads)."""
-    x = _checks.vector("estimate", estimate, np.size(estimate))
+    x = _checks.real_array("estimate", estimate)
+    if x.ndim != 1:
+        raise DimensionError(f"estimate has shape {x.shape}, expected (N,)")
+    x = _checks.vector("estimate", x, x.size)
     y = _checks.vector("truth", truth, x.size)
+    if x.size == 0:
+        raise DimensionError("estimate and truth are empty; the lag needs at least one sample")
     step = _checks.positive("dt", dt)
+    max_lag_s = _checks.positive("max_lag_s", max_lag_s)
     x, y = x - x.mean(), y - y.mean()
     shifts = int(min(max_lag_s / step, x.size // 2))
     if shifts < 1 or not y.any() or not x.any():
         return 0.0
     n = x.size
-    scores = np.array(
-        [
-            np.dot(x[s:], y[: n - s]) / (n - s) if s >= 0 else np.dot(x[: n + s], y[-s:]) / (n + s)
-            for s in range(-shifts, shifts + 1)
-        ]
-    )
+
+    def correlation(shift: int) -> float:
+        a, b = (x[shift:], y[: n - shift]) if shift >= 0 else (x[: n + shift], y[-shift:])
+        norm = float(np.linalg.norm(a) * np.linalg.norm(b))
+        return float(np.dot(a, b)) / norm if norm > 0 else 0.0
+
+    scores = np.array([correlation(s) for s in range(-shifts, shifts + 1)])
     best = int(np.argmax(scores))
     offset = 0.0
     if 0 < best < scores.size - 1:
@@ -62,10 +69,11 @@ def lag(estimate: Any, truth: Any, dt: float, max_lag_s: float = 0.1) -> float:
 
 def summarize(estimate: Any, truth: Any, dt: float) -> ErrorSummary:
     """RMS, peak error and lag of a one-dimensional estimate."""
-    x = np.asarray(estimate, dtype=np.float64)
-    y = np.asarray(truth, dtype=np.float64)
-    if x.ndim != 1 or x.shape != y.shape:
-        raise DimensionError(f"estimate has shape {x.shape} and truth {y.shape}; expected equal (N,) shapes")
+    x = _checks.real_array("estimate", estimate)
+    y = _checks.real_array("truth", truth)
+    if x.ndim != 1 or x.shape != y.shape or x.size == 0:
+        raise DimensionError(f"estimate has shape {x.shape} and truth {y.shape}; expected equal (N,) shapes, N >= 1")
+    x, y = _checks.vector("estimate", x, x.size), _checks.vector("truth", y, y.size)
     error = x - y
     return ErrorSummary(
         rms=float(np.sqrt(np.mean(error**2))),

@@ -144,7 +144,7 @@ class RobotModel:
                 from unit norm.
             NonFiniteError: NaN or infinity in ``q``.
         """
-        array = np.asarray(q, dtype=np.float64) if not isinstance(q, np.ndarray) else q
+        array = q if isinstance(q, np.ndarray) and q.dtype == np.float64 else _checks.real_array(name, q)
         if array.shape == (self.nq,) and array.dtype == np.float64:
             if not np.isfinite(array).all():
                 _checks.vector(name, array, self.nq)  # raises with the position of the bad entry
@@ -155,47 +155,48 @@ class RobotModel:
             return self.from_joint_angles(_checks.vector(name, array, self.nv))
         if array.shape == (self.nq,):
             return self.configuration(_checks.vector(name, array, self.nq), name)
-        accepted = f"({self.nq},)" + (f" or ({self.nv},) joint angles" if self.nq != self.nv and self._one_dof_joints else "")
+        accepted = f"({self.nq},)" + (
+            f" or ({self.nv},) joint angles" if self.nq != self.nv and self._one_dof_joints else ""
+        )
         raise DimensionError(f"{name} has shape {array.shape}, expected {accepted}")
 
     def _normalized(self, q: Vector, name: str) -> Vector:
-        """A copy of a finite (nq,) ``q`` with its unit blocks normalized; the hot path of every observer update."""
+        """A copy of a finite (nq,) ``q`` with its unit blocks normalized; the hot path of every observer update.
+
+        The squared norm is summed left to right in Python floats, the order
+        :meth:`_normalized_rows` uses column by column, so a log normalized at
+        once and sample by sample agree to the last bit.
+        """
         out = q.copy()
         for start, size in self._unit_blocks:
-            block = out[start : start + size]
-            norm = math.sqrt(block.dot(block))  # what numpy.linalg.norm computes for a vector
+            square = 0.0
+            for x in out[start : start + size].tolist():
+                square += x * x
+            norm = math.sqrt(square)
             if abs(norm - 1.0) > _UNIT_NORM_TOLERANCE:
                 raise DimensionError(
-                    f"{name}[{start}:{start + size}] has norm {norm:.6g}; a quaternion or (cos, sin) pair must have norm 1"
+                    f"{name}[{start}:{start + size}] has norm {norm:.6g}; "
+                    "a quaternion or (cos, sin) pair must have norm 1"
                 )
-            block /= norm
+            out[start : start + size] /= norm
         return out
 
     def _normalized_rows(self, Q: Matrix, name: str) -> Matrix:
-        """:meth:`configuration` for every row of a finite (N, nq) array at once (a copy if normalized)."""
+        """:meth:`_normalized` for every row of a finite (N, nq) array at once (a copy if normalized)."""
         if not self._unit_blocks:
             return Q
         out = np.array(Q, dtype=np.float64, order="C")
         for start, size in self._unit_blocks:
             block = out[:, start : start + size]
-            norms = np.sqrt(np.einsum("ij,ij->i", block, block))
+            square = np.zeros(out.shape[0])
+            for column in block.T:
+                square += column * column
+            norms = np.sqrt(square)
             bad = np.abs(norms - 1.0) > _UNIT_NORM_TOLERANCE
             if bad.any():
                 k = int(np.argmax(bad))
                 self.configuration(Q[k], name=f"{name}[{k}]")  # raises, naming the row
             block /= norms[:, np.newaxis]
-        return out
-
-    def _from_joint_angle_rows(self, angles: Matrix) -> Matrix:
-        """:meth:`from_joint_angles` for every row of a finite (N, nv) array at once."""
-        if not self._one_dof_joints:
-            raise DimensionError(f"{self.name} has multi-DoF joints; give q as a ({self.nq},) configuration")
-        out = np.empty((angles.shape[0], self.nq))
-        for idx_q, idx_v, nq in self._angle_joints:
-            if nq == 2:
-                out[:, idx_q], out[:, idx_q + 1] = np.cos(angles[:, idx_v]), np.sin(angles[:, idx_v])
-            else:
-                out[:, idx_q] = angles[:, idx_v]
         return out
 
     def from_joint_angles(self, angles: Any) -> Vector:
@@ -286,7 +287,9 @@ class RobotModel:
     def inverse_dynamics(self, q: Any, v: Any, a: Any) -> Vector:
         """Torque D(q) a + C(q, v) v + G(q) + F(v) needed for acceleration ``a`` (no external torque)."""
         acc = _checks.vector("a", a, self.nv)
-        return np.array(pin.rnea(self.model, self.data, self.configuration(q), self.velocity(v), acc)) + self.friction(v)
+        return np.array(pin.rnea(self.model, self.data, self.configuration(q), self.velocity(v), acc)) + self.friction(
+            v
+        )
 
     def forward_dynamics(self, q: Any, v: Any, tau: Any, d: Any = None) -> Vector:
         """Acceleration D(q)^-1 (tau + d - C(q, v) v - G(q) - F(v)), (nv,); ABA."""
@@ -294,6 +297,12 @@ class RobotModel:
         if d is not None:
             effort = effort + _checks.vector("d", d, self.nv)
         return np.array(pin.aba(self.model, self.data, self.configuration(q), self.velocity(v), effort))
+
+    def contact_wrench(self, q: Any, d_hat: Any, frame: str, **damping: float) -> Vector | Matrix:
+        """Force and torque at ``frame`` explaining the estimate ``d_hat``; see :func:`nldob.wrench.contact_wrench`."""
+        from nldob.wrench import contact_wrench  # nldob.wrench imports this module
+
+        return contact_wrench(self, q, d_hat, frame, **damping)
 
     # --------------------------------------------------------------- friction
     @property
@@ -331,10 +340,12 @@ class RobotModel:
             out = current.copy()
             for joint, coefficient in value.items():
                 if joint not in self.dof_names:
-                    raise UnknownRobotError(f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}")
-                out[self.dof_names.index(joint)] = float(coefficient)
+                    raise UnknownRobotError(
+                        f"{name} friction names joint {joint!r}; {self.name} has {list(self.dof_names)}"
+                    )
+                out[self.dof_names.index(joint)] = _checks.scalar(f"{name}[{joint!r}]", coefficient)
         else:
-            array = np.asarray(value, dtype=np.float64)
+            array = _checks.real_array(name, value)
             out = np.full(self.nv, float(array)) if array.ndim == 0 else _checks.vector(name, array, self.nv).copy()
         if not np.isfinite(out).all() or (out < 0).any():
             raise InvalidParameterError(f"{name} friction must be finite and >= 0, got {out}")
@@ -348,15 +359,18 @@ class RobotModel:
     def random_configuration(self, rng: np.random.Generator) -> Vector:
         """A configuration drawn uniformly within the joint limits.
 
-        Unbounded revolute limits are replaced by [-pi, pi]; a free flyer's
-        position is drawn in [-1, 1] m (the inertia does not depend on it) and
-        its orientation uniformly on SO(3). Draws from ``rng`` only, so seeded
+        Unbounded limits (continuous joints, a free flyer's position) are
+        replaced by [-pi, pi] (in m for a position: the inertia does not depend
+        on it), and orientations are drawn uniformly on SO(3). Draws from ``rng`` only, so seeded
         generators give reproducible configurations.
         """
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidParameterError(
+                f"rng must be a numpy.random.Generator (numpy.random.default_rng(seed)), got {type(rng).__name__}"
+            )
         lower = np.array(self.model.lowerPositionLimit, dtype=np.float64)
         upper = np.array(self.model.upperPositionLimit, dtype=np.float64)
-        with np.errstate(over="ignore"):  # free-flyer limits are +-float max: their span overflows to inf
-            span_ok = np.isfinite(lower) & np.isfinite(upper) & (upper - lower < 1e6)
+        span_ok = (np.abs(lower) < 1e6) & (np.abs(upper) < 1e6)  # URDFs mark "unbounded" with huge values
         lower = np.where(span_ok, lower, -np.pi)
         upper = np.where(span_ok, upper, np.pi)
         q = lower + (upper - lower) * rng.random(self.nq)
@@ -435,6 +449,11 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         UnknownRobotError: ``source`` is neither an existing file nor a known name.
         RobotFileError: The file is missing, malformed or has no movable joint.
     """
+    if not isinstance(source, str | os.PathLike):
+        kind = type(source).__name__
+        raise UnknownRobotError(f"robot source must be a URDF path or a robot name, got {kind} {source!r:.80}")
+    if not isinstance(floating_base, bool | np.bool_):
+        raise InvalidParameterError(f"floating_base must be True or False, got {floating_base!r}")
     text = os.fspath(source)
     name: str | None = None
     if text in BUILTIN_ROBOTS:
@@ -450,9 +469,9 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         examples = example_robot_names()
         extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
         raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
-    root = pin.JointModelFreeFlyer() if floating_base else None
+    root = pin.JointModelFreeFlyer() if bool(floating_base) else None
     try:
         model = pin.buildModelFromUrdf(str(path), root) if root is not None else pin.buildModelFromUrdf(str(path))
     except (ValueError, RuntimeError, OSError) as error:
         raise RobotFileError(f"cannot read URDF {path}: {error}") from error
-    return RobotModel(model, path, name=name, floating_base=floating_base)
+    return RobotModel(model, path, name=name, floating_base=bool(floating_base))

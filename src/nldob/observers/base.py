@@ -136,8 +136,8 @@ class Observer(ABC):
 
         Returns:
             Estimates (N, nv); row k equals the k-th call of :meth:`update`
-            (to rounding: a batch may order the same arithmetic differently),
-            and the observer is left as after those N updates.
+            (bit for bit: a batch performs the same arithmetic), and the
+            observer is left as after those N updates.
         """
         configs, velocities, torques, steps = self._checked_log(Q, V, TAU, t)
         self.reset()
@@ -155,8 +155,8 @@ class Observer(ABC):
         velocities = _checks.samples("V", V, robot.nv, n)
         torques = _checks.samples("TAU", TAU, robot.nv, n)
         steps = np.broadcast_to(self.dt, (n,)) if t is None else _time_steps(t, n)  # a view: no memory per sample
-        if configs.shape[1] != robot.nq:
-            configs = robot._from_joint_angle_rows(configs)
+        if configs.shape[1] != robot.nq:  # row by row: vectorised cos/sin may round differently from update's
+            configs = np.array([robot.from_joint_angles(row) for row in configs]).reshape(n, robot.nq)
         else:
             configs = robot._normalized_rows(configs, "Q")
         return configs, velocities, torques, steps
@@ -243,5 +243,7 @@ def _time_steps(t: Any, n: int) -> Vector:
     steps[1:] = np.diff(times)
     if n > 1 and (steps[1:] <= 0).any():
         k = int(np.flatnonzero(steps[1:] <= 0)[0]) + 1
-        raise InvalidParameterError(f"t must increase strictly: t[{k}] = {times[k]!r} follows t[{k - 1}] = {times[k - 1]!r}")
+        raise InvalidParameterError(
+            f"t must increase strictly: t[{k}] = {times[k]!r} follows t[{k - 1}] = {times[k - 1]!r}"
+        )
     return steps

@@ -48,7 +48,6 @@ from typing import Any, Literal
 
 import numpy as np
 import pinocchio as pin
-import scipy.signal
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
@@ -113,7 +112,10 @@ class MomentumObserver(Observer):
     def __repr__(self) -> str:
         """Gain, step and discretization."""
         gain = f"{self.gain[0]:g}" if np.all(self.gain == self.gain[0]) else np.array2string(self.gain)
-        return f"MomentumObserver({self.robot.name!r}, gain={gain}, dt={self.dt:g}, discretization={self.discretization!r})"
+        return (
+            f"MomentumObserver({self.robot.name!r}, gain={gain}, dt={self.dt:g}, "
+            f"discretization={self.discretization!r})"
+        )
 
     def _filter_for(self, dt: float) -> Vector:
         if dt == self._gain_dt:
@@ -181,26 +183,24 @@ class MomentumObserver(Observer):
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
-        r"""The same residuals for a regularly sampled log, with batched Pinocchio calls and ``scipy.signal.lfilter``.
+        r"""The same steps for a regularly sampled log, a block of samples at a time.
 
         :math:`p_k` (RNEA of the gravity-free model at zero velocity and
-        acceleration :math:`\dot q_k`) and :math:`G_k` come from
-        ``pinocchio.rneaInParallel`` over the whole log; :math:`C_k^\top \dot q_k`
-        needs one ``computeCoriolisMatrix`` per sample (no batched version),
-        reduced to a vector at once so no matrix is kept per sample. The log is
-        processed a block of samples at a time, so the temporaries stay
-        bounded (memory is the output plus a block). The filter
-        :math:`r_k = (1-g)\,r_{k-1} + g\,\bar d_k` is ``lfilter([g], [1, g - 1])``
-        per distinct gain.
+        acceleration :math:`\dot q_k`) comes from ``pinocchio.rneaInParallel``
+        for the whole block; :math:`C_k^\top \dot q_k` and :math:`G_k` need one
+        ``computeCoriolisMatrix`` and ``computeGeneralizedGravity`` per sample
+        (no batched versions), reduced to vectors at once so no matrix is kept
+        per sample; the residuals are whole-array operations; the filter
+        :math:`r_k = r_{k-1} + g\,(\bar d_k - r_{k-1})` runs per sample. Every
+        operation is the one :meth:`update` performs, so row k is bit for bit
+        the k-th update; memory is the output plus a block.
         """
         n, nv = V.shape
         if not regular or n < 2:
             return super()._run(Q, V, TAU, steps, regular)
         gain = self._filter_for(self.dt)
-        groups = [(value, gain == value) for value in np.unique(gain)]
         out = np.empty((n, nv))
         out[0] = self._initial
-        carry = [(1.0 - value) * self._initial[np.newaxis, columns] for value, columns in groups]  # lfilter state
         momentum, balance = self._momentum, self._balance
         for a in range(0, n, BLOCK):  # samples a .. b - 1, and the last one of the previous block
             b = min(a + BLOCK, n)
@@ -211,14 +211,14 @@ class MomentumObserver(Observer):
             balance = np.concatenate((balance[np.newaxis], block_balance))
             first = max(a, 1) - a  # row 0 has no residual
             residual = (
-                np.diff(momentum[first:], axis=0) / self.dt
+                np.diff(momentum[first:], axis=0) / self._step_vector
                 - TAU[a + first - 1 : b - 1]
-                - 0.5 * (balance[first:-1] + balance[first + 1 :])
+                - self._half * (balance[first:-1] + balance[first + 1 :])
             )
-            for i, (value, columns) in enumerate(groups):
-                out[a + first : b, columns], carry[i] = scipy.signal.lfilter(
-                    [value], [1.0, value - 1.0], residual[:, columns], axis=0, zi=carry[i]
-                )
+            r = out[a + first - 1]
+            for target, row in zip(residual, out[a + first : b], strict=True):
+                np.add(r, gain * (target - r), out=row)
+                r = row
             momentum, balance = momentum[-1], balance[-1]
         self._state = out[-1].copy()
         self._momentum, self._balance = momentum.copy(), balance.copy()
@@ -226,19 +226,21 @@ class MomentumObserver(Observer):
         return self._saturated(out)
 
     def _batch_terms(self, Q: Matrix, V: Matrix) -> tuple[Matrix, Matrix]:
-        """p_k and beta_k for every row: two batched RNEAs and one Coriolis matrix per sample, (N, nv) each."""
+        """:meth:`_terms` for every row, (N, nv) each: one batched RNEA, per-sample Coriolis and gravity."""
         n, nv = V.shape
         zero = np.zeros((n, nv))
         momentum = self._batched_rnea(self._inertial, Q, zero, V)  # D v
-        balance = self._batched_rnea(self._model, Q, zero, zero)  # G
-        transposed = np.empty((n, nv))
-        model, data, coriolis = self._model, self._data, pin.computeCoriolisMatrix
-        for q, v, row in zip(Q, V, transposed, strict=True):
+        balance, gravity = np.empty((n, nv)), np.empty((n, nv))
+        model, data = self._model, self._data
+        coriolis, generalized_gravity = pin.computeCoriolisMatrix, pin.computeGeneralizedGravity
+        for q, v, row, g in zip(Q, V, balance, gravity, strict=True):
             v.dot(coriolis(model, data, q, v), row)  # C^T v into its row
-        np.subtract(transposed, balance, out=balance)
+            g[...] = generalized_gravity(model, data, q)
+        balance -= gravity
         friction = self.robot._friction_unchecked(V)
         if friction is not None:
             balance -= friction
         return momentum, balance
+
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep

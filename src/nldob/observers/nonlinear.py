@@ -25,7 +25,10 @@ frozen at sample :math:`k-1` (:math:`\alpha = c\,\Delta t`):
 
 - ``"backward_euler"`` (default): :math:`(D + \alpha I)(\hat d_k - \hat d_{k-1}) = \alpha(\bar d_k - \hat d_{k-1})`.
   Error contraction :math:`\lambda/(\lambda + \alpha) < 1` for every gain and step;
-  :math:`\hat d_k \to \bar d_k` as :math:`\alpha/\lambda \to \infty`. Computed with
+  :math:`\hat d_k \to \bar d_k` as :math:`\alpha/\lambda \to \infty`. Its rate
+  along an eigenvector is :math:`\ln(1 + \alpha/\lambda)/\Delta t`, a little
+  below :math:`c/\lambda` (9 % at :math:`\alpha/\lambda = 0.2`, 76 % at 10): use
+  ``"exact"`` where the continuous-time rate matters in the fast directions. Computed with
   one ABA call on a copy of the model whose armature is raised by
   :math:`\alpha`, which returns :math:`(D+\alpha I)^{-1}(u - C\dot q - G)` in O(n):
   with :math:`y = \hat d_{k-1} + c\,(\dot q_k - \dot q_{k-1})`,
@@ -72,7 +75,7 @@ DISCRETIZATIONS: tuple[str, ...] = ("backward_euler", "exact", "euler")
 
 
 class NonlinearDisturbanceObserver(Observer):
-    """Nonlinear disturbance observer with :math:`p(\\dot q) = c\\,\\dot q` (Chen et al. 2000).
+    r"""Nonlinear disturbance observer with :math:`p(\dot q) = c\,\dot q` (Chen et al. 2000).
 
     Args:
         robot: The robot model.
@@ -119,12 +122,12 @@ class NonlinearDisturbanceObserver(Observer):
         self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
         self._alpha_vector = np.zeros(robot.nv)
         self._batch_key = (math.nan, math.nan)
-        self._next_input = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
-        self._default_alpha = self.gain * self.dt if discretization == "backward_euler" else math.nan
-        if discretization == "backward_euler":
-            self._shift_to(self._default_alpha)
         self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
-        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[discretization]
+        self._root_vector = np.zeros(robot.nv)
+        self._default_alpha = self.gain * self.dt
+        self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
+            discretization
+        ]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
 
@@ -149,13 +152,14 @@ class NonlinearDisturbanceObserver(Observer):
         return self._step(q_prev, v_prev, effort_prev, v, dt)
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
-        """Backward Euler at the default step: :meth:`_backward_euler` and :meth:`_remember` inlined."""
-        if self._shift_alpha != self._default_alpha:  # another discretization, or the last step had its own dt
+        """Backward Euler at the default step: :meth:`_folded_backward_euler` and :meth:`_remember` inlined."""
+        if self.discretization != "backward_euler":
             return None
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
         config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
-        y = self._state + self._gain_vector * (v - v_prev)
-        d_hat = y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q_prev, v_prev, effort_prev + y)
+        model, data = self._scaled_model(self._default_alpha, 1.0)
+        u = self._state + (effort_prev + self._gain_vector * (v - v_prev))
+        d_hat = (u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)) - effort_prev
         friction = self.robot._friction_unchecked(v)
         self._previous = (config, v.copy(), tau.copy() if friction is None else tau - friction)
         self._state = d_hat
@@ -163,76 +167,49 @@ class NonlinearDisturbanceObserver(Observer):
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
-        """A regularly sampled log, a block of samples at a time (memory: the output plus a block).
+        """Backward or forward Euler over a regularly sampled log, a block of samples at a time.
 
-        Backward Euler and forward Euler need one ABA per sample
-        (:meth:`_run_aba`); ``"exact"`` batches CRBA, RNEA and ``eigh`` over
-        each block and leaves one matrix-vector product per sample
-        (:meth:`_run_exact`). Irregular steps go sample by sample.
+        The per-sample terms that do not depend on the estimate are computed
+        with whole-array numpy operations for a block (memory: the output plus
+        a block); what is left per sample is one ABA and two or three vector
+        additions, the same arithmetic as :meth:`update` (so row k is bit for
+        bit the k-th update). ``"exact"`` and irregular steps go sample by sample.
         """
-        if not regular or Q.shape[0] < 2:
+        if self.discretization == "exact" or not regular or Q.shape[0] < 2:
             return super()._run(Q, V, TAU, steps, regular)
         out = np.empty_like(V)
         out[0] = self._initial
-        run = self._run_exact if self.discretization == "exact" else self._run_aba
-        for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b
-            run(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
+        for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b - 1
+            self._run_block(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
         self._state = out[-1].copy()
         self._previous = self._remember(Q[-1], V[-1], TAU[-1])
         return self._saturated(out)
 
-    def _block(self, V: Matrix, TAU: Matrix, a: int, b: int) -> tuple[Matrix, Matrix]:
-        """E_j = tau_j - F(v_j) for j = a - 1 .. b and W_k = c (v_k - v_{k-1}) for k = a .. b (clipped to the log)."""
-        window = slice(a - 1, min(b + 1, V.shape[0]))
-        friction = self.robot._friction_unchecked(V[window])
-        effort = TAU[window] if friction is None else TAU[window] - friction
-        return effort, self.gain * np.diff(V[window], axis=0)
-
-    def _run_aba(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
-        r"""Steps ``a .. b-1`` of backward or forward Euler, one ABA per sample and two vector additions.
-
-        With :math:`E_j = \tau_j - F(\dot q_j)`, :math:`W_k = c\,(\dot q_k - \dot q_{k-1})`
-        and the ABA input :math:`u_k`, the steps of the module docstring are the linear recursions
-
-        .. math::
-
-            \text{backward Euler:}\quad & u_k = E_{k-1} + \hat d_{k-1} + W_k, &
-                x_k &= u_k - \alpha (D + \alpha I)^{-1}(u_k - C\dot q - G), &
-                \hat d_k &= x_k - E_{k-1}, \\
-            \text{forward Euler:}\quad & u_k = E_{k-1} + \hat d_{k-1}, &
-                x_k &= u_k - \alpha D^{-1}(u_k - C\dot q - G), &
-                \hat d_k &= x_k - E_{k-1} + W_k,
-
-        (dynamics at sample :math:`k-1`), so :math:`u_{k+1} = x_k + R_k` with
-        :math:`R_k` known in advance. The factor :math:`\alpha` is folded into
-        the model: with inertias scaled by :math:`1/\alpha`, armature
-        :math:`a/\alpha + 1` (backward) or :math:`a/\alpha` (forward), gravity
-        :math:`\alpha g` and velocity :math:`\sqrt\alpha\,\dot q`, ABA returns
-        the subtracted term itself. Forward Euler's stability bound is checked
-        for the block first, as every update does.
-        """
+    def _run_block(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
+        """Steps ``a .. b-1`` of :meth:`_folded_backward_euler` or :meth:`_folded_euler`, written into ``out``."""
         alpha = self.gain * self.dt
         backward = self.discretization == "backward_euler"
+        samples = slice(a - 1, b - 1)
         if not backward:
-            self._check_euler_block(Q[a - 1 : b - 1], alpha)
-        model, data = self._scaled_model(alpha, shift=1.0 if backward else 0.0)
-        E, W = self._block(V, TAU, a, b)  # E[i] is E_{a-1+i}, W[i] is W_{a+i}
-        n, m = V.shape[0], b - a
-        valid = min(b, n - 1) - a  # steps with a successor
-        R = np.zeros((m, V.shape[1]))
+            self._check_euler_block(Q[samples], alpha)
+        model, data = self._scaled_model(alpha, 1.0 if backward else 0.0)
+        friction = self.robot._friction_unchecked(V[samples])
+        E = TAU[samples] if friction is None else TAU[samples] - friction  # E[i] = tau - F at sample a - 1 + i
+        W = self._gain_vector * (V[a:b] - V[samples])  # c (v_k - v_{k-1}), as update computes it
+        scaled_V = self._root_vector * V[samples]
+        aba, subtract, add = pin.aba, np.subtract, np.add
+        d_hat = out[a - 1]
         if backward:
-            R[:valid] = E[1 : valid + 1] - E[:valid] + W[1 : valid + 1]
+            P = E + W
+            for q, v, p, e, row in zip(Q[samples], scaled_V, P, E, out[a:b], strict=True):
+                u = d_hat + p
+                subtract(u - aba(model, data, q, v, u), e, row)
+                d_hat = row
         else:
-            R[:valid] = E[1 : valid + 1] - E[:valid] + W[:valid]
-        u = self._next_input if a > 1 else E[0] + self._initial + (W[0] if backward else 0.0)
-        aba, subtract = pin.aba, np.subtract
-        for q, v, increment, x in zip(Q[a - 1 : b - 1], math.sqrt(alpha) * V[a - 1 : b - 1], R, out[a:b], strict=True):
-            subtract(u, aba(model, data, q, v, u), x)  # x_k, written into its row of out
-            u = x + increment
-        self._next_input = u
-        out[a:b] -= E[:m]
-        if not backward:
-            out[a:b] += W[:m]
+            for q, v, w, e, row in zip(Q[samples], scaled_V, W, E, out[a:b], strict=True):
+                u = e + d_hat
+                add(u - aba(model, data, q, v, u) - e, w, row)
+                d_hat = row
 
     def _check_euler_block(self, Q: Matrix, alpha: float) -> None:
         """The forward-Euler bound at every configuration of ``Q``: one batched Cholesky of D - alpha/2 I.
@@ -256,34 +233,14 @@ class NonlinearDisturbanceObserver(Observer):
                     self._check_euler_bound(q, self.dt, where="at the previous sample")
                     return
 
-    def _run_exact(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
-        r"""Steps ``a .. b-1`` of the exact step with the per-sample terms batched.
+    def _scaled_model(self, alpha: float, shift: float) -> tuple[pin.Model, pin.Data]:
+        r"""A model whose ABA at velocity sqrt(alpha) v is :math:`\alpha (D + s\alpha I)^{-1}(u - C\dot q - G)`.
 
-        For the block: ``crba`` per sample into a stack, :math:`C\dot q + G` by
-        ``pinocchio.rneaInParallel``, the residuals :math:`\bar d_k`, one
-        batched ``numpy.linalg.eigh`` and the gains
-        :math:`M_j = U (I - e^{-\alpha\Lambda^{-1}}) U^\top`; then per sample
-        :math:`\hat d_k = \hat d_{k-1} + M_{k-1}(\bar d_k - \hat d_{k-1})`.
+        Inertias scaled by :math:`1/\alpha`, armature :math:`a/\alpha + s`
+        (shift :math:`s` = 1 for backward Euler, 0 for forward Euler), gravity
+        :math:`\alpha g`: then :math:`D' = D/\alpha + s I` and the bias terms at the
+        scaled velocity are :math:`C\dot q + G` again. Made once per (alpha, shift).
         """
-        nv = V.shape[1]
-        E, _ = self._block(V, TAU, a, b)
-        samples = slice(a - 1, b - 1)
-        D = np.empty((b - a, nv, nv))
-        for q, row in zip(Q[samples], D, strict=True):
-            row[...] = self.robot._inertia_unchecked(self._data, q)
-        nle = self._batched_rnea(self._model, Q[samples], V[samples], np.zeros_like(V[samples]))
-        dv = (V[a:b] - V[samples]) / self.dt
-        residual = np.einsum("kij,kj->ki", D, dv) + nle - E[: b - a]
-        eigenvalues, U = np.linalg.eigh(D)
-        gain = -np.expm1(-self.gain * self.dt / eigenvalues)
-        M = np.matmul(U * gain[:, np.newaxis, :], U.transpose(0, 2, 1))
-        d_hat = out[a - 1]
-        for gains, target, x in zip(M, residual, out[a:b], strict=True):
-            np.add(d_hat, gains.dot(target - d_hat), out=x)
-            d_hat = x
-
-    def _scaled_model(self, alpha: float, shift: float = 1.0) -> tuple[pin.Model, pin.Data]:
-        """The model whose ABA gives alpha (D + shift alpha I)^-1 (u - C v - G) at velocity sqrt(alpha) v (cached)."""
         if self._batch_key != (alpha, shift):
             model = self._model.copy()
             for i in range(1, model.njoints):
@@ -291,14 +248,29 @@ class NonlinearDisturbanceObserver(Observer):
             model.armature = self._armature / alpha + shift
             model.gravity = pin.Motion(np.array(self._model.gravity.vector) * alpha)
             self._batch, self._batch_key = (model, model.createData()), (alpha, shift)
+            self._root_vector = np.full(self.robot.nv, math.sqrt(alpha))
         return self._batch
 
     # --------------------------------------------------------- the three steps
     def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
+        if dt == self.dt:
+            return self._folded_backward_euler(q, v, effort, v_next)
         self._shift_to(self.gain * dt)
         y = self._state + self._gain_vector * (v_next - v)
         # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
         return y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q, v, effort + y)
+
+    def _folded_backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector) -> Vector:
+        r"""The backward-Euler step at the default ``dt``, with :math:`\alpha` folded into the model.
+
+        :math:`u = \hat d_{k-1} + (E + c\,\Delta\dot q)` and
+        :math:`\hat d_k = u - \alpha (D + \alpha I)^{-1}(u - C\dot q - G) - E`
+        (:math:`E = \tau_{k-1} - F_{k-1}`), the same value as :meth:`_backward_euler`
+        to rounding; the batch in :meth:`_run` performs exactly these operations.
+        """
+        model, data = self._scaled_model(self._default_alpha, 1.0)
+        u = self._state + (effort + self._gain_vector * (v_next - v))
+        return (u - pin.aba(model, data, q, self._root_vector * v, u)) - effort
 
     def _shift_to(self, alpha: float) -> None:
         """Raise the shifted model's armature to ``armature + alpha`` (if not already)."""
@@ -317,6 +289,10 @@ class NonlinearDisturbanceObserver(Observer):
 
     def _euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
         self._check_euler_bound(q, dt, where="at the previous sample")
+        if dt == self.dt:  # alpha folded into the model: u - alpha D^-1 (u - C v - G), as the batch computes it
+            model, data = self._scaled_model(self.gain * dt, 0.0)
+            u = effort + self._state
+            return (u - pin.aba(model, data, q, self._root_vector * v, u) - effort) + self._gain_vector * (v_next - v)
         # aba(u) = D^-1 (u - C v - G); with u = tau - F + d_hat it is -D^-1 (residual-part - d_hat)
         solve = pin.aba(self._model, self._data, q, v, effort + self._state)
         return self._state + self._gain_vector * (v_next - v) - (self.gain * dt) * solve
