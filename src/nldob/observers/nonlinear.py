@@ -125,6 +125,8 @@ class NonlinearDisturbanceObserver(Observer):
         self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
         self._root_vector = np.zeros(robot.nv)
         self._default_alpha = self.gain * self.dt
+        self._backward = discretization == "backward_euler"
+        self._fast_key = (self._default_alpha, 1.0)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
             discretization
         ]
@@ -153,11 +155,11 @@ class NonlinearDisturbanceObserver(Observer):
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
         """Backward Euler at the default step: :meth:`_folded_backward_euler` and :meth:`_remember` inlined."""
-        if self.discretization != "backward_euler":
+        if not self._backward or self._batch_key != self._fast_key:  # the folded model is built on the first step
             return None
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
         config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
-        model, data = self._scaled_model(self._default_alpha, 1.0)
+        model, data = self._batch
         u = self._state + (effort_prev + self._gain_vector * (v - v_prev))
         d_hat = (u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)) - effort_prev
         friction = self.robot._friction_unchecked(v)
