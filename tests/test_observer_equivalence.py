@@ -472,3 +472,16 @@ def test_forward_euler_bound_is_checked_in_estimate_like_in_update():
         expected = np.array([warned.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
     assert len(batch) == len(loop) == 1 and str(batch[0].message) == str(loop[0].message)
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("discretization", nonlinear.DISCRETIZATIONS)
+def test_default_and_other_steps_mixed(discretization):
+    """Updates alternating the default dt and another dt (folded and unfolded steps) equal the reference."""
+    robot = _robot("panda")
+    Q, V, TAU = _log(robot, seed=20)
+    steps = np.where(np.arange(len(Q)) % 3 == 1, 2 * DT, DT)
+    gain = _ndob_gain(robot, discretization, Q) / 2  # forward Euler: the double step stays stable
+    expected = reference_ndob(robot, gain, discretization, Q, V, TAU, steps)
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=discretization)
+    got = [obs.update(q, v, tau, dt=None if s == DT else s) for q, v, tau, s in zip(Q, V, TAU, steps, strict=True)]
+    _assert_same(np.array(got), expected)

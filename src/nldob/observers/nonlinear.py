@@ -126,6 +126,9 @@ class NonlinearDisturbanceObserver(Observer):
         self._root_vector = np.zeros(robot.nv)
         self._default_alpha = self.gain * self.dt
         self._backward = discretization == "backward_euler"
+        self._x: Vector | None = None  # backward Euler: x_k of the last folded step (None: start from the estimate)
+        self._effort_change: Vector | None = None  # E_k - E_{k-1}
+        self._u = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
         self._fast_key = (self._default_alpha, 1.0)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
             discretization
@@ -142,11 +145,20 @@ class NonlinearDisturbanceObserver(Observer):
 
     def _on_reset(self) -> None:
         self._warned = False
+        self._x = None
+        self._effort_change = None
 
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
-        """Sample k-1 as the steps use it: q, v (copies) and the effort tau - F(v) (a new array)."""
+        """Sample k-1 as the steps use it: q, v (copies) and the effort tau - F(v) (a new array).
+
+        Backward Euler also keeps the change of effort since the sample before
+        (see :meth:`_folded_backward_euler`).
+        """
         friction = self.robot._friction_unchecked(v)
-        return (q.copy(), v.copy(), tau.copy() if friction is None else tau - friction)
+        effort = tau.copy() if friction is None else tau - friction
+        if self._backward:
+            self._effort_change = None if self._previous is None else effort - self._previous[2]
+        return (q.copy(), v.copy(), effort)
 
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
         del q  # D, C and G are frozen at the previous sample
@@ -160,12 +172,15 @@ class NonlinearDisturbanceObserver(Observer):
         q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
         config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
         model, data = self._batch
-        u = self._state + (effort_prev + self._gain_vector * (v - v_prev))
-        d_hat = (u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)) - effort_prev
+        step, x = self._gain_vector * (v - v_prev), self._x
+        u = (effort_prev + self._state) + step if x is None else x + (self._effort_change + step)  # type: ignore[operator]
+        x = u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)
         friction = self.robot._friction_unchecked(v)
-        self._previous = (config, v.copy(), tau.copy() if friction is None else tau - friction)
-        self._state = d_hat
-        return d_hat.copy() if self.limit is None else self._output()
+        effort = tau.copy() if friction is None else tau - friction
+        self._x, self._effort_change = x, effort - effort_prev
+        self._previous = (config, v.copy(), effort)
+        self._state = x - effort_prev
+        return self._state.copy() if self.limit is None else self._output()
 
     # ------------------------------------------------------------ batch run
     def _run(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector, regular: bool) -> Matrix:
@@ -184,34 +199,52 @@ class NonlinearDisturbanceObserver(Observer):
         for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b - 1
             self._run_block(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
         self._state = out[-1].copy()
+        change = self._effort_change  # set by the last block; _remember would not know E_{N-2}
         self._previous = self._remember(Q[-1], V[-1], TAU[-1])
+        self._effort_change = change
         return self._saturated(out)
 
     def _run_block(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
-        """Steps ``a .. b-1`` of :meth:`_folded_backward_euler` or :meth:`_folded_euler`, written into ``out``."""
+        """Steps ``a .. b-1`` of :meth:`_folded_backward_euler` or of forward Euler, written into ``out``."""
         alpha = self.gain * self.dt
-        backward = self.discretization == "backward_euler"
+        if self._backward:
+            self._backward_block(Q, V, TAU, out, a, b, *self._scaled_model(alpha, 1.0))
+            return
         samples = slice(a - 1, b - 1)
-        if not backward:
-            self._check_euler_block(Q[samples], alpha)
-        model, data = self._scaled_model(alpha, 1.0 if backward else 0.0)
+        self._check_euler_block(Q[samples], alpha)
+        model, data = self._scaled_model(alpha, 0.0)
         friction = self.robot._friction_unchecked(V[samples])
         E = TAU[samples] if friction is None else TAU[samples] - friction  # E[i] = tau - F at sample a - 1 + i
         W = self._gain_vector * (V[a:b] - V[samples])  # c (v_k - v_{k-1}), as update computes it
-        scaled_V = self._root_vector * V[samples]
-        aba, subtract, add = pin.aba, np.subtract, np.add
+        aba, add = pin.aba, np.add
         d_hat = out[a - 1]
-        if backward:
-            P = E + W
-            for q, v, p, e, row in zip(Q[samples], scaled_V, P, E, out[a:b], strict=True):
-                u = d_hat + p
-                subtract(u - aba(model, data, q, v, u), e, row)
-                d_hat = row
-        else:
-            for q, v, w, e, row in zip(Q[samples], scaled_V, W, E, out[a:b], strict=True):
-                u = e + d_hat
-                add(u - aba(model, data, q, v, u) - e, w, row)
-                d_hat = row
+        for q, v, w, e, row in zip(Q[samples], self._root_vector * V[samples], W, E, out[a:b], strict=True):
+            u = e + d_hat
+            add(u - aba(model, data, q, v, u) - e, w, row)
+            d_hat = row
+
+    def _backward_block(
+        self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int, model: pin.Model, data: pin.Data
+    ) -> None:
+        """Steps ``a .. b-1`` of :meth:`_folded_backward_euler`: per sample one ABA and two vector operations."""
+        n = Q.shape[0]
+        window = slice(a - 1, min(b, n - 1) + 1)  # samples a - 1 .. b (clipped): E_{k-1}, E_k and W_{k+1}
+        friction = self.robot._friction_unchecked(V[window])
+        E = TAU[window] if friction is None else TAU[window] - friction  # E[i] is E_{a-1+i}
+        W = self._gain_vector * (V[window][1:] - V[window][:-1])  # W[i] is W_{a+i}
+        m, valid = b - a, min(b, n - 1) - a  # steps, and those with a successor
+        R = np.zeros((m, V.shape[1]))
+        R[:valid] = (E[1 : valid + 1] - E[:valid]) + W[1 : valid + 1]  # u_{k+1} - x_k
+        u = (E[0] + self._initial) + W[0] if a == 1 else self._u
+        aba, subtract = pin.aba, np.subtract
+        samples = slice(a - 1, b - 1)
+        for q, v, increment, x in zip(Q[samples], self._root_vector * V[samples], R, out[a:b], strict=True):
+            subtract(u, aba(model, data, q, v, u), x)  # x_k, in its row of out until E is subtracted below
+            u = x + increment
+        self._u = u
+        if b == n:
+            self._x, self._effort_change = out[-1].copy(), E[-1] - E[-2]
+        out[a:b] -= E[:m]
 
     def _check_euler_block(self, Q: Matrix, alpha: float) -> None:
         """The forward-Euler bound at every configuration of ``Q``: one batched Cholesky of D - alpha/2 I.
@@ -257,6 +290,7 @@ class NonlinearDisturbanceObserver(Observer):
     def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
         if dt == self.dt:
             return self._folded_backward_euler(q, v, effort, v_next)
+        self._x = None  # the next folded step starts from the estimate
         self._shift_to(self.gain * dt)
         y = self._state + self._gain_vector * (v_next - v)
         # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
@@ -265,14 +299,24 @@ class NonlinearDisturbanceObserver(Observer):
     def _folded_backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector) -> Vector:
         r"""The backward-Euler step at the default ``dt``, with :math:`\alpha` folded into the model.
 
-        :math:`u = \hat d_{k-1} + (E + c\,\Delta\dot q)` and
-        :math:`\hat d_k = u - \alpha (D + \alpha I)^{-1}(u - C\dot q - G) - E`
-        (:math:`E = \tau_{k-1} - F_{k-1}`), the same value as :meth:`_backward_euler`
-        to rounding; the batch in :meth:`_run` performs exactly these operations.
+        With :math:`E_j = \tau_j - F_j`, :math:`W_k = c\,(\dot q_k - \dot q_{k-1})` and the
+        ABA input :math:`u_k = E_{k-1} + \hat d_{k-1} + W_k`,
+
+        .. math::
+
+            x_k = u_k - \alpha (D + \alpha I)^{-1}(u_k - C\dot q - G), \quad
+            \hat d_k = x_k - E_{k-1}, \quad
+            u_{k+1} = x_k + \big((E_k - E_{k-1}) + W_{k+1}\big),
+
+        the same value as :meth:`_backward_euler` to rounding. Carrying
+        :math:`x_k` leaves the batch in :meth:`_run` two vector operations per
+        sample, and this update performs exactly its arithmetic.
         """
         model, data = self._scaled_model(self._default_alpha, 1.0)
-        u = self._state + (effort + self._gain_vector * (v_next - v))
-        return (u - pin.aba(model, data, q, self._root_vector * v, u)) - effort
+        step, x = self._gain_vector * (v_next - v), self._x
+        u = (effort + self._state) + step if x is None else x + (self._effort_change + step)  # type: ignore[operator]
+        self._x = u - pin.aba(model, data, q, self._root_vector * v, u)
+        return self._x - effort
 
     def _shift_to(self, alpha: float) -> None:
         """Raise the shifted model's armature to ``armature + alpha`` (if not already)."""
