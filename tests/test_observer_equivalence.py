@@ -29,6 +29,7 @@ import pinocchio as pin
 import pytest
 
 import nldob
+from nldob import bench
 from nldob.observers import momentum, nonlinear
 
 ROBOTS = {
@@ -58,18 +59,10 @@ def _robot(key: str) -> nldob.RobotModel:
 
 
 def _log(robot: nldob.RobotModel, seed: int, samples: int = SAMPLES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A smooth random log: q integrated from v, v a random walk, tau random; one velocity exactly zero."""
-    rng = np.random.default_rng(seed)
-    q = robot.random_configuration(rng)
-    v = rng.normal(0.0, 1.0, robot.nv)
-    Q, V = np.empty((samples, robot.nq)), np.empty((samples, robot.nv))
-    for k in range(samples):
-        Q[k], V[k] = q, v
-        q = pin.integrate(robot.model, q, v * DT)
-        v = v + rng.normal(0.0, 0.5, robot.nv)
+    """The benchmark's smooth random log (q integrated from a random-walk v), torques x 2, one velocity zero."""
+    Q, V, TAU = bench.sample_log(robot, samples, seed=seed, dt=DT)
     V[samples // 2, 0] = 0.0  # sign(0) = 0 in the Coulomb term
-    TAU = rng.normal(0.0, 2.0, (samples, robot.nv))
-    return Q, V, TAU
+    return Q, V, 2.0 * TAU
 
 
 # --------------------------------------------------------------- reference
@@ -223,14 +216,15 @@ def test_joint_angles_limit_and_initial_estimate(kind):
     )
 
 
+def _default_observers(robot: nldob.RobotModel) -> tuple[nldob.Observer, nldob.Observer]:
+    return nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT), nldob.MomentumObserver(robot, gain=50.0, dt=DT)
+
+
 def test_caller_buffers_may_be_reused():
     """Overwriting the arrays passed to update (a driver's reused buffers) does not change the estimates."""
     robot = _robot("panda")
     Q, V, TAU = _log(robot, seed=6)
-    for obs in (
-        nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT),
-        nldob.MomentumObserver(robot, gain=50.0, dt=DT),
-    ):
+    for obs in _default_observers(robot):
         expected = obs.estimate(Q, V, TAU)
         obs.reset()
         q, v, tau = np.empty(robot.nq), np.empty(robot.nv), np.empty(robot.nv)
@@ -246,10 +240,7 @@ def test_returned_estimate_is_a_copy():
     """Writing into a returned estimate does not change the observer's state."""
     robot = _robot("ur5")
     Q, V, TAU = _log(robot, seed=8)
-    for obs in (
-        nldob.NonlinearDisturbanceObserver(robot, gain=5.0, dt=DT),
-        nldob.MomentumObserver(robot, gain=50.0, dt=DT),
-    ):
+    for obs in _default_observers(robot):
         expected = obs.estimate(Q, V, TAU)
         obs.reset()
         got = []
