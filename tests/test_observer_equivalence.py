@@ -476,3 +476,21 @@ def test_default_and_other_steps_mixed(discretization):
     obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=discretization)
     got = [obs.update(q, v, tau, dt=None if s == DT else s) for q, v, tau, s in zip(Q, V, TAU, steps, strict=True)]
     _assert_same(np.array(got), expected)
+
+
+def test_armature_is_honoured_by_every_shortcut():
+    """With rotor armature in the model (set before building the observers), every observer matches the reference.
+
+    The folded ABA, the shifted ABA and the RNEA for p = D v all take the armature from the model, as CRBA does.
+    """
+    robot = nldob.load_robot("panda")
+    robot.model.armature = np.linspace(0.05, 0.4, robot.nv)
+    Q, V, TAU = _log(robot, seed=21)
+    steps = np.full(len(Q), DT)
+    for name in nonlinear.DISCRETIZATIONS:
+        gain = _ndob_gain(robot, name, Q)
+        obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=name)  # type: ignore[arg-type]
+        _assert_same(obs.estimate(Q, V, TAU), reference_ndob(robot, gain, name, Q, V, TAU, steps))
+    for name in momentum.DISCRETIZATIONS:
+        mo = nldob.MomentumObserver(robot, 50.0, dt=DT, discretization=name)  # type: ignore[arg-type]
+        _assert_same(mo.estimate(Q, V, TAU), reference_momentum(robot, 50.0, name, Q, V, TAU, steps))
