@@ -76,7 +76,7 @@ def _friction(robot: nldob.RobotModel, v: np.ndarray) -> np.ndarray:
 
 
 def reference_ndob(robot, gain, discretization, Q, V, TAU, steps):
-    """Chen's observer stepped as the module docstring states, with dense linear algebra."""
+    """Chen's observer stepped as the module docstring states, with dense linear algebra (gain: scalar or per step)."""
     model = robot.model
     data = model.createData()
     out = np.zeros((len(Q), robot.nv))
@@ -87,7 +87,7 @@ def reference_ndob(robot, gain, discretization, Q, V, TAU, steps):
         D = _inertia(model, data, q)
         nle = np.array(pin.nonLinearEffects(model, data, q, v))
         residual = D @ (V[k] - v) / dt + nle + _friction(robot, v) - tau
-        alpha = gain * dt
+        alpha = np.broadcast_to(gain, (len(Q),))[k] * dt  # a gain per step may be given
         if discretization == "backward_euler":
             d_hat = d_hat + np.linalg.solve(D + alpha * np.eye(robot.nv), alpha * (residual - d_hat))
         elif discretization == "exact":
@@ -494,3 +494,34 @@ def test_armature_is_honoured_by_every_shortcut():
     for name in momentum.DISCRETIZATIONS:
         mo = nldob.MomentumObserver(robot, 50.0, dt=DT, discretization=name)  # type: ignore[arg-type]
         _assert_same(mo.estimate(Q, V, TAU), reference_momentum(robot, 50.0, name, Q, V, TAU, steps))
+
+
+@pytest.mark.parametrize("discretization", nonlinear.DISCRETIZATIONS)
+def test_gain_and_dt_may_be_reassigned(discretization):
+    """Assigning obs.gain and obs.dt between updates takes effect at the next step.
+
+    The NDOB then matches the reference with a gain and a step per sample; the momentum observer's gain
+    likewise (its cached filter gains are re-derived).
+    """
+    robot = _robot("ur5")
+    Q, V, TAU = _log(robot, seed=22)
+    base = _ndob_gain(robot, discretization, Q) / 2
+    gains = np.where(np.arange(len(Q)) < 20, base, 1.5 * base)
+    steps = np.where(np.arange(len(Q)) < 20, DT, 0.8 * DT)
+    obs = nldob.NonlinearDisturbanceObserver(robot, base, dt=DT, discretization=discretization)
+    got = []
+    for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
+        if k == 20:
+            obs.gain, obs.dt = 1.5 * base, 0.8 * DT
+        got.append(obs.update(q, v, tau))
+    _assert_same(np.array(got), reference_ndob(robot, gains, discretization, Q, V, TAU, steps))
+    mo = nldob.MomentumObserver(robot, 50.0, dt=DT)
+    expected = reference_momentum(robot, 80.0, "exact", Q, V, TAU, np.full(len(Q), DT))
+    mo.update(Q[0], V[0], TAU[0])
+    mo.gain = 80.0
+    got = [np.zeros(robot.nv)] + [mo.update(q, v, tau) for q, v, tau in zip(Q[1:], V[1:], TAU[1:], strict=True)]
+    _assert_same(np.array(got), expected)
+    with pytest.raises(nldob.InvalidParameterError):
+        obs.gain = -1.0
+    with pytest.raises(nldob.InvalidParameterError):
+        obs.dt = 0.0

@@ -47,7 +47,6 @@ class Observer(ABC):
     """
 
     robot: RobotModel
-    dt: float
     limit: Vector | None
 
     def __init__(self, robot: RobotModel, dt: float = 1e-3, limit: Any = None) -> None:
@@ -68,6 +67,16 @@ class Observer(ABC):
         self._normalizes = bool(robot._unit_blocks)  # quaternions or (cos, sin) pairs to normalize
 
     # ------------------------------------------------------------- interface
+    @property
+    def dt(self) -> float:
+        """The default sample period in seconds (may be reassigned; checked)."""
+        return self._dt
+
+    @dt.setter
+    def dt(self, value: float) -> None:
+        self._dt = _checks.positive("dt", value)
+        self._parameters_changed()
+
     @property
     def value(self) -> Vector:
         """The current estimate (after output saturation), a copy."""
@@ -214,6 +223,9 @@ class Observer(ABC):
         if self.limit is None:
             return self._state.copy()
         return np.clip(self._state, -self.limit, self.limit)
+
+    def _parameters_changed(self) -> None:  # noqa: B027 - optional hook
+        """Hook called when ``dt`` (or a subclass's gain) is assigned: re-derive cached constants."""
 
     def _on_reset(self) -> None:  # noqa: B027 - optional hook
         """Hook for subclasses that keep more state than the estimate."""

@@ -76,7 +76,6 @@ class MomentumObserver(Observer):
         discretization: The discretization in use.
     """
 
-    gain: Vector
     discretization: str
 
     def __init__(
@@ -90,7 +89,7 @@ class MomentumObserver(Observer):
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit)
-        self.gain = _checks.positive_vector("gain", gain, robot.nv)
+        self._gain = _checks.positive_vector("gain", gain, robot.nv)
         if discretization not in DISCRETIZATIONS:
             raise InvalidParameterError(f"discretization {discretization!r} is not one of {DISCRETIZATIONS}")
         if on_unstable not in ("raise", "warn"):
@@ -108,6 +107,21 @@ class MomentumObserver(Observer):
         self._half = np.full(robot.nv, 0.5)
         self._step_vector = np.full(robot.nv, self.dt)
         self._filter_for(self.dt)
+
+    @property
+    def gain(self) -> Vector:
+        """The per-coordinate cut-off K (rad/s); may be reassigned (a scalar or one value per coordinate)."""
+        return self._gain
+
+    @gain.setter
+    def gain(self, value: Any) -> None:
+        self._gain = _checks.positive_vector("gain", value, self.robot.nv)
+        self._parameters_changed()
+        self._filter_for(self.dt)  # forward Euler's bound is checked now, as in the constructor
+
+    def _parameters_changed(self) -> None:
+        """Forget the filter gains cached for a step: they derive from the gain."""
+        self._gain_dt = math.nan
 
     def __repr__(self) -> str:
         """Gain, step and discretization."""

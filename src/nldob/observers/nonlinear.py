@@ -93,7 +93,6 @@ class NonlinearDisturbanceObserver(Observer):
         discretization: The discretization in use.
     """
 
-    gain: float
     discretization: str
 
     def __init__(
@@ -107,7 +106,8 @@ class NonlinearDisturbanceObserver(Observer):
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit)
-        self.gain = _checks.positive("gain", gain)
+        self._gain = math.nan
+        self.gain = gain  # checked, and the derived constants made, by the setter
         if discretization not in DISCRETIZATIONS:
             raise InvalidParameterError(f"discretization {discretization!r} is not one of {DISCRETIZATIONS}")
         if on_unstable not in ("raise", "warn"):
@@ -119,22 +119,36 @@ class NonlinearDisturbanceObserver(Observer):
         self._shifted_data = self._shifted.createData()
         self._shift_alpha = math.nan
         self._armature = np.array(robot.model.armature, dtype=np.float64)
-        self._gain_vector = np.full(robot.nv, self.gain)  # array * array is twice as fast as float * array
         self._alpha_vector = np.zeros(robot.nv)
         self._batch_key = (math.nan, math.nan)
         self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
         self._root_vector = np.zeros(robot.nv)
-        self._default_alpha = self.gain * self.dt
         self._backward = discretization == "backward_euler"
         self._x: Vector | None = None  # backward Euler: x_k of the last folded step (None: start from the estimate)
         self._effort_change: Vector | None = None  # E_k - E_{k-1}
         self._u = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
-        self._fast_key = (self._default_alpha, 1.0)
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
             discretization
         ]
         if discretization == "euler":
             self._check_euler_bound(robot.neutral(), self.dt, where="at the neutral configuration")
+
+    @property
+    def gain(self) -> float:
+        """The observer constant c (may be reassigned; checked)."""
+        return self._gain
+
+    @gain.setter
+    def gain(self, value: float) -> None:
+        self._gain = _checks.positive("gain", value)
+        self._parameters_changed()
+
+    def _parameters_changed(self) -> None:
+        """Constants derived from the gain and the default step (called when either is assigned)."""
+        gain = getattr(self, "_gain", math.nan)  # the base class sets dt before the gain exists
+        self._gain_vector = np.full(self.robot.nv, gain)  # array * array is faster than float * array
+        self._default_alpha = gain * self.dt
+        self._fast_key = (self._default_alpha, 1.0)  # the folded model the fast path may use
 
     def __repr__(self) -> str:
         """Gain, step and discretization."""
