@@ -46,6 +46,28 @@ def cmd_gain(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_paper(args: argparse.Namespace) -> int:
+    """Reproduce the paper's haptic experiments in simulation and write the report into ``--out``."""
+    import time
+
+    from nldob.haptics import experiments, report
+    from nldob.haptics.parameters import Parameters
+
+    start = time.perf_counter()
+
+    def progress(message: str) -> None:
+        print(f"[{time.perf_counter() - start:6.1f} s] {message}", file=sys.stderr, flush=True)
+
+    resolution = experiments.QUICK if args.quick else experiments.FULL
+    results = experiments.run_all(Parameters(), resolution, progress)
+    progress("writing the report and figures")
+    command = "nldob paper --out " + str(args.out) + (" --quick" if args.quick else "")
+    written = report.write(results, Path(args.out), command, time.perf_counter() - start)
+    progress(f"done: {len(written)} files in {Path(args.out).resolve()}")
+    print(Path(args.out, "report.json").read_text(), end="")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="nldob", description="External joint torques without a force sensor.")
@@ -66,6 +88,11 @@ def build_parser() -> argparse.ArgumentParser:
     gain.add_argument("--samples", type=int, default=200, help="random configurations (default: %(default)s)")
     gain.add_argument("--floating-base", action="store_true", help="add a free-flyer root joint")
     gain.set_defaults(func=cmd_gain)
+
+    paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
+    paper.add_argument("--out", required=True, help="directory for report.md, report.json and the PNG figures")
+    paper.add_argument("--quick", action="store_true", help="shorter runs and coarser searches (about a third the time)")
+    paper.set_defaults(func=cmd_paper)
     return parser
 
 

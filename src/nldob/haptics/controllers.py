@@ -1,0 +1,172 @@
+r"""The virtual wall and the three controllers of the paper (Sec. 4).
+
+Wall at :math:`x = 0`, penetrated for :math:`x > 0`: the desired force on the
+hand is :math:`F_d = -K \tilde x` while :math:`\tilde x > 0`, else 0.
+With :math:`F_s` the force of the hand on the handle (so the device exerts
+:math:`-F_s` on the hand), the force error is :math:`F_d - (-F_s)` and
+
+.. math::
+
+    \text{open loop:}\; u = F_d, \qquad
+    \text{closed loop:}\; u = F_d + K_f (F_d + \tilde F_s), \qquad
+    \text{observer:}\; u = F_d + K_f (F_d + \hat d),
+
+with :math:`\tilde F_s` the force-sensor reading and :math:`\hat d` the
+estimate of :class:`nldob.NonlinearDisturbanceObserver` on
+``load_robot("slider")`` (with the device's rigid model, which sees the hand
+force as the external force :math:`d`). Statically every controller renders
+:math:`K`; dynamically the force loop divides the device's mass and damping
+by :math:`1 + K_f`, which is why its wall limit is about
+:math:`2b/((1+K_f)T)`.
+
+The observer is fed the torque actually applied during the last interval:
+the saturated command that the amplifier held from the previous sample to
+this one (:meth:`LoopObserver.apply`). ``misaligned=True`` reproduces the
+common one-sample slip (the torque of the interval before).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from nldob.model import RobotModel
+from nldob.observers.nonlinear import NonlinearDisturbanceObserver
+
+
+class VirtualWall:
+    """A unilateral spring at x = 0.
+
+    Args:
+        stiffness: K [N/m].
+    """
+
+    def __init__(self, stiffness: float) -> None:
+        """Store the stiffness."""
+        self.stiffness = stiffness
+
+    def force(self, x: float) -> float:
+        """Desired force on the hand, -K x inside the wall (x > 0), else 0."""
+        return -self.stiffness * x if x > 0.0 else 0.0
+
+
+class LoopObserver(NonlinearDisturbanceObserver):
+    """The library's observer, told after the fact which torque was applied.
+
+    In a loop the torque of sample k depends on the estimate of sample k, so
+    it is not known when :meth:`update` is called; :meth:`apply` records it as
+    the torque of the interval from sample k to k+1 before the next update.
+    """
+
+    def apply(self, tau: float) -> None:
+        """Record ``tau`` as the torque applied from the last sample to the next."""
+        if self._previous is None:
+            return
+        q, v, _ = self._previous
+        self._previous = (q, v, np.array([tau]))
+
+
+class Controller:
+    """Base class: a wall rendered from the encoder (and a force measurement)."""
+
+    name = "controller"
+
+    def __init__(self, wall: VirtualWall) -> None:
+        """Render ``wall``."""
+        self.wall = wall
+
+    def command(self, x: float, v: float, force: float) -> float:
+        """Command at this sample from position, velocity and the force-sensor reading."""
+        raise NotImplementedError
+
+    def applied(self, tau: float) -> None:
+        """Learn the (saturated) torque applied until the next sample."""
+
+    @property
+    def estimate(self) -> float:
+        """The controller's force estimate (observer only; NaN otherwise)."""
+        return float("nan")
+
+
+class OpenLoop(Controller):
+    """Open-loop impedance control, u = F_d."""
+
+    name = "open_loop"
+
+    def command(self, x: float, v: float, force: float) -> float:
+        """u = F_d(x)."""
+        return self.wall.force(x)
+
+
+class ForceFeedback(Controller):
+    """Closed-loop force feedback with the force sensor, u = F_d + Kf (F_d + F_s).
+
+    Args:
+        wall: The wall.
+        force_gain: Kf.
+    """
+
+    name = "closed_loop"
+
+    def __init__(self, wall: VirtualWall, force_gain: float) -> None:
+        """Store the gain."""
+        super().__init__(wall)
+        self.force_gain = force_gain
+
+    def command(self, x: float, v: float, force: float) -> float:
+        """u = F_d + Kf (F_d + F_s)."""
+        desired = self.wall.force(x)
+        return desired + self.force_gain * (desired + force)
+
+
+class ObserverBased(Controller):
+    """Observer-based force feedback, u = F_d + Kf (F_d + d̂).
+
+    Args:
+        wall: The wall.
+        force_gain: Kf.
+        robot: The observer's model (``load_robot("slider")``).
+        gain: Observer constant c [N s/m].
+        period: Sample period [s].
+        limit: Observer output limit [N] (``None``: none).
+        misaligned: Feed the torque of the interval before the last one.
+    """
+
+    name = "observer"
+
+    def __init__(
+        self,
+        wall: VirtualWall,
+        force_gain: float,
+        robot: RobotModel,
+        gain: float,
+        period: float,
+        limit: float | None = None,
+        misaligned: bool = False,
+    ) -> None:
+        """Create the observer."""
+        super().__init__(wall)
+        self.force_gain = force_gain
+        self.observer = LoopObserver(robot, gain=gain, dt=period, limit=limit)
+        self.misaligned = misaligned
+        self._last = 0.0
+        self._estimate = 0.0
+        self._q = np.zeros(1)
+        self._v = np.zeros(1)
+        self._tau = np.zeros(1)
+
+    def command(self, x: float, v: float, force: float) -> float:
+        """Update the observer with this sample, then u = F_d + Kf (F_d + d̂)."""
+        self._q[0], self._v[0] = x, v
+        self._estimate = float(self.observer.update(self._q, self._v, self._tau)[0])
+        desired = self.wall.force(x)
+        return desired + self.force_gain * (desired + self._estimate)
+
+    def applied(self, tau: float) -> None:
+        """Feed the observer the torque of the coming interval (or, misaligned, of the last one)."""
+        self.observer.apply(self._last if self.misaligned else tau)
+        self._last = tau
+
+    @property
+    def estimate(self) -> float:
+        """The latest (limited) observer estimate d̂ [N]."""
+        return self._estimate

@@ -1,0 +1,225 @@
+r"""The linearised sampled-data loop and its stability limits.
+
+Linearisation: the hand in contact with its intent fixed, Coulomb friction,
+quantization, noise and saturation dropped, the wall always penetrated. The
+continuous plant :math:`\dot\xi = A\xi + Bu` (rigid or two-mass, with the
+amplifier lag and the attached hand of :mod:`nldob.haptics.plant`) is
+discretized under the zero-order hold with the matrix exponential
+(``scipy.linalg.expm`` of :math:`[[A, B], [0, 0]]T`):
+:math:`\xi_{k+1} = A_d \xi_k + B_d u_k`. The controller adds its own states
+(previous encoder samples, the observer estimate, previous commands, a
+delayed force reading) and, per sample,
+
+.. math::
+
+    \tilde v_k = \frac{x_k - x_{k-1}}{T}, \quad
+    \bar d_k = m\frac{\tilde v_k - \tilde v_{k-1}}{T} + b\,\tilde v_{k-1} - u_{k-1}, \quad
+    \hat d_k = \hat d_{k-1} + \frac{cT}{m + cT}(\bar d_k - \hat d_{k-1}),
+
+the library's backward-Euler observer in 1-DOF, and
+:math:`u_k = -(1+K_f)K x_k + K_f F` with :math:`F` the force reading (closed
+loop) or :math:`\hat d_k` (observer); :math:`u_k = -Kx_k` in open loop.
+The loop is stable iff the spectral radius of the one-sample map is below 1;
+the stability limit is the smallest :math:`K` at which it reaches 1 (log
+grid, then bisection).
+
+Reference results it reproduces: Colgate & Schenkel (1997),
+:math:`K < 2b/T` for the rigid device alone; Diolaiti et al. (2006),
+:math:`K < b/(T/2 + t_d)` with a delay :math:`t_d`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg
+
+from nldob.exceptions import InvalidParameterError
+from nldob.haptics.parameters import Hand, Parameters
+from nldob.typing import Matrix, Vector
+
+CONTROLLERS: tuple[str, ...] = ("open_loop", "closed_loop", "observer")
+
+
+@dataclass(frozen=True)
+class ContinuousPlant:
+    """Linear plant with the sensed outputs.
+
+    Attributes:
+        A: State matrix.
+        B: Input matrix (n, 1).
+        position: Row giving the handle position.
+        force: Row giving the force of the hand on the handle.
+        force_input: Coefficient of the held input in the force (ideal amplifier only).
+    """
+
+    A: Matrix
+    B: Matrix
+    position: Vector
+    force: Vector
+    force_input: float
+
+
+def continuous_plant(params: Parameters, hand: Hand | None) -> ContinuousPlant:
+    """The linear device (+ hand, + amplifier lag), states [(x_m, v_m,) x, v, (f_a)]."""
+    dev, lag = params.device, params.sensors.amplifier_lag
+    mh, bh, kh = (hand.mass, hand.damping, hand.stiffness) if hand is not None else (0.0, 0.0, 0.0)
+    b = dev.viscous
+    two = dev.two_mass
+    n = (4 if two else 2) + (1 if lag > 0 else 0)
+    A, B = np.zeros((n, n)), np.zeros((n, 1))
+    pos, force = np.zeros(n), np.zeros(n)
+    ix, iv = (2, 3) if two else (0, 1)
+    drive = np.zeros(n)  # force driving the handle side, as a row (input part separate)
+    drive_input = 0.0
+    if lag > 0:
+        A[n - 1, n - 1] = -1.0 / lag
+        B[n - 1, 0] = 1.0 / lag
+    if two:
+        kc, cc = dev.cable_stiffness, dev.cable_damping
+        cable = np.zeros(n)
+        cable[[0, 1, ix, iv]] = (kc, cc, -kc, -cc)
+        A[0, 1] = 1.0
+        if lag > 0:
+            A[1, n - 1] += 1.0 / dev.motor_mass
+        else:
+            B[1, 0] += 1.0 / dev.motor_mass
+        A[1] -= cable / dev.motor_mass
+        drive = cable
+    elif lag > 0:
+        drive[n - 1] = 1.0
+    else:
+        drive_input = 1.0
+    handle = dev.handle_mass
+    total = handle + mh
+    arm = np.zeros(n)
+    arm[[ix, iv]] = (-kh, -bh)
+    net = drive + arm
+    net[iv] -= b
+    A[ix, iv] = 1.0
+    A[iv] += net / total
+    B[iv, 0] += drive_input / total
+    pos[ix] = 1.0
+    # F_s = F_arm - m_h a = (m_d/M) F_arm - (m_h/M)(drive - b v)
+    force = (handle / total) * arm - (mh / total) * drive
+    force[iv] += mh / total * b
+    return ContinuousPlant(A=A, B=B, position=pos, force=force, force_input=-(mh / total) * drive_input)
+
+
+def zoh(A: Matrix, B: Matrix, period: float) -> tuple[Matrix, Matrix]:
+    """Zero-order-hold discretization by the matrix exponential of [[A, B], [0, 0]] T."""
+    n, m = B.shape
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = A, B
+    E = linalg.expm(block * period)
+    return E[:n, :n], E[:n, n:]
+
+
+def loop_matrix(
+    params: Parameters,
+    controller: str,
+    stiffness: float,
+    hand: Hand | None,
+    observer_gain: float = 83.0,
+    misaligned: bool = False,
+    position_delay: int = 0,
+    discrete: tuple[Matrix, Matrix] | None = None,
+) -> Matrix:
+    """The one-sample map of the linearised closed loop.
+
+    Args:
+        params: Parameters (device, lag, force-sensor delay of 0 or 1, gains).
+        controller: ``"open_loop"``, ``"closed_loop"`` or ``"observer"``.
+        stiffness: Wall stiffness K [N/m].
+        hand: The attached hand, or ``None`` for the device alone.
+        observer_gain: Observer constant c [N s/m].
+        misaligned: Observer fed the torque of the interval before the last.
+        position_delay: Extra delay of the encoder reading, 0 or 1 sample.
+        discrete: The plant's (A_d, B_d) if already computed (they depend on neither K nor the controller).
+
+    Returns:
+        The square matrix M with state_{k+1} = M state_k.
+    """
+    if controller not in CONTROLLERS:
+        raise InvalidParameterError(f"controller {controller!r} is not one of {CONTROLLERS}")
+    delay = params.sensors.force_delay
+    if delay not in (0, 1) or position_delay not in (0, 1):
+        raise InvalidParameterError(f"delays of 0 or 1 sample are supported, got {delay!r} and {position_delay!r}")
+    T = params.control.period
+    plant = continuous_plant(params, hand)
+    Ad, Bd = zoh(plant.A, plant.B, T) if discrete is None else discrete
+    n = Ad.shape[0]
+    # extra states: x_{k-1}, x_{k-2}, d_hat_{k-1}, u_{k-1}, u_{k-2}, F_{k-1}, x(t_{k-1})
+    X1, X2, DH, U1, U2, FD, XD = range(n, n + 7)
+    size = n + 7
+
+    def unit(i: int) -> Vector:
+        row = np.zeros(size)
+        row[i] = 1.0
+        return row
+
+    def padded(row: Vector) -> Vector:
+        return np.concatenate([row, np.zeros(7)])
+
+    true_position = padded(plant.position)
+    y = unit(XD) if position_delay else true_position
+    force_now = padded(plant.force) + plant.force_input * unit(U1)
+    reading = unit(FD) if delay else force_now
+    v_now = (y - unit(X1)) / T
+    v_before = (unit(X1) - unit(X2)) / T
+    m, b = params.device.mass, params.device.viscous
+    residual = m * (v_now - v_before) / T + b * v_before - unit(U2 if misaligned else U1)
+    alpha = observer_gain * T
+    d_hat = unit(DH) + alpha / (m + alpha) * (residual - unit(DH))
+    desired = -stiffness * y
+    if controller == "open_loop":
+        u = desired
+    else:
+        kf = params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
+        u = (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat)
+    M = np.zeros((size, size))
+    M[:n] = np.hstack([Ad, np.zeros((n, 7))]) + Bd @ u[None, :]
+    M[X1], M[X2], M[DH], M[U1], M[U2], M[FD], M[XD] = y, unit(X1), d_hat, u, unit(U1), force_now, true_position
+    return M
+
+
+def spectral_radius(M: Matrix) -> float:
+    """Largest eigenvalue modulus (``numpy.linalg.eigvals``)."""
+    return float(np.max(np.abs(np.linalg.eigvals(M))))
+
+
+def stability_limit(
+    params: Parameters,
+    controller: str,
+    hand: Hand | None,
+    observer_gain: float = 83.0,
+    misaligned: bool = False,
+    position_delay: int = 0,
+    low: float = 10.0,
+    high: float = 1.0e5,
+    points: int = 60,
+) -> float:
+    """Smallest wall stiffness whose linearised loop has spectral radius >= 1 (``inf`` if none below ``high``)."""
+
+    plant = continuous_plant(params, hand)
+    discrete = zoh(plant.A, plant.B, params.control.period)
+
+    def unstable(K: float) -> bool:
+        M = loop_matrix(params, controller, K, hand, observer_gain, misaligned, position_delay, discrete)
+        return spectral_radius(M) >= 1.0
+
+    grid = np.geomspace(low, high, points)
+    previous = low
+    for K in grid:
+        if unstable(float(K)):
+            if K == grid[0]:
+                return float(K)
+            lo, hi = previous, float(K)
+            while hi / lo - 1.0 > 1e-5:
+                mid = math.sqrt(lo * hi)
+                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+            return hi
+        previous = float(K)
+    return math.inf

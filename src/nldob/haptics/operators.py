@@ -1,0 +1,134 @@
+r"""Operators: a hand (mass-spring-damper) and what its owner intends.
+
+Each operator drives the hand's intended position :math:`x_i(t)` (and
+velocity), holds or releases the handle and may tap it; the hand acts on the
+handle through :math:`F_{arm} = k_h (x_i - x) + b_h(\dot x_i - \dot x) + F_{tap}`
+with its mass moving with the handle (:mod:`nldob.haptics.plant`).
+
+- :class:`ExcitingOperator` (stability test, light grasp 0.02 kg, 0.2 N s/m,
+  50 N/m): approaches the wall at :math:`x = 0`, pushes into it with about
+  1 N, taps it three times, lets go for a moment, grasps again and holds, the
+  way a user trying to provoke vibration does (Abbott & Okamura 2005;
+  Diolaiti et al. 2006; the paper's Sec. 4).
+- :class:`RandomIntentOperator` (estimation and transparency, firm hand
+  0.554 kg, 6.45 N s/m, 135 N/m, van Beek et al. 2015): the intended position
+  is a preload plus Gaussian noise band-limited by a 4th-order Butterworth
+  band-pass (``scipy.signal.butter`` + ``sosfiltfilt``), scaled to a given RMS.
+
+Intent is held over each sample (its bandwidth is far below 1 kHz).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from nldob.exceptions import InvalidParameterError
+from nldob.haptics.parameters import Hand
+from nldob.haptics.plant import Arm
+from nldob.typing import Vector
+
+
+class Operator:
+    """A hand and its intent, sampled: :meth:`arm` returns what it does during sample k.
+
+    Attributes:
+        hand: The hand model.
+        start: Initial handle position [m].
+        target: Intended position per sample [m].
+        target_velocity: Intended velocity per sample [m/s].
+        attached: Whether the hand holds the handle, per sample.
+        tap: Extra hand force per sample [N].
+    """
+
+    def __init__(self, hand: Hand, target: Vector, period: float, start: float = 0.0) -> None:
+        """Hold ``target`` (one value per sample); velocity by central differences."""
+        self.hand = hand
+        self.start = start
+        self.target = np.asarray(target, dtype=np.float64)
+        self.target_velocity = np.gradient(self.target, period) if self.target.size > 1 else np.zeros(1)
+        self.attached = np.ones(self.target.size, dtype=bool)
+        self.tap = np.zeros(self.target.size)
+        self._arm = Arm(hand=hand)
+
+    def __len__(self) -> int:
+        """Number of samples."""
+        return int(self.target.size)
+
+    def arm(self, k: int) -> Arm:
+        """The hand's action during sample ``k`` (a reused object: copy it to keep it)."""
+        arm = self._arm
+        arm.attached = bool(self.attached[k])
+        arm.target = float(self.target[k])
+        arm.target_velocity = float(self.target_velocity[k])
+        arm.tap = float(self.tap[k])
+        return arm
+
+
+class ExcitingOperator(Operator):
+    """Push into the wall, tap three times, let go briefly, grasp again and hold.
+
+    Args:
+        hand: The (light) grasp.
+        duration: Length of the script [s]; the last second is a quiet hold.
+        period: Sample period [s].
+        push: Force with which the hand would push on a rigid wall [N].
+        tap: Amplitude of each 10 ms tap [N].
+    """
+
+    def __init__(self, hand: Hand, duration: float, period: float, push: float = 1.0, tap: float = 1.0) -> None:
+        """Build the script; the device starts 2 mm in front of the wall."""
+        if duration < 2.0:
+            raise InvalidParameterError(f"the exciting script needs at least 2 s, got duration={duration!r}")
+        n = int(round(duration / period)) + 1
+        t = period * np.arange(n)
+        start = -2.0e-3
+        hold = push / hand.stiffness
+        target = start + (hold - start) * np.clip(t / 0.3, 0.0, 1.0)
+        super().__init__(hand, target, period, start=start)
+        quiet = duration - 1.0
+        self.events = [0.35 * quiet + i * 0.12 * quiet for i in range(3)]
+        for when in self.events:
+            self.tap[(t >= when) & (t < when + 0.01)] = tap
+        self.release = 0.75 * quiet
+        self.attached[(t >= self.release) & (t < self.release + 0.03)] = False
+        #: start of the final quiet second, in which a vibration is judged [s]
+        self.quiet_from = quiet
+
+
+class RandomIntentOperator(Operator):
+    """A hand whose intended position is a preload plus band-limited Gaussian noise.
+
+    Args:
+        hand: The hand model.
+        duration: Length [s].
+        period: Sample period [s].
+        band: Pass band of the intent (low, high) [Hz].
+        rms: RMS of the random part [m].
+        offset: Constant part of the intended position (the preload) [m].
+        rng: Random generator.
+        start: Initial handle position [m].
+        ramp: Time over which the offset is reached from ``start`` [s].
+    """
+
+    def __init__(
+        self,
+        hand: Hand,
+        duration: float,
+        period: float,
+        band: tuple[float, float],
+        rms: float,
+        offset: float,
+        rng: np.random.Generator,
+        start: float = 0.0,
+        ramp: float = 0.5,
+    ) -> None:
+        """Draw the intent."""
+        n = int(round(duration / period)) + 1
+        t = period * np.arange(n)
+        sos = signal.butter(4, band, btype="bandpass", fs=1.0 / period, output="sos")
+        noise = signal.sosfiltfilt(sos, rng.standard_normal(n))
+        noise *= rms / max(float(np.std(noise)), 1e-300)
+        envelope = np.clip(t / ramp, 0.0, 1.0)
+        target = start + (offset - start) * envelope + noise * envelope
+        super().__init__(hand, target, period, start=start)

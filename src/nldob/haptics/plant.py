@@ -1,0 +1,200 @@
+r"""The simulated device: richer than the observer's model.
+
+Rigid model (the paper's Eq. 15 with the hand attached, Sec. 3.2):
+
+.. math::
+
+    (m + m_h)\,\ddot x = f_a - b\,\dot x - F_f + F_{arm}, \qquad
+    F_{arm} = k_h (x_i - x) + b_h (\dot x_i - \dot x) + F_{tap},
+
+with the hand mass :math:`m_h` outside the force sensor, which reads the
+force of the hand on the handle :math:`F_s = F_{arm} - m_h \ddot x`.
+
+Two-mass model (motor/pulley :math:`m_m`, handle :math:`m_d = m - m_m`, cable
+:math:`k_c, c_c`; the lumped friction acts on the handle, the encoder and the
+force sensor are on the handle, so actuator and sensors are non-collocated):
+
+.. math::
+
+    m_m \ddot x_m = f_a - F_c, \qquad (m_d + m_h)\ddot x = F_c - b\dot x - F_f + F_{arm}, \qquad
+    F_c = k_c (x_m - x) + c_c (\dot x_m - \dot x).
+
+Amplifier: the force :math:`f_a` follows the held command :math:`u` with the
+current-loop lag :math:`\tau_a`, solved exactly inside the sample,
+:math:`f_a(s) = u + (f_a(0) - u)\,e^{-s/\tau_a}` (:math:`\tau_a = 0`: ideal).
+
+Friction :math:`F_f` is Karnopp's stick-slip model (Karnopp 1985): with
+:math:`F_{net}` the sum of the other forces on the handle, the handle sticks
+(:math:`\dot x = 0`, :math:`\ddot x = 0`) while :math:`|\dot x| < \delta_v`
+and :math:`|F_{net}| \le f_c`; otherwise :math:`F_f = f_c \operatorname{sgn}(\dot x)`
+(:math:`\operatorname{sgn}(F_{net})` inside the band). No ``tanh``: it would
+add a fictitious damping :math:`f_c/\delta` near zero velocity.
+
+Integration: classical Runge-Kutta 4 on ``substeps`` steps per sample (the
+friction branch is chosen at the start of each step), inside the
+zero-order hold of the 1 kHz command. Written with Python floats: a few
+microseconds per step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from nldob.haptics.parameters import Device, Hand
+
+
+@dataclass
+class Arm:
+    """What the operator does during one sample (held over it).
+
+    Attributes:
+        hand: The hand's mass-spring-damper.
+        attached: Whether the hand holds the handle (else no force, no mass).
+        target: Intended position x_i [m].
+        target_velocity: Intended velocity [m/s].
+        tap: Extra force of the hand on the handle [N].
+    """
+
+    hand: Hand
+    attached: bool = True
+    target: float = 0.0
+    target_velocity: float = 0.0
+    tap: float = 0.0
+
+
+class Plant:
+    """The device state and its integration over one sample.
+
+    Args:
+        device: Device parameters.
+        amplifier_lag: Current-loop time constant [s] (0: ideal).
+        period: Sample period [s].
+        substeps: Runge-Kutta steps per sample.
+        x0: Initial handle position [m].
+
+    Attributes:
+        x: Handle position [m].
+        v: Handle velocity [m/s].
+        xm: Motor-side position (two-mass model) [m].
+        vm: Motor-side velocity [m/s].
+        force: Actuator force f_a [N].
+    """
+
+    def __init__(self, device: Device, amplifier_lag: float, period: float, substeps: int, x0: float = 0.0) -> None:
+        """Start at rest at ``x0``."""
+        self.device = device
+        self.period = period
+        self.substeps = substeps
+        self.h = period / substeps
+        self.lag = amplifier_lag
+        self.x = self.xm = x0
+        self.v = self.vm = 0.0
+        self.force = 0.0
+        self._decay = math.exp(-self.h / amplifier_lag) if amplifier_lag > 0 else 0.0
+        self._half = math.exp(-0.5 * self.h / amplifier_lag) if amplifier_lag > 0 else 0.0
+        self._acceleration = 0.0
+
+    # ------------------------------------------------------------------ sensing
+    def hand_force(self, arm: Arm) -> float:
+        """Force of the hand on the handle now, F_arm - m_h a (what the force sensor sees)."""
+        if not arm.attached:
+            return 0.0
+        return self._arm_force(arm, self.x, self.v) - arm.hand.mass * self._acceleration
+
+    @staticmethod
+    def _arm_force(arm: Arm, x: float, v: float) -> float:
+        hand = arm.hand
+        return hand.stiffness * (arm.target - x) + hand.damping * (arm.target_velocity - v) + arm.tap
+
+    # -------------------------------------------------------------- integration
+    def step(self, command: float, arm: Arm) -> None:
+        """Advance one sample with the command ``command`` held (zero-order hold)."""
+        if self.device.two_mass:
+            self._step_two_mass(command, arm)
+        else:
+            self._step_rigid(command, arm)
+
+    def _actuator(self, f0: float, u: float) -> tuple[float, float, float]:
+        """Actuator force at the start, middle and end of a Runge-Kutta step."""
+        if self.lag <= 0.0:
+            return u, u, u
+        return f0, u + (f0 - u) * self._half, u + (f0 - u) * self._decay
+
+    def _step_rigid(self, u: float, arm: Arm) -> None:
+        dev, h = self.device, self.h
+        attached = arm.attached
+        mh, bh, kh = (arm.hand.mass, arm.hand.damping, arm.hand.stiffness) if attached else (0.0, 0.0, 0.0)
+        xi, vi, tap = (arm.target, arm.target_velocity, arm.tap) if attached else (0.0, 0.0, 0.0)
+        inv_mass = 1.0 / (dev.mass + mh)
+        b, fc, band = dev.viscous, dev.coulomb, dev.karnopp_band
+        x, v, f = self.x, self.v, self.force
+        a = 0.0
+        for _ in range(self.substeps):
+            f1, f2, f3 = self._actuator(f, u)
+            other = f1 + kh * (xi - x) + bh * (vi - v) + tap - b * v
+            if abs(v) < band:
+                if abs(other) <= fc:  # stuck: friction balances everything else
+                    v, a, f = 0.0, 0.0, f3
+                    continue
+                fric = fc if other > 0 else -fc
+            else:
+                fric = fc if v > 0 else -fc
+            c1 = kh * xi + bh * vi + tap - fric
+            k1v = v
+            k1a = (f1 + c1 - kh * x - (bh + b) * v) * inv_mass
+            k2v = v + 0.5 * h * k1a
+            k2a = (f2 + c1 - kh * (x + 0.5 * h * k1v) - (bh + b) * k2v) * inv_mass
+            k3v = v + 0.5 * h * k2a
+            k3a = (f2 + c1 - kh * (x + 0.5 * h * k2v) - (bh + b) * k3v) * inv_mass
+            k4v = v + h * k3a
+            k4a = (f3 + c1 - kh * (x + h * k3v) - (bh + b) * k4v) * inv_mass
+            x += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            v += h / 6.0 * (k1a + 2.0 * k2a + 2.0 * k3a + k4a)
+            f = f3
+            a = (f3 + c1 - kh * x - (bh + b) * v) * inv_mass
+        self.x, self.v, self.force, self._acceleration = x, v, f, a
+
+    def _step_two_mass(self, u: float, arm: Arm) -> None:
+        dev, h = self.device, self.h
+        attached = arm.attached
+        mh, bh, kh = (arm.hand.mass, arm.hand.damping, arm.hand.stiffness) if attached else (0.0, 0.0, 0.0)
+        xi, vi, tap = (arm.target, arm.target_velocity, arm.tap) if attached else (0.0, 0.0, 0.0)
+        inv_m, inv_d = 1.0 / dev.motor_mass, 1.0 / (dev.handle_mass + mh)
+        kc, cc = dev.cable_stiffness, dev.cable_damping
+        b, fc, band = dev.viscous, dev.coulomb, dev.karnopp_band
+        x, v, xm, vm, f = self.x, self.v, self.xm, self.vm, self.force
+        a = 0.0
+
+        def rates(fa: float, x: float, v: float, xm: float, vm: float, fric: float, stuck: bool) -> tuple[float, float]:
+            cable = kc * (xm - x) + cc * (vm - v)
+            am = (fa - cable) * inv_m
+            if stuck:
+                return am, 0.0
+            return am, (cable - b * v - fric + kh * (xi - x) + bh * (vi - v) + tap) * inv_d
+
+        for _ in range(self.substeps):
+            f1, f2, f3 = self._actuator(f, u)
+            other = kc * (xm - x) + cc * (vm - v) + kh * (xi - x) + bh * (vi - v) + tap - b * v
+            stuck = False
+            fric = 0.0
+            if abs(v) < band and abs(other) <= fc:
+                stuck, v = True, 0.0
+            elif abs(v) < band:
+                fric = fc if other > 0 else -fc
+            else:
+                fric = fc if v > 0 else -fc
+            am1, a1 = rates(f1, x, v, xm, vm, fric, stuck)
+            am2, a2 = rates(f2, x + 0.5 * h * v, v + 0.5 * h * a1, xm + 0.5 * h * vm, vm + 0.5 * h * am1, fric, stuck)
+            v2, vm2 = v + 0.5 * h * a1, vm + 0.5 * h * am1
+            am3, a3 = rates(f2, x + 0.5 * h * v2, v + 0.5 * h * a2, xm + 0.5 * h * vm2, vm + 0.5 * h * am2, fric, stuck)
+            v3, vm3 = v + 0.5 * h * a2, vm + 0.5 * h * am2
+            v4, vm4 = v + h * a3, vm + h * am3
+            am4, a4 = rates(f3, x + h * v3, v4, xm + h * vm3, vm4, fric, stuck)
+            x += h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            xm += h / 6.0 * (vm + 2.0 * vm2 + 2.0 * vm3 + vm4)
+            v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            vm += h / 6.0 * (am1 + 2.0 * am2 + 2.0 * am3 + am4)
+            f = f3
+            a = rates(f3, x, v, xm, vm, fric, stuck)[1]
+        self.x, self.v, self.xm, self.vm, self.force, self._acceleration = x, v, xm, vm, f, a
