@@ -93,7 +93,7 @@ class OpenLoop(Controller):
     name = "open_loop"
 
     def command(self, x: float, v: float, force: float) -> float:
-        """u = F_d(x)."""
+        """U = F_d(x)."""
         return self.wall.force(x)
 
 
@@ -113,7 +113,7 @@ class ForceFeedback(Controller):
         self.force_gain = force_gain
 
     def command(self, x: float, v: float, force: float) -> float:
-        """u = F_d + Kf (F_d + F_s)."""
+        """U = F_d + Kf (F_d + F_s)."""
         desired = self.wall.force(x)
         return desired + self.force_gain * (desired + force)
 

@@ -300,7 +300,7 @@ def closed_loop_gain_for(params: Parameters, hand: Hand, stiffness: float, gain:
             lo, hi = (mid, hi) if stable(mid) else (lo, mid)
         largest = lo
     paper = params.control.closed_loop_force_gain
-    steps = [0.5 * i for i in range(1, int(round(paper / 0.5)) + 1)]
+    steps = [0.5 * i for i in range(1, round(paper / 0.5) + 1)]
     usable = [kf for kf in steps if kf < largest]
     return largest, (usable[-1] if usable else 0.0)
 
@@ -385,7 +385,9 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
             p, h, c = setup(value)
             limits = _limits(p, h, c)
             misaligned = linear.stability_limit(p, "observer", h, c, misaligned=True)
-            rows.append({"value": float(value), **limits, "observer_misaligned": misaligned, "ordered": _ordered(limits)})
+            rows.append(
+                {"value": float(value), **limits, "observer_misaligned": misaligned, "ordered": _ordered(limits)}
+            )
         sweeps[name] = rows
     progress("sensitivity: ordering map and single changes")
     gains = np.geomspace(5.0, 2000.0, max(6, n // 2))
@@ -394,7 +396,7 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
         [_ordered(_limits(params, Hand(hand.mass, float(bh), hand.stiffness), float(c))) for c in gains]
         for bh in dampings
     ]
-    cases = {
+    cases: dict[str, tuple[Parameters, dict[str, Any]]] = {
         "baseline": (params, {}),
         "ideal amplifier (no lag)": (params.replace(**{"sensors.amplifier_lag": 0.0}), {}),
         "two-mass cable model": (params.replace(**{"device.two_mass": True}), {}),
@@ -409,7 +411,9 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
     progress("sensitivity: nonlinear loop without Coulomb friction")
     frictionless = params.replace(**{"device.coulomb": 0.0})
     nonlinear_changes = {
-        "no Coulomb friction": {kind: nonlinear_limit(frictionless, kind, gain, resolution)["limit"] for kind in CONTROLLERS},
+        "no Coulomb friction": {
+            kind: nonlinear_limit(frictionless, kind, gain, resolution)["limit"] for kind in CONTROLLERS
+        },
         "observer fed the torque one interval late": {
             "observer": nonlinear_limit(params, "observer", gain, resolution, misaligned=True)["limit"]
         },

@@ -177,7 +177,9 @@ def loop_matrix(
     if controller == "open_loop":
         u = desired
     else:
-        kf = params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
+        kf = (
+            params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
+        )
         u = (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat)
     M = np.zeros((size, size))
     M[:n] = np.hstack([Ad, np.zeros((n, 7))]) + Bd @ u[None, :]
@@ -202,7 +204,6 @@ def stability_limit(
     points: int = 60,
 ) -> float:
     """Smallest wall stiffness whose linearised loop has spectral radius >= 1 (``inf`` if none below ``high``)."""
-
     plant = continuous_plant(params, hand)
     discrete = zoh(plant.A, plant.B, params.control.period)
 

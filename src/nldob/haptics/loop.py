@@ -82,4 +82,6 @@ def run(params: Parameters, controller: Controller, operator: Operator, rng: np.
         controller.applied(command)
         rows[k] = (k * period, plant.x, plant.v, x_meas, v_meas, force, sensed, command, controller.estimate)
         plant.step(command, arm)
-    return Log(*(rows[:, j].copy() for j in range(9)), attached=operator.attached.copy())
+    columns = [rows[:, j].copy() for j in range(9)]
+    t, x, v, x_meas, v_meas, force, sensed, command, estimate = columns
+    return Log(t, x, v, x_meas, v_meas, force, sensed, command, estimate, attached=operator.attached.copy())

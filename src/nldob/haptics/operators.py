@@ -80,7 +80,7 @@ class ExcitingOperator(Operator):
         """Build the script; the device starts 2 mm in front of the wall."""
         if duration < 2.0:
             raise InvalidParameterError(f"the exciting script needs at least 2 s, got duration={duration!r}")
-        n = int(round(duration / period)) + 1
+        n = round(duration / period) + 1
         t = period * np.arange(n)
         start = -2.0e-3
         hold = push / hand.stiffness
@@ -124,7 +124,7 @@ class RandomIntentOperator(Operator):
         ramp: float = 0.5,
     ) -> None:
         """Draw the intent."""
-        n = int(round(duration / period)) + 1
+        n = round(duration / period) + 1
         t = period * np.arange(n)
         sos = signal.butter(4, band, btype="bandpass", fs=1.0 / period, output="sos")
         noise = signal.sosfiltfilt(sos, rng.standard_normal(n))

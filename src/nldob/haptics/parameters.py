@@ -93,11 +93,11 @@ class Sensors:
 
 @dataclass(frozen=True)
 class Hand:
-    """A hand as a mass-spring-damper attached to the handle.
+    r"""A hand as a mass-spring-damper attached to the handle.
 
     The hand mass moves with the handle (outside the force sensor); the arm
     pulls it towards the operator's intended position through the spring and
-    damper: :math:`F_{arm} = k_h (x_i - x) + b_h (\\dot x_i - \\dot x)`.
+    damper: :math:`F_{arm} = k_h (x_i - x) + b_h (\dot x_i - \dot x)`.
 
     Attributes:
         mass: Hand mass m_h [kg].

@@ -15,11 +15,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from nldob.haptics import parameters  # noqa: E402
-from nldob.haptics.experiments import (  # noqa: E402
+from nldob.haptics import parameters
+from nldob.haptics.experiments import (
     CONTROLLERS,
     TRANSPARENCY_F_MIN,
     TRANSPARENCY_INTENT_RMS,
@@ -69,7 +69,13 @@ def _figure_estimation(results: Results, name: str, title: str, path: Path) -> N
     keep = (t >= 2.0) & (t <= 12.0)
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.plot(t[keep], log["sensed"][keep], "k--", lw=1.0, label="measured (force sensor)")
-    ax.plot(t[keep], log["estimate"][keep], "C0-", lw=1.2, label=f"estimated (observer, c = {results.observer_gain:.3g} N s/m)")
+    ax.plot(
+        t[keep],
+        log["estimate"][keep],
+        "C0-",
+        lw=1.2,
+        label=f"estimated (observer, c = {results.observer_gain:.3g} N s/m)",
+    )
     ax.set_xlabel("time [s]")
     ax.set_ylabel("contact force [N]")
     ax.set_title(title)
@@ -93,7 +99,9 @@ def _figure_transparency(results: Results, path: Path) -> None:
         if kind == "open_loop":
             from nldob.haptics.transparency import rigid_open_loop
 
-            analytic = rigid_open_loop(f[keep], params.device.mass, params.device.viscous, params.control.wall_stiffness)
+            analytic = rigid_open_loop(
+                f[keep], params.device.mass, params.device.viscous, params.control.wall_stiffness
+            )
             ax.semilogx(f[keep], 20 * np.log10(np.abs(analytic)), "k:", label="analytic rigid device")
         ax.axhspan(-3, 3, color="0.9", zorder=0, label="±3 dB")
         ax.axvline(item["bandwidth_hz"], color="C3", lw=1, label=f"bandwidth {item['bandwidth_hz']:.2f} Hz")
@@ -133,7 +141,9 @@ def _figure_stability(results: Results, path: Path) -> None:
         bars = ax.bar(x + (i - 1) * 0.27, shown, 0.27, label=label, color=color)
         for bar, value in zip(bars, values, strict=True):
             text = f"{value:,.0f}" if math.isfinite(value) else "none\nfound"
-            ax.annotate(text, (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=7)
+            ax.annotate(
+                text, (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=7
+            )
     ax.axhline(stab["passivity_bound"], color="k", ls=":", lw=1, label=f"2b/T = {stab['passivity_bound']:,.0f} N/m")
     ax.set_yscale("log")
     ax.set_xticks(x, [LABELS[k] for k in CONTROLLERS])
@@ -204,9 +214,13 @@ def figures(results: Results, out: Path) -> list[Path]:
         "tradeoff": out / "observer_gain_tradeoff.png",
         "sensitivity": out / "sensitivity.png",
     }
-    _figure_estimation(results, "free", "Free space: measured (dashed) and estimated (solid) force (cf. Fig. 2)", paths["fig2"])
+    _figure_estimation(
+        results, "free", "Free space: measured (dashed) and estimated (solid) force (cf. Fig. 2)", paths["fig2"]
+    )
     K = results.params.control.wall_stiffness
-    _figure_estimation(results, "wall", f"Virtual wall K = {K:g} N/m, observer limited to ±4 N (cf. Fig. 3)", paths["fig3"])
+    _figure_estimation(
+        results, "wall", f"Virtual wall K = {K:g} N/m, observer limited to ±4 N (cf. Fig. 3)", paths["fig3"]
+    )
     _figure_transparency(results, paths["fig4"])
     _figure_stability(results, paths["stability"])
     _figure_tradeoff(results, paths["tradeoff"])
@@ -248,8 +262,10 @@ def _stability_section(results: Results) -> list[str]:
         "",
         "| check | bound | linearised loop |",
         "|---|---:|---:|",
-        f"| Colgate & Schenkel 2b/T, open loop | {stab['passivity_bound']:,.0f} | {stab['linear_rigid_open_loop_no_lag']:,.0f} |",
-        f"| Diolaiti et al. b/(T/2 + T), one sample of delay | {stab['delay_bound']:,.0f} | {stab['linear_one_sample_delay']:,.0f} |",
+        f"| Colgate & Schenkel 2b/T, open loop | {stab['passivity_bound']:,.0f} | "
+        f"{stab['linear_rigid_open_loop_no_lag']:,.0f} |",
+        f"| Diolaiti et al. b/(T/2 + T), one sample of delay | {stab['delay_bound']:,.0f} | "
+        f"{stab['linear_one_sample_delay']:,.0f} |",
         f"| Abbott & Okamura 2 f_c/Δ (quantization with Coulomb friction) | {stab['quantization_bound']:,.0f} | - |",
         "",
         "Nonlinear loop at the paper's four stiffnesses (RMS of the sustained vibration in µm; 0 = none):",
@@ -303,14 +319,16 @@ def _stability_paragraphs(results: Results) -> list[str]:
         f"**Closed loop (Kf = {kf_cl:g}).** Force feedback divides the device's mass and damping by 1 + Kf, so the "
         f"device alone is limited to 2b/((1+Kf)T) = {stab['passivity_bound'] / (1 + kf_cl):,.0f} N/m "
         f"(linearised: {_fmt(stab['linear_device_alone']['closed_loop'])}); with the grasp and the lag "
-        f"{_fmt(lin['closed_loop'])} N/m ({_ratio_text(lin['closed_loop'], PAPER['stability_n_per_m']['closed_loop'])}). "
+        f"{_fmt(lin['closed_loop'])} N/m "
+        f"({_ratio_text(lin['closed_loop'], PAPER['stability_n_per_m']['closed_loop'])}). "
         f"The nonlinear loop vibrates from {_fmt(nonlin['closed_loop'])} N/m "
         f"(frictionless: {_fmt(frictionless['closed_loop'])}): the sensed force keeps the motor pushing through "
         "stiction, so friction protects this controller much less than the open loop.",
         "",
         f"**Observer-based (Kf = {kf_do:g}, c = {results.observer_gain:.3g} N s/m).** Linearised: "
         f"{_fmt(lin['observer'])} N/m ({_ratio_text(lin['observer'], PAPER['stability_n_per_m']['observer'])}), "
-        f"{'below' if lin['observer'] < lin['open_loop'] else 'above'} the open loop: the estimate is a low-passed copy of the hand force, so the loop behaves like force "
+        f"{'below' if lin['observer'] < lin['open_loop'] else 'above'} the open loop: the estimate is a "
+        "low-passed copy of the hand force, so the loop behaves like force "
         "feedback of gain Kf below the observer's cut-off and like the open loop above it; the velocity from a "
         "backward difference lags half a sample, which the observer's residual turns into extra phase lag. "
         f"Feeding the observer the torque of the interval before the last one (a one-sample misalignment) gives "
@@ -345,7 +363,8 @@ def _transparency_section(results: Results) -> list[str]:
         item = trans[kind]
         lines.append(
             f"| {LABELS[kind]} | {PAPER['transparency_hz'][kind]:g} | {_fmt(item['bandwidth_hz'], 2)} | "
-            f"{', '.join(_fmt(b, 2) for b in item['bandwidths_hz'])} | {item['coherence_at_bandwidth']:.2f} | {item['min_coherence_below']:.2f} | "
+            f"{', '.join(_fmt(b, 2) for b in item['bandwidths_hz'])} | {item['coherence_at_bandwidth']:.2f} | "
+            f"{item['min_coherence_below']:.2f} | "
             f"{100 * item['contact_fraction']:.1f} % | {100 * item['saturated_fraction']:.1f} % |"
         )
     lines += [
@@ -385,12 +404,14 @@ def _estimation_section(results: Results) -> list[str]:
     lines = [
         "## Force estimation (Figs. 2-3)",
         "",
-        f"Firm hand moving the handle freely (intent 0.2-3 Hz) and against a {p.control.wall_stiffness:g} N/m open-loop "
-        f"wall (intent 0.2-2 Hz), {results.resolution.estimation_s:g} s each; observer c = {results.observer_gain:.3g} N s/m "
+        "Firm hand moving the handle freely (intent 0.2-3 Hz) and against a "
+        f"{p.control.wall_stiffness:g} N/m open-loop wall (intent 0.2-2 Hz), {results.resolution.estimation_s:g} s "
+        f"each; observer c = {results.observer_gain:.3g} N s/m "
         f"(cut-off {results.observer_gain / (2 * math.pi * p.device.mass):.1f} Hz), output limited to "
         f"±{p.control.observer_limit:g} N, fed the encoder, its backward-difference velocity and the applied command.",
         "",
-        "| case | paper | RMS error vs sensor [N] | peak error [N] | lag [ms] | sensed RMS [N] | RMS error vs true force [N] | amplifier saturated |",
+        "| case | paper | RMS error vs sensor [N] | peak error [N] | lag [ms] | sensed RMS [N] | "
+        "RMS error vs true force [N] | amplifier saturated |",
         "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     paper_text = {
@@ -466,7 +487,8 @@ def _sensitivity_section(results: Results) -> list[str]:
         f"{ordered.shape[0]} operator dampings ({omap['dampings'][0]:.3g}-{omap['dampings'][-1]:.3g} N s/m) the "
         f"ordering holds at {int(ordered.sum())} of {ordered.size} points"
         + (
-            ": " + ", ".join(
+            ": "
+            + ", ".join(
                 f"(c = {omap['gains'][j]:.3g}, b_h = {omap['dampings'][i]:.3g})" for i, j in np.argwhere(ordered)
             )
             if ordered.any()
@@ -512,18 +534,17 @@ def markdown(results: Results, command: str, elapsed_s: float) -> str:
     lines += [
         f"| estimation RMS error, free space [N] | (not given) | {s['estimation']['free_space_rms_n']:.3f} |",
         f"| estimation RMS error, wall [N] | (not given) | {s['estimation']['wall_rms_n']:.3f} |",
-        f"| estimation lag, free space [ms] | \"slight\" | {s['estimation']['lag_ms']:.1f} |",
+        f'| estimation lag, free space [ms] | "slight" | {s["estimation"]["lag_ms"]:.1f} |',
         f"| passivity bound 2b/T [N/m] | (2544 from its m, b, T) | {s['passivity_bound_n_per_m']:,.0f} |",
         f"| analytic open-loop bandwidth [Hz] | 3.8 (measured) | {s['analytic_open_loop_transparency_hz']:.2f} |",
         "",
-        f"`report.json` holds these numbers; its stability limits are the nonlinear ones (null: no sustained "
-        f"vibration in the searched range), its lag is the free-space lag.",
+        "`report.json` holds these numbers; its stability limits are the nonlinear ones (null: no sustained "
+        "vibration in the searched range), its lag is the free-space lag.",
         "",
     ]
-    lines += _estimation_section(results) + [""]
-    lines += _stability_section(results) + [""] + _stability_paragraphs(results) + [""]
-    lines += _transparency_section(results) + [""]
-    lines += _sensitivity_section(results) + [""]
+    for section in (_estimation_section, _stability_section, _stability_paragraphs):
+        lines += [*section(results), ""]
+    lines += [*_transparency_section(results), "", *_sensitivity_section(results), ""]
     lines += [
         "## Parameters",
         "",

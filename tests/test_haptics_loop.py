@@ -1,0 +1,49 @@
+"""Tests of nldob.haptics.loop: the nonlinear sampled loop against the linearised one."""
+
+import numpy as np
+import pytest
+
+from nldob.haptics import experiments, linear, loop
+from nldob.haptics.operators import Operator
+from nldob.haptics.parameters import Parameters
+
+
+def frictionless_ideal() -> Parameters:
+    changes = {
+        "device.coulomb": 0.0,
+        "sensors.encoder_resolution": 0.0,
+        "sensors.force_noise": 0.0,
+        "sensors.force_resolution": 0.0,
+        "sensors.saturation": 1e9,
+    }
+    return Parameters().replace(**changes)
+
+
+@pytest.mark.parametrize(("kind", "K"), [("open_loop", 2000.0), ("closed_loop", 1400.0), ("observer", 1000.0)])
+def test_growth_rate_matches_the_spectral_radius(kind, K):
+    """Without friction, quantization and saturation, contact oscillations grow at ln(rho)/T.
+
+    rho is the linearised loop's spectral radius, an independent construction (matrix exponential vs RK4 and the
+    library observer). Tolerance 0.05 /s: the amplitude is read from peaks over 0.5 s windows.
+    """
+    p = frictionless_ideal()
+    gain = 83.0
+    n = 3001
+    hold = 1.0 / K
+    operator = Operator(p.light, np.full(n, hold + 1.0 / p.light.stiffness), 1e-3, start=hold + 3e-4)
+    robot_params = p
+    ctl = experiments.make_controller(kind, K, robot_params, gain)
+    log = loop.run(p, ctl, operator, np.random.default_rng(0))
+    e = log.x - hold
+    rate = np.log(np.max(np.abs(e[2500:3000])) / np.max(np.abs(e[500:1000]))) / 2.0
+    rho = linear.spectral_radius(linear.loop_matrix(p, kind, K, p.light, gain))
+    assert rate == pytest.approx(np.log(rho) / 1e-3, abs=0.05)
+
+
+def test_log_rows_and_saturation():
+    """The log has one row per operator sample and the applied command never exceeds the amplifier limit."""
+    p = Parameters()
+    operator = Operator(p.light, np.full(500, 0.05), 1e-3, start=-1e-3)
+    log = loop.run(p, experiments.make_controller("closed_loop", 3000.0, p, 20.0), operator, np.random.default_rng(0))
+    assert log.t.size == 500
+    assert np.abs(log.command).max() <= p.sensors.saturation

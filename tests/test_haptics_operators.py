@@ -1,0 +1,32 @@
+"""Tests of nldob.haptics.operators."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from nldob.exceptions import InvalidParameterError
+from nldob.haptics.operators import ExcitingOperator, RandomIntentOperator
+from nldob.haptics.parameters import firm_hand, light_grasp
+
+
+def test_random_intent_has_the_requested_rms_and_band():
+    """After the ramp the intent is offset + noise of the given RMS with its power inside the band."""
+    op = RandomIntentOperator(firm_hand(), 60.0, 1e-3, (0.5, 20.0), 0.003, 0.01, np.random.default_rng(0))
+    part = op.target[1000:] - 0.01
+    assert np.std(part) == pytest.approx(0.003, rel=0.05)
+    f, psd = signal.welch(part, fs=1000.0, nperseg=8192)
+    inside = psd[(f >= 0.5) & (f <= 20.0)].sum() / psd.sum()
+    assert inside > 0.9
+
+
+def test_exciting_script_pushes_taps_and_lets_go():
+    """The light grasp pushes (target behind the wall), taps three times and releases once, then is quiet."""
+    op = ExcitingOperator(light_grasp(), 5.0, 1e-3)
+    assert op.target[-1] > 0.0 and op.start < 0.0
+    taps = np.flatnonzero(np.diff((op.tap > 0).astype(int)) == 1)
+    assert len(taps) == 3
+    assert (~op.attached).sum() == 30
+    quiet = np.arange(len(op)) * 1e-3 >= op.quiet_from
+    assert not op.tap[quiet].any() and op.attached[quiet].all()
+    with pytest.raises(InvalidParameterError):
+        ExcitingOperator(light_grasp(), 1.0, 1e-3)

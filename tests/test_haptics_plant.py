@@ -1,0 +1,84 @@
+"""Tests of nldob.haptics.plant against closed-form motions."""
+
+import math
+
+import numpy as np
+import pytest
+
+from nldob.haptics.parameters import Device, Hand
+from nldob.haptics.plant import Arm, Plant
+
+FREE = Arm(hand=Hand(0.0, 0.0, 0.0), attached=False)
+
+
+def test_mass_damper_under_constant_force_matches_the_exponential_solution():
+    """Sliding one way, m v' = F - f_c - b v has v(t) = (F - f_c)/b (1 - exp(-b t/m))."""
+    dev = Device()
+    plant = Plant(dev, amplifier_lag=0.0, period=1e-3, substeps=10)
+    for _ in range(500):
+        plant.step(1.0, FREE)
+    t, drive = 0.5, 1.0 - dev.coulomb
+    expected_v = drive / dev.viscous * (1 - math.exp(-dev.viscous * t / dev.mass))
+    expected_x = drive / dev.viscous * (t - dev.mass / dev.viscous * (1 - math.exp(-dev.viscous * t / dev.mass)))
+    # RK4 at 10 kHz: error far below 1e-6 relative; the first substep's breakaway adds < 1e-6
+    assert plant.v == pytest.approx(expected_v, rel=1e-5)
+    assert plant.x == pytest.approx(expected_x, rel=1e-4)
+
+
+def test_force_below_coulomb_friction_does_not_move_the_handle():
+    """Karnopp stiction: from rest, a force below f_c leaves the handle exactly at rest (no tanh creep)."""
+    plant = Plant(Device(), amplifier_lag=1e-4, period=1e-3, substeps=10)
+    for _ in range(1000):
+        plant.step(0.9 * Device().coulomb, FREE)
+    assert plant.x == 0.0 and plant.v == 0.0
+
+
+def test_amplifier_lag_is_first_order():
+    """The actuator force follows a step command as 1 - exp(-t/tau)."""
+    plant = Plant(Device(coulomb=10.0), amplifier_lag=2e-4, period=1e-3, substeps=10)
+    plant.step(1.0, FREE)
+    assert plant.force == pytest.approx(1.0 - math.exp(-1e-3 / 2e-4), rel=1e-12)
+
+
+def test_attached_hand_spring_oscillates_at_its_natural_frequency():
+    """Device + hand mass on the hand spring (no friction) oscillate at sqrt(k_h/(m + m_h))."""
+    hand = Hand(mass=0.1, damping=0.0, stiffness=100.0)
+    dev = Device(viscous=0.0, coulomb=0.0)
+    plant = Plant(dev, 0.0, 1e-3, 10, x0=0.01)
+    arm = Arm(hand=hand)
+    xs = []
+    for _ in range(4000):
+        plant.step(0.0, arm)
+        xs.append(plant.x)
+    crossings = np.flatnonzero(np.diff(np.sign(xs)) != 0)
+    period = 2 * np.mean(np.diff(crossings)) * 1e-3
+    expected = 2 * math.pi * math.sqrt((dev.mass + hand.mass) / hand.stiffness)
+    assert period == pytest.approx(expected, rel=2e-3)  # zero-crossing timing to one sample over ~9 periods
+
+
+def test_two_mass_cable_mode_frequency():
+    """Released from a stretched cable, motor and handle oscillate at sqrt(k_c/mu), mu the reduced mass."""
+    dev = Device(two_mass=True, viscous=0.0, coulomb=0.0, cable_damping_ratio=0.0)
+    plant = Plant(dev, 0.0, 1e-3, 20)
+    plant.xm = 1e-5
+    gap = []
+    for _ in range(200):
+        plant.step(0.0, FREE)
+        gap.append(plant.xm - plant.x)
+    crossings = np.flatnonzero(np.diff(np.sign(gap)) != 0)
+    f = 1.0 / (2 * np.mean(np.diff(crossings)) * 1e-3)
+    # 1 kHz sampling of a ~180 Hz mode: crossing-count estimate within 3 %
+    assert f == pytest.approx(dev.cable_resonance_hz, rel=0.03)
+
+
+def test_ten_and_twenty_khz_integration_agree():
+    """Halving the RK4 step changes a contact transient by less than 1e-6 m (the integration has converged)."""
+    hand = Hand(0.02, 0.2, 50.0)
+    ends = []
+    for substeps in (10, 20):
+        plant = Plant(Device(), 1e-4, 1e-3, substeps, x0=-1e-3)
+        arm = Arm(hand=hand, target=0.02)
+        for _ in range(300):
+            plant.step(-2000.0 * plant.x if plant.x > 0 else 0.0, arm)
+        ends.append(plant.x)
+    assert abs(ends[0] - ends[1]) < 1e-6
