@@ -162,7 +162,10 @@ def observe(params: Parameters, log: loop.Log, gain: float, ideal: bool = False,
 
 
 def gain_tradeoff(params: Parameters, logs: dict[str, loop.Log], count: int) -> dict[str, Any]:
-    """Quantization noise, tracking error and total error of the estimate against the gain."""
+    """Quantization noise, tracking error and total error of the estimate against the gain.
+
+    The chosen gain minimizes the total RMS error: the grid's best point refined by a parabola in log c.
+    """
     gains = np.geomspace(5.0, 1000.0, count)
     rows = []
     for c in gains:
@@ -184,8 +187,15 @@ def gain_tradeoff(params: Parameters, logs: dict[str, loop.Log], count: int) -> 
                 "total_rms_n": math.sqrt(total / samples),
             }
         )
-    best = min(rows, key=lambda row: row["total_rms_n"])
-    return {"rows": rows, "chosen": best["gain"]}
+    totals = np.array([row["total_rms_n"] for row in rows])
+    i = int(np.clip(np.argmin(totals), 1, len(rows) - 2)) if len(rows) >= 3 else int(np.argmin(totals))
+    chosen = float(gains[int(np.argmin(totals))])
+    if len(rows) >= 3:  # parabola through the three points around the minimum, in log c
+        u = np.log(gains[i - 1 : i + 2])
+        a, b, _ = np.polyfit(u, totals[i - 1 : i + 2], 2)
+        if a > 0:
+            chosen = float(np.exp(np.clip(-b / (2 * a), u[0], u[-1])))
+    return {"rows": rows, "chosen": chosen}
 
 
 def estimation(params: Parameters, logs: dict[str, loop.Log], gain: float) -> dict[str, Any]:
@@ -392,10 +402,17 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
     progress("sensitivity: ordering map and single changes")
     gains = np.geomspace(5.0, 2000.0, max(6, n // 2))
     dampings = np.linspace(0.0, 7.0, max(5, n // 2))
-    ordering = [
-        [_ordered(_limits(params, Hand(hand.mass, float(bh), hand.stiffness), float(c))) for c in gains]
-        for bh in dampings
-    ]
+    ordering, ordering_late = [], []
+    for bh in dampings:
+        h = Hand(hand.mass, float(bh), hand.stiffness)
+        row, row_late = [], []
+        for c in gains:
+            limits = _limits(params, h, float(c))
+            late = linear.stability_limit(params, "observer", h, float(c), misaligned=True)
+            row.append(_ordered(limits))
+            row_late.append(_ordered({**limits, "observer": late}))
+        ordering.append(row)
+        ordering_late.append(row_late)
     cases: dict[str, tuple[Parameters, dict[str, Any]]] = {
         "baseline": (params, {}),
         "ideal amplifier (no lag)": (params.replace(**{"sensors.amplifier_lag": 0.0}), {}),
@@ -420,7 +437,12 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
     }
     return {
         "sweeps": sweeps,
-        "ordering_map": {"gains": gains, "dampings": dampings, "ordered": np.array(ordering)},
+        "ordering_map": {
+            "gains": gains,
+            "dampings": dampings,
+            "ordered": np.array(ordering),
+            "ordered_late_torque": np.array(ordering_late),
+        },
         "single": single,
         "nonlinear": nonlinear_changes,
     }

@@ -203,7 +203,11 @@ def stability_limit(
     high: float = 1.0e5,
     points: int = 60,
 ) -> float:
-    """Smallest wall stiffness whose linearised loop has spectral radius >= 1 (``inf`` if none below ``high``)."""
+    """Smallest wall stiffness whose linearised loop has spectral radius >= 1.
+
+    Returns ``inf`` if the loop is stable up to ``high``, and 0 if it is unstable already at ``low`` (a loop
+    that no wall stiffness makes stable).
+    """
     plant = continuous_plant(params, hand)
     discrete = zoh(plant.A, plant.B, params.control.period)
 
@@ -216,7 +220,7 @@ def stability_limit(
     for K in grid:
         if unstable(float(K)):
             if K == grid[0]:
-                return float(K)
+                return 0.0
             lo, hi = previous, float(K)
             while hi / lo - 1.0 > 1e-5:
                 mid = math.sqrt(lo * hi)

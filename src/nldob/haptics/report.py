@@ -42,7 +42,18 @@ def _finite(value: float) -> float | None:
 def _fmt(value: float | None, digits: int = 0, unit: str = "") -> str:
     if value is None or not math.isfinite(value):
         return "none found"
+    if value == 0.0:
+        return "unstable at every K"
     return f"{value:,.{digits}f}{unit}"
+
+
+def _limit(value: float, high: float) -> str:
+    """A stability limit in running text."""
+    if not math.isfinite(value):
+        return f"no sustained vibration up to {high:,.0f} N/m"
+    if value == 0.0:
+        return "instability at every stiffness"
+    return f"{value:,.0f} N/m"
 
 
 def summary(results: Results) -> dict[str, Any]:
@@ -140,7 +151,9 @@ def _figure_stability(results: Results, path: Path) -> None:
         shown = [v if math.isfinite(v) else top for v in values]
         bars = ax.bar(x + (i - 1) * 0.27, shown, 0.27, label=label, color=color)
         for bar, value in zip(bars, values, strict=True):
-            text = f"{value:,.0f}" if math.isfinite(value) else "none\nfound"
+            text = (
+                f"{value:,.0f}" if math.isfinite(value) else f"none up to\n{results.resolution.stability_range[1]:,.0f}"
+            )
             ax.annotate(
                 text, (bar.get_x() + bar.get_width() / 2, bar.get_height()), ha="center", va="bottom", fontsize=7
             )
@@ -297,6 +310,7 @@ def _stability_paragraphs(results: Results) -> list[str]:
     lin, nonlin = stab["linear"], {k: stab["nonlinear"][k]["limit"] for k in CONTROLLERS}
     frictionless = sens["nonlinear"]["no Coulomb friction"]
     misaligned = sens["single"]["observer fed the torque one interval late"]["observer"]
+    high = results.resolution.stability_range[1]
     kf_cl, kf_do = p.control.closed_loop_force_gain, p.control.observer_force_gain
     out = [
         "### Why the stability limits differ",
@@ -306,24 +320,31 @@ def _stability_paragraphs(results: Results) -> list[str]:
         f"bound 2b/T = {stab['passivity_bound']:,.0f} N/m raised by the grasp's damping "
         f"({p.light.damping:g} N s/m adds 2b_h/T = {2 * p.light.damping / p.control.period:,.0f} N/m) and lowered by "
         f"the {1e3 * p.sensors.amplifier_lag:g} ms amplifier lag. The nonlinear loop finds "
-        f"{_fmt(nonlin['open_loop'])} N/m: with Coulomb friction f_c = {p.device.coulomb:g} N the handle sticks, and a "
+        f"{_limit(nonlin['open_loop'], high)}: with Coulomb friction f_c = {p.device.coulomb:g} N the handle "
+        "sticks, and a "
         "contact oscillation of amplitude A loses 4 f_c A per cycle to friction but gains only about "
         "π ω (KT/2 − b − b_h) A² from the sampled wall, so only oscillations larger than "
         "A* = 4 f_c / (π ω (KT/2 − b − b_h)) can grow; against a wall penetrated by ~1 N/K that needs K far above "
         f"2b/T (Abbott & Okamura's friction bound 2f_c/Δ = {stab['quantization_bound']:,.0f} N/m points the same "
-        f"way). Without Coulomb friction the nonlinear loop vibrates from {_fmt(frictionless['open_loop'])} N/m, "
-        "close to the linear value (bouncing off the unilateral wall starts slightly earlier). The paper's 2400 N/m "
-        "matches the frictionless physics: its user kept the handle moving and injecting energy, or the ball "
-        "slider's friction at micro-motion is far below its identified sliding value.",
+        f"way). Without Coulomb friction the nonlinear loop gives {_limit(frictionless['open_loop'], high)} "
+        f"({_ratio_text(frictionless['open_loop'], lin['open_loop']).replace('the paper', 'the linearised value')}; "
+        "bouncing off the unilateral sampled wall starts a little below the linear limit). The paper's 2400 N/m is "
+        "the frictionless physics: its user kept injecting energy, or the ball slider's friction at micro-motion "
+        "is far below its identified sliding value.",
         "",
         f"**Closed loop (Kf = {kf_cl:g}).** Force feedback divides the device's mass and damping by 1 + Kf, so the "
         f"device alone is limited to 2b/((1+Kf)T) = {stab['passivity_bound'] / (1 + kf_cl):,.0f} N/m "
         f"(linearised: {_fmt(stab['linear_device_alone']['closed_loop'])}); with the grasp and the lag "
         f"{_fmt(lin['closed_loop'])} N/m "
         f"({_ratio_text(lin['closed_loop'], PAPER['stability_n_per_m']['closed_loop'])}). "
-        f"The nonlinear loop vibrates from {_fmt(nonlin['closed_loop'])} N/m "
-        f"(frictionless: {_fmt(frictionless['closed_loop'])}): the sensed force keeps the motor pushing through "
-        "stiction, so friction protects this controller much less than the open loop.",
+        f"The nonlinear loop gives {_limit(nonlin['closed_loop'], high)} "
+        f"(frictionless: {_limit(frictionless['closed_loop'], high)})"
+        + (
+            ": friction protects this controller less than the open loop, since force feedback divides the "
+            "friction the hand feels, and with it its dissipation, by 1 + Kf."
+            if nonlin["closed_loop"] < nonlin["open_loop"]
+            else "."
+        ),
         "",
         f"**Observer-based (Kf = {kf_do:g}, c = {results.observer_gain:.3g} N s/m).** Linearised: "
         f"{_fmt(lin['observer'])} N/m ({_ratio_text(lin['observer'], PAPER['stability_n_per_m']['observer'])}), "
@@ -334,7 +355,7 @@ def _stability_paragraphs(results: Results) -> list[str]:
         f"Feeding the observer the torque of the interval before the last one (a one-sample misalignment) gives "
         f"{_fmt(misaligned)} N/m instead; across the gain sweep the misaligned observer exceeds the open-loop limit "
         "when c is large enough (see the sensitivity section), which is the paper's ordering. The nonlinear loop "
-        f"finds {_fmt(nonlin['observer'])} N/m (frictionless: {_fmt(frictionless['observer'])}).",
+        f"gives {_limit(nonlin['observer'], high)} (frictionless: {_limit(frictionless['observer'], high)}).",
     ]
     return out
 
@@ -346,6 +367,9 @@ def _transparency_section(results: Results) -> list[str]:
     kf_cl = trans["closed_loop_force_gain"]
     ideal_cl = trans["analytic_hz"] * math.sqrt(1 + kf_cl)
     ideal_do = trans["analytic_hz"] * math.sqrt(1 + p.control.observer_force_gain)
+    versus_analytic = _ratio_text(trans["open_loop"]["bandwidth_hz"], trans["analytic_hz"]).replace(
+        "the paper", "the analytic value"
+    )
     lines = [
         "## Transparency bandwidth",
         "",
@@ -377,10 +401,10 @@ def _transparency_section(results: Results) -> list[str]:
         "### Why the bandwidths differ",
         "",
         f"**Open loop.** Ours {_fmt(trans['open_loop']['bandwidth_hz'], 2)} Hz vs the analytic "
-        f"{trans['analytic_hz']:.2f} Hz and the paper's 3.8 Hz: the simulated device adds Coulomb friction, whose "
-        "describing-function damping 4f_c/(πV) depends on the motion amplitude and lifts |T| near the −3 dB "
-        "crossing (with an ideal, frictionless device the Welch estimate agrees with the analytic curve; see "
-        "tests/test_haptics_transparency.py).",
+        f"{trans['analytic_hz']:.2f} Hz ({versus_analytic}) and the paper's 3.8 Hz: the paper's own number is the rigid-device formula; the simulated device adds "
+        "Coulomb friction, whose describing-function damping 4f_c/(πV) depends on the motion amplitude and moves "
+        "|T| near the −3 dB crossing, and the amplifier lag (with an ideal, frictionless device the Welch estimate "
+        "follows the analytic curve; see tests/test_haptics_transparency.py).",
         "",
         f"**Closed loop.** The paper's force gain Kf = {p.control.closed_loop_force_gain:g} is unstable with this "
         f"hand: its {p.firm.mass:g} kg lies outside the force sensor, and the loop is stable only for "
@@ -455,6 +479,18 @@ def _estimation_section(results: Results) -> list[str]:
     return lines
 
 
+def _region(mask: np.ndarray, omap: dict[str, Any]) -> str:
+    """Where ``mask`` (dampings × gains) holds: the range of c for each damping with at least one point."""
+    if not mask.any():
+        return ""
+    parts = []
+    for i, row in enumerate(mask):
+        if row.any():
+            gains = np.asarray(omap["gains"])[row]
+            parts.append(f"b_h = {omap['dampings'][i]:.2g}: c = {gains.min():.3g}-{gains.max():.3g}")
+    return " (" + "; ".join(parts) + ")"
+
+
 def _sensitivity_section(results: Results) -> list[str]:
     sens = results.data["sensitivity"]
     lines = [
@@ -482,18 +518,12 @@ def _sensitivity_section(results: Results) -> list[str]:
         lines.append("")
     omap = sens["ordering_map"]
     ordered = np.asarray(omap["ordered"])
+    late = np.asarray(omap["ordered_late_torque"])
     lines += [
         f"Over a grid of {ordered.shape[1]} observer gains ({omap['gains'][0]:.3g}-{omap['gains'][-1]:.3g} N s/m) × "
         f"{ordered.shape[0]} operator dampings ({omap['dampings'][0]:.3g}-{omap['dampings'][-1]:.3g} N s/m) the "
-        f"ordering holds at {int(ordered.sum())} of {ordered.size} points"
-        + (
-            ": "
-            + ", ".join(
-                f"(c = {omap['gains'][j]:.3g}, b_h = {omap['dampings'][i]:.3g})" for i, j in np.argwhere(ordered)
-            )
-            if ordered.any()
-            else "."
-        ),
+        f"ordering holds at {int(ordered.sum())} of {ordered.size} points{_region(ordered, omap)}; with the "
+        f"observer fed the torque one interval late it holds at {int(late.sum())} points{_region(late, omap)}.",
         "",
         "Single changes from the baseline (linearised, light grasp):",
         "",
