@@ -401,10 +401,10 @@ def _transparency_section(results: Results) -> list[str]:
         "### Why the bandwidths differ",
         "",
         f"**Open loop.** Ours {_fmt(trans['open_loop']['bandwidth_hz'], 2)} Hz vs the analytic "
-        f"{trans['analytic_hz']:.2f} Hz ({versus_analytic}) and the paper's 3.8 Hz: the paper's own number is the rigid-device formula; the simulated device adds "
-        "Coulomb friction, whose describing-function damping 4f_c/(πV) depends on the motion amplitude and moves "
-        "|T| near the −3 dB crossing, and the amplifier lag (with an ideal, frictionless device the Welch estimate "
-        "follows the analytic curve; see tests/test_haptics_transparency.py).",
+        f"{trans['analytic_hz']:.2f} Hz ({versus_analytic}) and the paper's 3.8 Hz, itself the rigid-device "
+        "value. The simulated device adds the amplifier lag and Coulomb friction, whose describing-function "
+        "damping 4f_c/(πV) depends on the motion amplitude and moves |T| near the −3 dB crossing (with an ideal, "
+        "frictionless device the Welch estimate follows the analytic curve; see tests/test_haptics_transparency.py).",
         "",
         f"**Closed loop.** The paper's force gain Kf = {p.control.closed_loop_force_gain:g} is unstable with this "
         f"hand: its {p.firm.mass:g} kg lies outside the force sensor, and the loop is stable only for "
