@@ -64,3 +64,11 @@ def test_simulated_rigid_open_loop_matches_the_analytic_curve():
     expected = transparency.rigid_open_loop(result.frequency[band], p.device.mass, p.device.viscous, K)
     np.testing.assert_allclose(np.abs(result.ratio[band]), np.abs(expected), rtol=0.05)
     assert result.bandwidth_hz == pytest.approx(transparency.analytic_bandwidth(p.device.mass, K), rel=0.03)
+
+
+def test_observer_model_tends_to_the_ideal_apparent_mass():
+    """As c grows, the low-pass observer model's T tends to that of a device of mass m/(1 + Kf)."""
+    f = np.linspace(0.5, 10.0, 50)
+    model = transparency.observer_based(f, 0.416, 0.0, 800.0, 1.0, 1e7)
+    ideal = transparency.rigid_open_loop(f, 0.416 / 2.0, 0.0, 800.0)
+    np.testing.assert_allclose(model, ideal, rtol=1e-4)  # residual lag m/c = 4e-8 s

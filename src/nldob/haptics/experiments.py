@@ -358,6 +358,11 @@ def transparency_runs(
             "contact_fraction": float(np.mean(log.x[keep] > 0)),
             "saturated_fraction": float(np.mean(np.abs(log.command[keep]) >= params.sensors.saturation)),
         }
+    grid = np.linspace(0.05, 50.0, 20000)
+    model = transparency.observer_based(
+        grid, params.device.mass, params.device.viscous, K, params.control.observer_force_gain, gain
+    )
+    out["observer_model_hz"] = transparency.first_exit(grid, 20 * np.log10(np.abs(model)), TRANSPARENCY_F_MIN)
     out["analytic_hz"] = transparency.analytic_bandwidth(params.device.mass, K)
     out["analytic_damped_hz"] = transparency.analytic_bandwidth(params.device.mass, K, params.device.viscous)
     return out

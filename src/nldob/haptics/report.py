@@ -413,10 +413,12 @@ def _transparency_section(results: Results) -> list[str]:
         f"{_fmt(trans['closed_loop']['bandwidth_hz'], 2)} Hz vs the paper's 5.5 Hz and the ideal {ideal_cl:.2f} Hz.",
         "",
         f"**Observer-based.** Ours {_fmt(trans['observer']['bandwidth_hz'], 2)} Hz vs the paper's 5.1 Hz and the "
-        f"ideal {ideal_do:.2f} Hz: with c = {results.observer_gain:.3g} N s/m the observer's cut-off "
-        f"c/(2πm) = {results.observer_gain / (2 * math.pi * m):.1f} Hz lies inside the band, so the compensation "
-        "fades and turns its phase near the −3 dB crossing; |T| then leaves the band where the phase-shifted "
-        "compensation adds to the device's mass term rather than cancelling it.",
+        f"ideal {ideal_do:.2f} Hz. With c = {results.observer_gain:.3g} N s/m the observer's cut-off "
+        f"c/(2πm) = {results.observer_gain / (2 * math.pi * m):.1f} Hz lies inside the band. Treating the observer "
+        "as its low-pass L = c/(ms + c), T = ((1+Kf)K − mω² + jbω) / (K (1 + Kf L)): the compensation fades with "
+        "L, which lowers the denominator just where the mass term lowers the numerator, and this continuous-time "
+        f"model predicts {_fmt(trans['observer_model_hz'], 2)} Hz (→ {ideal_do:.2f} Hz as c → ∞). A higher gain "
+        "brings the bandwidth towards the ideal one and the quantization noise up (see the gain table).",
     ]
     return lines
 

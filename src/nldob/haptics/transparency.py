@@ -102,6 +102,24 @@ def rigid_open_loop(frequency: Vector, mass: float, damping: float, stiffness: f
     return 1.0 - mass * w**2 / stiffness + 1j * damping * w / stiffness
 
 
+def observer_based(
+    frequency: Vector, mass: float, damping: float, stiffness: float, kf: float, gain: float
+) -> np.ndarray:
+    r"""T of the rigid device under observer-based control, the observer taken as its low-pass :math:`L = c/(ms + c)`.
+
+    From :math:`m s V + b V = -(1+K_f) K V/s + K_f L F + F`:
+
+    .. math::
+
+        T = \frac{(1+K_f) K - m\omega^2 + j b \omega}{K\,(1 + K_f L(j\omega))},
+
+    which tends to the ideal apparent mass :math:`m/(1+K_f)` as :math:`c \to \infty`.
+    """
+    w = 2.0 * np.pi * np.asarray(frequency, dtype=np.float64)
+    low_pass = gain / (1j * w * mass + gain)
+    return ((1.0 + kf) * stiffness - mass * w**2 + 1j * damping * w) / (stiffness * (1.0 + kf * low_pass))
+
+
 def analytic_bandwidth(mass: float, stiffness: float, damping: float = 0.0) -> float:
     """First exit of the analytic rigid open-loop |T| from ±3 dB [Hz] (closed form if ``damping`` is 0)."""
     if damping == 0.0:
