@@ -125,7 +125,7 @@ class NonlinearDisturbanceObserver(Observer):
         self._root_vector = np.zeros(robot.nv)
         self._backward = discretization == "backward_euler"
         self._x: Vector | None = None  # backward Euler: x_k of the last folded step (None: start from the estimate)
-        self._effort_change: Vector | None = None  # E_k - E_{k-1}
+        self._last_effort: Vector | None = None  # ... and the effort E_{k-1} it used
         self._u = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
         self._step = {"backward_euler": self._backward_euler, "exact": self._exact, "euler": self._euler}[
             discretization
@@ -160,40 +160,30 @@ class NonlinearDisturbanceObserver(Observer):
     def _on_reset(self) -> None:
         self._warned = False
         self._x = None
-        self._effort_change = None
-
-    def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
-        """Sample k-1 as the steps use it: q, v (copies) and the effort tau - F(v) (a new array).
-
-        Backward Euler also keeps the change of effort since the sample before
-        (see :meth:`_folded_backward_euler`).
-        """
-        friction = self.robot._friction_unchecked(v)
-        effort = tau.copy() if friction is None else tau - friction
-        if self._backward:
-            self._effort_change = None if self._previous is None else effort - self._previous[2]
-        return (q.copy(), v.copy(), effort)
+        self._last_effort = None
 
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
         del q  # D, C and G are frozen at the previous sample
-        q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
-        return self._step(q_prev, v_prev, effort_prev, v, dt)
+        q_prev, v_prev, tau_prev = self._previous  # type: ignore[misc]
+        friction = self.robot._friction_unchecked(v_prev)
+        effort = tau_prev if friction is None else tau_prev - friction  # E = tau - F(v) at the previous sample
+        return self._step(q_prev, v_prev, effort, v, dt)
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
-        """Backward Euler at the default step: :meth:`_folded_backward_euler` and :meth:`_remember` inlined."""
+        """Backward Euler at the default step: :meth:`_advance` and :meth:`_folded_backward_euler` inlined."""
         if not self._backward or self._batch_key != self._fast_key:  # the folded model is built on the first step
             return None
-        q_prev, v_prev, effort_prev = self._previous  # type: ignore[misc]
+        q_prev, v_prev, tau_prev = self._previous  # type: ignore[misc]
         config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
+        friction = self.robot._friction_unchecked(v_prev)
+        effort = tau_prev if friction is None else tau_prev - friction
         model, data = self._batch
         step, x = self._gain_vector * (v - v_prev), self._x
-        u = (effort_prev + self._state) + step if x is None else x + (self._effort_change + step)  # type: ignore[operator]
+        u = (effort + self._state) + step if x is None else x + ((effort - self._last_effort) + step)  # type: ignore[operator]
         x = u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)
-        friction = self.robot._friction_unchecked(v)
-        effort = tau.copy() if friction is None else tau - friction
-        self._x, self._effort_change = x, effort - effort_prev
-        self._previous = (config, v.copy(), effort)
-        self._state = x - effort_prev
+        self._x, self._last_effort = x, effort
+        self._previous = (config, v.copy(), tau.copy())
+        self._state = x - effort
         return self._state.copy() if self.limit is None else self._output()
 
     # ------------------------------------------------------------ batch run
@@ -213,9 +203,7 @@ class NonlinearDisturbanceObserver(Observer):
         for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples j = a - 1 .. b - 1
             self._run_block(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
         self._state = out[-1].copy()
-        change = self._effort_change  # set by the last block; _remember would not know E_{N-2}
         self._previous = self._remember(Q[-1], V[-1], TAU[-1])
-        self._effort_change = change
         return self._saturated(out)
 
     def _run_block(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
@@ -257,7 +245,7 @@ class NonlinearDisturbanceObserver(Observer):
             u = x + increment
         self._u = u
         if b == n:
-            self._x, self._effort_change = out[-1].copy(), E[-1] - E[-2]
+            self._x, self._last_effort = out[-1].copy(), E[m - 1].copy()  # x_{N-1} and the E_{N-2} it used
         out[a:b] -= E[:m]
 
     def _check_euler_block(self, Q: Matrix, alpha: float) -> None:
@@ -328,8 +316,8 @@ class NonlinearDisturbanceObserver(Observer):
         """
         model, data = self._scaled_model(self._default_alpha, 1.0)
         step, x = self._gain_vector * (v_next - v), self._x
-        u = (effort + self._state) + step if x is None else x + (self._effort_change + step)  # type: ignore[operator]
-        self._x = u - pin.aba(model, data, q, self._root_vector * v, u)
+        u = (effort + self._state) + step if x is None else x + ((effort - self._last_effort) + step)  # type: ignore[operator]
+        self._x, self._last_effort = u - pin.aba(model, data, q, self._root_vector * v, u), effort
         return self._x - effort
 
     def _shift_to(self, alpha: float) -> None:
