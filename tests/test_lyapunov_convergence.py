@@ -19,7 +19,7 @@ order:
    very high gain tends to the finite-difference inverse-dynamics residual;
 4. the 1-DOF slider: the estimate is the first-order low-pass c/m of the force.
 
-Discrete envelopes. With D frozen over a step, both stable NDOB steps give
+Discrete envelopes. With D frozen over a step (at its midpoint), both stable NDOB steps give
 :math:`e_k = A_k e_{k-1} + (I - A_k) w_k` (constant d), where
 :math:`w_k = d - \bar d_k` is the one-step residual error and :math:`A_k` has
 eigenvalues :math:`a(\lambda) = \lambda/(\lambda+\alpha)` (backward Euler) or
@@ -72,18 +72,28 @@ def constant_torque(robot: nldob.RobotModel, rng: np.random.Generator) -> np.nda
     return size * rng.uniform(0.5, 1.0, robot.nv) * rng.choice([-1.0, 1.0], robot.nv)
 
 
+def midpoints(robot: nldob.RobotModel, log: nldob.Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Configurations and velocities halfway through each step (row k: step k−1 → k; row 0 repeats sample 0)."""
+    q_mid = np.array([log.q[0]] + [pin.interpolate(robot.model, a, b, 0.5) for a, b in zip(log.q[:-1], log.q[1:])])
+    v_mid = np.vstack([log.v[:1], 0.5 * (log.v[:-1] + log.v[1:])])
+    return q_mid, v_mid
+
+
 def residuals(robot: nldob.RobotModel, log: nldob.Trajectory) -> np.ndarray:
-    """d̄_k = D_{k-1}(v_k − v_{k-1})/dt + C v + G + F − τ at k−1 (row 0 unused), from the model terms."""
+    """d̄_k = D(v_k − v_{k-1})/dt + C v + G + F − τ_{k-1}, terms at the step's midpoint (row 0 unused)."""
+    q_mid, v_mid = midpoints(robot, log)
     out = np.zeros_like(log.v)
     for k in range(1, len(log.t)):
-        q, v = log.q[k - 1], log.v[k - 1]
-        dv = log.v[k] - v
+        q, v = q_mid[k], v_mid[k]
+        dv = log.v[k] - log.v[k - 1]
         out[k] = robot.inertia(q) @ dv / DT + robot.nonlinear_effects(q, v) + robot.friction(v) - log.tau[k - 1]
     return out
 
 
 def eigenvalue_range(robot: nldob.RobotModel, log: nldob.Trajectory) -> tuple[float, float]:
-    values = np.array([np.linalg.eigvalsh(robot.inertia(q))[[0, -1]] for q in log.q])
+    """Extreme eigenvalues of D over the samples and the steps' midpoints (where the observers take D)."""
+    configurations = np.vstack([log.q, midpoints(robot, log)[0]])
+    values = np.array([np.linalg.eigvalsh(robot.inertia(q))[[0, -1]] for q in configurations])
     return float(values[:, 0].min()), float(values[:, 1].max())
 
 
@@ -339,15 +349,27 @@ def test_forward_euler_violation_is_detected_on_a_multi_dof_robot(robots):
 @pytest.mark.parametrize("discretization", ["backward_euler", "exact"])
 @pytest.mark.parametrize("name", ["ur5", "panda", "solo12_floating"])
 def test_default_is_stable_100x_past_the_euler_bound(robots, closed_loop_logs, name, discretization):
-    """At 100x the forward-Euler gain limit the stable steps converge, to within the residual floor of the truth."""
+    """At 100x the forward-Euler gain limit the stable steps stay under the discrete envelope and converge.
+
+    The envelope is the module docstring's a^k ‖e_0‖ + b/(1−a) sup‖w‖; by the end of the
+    1.2 s run the transient a^k ‖e_0‖ is below 1 % of ‖e_0‖ on every robot (on the Solo-12 the
+    heavy base directions decay at c/λmax ≈ 7.5 /s at this gain).
+    """
     robot = robots[name]
-    log, d, d_bar, (lam_min, _) = closed_loop_logs[name]
+    log, d, d_bar, (lam_min, lam_max) = closed_loop_logs[name]
     gain = 100 * 2 * lam_min / DT
+    alpha = gain * DT
     estimate = nldob.NonlinearDisturbanceObserver(robot, gain, DT, discretization).estimate(log.q, log.v, log.tau)
     assert np.isfinite(estimate).all()
-    late = slice(len(log.t) // 2, None)
-    floor = np.linalg.norm(d - d_bar[1:], axis=1).max()
-    assert np.linalg.norm(estimate[late] - d, axis=1).max() <= 1.5 * floor + 1e-9
+    if discretization == "exact":
+        a, b = math.exp(-alpha / lam_max), 1 - math.exp(-alpha / lam_min)
+    else:
+        a, b = lam_max / (lam_max + alpha), alpha / (lam_min + alpha)
+    floor = b / (1 - a) * np.linalg.norm(d - d_bar[1:], axis=1).max()
+    e = np.linalg.norm(estimate - d, axis=1)
+    assert (e <= (a ** np.arange(len(e)) * e[0] + floor) * (1 + 1e-9)).all()
+    assert a ** len(e) < 0.01
+    assert e[-1] <= 0.01 * e[0] + floor
 
 
 @pytest.mark.parametrize("name", ["slider", "ur5", "panda", "double_pendulum_continuous", "solo12_floating"])

@@ -76,17 +76,25 @@ def _friction(robot: nldob.RobotModel, v: np.ndarray) -> np.ndarray:
 
 
 def reference_ndob(robot, gain, discretization, Q, V, TAU, steps):
-    """Chen's observer stepped as the module docstring states, with dense linear algebra (gain: scalar or per step)."""
+    """Chen's observer stepped as the module docstring states, with dense linear algebra (gain: scalar or per step).
+
+    The stable steps take D, C v + G and F at the step's midpoint (pinocchio.interpolate, mean velocity);
+    forward Euler, the paper's step, at the previous sample.
+    """
     model = robot.model
     data = model.createData()
     out = np.zeros((len(Q), robot.nv))
     d_hat = np.zeros(robot.nv)
     for k in range(1, len(Q)):
         dt = steps[k]
-        q, v, tau = Q[k - 1], V[k - 1], TAU[k - 1]
+        if discretization == "euler":
+            q, v = Q[k - 1], V[k - 1]
+        else:
+            q, v = pin.interpolate(model, Q[k - 1], Q[k], 0.5), 0.5 * (V[k - 1] + V[k])
+        tau = TAU[k - 1]
         D = _inertia(model, data, q)
         nle = np.array(pin.nonLinearEffects(model, data, q, v))
-        residual = D @ (V[k] - v) / dt + nle + _friction(robot, v) - tau
+        residual = D @ (V[k] - V[k - 1]) / dt + nle + _friction(robot, v) - tau
         alpha = np.broadcast_to(gain, (len(Q),))[k] * dt  # a gain per step may be given
         if discretization == "backward_euler":
             d_hat = d_hat + np.linalg.solve(D + alpha * np.eye(robot.nv), alpha * (residual - d_hat))

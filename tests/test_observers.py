@@ -189,9 +189,13 @@ def test_both_observers_agree_in_one_dof(robots):
     )
     ndob = nldob.NonlinearDisturbanceObserver(slider, K * m, DT, "exact").estimate(log.q, log.v, log.tau)
     momentum = nldob.MomentumObserver(slider, K, DT).estimate(log.q, log.v, log.tau)
-    # both filter the same physical force; they differ by their residual's quadrature (O(dt) here,
-    # where Coulomb friction switches inside a step): a few hundredths of a newton
-    assert np.abs(ndob - momentum).max() < 0.05
+    # both filter the same physical force, with second-order residuals that differ only where
+    # Coulomb friction switches inside a step: there the NDOB takes f_c sgn(v_mid), the momentum
+    # observer the mean of the end points' signs, up to f_c = 0.24 N apart for a step (two such
+    # steps in a row when the handle sticks), each passed with gain 1 − exp(−K dt) = 0.14:
+    # at most 2 f_c (1 − exp(−K dt)) = 0.067 N; elsewhere they agree to O(dt²)
+    bound = 2 * slider.coulomb[0] * -math.expm1(-K * DT)
+    assert np.abs(ndob - momentum).max() < bound
     assert np.sqrt(np.mean((ndob - momentum) ** 2)) < 0.01
 
 

@@ -472,14 +472,19 @@ def test_lag_bad_window(max_lag):
 
 # ----------------------------------------------------------- long-run, state
 def _slider_at_work(n: int, dt: float = 1e-3):
-    """The slider oscillating (2 Hz, 1 cm) with the exact model torque: nothing pushes, d = 0."""
+    """The slider oscillating (2 Hz, 1 cm) with the exact model torque: nothing pushes, d = 0.
+
+    The phase keeps the velocity's zero crossings off the samples, where the sign of a
+    rounded cos(ωt) ≈ 0 (and with it the logged Coulomb torque) would differ from period
+    to period.
+    """
     robot = nldob.load_robot("slider")
     t = dt * np.arange(n)
-    omega, amplitude = 2.0 * math.pi * 2.0, 0.01
+    omega, amplitude, phase = 2.0 * math.pi * 2.0, 0.01, 0.3
     x, v, a = (
-        amplitude * np.sin(omega * t),
-        amplitude * omega * np.cos(omega * t),
-        -amplitude * omega**2 * np.sin(omega * t),
+        amplitude * np.sin(omega * t + phase),
+        amplitude * omega * np.cos(omega * t + phase),
+        -amplitude * omega**2 * np.sin(omega * t + phase),
     )
     mass = robot.inertia([0.0])[0, 0]
     tau = mass * a + robot.viscous[0] * v + robot.coulomb[0] * np.sign(v)

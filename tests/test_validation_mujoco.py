@@ -163,35 +163,40 @@ def test_observer_error_to_truth_within_iss_bound(mujoco, name, observer):
     assert result.peak_vs_truth <= 1.02 * result.bound + discretization
 
 
-def test_ndob_residual_is_first_order_momentum_second_order(mujoco):
-    """Halving dt halves the NDOB's discrepancy (first order) and quarters the momentum observer's.
+def test_convergence_order_in_dt(mujoco):
+    """Halving dt halves the default NDOB's discrepancy and quarters the second-order steps' (NDOB exact, momentum).
 
-    Ratios measured 2.0 and 3.9 on the double pendulum; bands allow for the second-order remainder.
+    The default NDOB's residual is second order (terms at the step's midpoint) but its
+    backward-Euler filter lags the exact one by about dt/2: first order overall. The exact
+    NDOB step and the momentum observer are second order. Bands allow for the remainders.
     """
     name = "double_pendulum_continuous"
     errors = {}
     for dt in (1e-3, 5e-4):
         _, run = _run(name, dt)
-        gains = scenario_gains(SCENARIOS[name].load(), 10.0, dt)
-        errors[dt] = {kind: compare(SCENARIOS[name].load(), run, kind, gains[kind]).vs_ideal for kind in gains}
+        robot = SCENARIOS[name].load()
+        gains = scenario_gains(robot, 10.0, dt)
+        errors[dt] = {
+            "ndob": compare(robot, run, "ndob", gains["ndob"]).vs_ideal,
+            "ndob_exact": compare(robot, run, "ndob", gains["ndob"], "exact").vs_ideal,
+            "momentum": compare(robot, run, "momentum", gains["momentum"]).vs_ideal,
+        }
     assert 1.7 < errors[1e-3]["ndob"] / errors[5e-4]["ndob"] < 2.3
+    assert errors[1e-3]["ndob_exact"] / errors[5e-4]["ndob_exact"] > 3.0
     assert errors[1e-3]["momentum"] / errors[5e-4]["momentum"] > 3.0
 
 
 @pytest.mark.parametrize("name", ["double_pendulum_continuous", "solo12"])
-def test_second_order_residual_prototype(mujoco, name):
-    """The trapezoidal-residual NDOB prototype removes the first-order discrepancy (measured 0.03 %, 0.07 %).
+def test_exact_ndob_is_close_to_its_ideal_response(mujoco, name):
+    """The NDOB's exact step, terms at the step's midpoint, is within 0.2 % of the ideal response.
 
-    Tolerance 0.2 % of the RMS truth: the second-order remainder, as for the momentum observer.
+    Tolerance 0.2 % of the RMS truth: the second-order remainder, as for the momentum observer
+    (a start-of-step residual measured 2.0 % and 4.5 % here).
     """
     _, run = _run(name)
-    gain = _gains(name, 10.0)["ndob"]
     robot = SCENARIOS[name].load()
-    reference = compare(robot, run, "ndob", gain)
-    estimate = crosscheck.second_order_ndob(robot, run, gain)
-    truth_rms = np.sqrt(np.mean(np.sum(run.trajectory.d**2, axis=1)))
-    error = np.sqrt(np.mean(np.sum((estimate - reference.ideal) ** 2, axis=1))) / truth_rms
-    assert error < 2e-3 < reference.vs_ideal
+    result = compare(robot, run, "ndob", _gains(name, 10.0)["ndob"], "exact")
+    assert result.vs_ideal < 2e-3
 
 
 @pytest.mark.parametrize(("observer", "discretization"), [("ndob", "exact"), ("momentum", "backward_euler")])

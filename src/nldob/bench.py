@@ -122,7 +122,8 @@ class Straightforward:
     def update(self, q: Vector, v: Vector, tau: Vector) -> Vector:
         """One sample, as ``NonlinearDisturbanceObserver.update``."""
         if self.previous is not None:
-            q0, v0, tau0 = self.previous
+            q_prev, v_prev, tau0 = self.previous
+            q0, v0 = pin.interpolate(self.model, q_prev, q, 0.5), 0.5 * (v_prev + v)  # the step's midpoint
             D = pin.crba(self.model, self.data, q0)
             C = pin.computeCoriolisMatrix(self.model, self.data, q0, v0)
             G = pin.computeGeneralizedGravity(self.model, self.data, q0)
@@ -131,7 +132,7 @@ class Straightforward:
             else:
                 D = np.triu(D) + np.triu(D, 1).T
                 friction = self.robot.friction(v0)
-            residual = D @ (v - v0) / self.dt + C @ v0 + G + friction - tau0
+            residual = D @ (v - v_prev) / self.dt + C @ v0 + G + friction - tau0
             alpha = self.gain * self.dt
             self.d_hat = self.d_hat + np.linalg.solve(D + alpha * self.identity, alpha * (residual - self.d_hat))
         self.previous = (q.copy(), v.copy(), tau.copy())

@@ -18,10 +18,19 @@ measurements determine the finite-difference inverse-dynamics residual
 
 .. math::
 
-    \bar d_k = D_{k-1}\,\frac{\dot q_k - \dot q_{k-1}}{\Delta t} + C\dot q_{k-1} + G_{k-1} + F_{k-1} - \tau_{k-1},
+    \bar d_k = D(\tilde q_k)\,\frac{\dot q_k - \dot q_{k-1}}{\Delta t} + C(\tilde q_k, \tilde v_k)\tilde v_k
+    + G(\tilde q_k) + F(\tilde v_k) - \tau_{k-1},
 
-and :math:`\hat d` is a first-order filter of it, stepped with :math:`D`
-frozen at sample :math:`k-1` (:math:`\alpha = c\,\Delta t`):
+with every term taken at the step's midpoint, :math:`\tilde q_k = q_{k-1} \oplus \tfrac12 (q_k \ominus q_{k-1})`
+(``pinocchio.interpolate``; the mean for robots whose configuration is a vector) and
+:math:`\tilde v_k = \tfrac12(\dot q_{k-1} + \dot q_k)`. Since
+:math:`(\dot q_k - \dot q_{k-1})/\Delta t` is the mean acceleration, :math:`\bar d_k` is the
+midpoint rule for the mean of :math:`d` over the step: second-order accurate, where terms
+at the start of the step would be first order, at the same cost (measured against MuJoCo on
+a floating Solo-12 at 10 Hz: 4.5 % of the RMS truth from the ideal response with
+start-of-step terms; at the midpoint 0.42 % with backward Euler, 0.08 % with the exact step).
+:math:`\hat d` is a first-order filter of :math:`\bar d`, stepped with :math:`D`
+frozen at the midpoint (:math:`\alpha = c\,\Delta t`):
 
 - ``"backward_euler"`` (default): :math:`(D + \alpha I)(\hat d_k - \hat d_{k-1}) = \alpha(\bar d_k - \hat d_{k-1})`.
   Error contraction :math:`\lambda/(\lambda + \alpha) < 1` for every gain and step;
@@ -32,16 +41,17 @@ frozen at sample :math:`k-1` (:math:`\alpha = c\,\Delta t`):
   one ABA call on a copy of the model whose armature is raised by
   :math:`\alpha`, which returns :math:`(D+\alpha I)^{-1}(u - C\dot q - G)` in O(n):
   with :math:`y = \hat d_{k-1} + c\,(\dot q_k - \dot q_{k-1})`,
-  :math:`\hat d_k = y - \alpha\,(D+\alpha I)^{-1}(\tau_{k-1} - F_{k-1} + y - C\dot q - G)`
+  :math:`\hat d_k = y - \alpha\,(D+\alpha I)^{-1}(\tau_{k-1} - F + y - C\dot q - G)`, terms at the midpoint
   (substitute :math:`c\,D\,\Delta\dot q = c\,(D+\alpha I)\Delta\dot q - \alpha c\,\Delta\dot q`).
 - ``"exact"``: :math:`\hat d_k = \hat d_{k-1} + (I - A)(\bar d_k - \hat d_{k-1})`,
   :math:`A = \exp(-\alpha D^{-1}) = U \exp(-\alpha\Lambda^{-1}) U^\top` from the
   eigendecomposition :math:`D = U\Lambda U^\top` (CRBA + ``numpy.linalg.eigh``).
   Contraction :math:`e^{-\alpha/\lambda}`, the continuous-time rate exactly.
 - ``"euler"``: forward Euler, :math:`\hat d_k = \hat d_{k-1} + \alpha D^{-1}(\bar d_k - \hat d_{k-1})`.
-  This is algebraically the same as the paper's forward-Euler step of
-  :math:`z`. Its error contraction :math:`1 - \alpha/\lambda` leaves the unit
-  circle when :math:`c\,\Delta t/\lambda_{\min}(D) \ge 2`: this is checked at
+  With every term at the previous sample (:math:`\tilde q_k = q_{k-1}`, :math:`\tilde v_k = \dot q_{k-1}`)
+  this is algebraically the paper's forward-Euler step of :math:`z`, and is kept as such. Its
+  error contraction :math:`1 - \alpha/\lambda` leaves the unit circle when
+  :math:`c\,\Delta t/\lambda_{\min}(D) \ge 2`: this is checked at
   construction (neutral configuration) and at every step, raising
   :class:`~nldob.exceptions.StabilityError` (or warning, if asked).
 
@@ -57,6 +67,7 @@ output rejoins it with the observer's own time constant.
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from typing import Any, Literal
@@ -124,6 +135,7 @@ class NonlinearDisturbanceObserver(Observer):
         self._batch: tuple[pin.Model, pin.Data] = (self._shifted, self._shifted_data)
         self._root_vector = np.zeros(robot.nv)
         self._backward = discretization == "backward_euler"
+        self._linear_midpoint = robot.nq == robot.nv  # no quaternion / (cos, sin) joint: the midpoint is the mean
         self._x: Vector | None = None  # backward Euler: x_k of the last folded step (None: start from the estimate)
         self._last_effort: Vector | None = None  # ... and the effort E_{k-1} it used
         self._u = np.zeros(robot.nv)  # the ABA input carried from one block of a batch to the next
@@ -163,11 +175,26 @@ class NonlinearDisturbanceObserver(Observer):
         self._last_effort = None
 
     def _advance(self, q: Vector, v: Vector, dt: float) -> Vector:
-        del q  # D, C and G are frozen at the previous sample
         q_prev, v_prev, tau_prev = self._previous  # type: ignore[misc]
-        friction = self.robot._friction_unchecked(v_prev)
-        effort = tau_prev if friction is None else tau_prev - friction  # E = tau - F(v) at the previous sample
-        return self._step(q_prev, v_prev, effort, v, dt)
+        if self.discretization == "euler":  # the paper's step: every term at the previous sample
+            q_eval, v_eval = q_prev, v_prev
+        else:  # the step's midpoint: the residual is then a second-order mean over the step
+            q_eval, v_eval = self._midpoint(q_prev, q), 0.5 * (v_prev + v)
+        friction = self.robot._friction_unchecked(v_eval)
+        effort = tau_prev if friction is None else tau_prev - friction  # E = tau - F(v) where the terms are taken
+        return self._step(q_eval, v_eval, effort, v - v_prev, dt)
+
+    def _midpoint(self, q0: Vector, q1: Vector) -> Vector:
+        """The configuration halfway between two samples (geodesic for quaternions and (cos, sin) pairs)."""
+        if self._linear_midpoint:
+            return 0.5 * (q0 + q1)
+        return np.asarray(pin.interpolate(self._model, q0, q1, 0.5))
+
+    def _midpoints(self, Q: Matrix) -> Matrix:
+        """Midpoints of consecutive rows of ``Q``, (len(Q) - 1, nq)."""
+        if self._linear_midpoint:
+            return 0.5 * (Q[:-1] + Q[1:])
+        return np.array([self._midpoint(q0, q1) for q0, q1 in itertools.pairwise(Q)]).reshape(-1, Q.shape[1])
 
     def _fast_step(self, q: Vector, v: Vector, tau: Vector) -> Vector | None:
         """Backward Euler at the default step: :meth:`_advance` and :meth:`_folded_backward_euler` inlined."""
@@ -175,12 +202,13 @@ class NonlinearDisturbanceObserver(Observer):
             return None
         q_prev, v_prev, tau_prev = self._previous  # type: ignore[misc]
         config = self.robot._normalized(q, "q") if self._normalizes else q.copy()  # may raise: before any change
-        friction = self.robot._friction_unchecked(v_prev)
+        q_mid, v_mid = self._midpoint(q_prev, config), 0.5 * (v_prev + v)
+        friction = self.robot._friction_unchecked(v_mid)
         effort = tau_prev if friction is None else tau_prev - friction
         model, data = self._batch
         step, x = self._gain_vector * (v - v_prev), self._x
         u = (effort + self._state) + step if x is None else x + ((effort - self._last_effort) + step)  # type: ignore[operator]
-        x = u - pin.aba(model, data, q_prev, self._root_vector * v_prev, u)
+        x = u - pin.aba(model, data, q_mid, self._root_vector * v_mid, u)
         self._x, self._last_effort = x, effort
         self._previous = (config, v.copy(), tau.copy())
         self._state = x - effort
@@ -230,22 +258,24 @@ class NonlinearDisturbanceObserver(Observer):
     ) -> None:
         """Steps ``a .. b-1`` of :meth:`_folded_backward_euler`: per sample one ABA and two vector operations."""
         n = Q.shape[0]
-        window = slice(a - 1, min(b, n - 1) + 1)  # samples a - 1 .. b (clipped): E_{k-1}, E_k and W_{k+1}
-        friction = self.robot._friction_unchecked(V[window])
-        E = TAU[window] if friction is None else TAU[window] - friction  # E[i] is E_{a-1+i}
+        last = min(b, n - 1)  # steps a .. last: the block's steps and (if any) the next one, for its increment
+        window = slice(a - 1, last + 1)  # samples a - 1 .. last
+        V_mid = 0.5 * (V[window][1:] + V[window][:-1])  # V_mid[i]: midpoint velocity of step a + i
+        friction = self.robot._friction_unchecked(V_mid)
+        E = TAU[a - 1 : last] if friction is None else TAU[a - 1 : last] - friction  # E[i] is E_{a+i}
         W = self._gain_vector * (V[window][1:] - V[window][:-1])  # W[i] is W_{a+i}
-        m, valid = b - a, min(b, n - 1) - a  # steps, and those with a successor
+        m, valid = b - a, last - a  # steps, and those with a successor
         R = np.zeros((m, V.shape[1]))
         R[:valid] = (E[1 : valid + 1] - E[:valid]) + W[1 : valid + 1]  # u_{k+1} - x_k
         u = (E[0] + self._initial) + W[0] if a == 1 else self._u
         aba, subtract = pin.aba, np.subtract
-        samples = slice(a - 1, b - 1)
-        for q, v, increment, x in zip(Q[samples], self._root_vector * V[samples], R, out[a:b], strict=True):
+        Q_mid = self._midpoints(Q[a - 1 : b])
+        for q, v, increment, x in zip(Q_mid, self._root_vector * V_mid[:m], R, out[a:b], strict=True):
             subtract(u, aba(model, data, q, v, u), x)  # x_k, in its row of out until E is subtracted below
             u = x + increment
         self._u = u
         if b == n:
-            self._x, self._last_effort = out[-1].copy(), E[m - 1].copy()  # x_{N-1} and the E_{N-2} it used
+            self._x, self._last_effort = out[-1].copy(), E[m - 1].copy()  # x_{N-1} and the E_{N-1} it used
         out[a:b] -= E[:m]
 
     def _check_euler_block(self, Q: Matrix, alpha: float) -> None:
@@ -289,16 +319,16 @@ class NonlinearDisturbanceObserver(Observer):
         return self._batch
 
     # --------------------------------------------------------- the three steps
-    def _backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
+    def _backward_euler(self, q: Vector, v: Vector, effort: Vector, dv: Vector, dt: float) -> Vector:
         if dt == self.dt:
-            return self._folded_backward_euler(q, v, effort, v_next)
+            return self._folded_backward_euler(q, v, effort, dv)
         self._x = None  # the next folded step starts from the estimate
         self._shift_to(self.gain * dt)
-        y = self._state + self._gain_vector * (v_next - v)
+        y = self._state + self._gain_vector * dv
         # aba = (D + alpha I)^-1 (tau - F + y - C v - G), see the module docstring
         return y - self._alpha_vector * pin.aba(self._shifted, self._shifted_data, q, v, effort + y)
 
-    def _folded_backward_euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector) -> Vector:
+    def _folded_backward_euler(self, q: Vector, v: Vector, effort: Vector, dv: Vector) -> Vector:
         r"""The backward-Euler step at the default ``dt``, with :math:`\alpha` folded into the model.
 
         With :math:`E_j = \tau_j - F_j`, :math:`W_k = c\,(\dot q_k - \dot q_{k-1})` and the
@@ -315,7 +345,7 @@ class NonlinearDisturbanceObserver(Observer):
         sample, and this update performs exactly its arithmetic.
         """
         model, data = self._scaled_model(self._default_alpha, 1.0)
-        step, x = self._gain_vector * (v_next - v), self._x
+        step, x = self._gain_vector * dv, self._x
         u = (effort + self._state) + step if x is None else x + ((effort - self._last_effort) + step)  # type: ignore[operator]
         self._x, self._last_effort = u - pin.aba(model, data, q, self._root_vector * v, u), effort
         return self._x - effort
@@ -327,23 +357,23 @@ class NonlinearDisturbanceObserver(Observer):
             self._alpha_vector = np.full(self.robot.nv, alpha)
             self._shift_alpha = alpha
 
-    def _exact(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
+    def _exact(self, q: Vector, v: Vector, effort: Vector, dv: Vector, dt: float) -> Vector:
         D = self.robot._inertia_unchecked(self._data, q)
         nle = pin.nonLinearEffects(self._model, self._data, q, v)
-        residual = D @ ((v_next - v) / dt) + nle - effort
+        residual = D @ (dv / dt) + nle - effort
         eigenvalues, U = np.linalg.eigh(D)
         gain = -np.expm1(-self.gain * dt / eigenvalues)  # 1 - exp(-alpha / lambda)
         return self._state + U @ (gain * ((residual - self._state) @ U))
 
-    def _euler(self, q: Vector, v: Vector, effort: Vector, v_next: Vector, dt: float) -> Vector:
+    def _euler(self, q: Vector, v: Vector, effort: Vector, dv: Vector, dt: float) -> Vector:
         self._check_euler_bound(q, dt, where="at the previous sample")
         if dt == self.dt:  # alpha folded into the model: u - alpha D^-1 (u - C v - G), as the batch computes it
             model, data = self._scaled_model(self.gain * dt, 0.0)
             u = effort + self._state
-            return (u - pin.aba(model, data, q, self._root_vector * v, u) - effort) + self._gain_vector * (v_next - v)
+            return (u - pin.aba(model, data, q, self._root_vector * v, u) - effort) + self._gain_vector * dv
         # aba(u) = D^-1 (u - C v - G); with u = tau - F + d_hat it is -D^-1 (residual-part - d_hat)
         solve = pin.aba(self._model, self._data, q, v, effort + self._state)
-        return self._state + self._gain_vector * (v_next - v) - (self.gain * dt) * solve
+        return self._state + self._gain_vector * dv - (self.gain * dt) * solve
 
     def _check_euler_bound(self, q: Vector, dt: float, where: str) -> None:
         smallest = float(np.linalg.eigvalsh(pin.crba(self._model, self._data, q), UPLO="U")[0])

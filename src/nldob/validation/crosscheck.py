@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from nldob.bandwidth import gain_for_bandwidth
 from nldob.model import RobotModel, load_robot
@@ -232,9 +231,10 @@ def error_model(sim: MujocoRobot, run: MujocoRun, observer: str, discretization:
 
     Two first-order (in :math:`\Delta t`) effects, computed from MuJoCo's own terms, not nldob's:
 
-    - the nonlinear DOB's residual freezes :math:`D`, :math:`C\dot q + G` and :math:`F` at the
-      start of the step, missing :math:`\tfrac12\Delta(D\bar a + n + F)` per step
-      (:math:`\bar a` the mean acceleration); the momentum observer's residual is second order;
+    - the nonlinear DOB's forward-Euler step (the paper's) freezes :math:`D`, :math:`C\dot q + G`
+      and :math:`F` at the start of the step, missing :math:`\tfrac12\Delta(D\bar a + n + F)` per
+      step (:math:`\bar a` the mean acceleration); its stable steps take them at the step's
+      midpoint and the momentum observer's residual is trapezoidal: both second order;
     - a ``"backward_euler"`` or ``"euler"`` filter step lags (or leads) the exact one by about
       :math:`\Delta t/2`, an error :math:`\tfrac{\Delta t}2\dot d`.
 
@@ -244,7 +244,7 @@ def error_model(sim: MujocoRobot, run: MujocoRun, observer: str, discretization:
     dt = float(traj.t[1] - traj.t[0])
     truth_rms = float(np.sqrt(np.mean(_norms(traj.d) ** 2)))
     lead = 0.0
-    if observer == "ndob":
+    if observer == "ndob" and discretization == "euler":
         D = run.fine_inertia[:: run.substeps]
         terms = np.array(
             [sim.nonlinear_effects(q, v) + sim.friction(v, q) for q, v in zip(traj.q, traj.v, strict=True)]
@@ -287,10 +287,7 @@ def cross_validate(
             for observer in OBSERVERS:
                 result = compare(robot, run, observer, gains[observer])
                 ideal_error = float(_norms(result.ideal - run.trajectory.d).max())
-                prototype = None
-                if observer == "ndob":
-                    estimate = second_order_ndob(robot, run, result.gain)
-                    prototype = float(np.sqrt(np.mean(_norms(estimate - result.ideal) ** 2))) / entry["truth_rms_nm"]
+                exact = compare(robot, run, "ndob", result.gain, "exact").vs_ideal if observer == "ndob" else None
                 entry["runs"].append(
                     {
                         "observer": observer,
@@ -304,7 +301,7 @@ def cross_validate(
                         "peak_vs_truth_nm": result.peak_vs_truth,
                         "iss_bound_nm": result.bound,
                         "ideal_within_bound": ideal_error <= 1.02 * result.bound,
-                        "second_order_prototype_vs_ideal": prototype,
+                        "exact_vs_ideal": exact,
                     }
                 )
                 if name == "ur5" and bandwidth == bandwidths_hz[0]:
@@ -312,34 +309,4 @@ def cross_validate(
                     samples[observer] = result.estimate
                     samples[f"{observer}_ideal"] = result.ideal
         out["scenarios"][name] = entry
-    return out
-
-
-def second_order_ndob(robot: RobotModel, run: MujocoRun, gain: float) -> Matrix:
-    r"""A prototype NDOB with a second-order residual, to measure what the first-order one costs.
-
-    Not part of the library: the same exact filter step as the ``"exact"`` discretization, but the
-    residual averages the start and end of each step,
-
-    .. math::
-
-        \bar d_k = \tfrac12\big(\mathrm{RNEA}(q_{k-1}, \dot q_{k-1}, \bar a) + F_{k-1}
-        + \mathrm{RNEA}(q_k, \dot q_k, \bar a) + F_k\big) - \tau_{k-1},
-        \qquad \bar a = (\dot q_k - \dot q_{k-1})/\Delta t,
-
-    and the filter uses :math:`D` at the mid configuration (``pinocchio.interpolate``). Two O(n)
-    RNEA calls per sample instead of one ABA.
-    """
-    traj, model = run.trajectory, robot.model
-    data = model.createData()
-    dt = float(traj.t[1] - traj.t[0])
-    out = np.zeros((len(traj.t), robot.nv))
-    for k in range(1, len(traj.t)):
-        mean_acceleration = (traj.v[k] - traj.v[k - 1]) / dt
-        start = pin.rnea(model, data, traj.q[k - 1], traj.v[k - 1], mean_acceleration) + robot.friction(traj.v[k - 1])
-        end = pin.rnea(model, data, traj.q[k], traj.v[k], mean_acceleration) + robot.friction(traj.v[k])
-        residual = 0.5 * (start + end) - traj.tau[k - 1]
-        eigenvalues, U = np.linalg.eigh(robot.inertia(pin.interpolate(model, traj.q[k - 1], traj.q[k], 0.5)))
-        keep = np.exp(-gain * dt / eigenvalues)
-        out[k] = out[k - 1] + U @ ((1.0 - keep) * (U.T @ (residual - out[k - 1])))
     return out

@@ -50,11 +50,10 @@ def mujoco_section(data: dict[str, Any] | None, reason: str, out: Path) -> list[
         "distal body; the truth is J^T f from MuJoCo's `mj_jac`. Errors are RMS over the run relative to the "
         "RMS truth. *vs ideal* compares with the continuous-time observer response to the truth "
         "(`nldob.validation.ideal`); *model* is the first-order prediction of that discrepancy from MuJoCo's "
-        "own terms (`crosscheck.error_model`); the test tolerance is 1.25 x model + 0.1 %. *2nd order* is a "
-        "prototype NDOB with a trapezoidal residual (`crosscheck.second_order_ndob`, not in the library) on the "
-        "same data.",
+        "own terms (`crosscheck.error_model`); the test tolerance is 1.25 x model + 0.1 %. *NDOB exact* is "
+        "the NDOB's `exact` discretization (exact filter step, terms at the step's midpoint) on the same data.",
         "",
-        "| robot | nv | observer | bandwidth | gain | vs truth | vs ideal | model | 2nd order vs ideal "
+        "| robot | nv | observer | bandwidth | gain | vs truth | vs ideal | model | NDOB exact vs ideal "
         "| peak error / ISS bound (N m) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
@@ -64,7 +63,7 @@ def mujoco_section(data: dict[str, Any] | None, reason: str, out: Path) -> list[
                 f"| {name}{' (free joint)' if entry['floating_base'] else ''} | {entry['nv']} | "
                 f"{OBSERVER_LABELS[run['observer']]} ({run['discretization']}) | {run['bandwidth_hz']:g} Hz | "
                 f"{run['gain']:.4g} | {_percent(run['vs_truth'])} | {_percent(run['vs_ideal'])} | "
-                f"{_percent(run['error_model'])} | {_optional_percent(run['second_order_prototype_vs_ideal'])} | "
+                f"{_percent(run['error_model'])} | {_optional_percent(run['exact_vs_ideal'])} | "
                 f"{run['peak_vs_truth_nm']:.3g} / {run['iss_bound_nm']:.3g} |"
             )
     ur5 = data["scenarios"].get("ur5", {}).get("samples")
