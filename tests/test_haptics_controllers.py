@@ -5,7 +5,7 @@ import pytest
 
 import nldob
 from nldob.haptics import loop
-from nldob.haptics.controllers import ForceFeedback, LoopObserver, ObserverBased, OpenLoop, VirtualWall
+from nldob.haptics.controllers import ForceFeedback, ObserverBased, OpenLoop, VirtualWall
 from nldob.haptics.operators import ExcitingOperator
 from nldob.haptics.parameters import Parameters
 
@@ -71,11 +71,11 @@ def test_one_dof_observer_is_the_first_order_low_pass_c_over_m():
         return np.array([np.sum(np.sin(2 * np.pi * freqs * t))])
 
     traj = nldob.simulate(robot, lambda t, q, v: np.zeros(1), force, [0.0], [0.0], 4.0, dt=T, substeps=10)
-    obs = LoopObserver(robot, gain=c, dt=T)
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=c, dt=T)
     est = np.empty(traj.t.size)
     for k in range(traj.t.size):
-        est[k] = obs.update(traj.q[k], traj.v[k], np.zeros(1))[0]
-        obs.apply(0.0)
+        est[k] = obs.update(traj.q[k], traj.v[k])[0]
+        obs.apply(np.zeros(1))
     keep = traj.t >= 1.0  # after the initial transient (time constant m/c = 5 ms)
     t = traj.t[keep]
     for f in freqs:

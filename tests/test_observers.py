@@ -243,3 +243,42 @@ def test_input_errors_name_the_argument(robots):
         observer.estimate(np.zeros((10, 6)), np.zeros((10, 6)), tau)
     with pytest.raises(InvalidParameterError, match="dt"):
         observer.update(q, v, v, dt=-1e-3)
+
+
+@pytest.mark.parametrize(("kind", "discretization"), OBSERVERS)
+def test_control_loop_apply_gives_the_same_estimates(robots, logs, kind, discretization):
+    """update(q, v) then apply(tau) equals update(q, v, tau); apply also replaces a tau given too early.
+
+    In a loop the torque of sample k is computed from the estimate of sample k, so it is
+    only known after the update; the estimates must not depend on which way it arrives.
+    """
+    robot, log = robots["ur5"], logs["ur5"]
+    reference = make(kind, discretization, robot).estimate(log.q, log.v, log.tau)
+    two_phase, replaced = make(kind, discretization, robot), make(kind, discretization, robot)
+    rows_a, rows_b = [], []
+    for k, (q, v, tau) in enumerate(zip(log.q, log.v, log.tau)):
+        rows_a.append(two_phase.update(q, v))
+        two_phase.apply(tau)
+        rows_b.append(replaced.update(list(q), list(v), np.full(robot.nv, 99.0)))  # slow path, a wrong torque ...
+        replaced.apply(list(tau) if k % 2 else tau)  # ... replaced by the applied one
+    np.testing.assert_array_equal(np.array(rows_a), reference)
+    np.testing.assert_allclose(np.array(rows_b), reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+
+
+def test_apply_errors(robots):
+    """A missing apply, an apply before any sample, and a wrong torque raise the library's errors."""
+    slider = robots["slider"]
+    observer = nldob.NonlinearDisturbanceObserver(slider, 80.0)
+    with pytest.raises(InvalidParameterError, match="needs a sample first"):
+        observer.apply([0.0])
+    observer.update([0.0], [0.0])
+    with pytest.raises(DimensionError, match=r"tau has shape \(2,\)"):
+        observer.apply([0.0, 1.0])
+    with pytest.raises(InvalidParameterError, match="call apply"):
+        observer.update([0.0], [0.0])
+    observer.apply([0.5])
+    observer.update([0.0], [0.0], [0.0])
+    observer.reset()
+    observer.update(np.zeros(1), np.zeros(1))
+    observer.reset()  # a reset forgets the pending torque
+    observer.update(np.zeros(1), np.zeros(1), np.zeros(1))

@@ -24,7 +24,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import nldob
@@ -305,6 +305,7 @@ def test_update_bad_input_keeps_state(data, robot, cls, seed):
         obs.update(q, v, tau)
     argument = data.draw(st.sampled_from(("q", "v", "tau", "dt")))
     bad = data.draw(st.one_of(not_numbers, non_finite, st.just(np.zeros(robot.nq + 3)), st.just(-1e-3)))
+    assume(not (bad is None and argument in ("tau", "dt")))  # no tau (apply() follows) and no dt are valid
     arguments = {"q": q, "v": v, "tau": tau, "dt": None, argument: bad}
     with pytest.raises(NldobError):
         probe.update(arguments["q"], arguments["v"], arguments["tau"], dt=arguments["dt"])

@@ -21,7 +21,7 @@ by :math:`1 + K_f`, which is why its wall limit is about
 
 The observer is fed the torque actually applied during the last interval:
 the saturated command that the amplifier held from the previous sample to
-this one (:meth:`LoopObserver.apply`). ``misaligned=True`` reproduces the
+this one (``NonlinearDisturbanceObserver.apply``). ``misaligned=True`` reproduces the
 common one-sample slip (the torque of the interval before).
 """
 
@@ -47,22 +47,6 @@ class VirtualWall:
     def force(self, x: float) -> float:
         """Desired force on the hand, -K x inside the wall (x > 0), else 0."""
         return -self.stiffness * x if x > 0.0 else 0.0
-
-
-class LoopObserver(NonlinearDisturbanceObserver):
-    """The library's observer, told after the fact which torque was applied.
-
-    In a loop the torque of sample k depends on the estimate of sample k, so
-    it is not known when :meth:`update` is called; :meth:`apply` records it as
-    the torque of the interval from sample k to k+1 before the next update.
-    """
-
-    def apply(self, tau: float) -> None:
-        """Record ``tau`` as the torque applied from the last sample to the next."""
-        if self._previous is None:
-            return
-        q, v, _ = self._previous
-        self._previous = (q, v, np.array([tau]))
 
 
 class Controller:
@@ -146,7 +130,7 @@ class ObserverBased(Controller):
         """Create the observer."""
         super().__init__(wall)
         self.force_gain = force_gain
-        self.observer = LoopObserver(robot, gain=gain, dt=period, limit=limit)
+        self.observer = NonlinearDisturbanceObserver(robot, gain=gain, dt=period, limit=limit)
         self.misaligned = misaligned
         self._last = 0.0
         self._estimate = 0.0
@@ -157,13 +141,14 @@ class ObserverBased(Controller):
     def command(self, x: float, v: float, force: float) -> float:
         """Update the observer with this sample, then u = F_d + Kf (F_d + d̂)."""
         self._q[0], self._v[0] = x, v
-        self._estimate = float(self.observer.update(self._q, self._v, self._tau)[0])
+        self._estimate = float(self.observer.update(self._q, self._v)[0])  # its torque follows in applied()
         desired = self.wall.force(x)
         return desired + self.force_gain * (desired + self._estimate)
 
     def applied(self, tau: float) -> None:
         """Feed the observer the torque of the coming interval (or, misaligned, of the last one)."""
-        self.observer.apply(self._last if self.misaligned else tau)
+        self._tau[0] = self._last if self.misaligned else tau
+        self.observer.apply(self._tau)
         self._last = tau
 
     @property

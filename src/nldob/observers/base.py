@@ -61,6 +61,8 @@ class Observer(ABC):
         self._state = np.zeros(robot.nv)
         self._initial = np.zeros(robot.nv)
         self._previous: tuple[Vector, Vector, Vector] | None = None
+        self._pending = False  # update(q, v) without tau: apply(tau) must come before the next update
+        self._no_torque = np.zeros(robot.nv)  # stands for the torque apply() will give
         self._pools: dict[int, pin.ModelPool] = {}  # for batched Pinocchio calls, by id of a model this object owns
         self._q_shape = (robot.nq,)
         self._v_shape = (robot.nv,)
@@ -98,21 +100,36 @@ class Observer(ABC):
         self._initial = np.zeros(self.robot.nv) if d0 is None else _checks.vector("d0", d0, self.robot.nv).copy()
         self._state = self._initial.copy()
         self._previous = None
+        self._pending = False
         self._on_reset()
 
-    def update(self, q: Any, v: Any, tau: Any, dt: float | None = None) -> Vector:
+    def update(self, q: Any, v: Any, tau: Any = None, dt: float | None = None) -> Vector:
         """Take sample k and return the estimate at sample k, (nv,).
 
         Args:
             q: Configuration at sample k (``nq``, or ``nv`` joint angles).
             v: Joint velocity at sample k (``nv``).
             tau: Torque applied from sample k until sample k+1 (``nv``); it
-                enters the next update.
+                enters the next update. In a control loop whose torque depends
+                on this estimate, leave it out and call :meth:`apply` with the
+                torque actually applied before the next update.
             dt: Time since the previous sample, if not the observer's ``dt``.
 
         Returns:
             The external-torque estimate at sample k (saturated to ``limit``).
+
+        Raises:
+            InvalidParameterError: The previous ``update`` had no ``tau`` and
+                :meth:`apply` was not called since.
         """
+        if self._pending:
+            raise InvalidParameterError(
+                "the previous update() was given no tau: call apply(tau) with the torque applied since then first"
+            )
+        if tau is None:
+            estimate = self.update(q, v, self._no_torque, dt)
+            self._pending = True
+            return estimate
         if (
             type(q) is _ndarray
             and type(v) is _ndarray
@@ -123,15 +140,35 @@ class Observer(ABC):
             and math.isfinite(q.dot(q) + v.dot(v) + tau.dot(tau))  # squares: NaN or inf give no numpy warning
         ):
             if dt is None and self._previous is not None:
-                estimate = self._fast_step(q, v, tau)
-                if estimate is not None:
-                    return estimate
+                fast = self._fast_step(q, v, tau)
+                if fast is not None:
+                    return fast
             config = self.robot._normalized(q, "q") if self._normalizes else q
             return self._take(config, v, tau, self.dt if dt is None else _checks.positive("dt", dt))
         config = self.robot.configuration(q)
         velocity = self.robot.velocity(v)
         torque = self.robot.velocity(tau, name="tau")
         return self._take(config, velocity, torque, self.dt if dt is None else _checks.positive("dt", dt))
+
+    def apply(self, tau: Any) -> None:
+        """Record ``tau`` as the torque applied from the last sample until the next one.
+
+        It replaces the ``tau`` given to the last :meth:`update` (or supplies the
+        one left out): pass what the actuators really applied, after saturation
+        or a safety clamp. Observers need the applied torque of each interval;
+        feeding the freshly computed command of the next one is a one-sample
+        misalignment that changes closed-loop stability.
+
+        Raises:
+            InvalidParameterError: No sample has been taken since the last reset.
+            DimensionError, NonFiniteError: ``tau`` is not a finite (nv,) vector.
+        """
+        torque = self.robot.velocity(tau, name="tau")
+        if self._previous is None:
+            raise InvalidParameterError("apply(tau) needs a sample first: call update(q, v) before it")
+        q, v, _ = self._previous
+        self._previous = (q, v, torque.copy())
+        self._pending = False
 
     def estimate(self, Q: Any, V: Any, TAU: Any, t: Any = None) -> Matrix:
         """Run the observer over a whole log, resetting at its first sample.
