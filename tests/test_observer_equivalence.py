@@ -27,18 +27,12 @@ import functools
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import ROBOTS  # the suite's robots: slider, ur5, panda, continuous joints, floating base
 
 import nldob
 from nldob import bench
 from nldob.observers import momentum, nonlinear
 
-ROBOTS = {
-    "slider": ("slider", False),
-    "ur5": ("ur5", False),
-    "panda": ("panda", False),
-    "double_pendulum_continuous": ("double_pendulum_continuous", False),
-    "solo12_floating": ("solo12", True),
-}
 RELATIVE_TOLERANCE = 1e-9  # see the module docstring
 SAMPLES = 40
 DT = 1e-3

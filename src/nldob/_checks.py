@@ -90,3 +90,10 @@ def positive_vector(name: str, value: Any, size: int) -> Vector:
     if not np.isfinite(array).all() or (array <= 0.0).any():
         raise InvalidParameterError(f"{name} must be positive and finite, got {array}")
     return array
+
+
+def choice(name: str, value: Any, allowed: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of ``allowed``, else raise :class:`InvalidParameterError` listing them."""
+    if not isinstance(value, str) or value not in allowed:
+        raise InvalidParameterError(f"{name} {value!r} is not one of {allowed}")
+    return value

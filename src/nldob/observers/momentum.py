@@ -50,7 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
+from nldob.exceptions import StabilityError, StabilityWarning
 from nldob.model import RobotModel
 from nldob.observers.base import BLOCK, Observer
 from nldob.typing import Matrix, Vector
@@ -90,12 +90,8 @@ class MomentumObserver(Observer):
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit)
         self._gain = _checks.positive_vector("gain", gain, robot.nv)
-        if discretization not in DISCRETIZATIONS:
-            raise InvalidParameterError(f"discretization {discretization!r} is not one of {DISCRETIZATIONS}")
-        if on_unstable not in ("raise", "warn"):
-            raise InvalidParameterError(f"on_unstable must be 'raise' or 'warn', got {on_unstable!r}")
-        self.discretization = discretization
-        self.on_unstable = on_unstable
+        self.discretization = _checks.choice("discretization", discretization, DISCRETIZATIONS)
+        self.on_unstable = _checks.choice("on_unstable", on_unstable, ("raise", "warn"))
         self._gain_dt = math.nan
         self._filter_gain = np.zeros(robot.nv)
         self._momentum = np.zeros(robot.nv)

@@ -76,7 +76,7 @@ import numpy as np
 import pinocchio as pin
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
+from nldob.exceptions import StabilityError, StabilityWarning
 from nldob.model import RobotModel
 from nldob.observers.base import BLOCK, Observer
 from nldob.typing import Matrix, Vector
@@ -119,12 +119,8 @@ class NonlinearDisturbanceObserver(Observer):
         super().__init__(robot, dt, limit)
         self._gain = math.nan
         self.gain = gain  # checked, and the derived constants made, by the setter
-        if discretization not in DISCRETIZATIONS:
-            raise InvalidParameterError(f"discretization {discretization!r} is not one of {DISCRETIZATIONS}")
-        if on_unstable not in ("raise", "warn"):
-            raise InvalidParameterError(f"on_unstable must be 'raise' or 'warn', got {on_unstable!r}")
-        self.discretization = discretization
-        self.on_unstable = on_unstable
+        self.discretization = _checks.choice("discretization", discretization, DISCRETIZATIONS)
+        self.on_unstable = _checks.choice("on_unstable", on_unstable, ("raise", "warn"))
         self._warned = False
         self._shifted = robot.model.copy()
         self._shifted_data = self._shifted.createData()
