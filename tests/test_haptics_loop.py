@@ -24,7 +24,9 @@ def test_growth_rate_matches_the_spectral_radius(kind, K):
     """Without friction, quantization and saturation, contact oscillations grow at ln(rho)/T.
 
     rho is the linearised loop's spectral radius, an independent construction (matrix exponential vs RK4 and the
-    library observer). Tolerance 0.05 /s: the amplitude is read from peaks over 0.5 s windows.
+    library observer). Tolerance 0.01 /s: the amplitude is read from sampled peaks over 0.5 s windows (measured
+    agreement <= 0.003 /s); a linear model of the observer that takes its friction at the start of the step
+    instead of the step's mean velocity, as the library does, is off by 0.019 /s at K = 1000 N/m.
     """
     p = frictionless_ideal()
     gain = 83.0
@@ -37,7 +39,7 @@ def test_growth_rate_matches_the_spectral_radius(kind, K):
     e = log.x - hold
     rate = np.log(np.max(np.abs(e[2500:3000])) / np.max(np.abs(e[500:1000]))) / 2.0
     rho = linear.spectral_radius(linear.loop_matrix(p, kind, K, p.light, gain))
-    assert rate == pytest.approx(np.log(rho) / 1e-3, abs=0.05)
+    assert rate == pytest.approx(np.log(rho) / 1e-3, abs=0.01)
 
 
 def test_log_rows_and_saturation():

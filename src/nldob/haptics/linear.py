@@ -13,10 +13,10 @@ delayed force reading) and, per sample,
 .. math::
 
     \tilde v_k = \frac{x_k - x_{k-1}}{T}, \quad
-    \bar d_k = m\frac{\tilde v_k - \tilde v_{k-1}}{T} + b\,\tilde v_{k-1} - u_{k-1}, \quad
+    \bar d_k = m\frac{\tilde v_k - \tilde v_{k-1}}{T} + b\,\frac{\tilde v_{k-1} + \tilde v_k}2 - u_{k-1}, \quad
     \hat d_k = \hat d_{k-1} + \frac{cT}{m + cT}(\bar d_k - \hat d_{k-1}),
 
-the library's backward-Euler observer in 1-DOF, and
+the library's backward-Euler observer in 1-DOF (friction at the step's mean velocity), and
 :math:`u_k = -(1+K_f)K x_k + K_f F` with :math:`F` the force reading (closed
 loop) or :math:`\hat d_k` (observer); :math:`u_k = -Kx_k` in open loop.
 The loop is stable iff the spectral radius of the one-sample map is below 1;
@@ -170,7 +170,7 @@ def loop_matrix(
     v_now = (y - unit(X1)) / T
     v_before = (unit(X1) - unit(X2)) / T
     m, b = params.device.mass, params.device.viscous
-    residual = m * (v_now - v_before) / T + b * v_before - unit(U2 if misaligned else U1)
+    residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - unit(U2 if misaligned else U1)
     alpha = observer_gain * T
     d_hat = unit(DH) + alpha / (m + alpha) * (residual - unit(DH))
     desired = -stiffness * y
