@@ -8,6 +8,11 @@ torque :math:`\tau_k` that is applied from sample :math:`k` until sample
 update after :meth:`Observer.reset` returns the initial estimate (zero unless
 given). ``estimate`` row :math:`k` equals the :math:`k`-th ``update``.
 
+In a control loop the torque of sample :math:`k` is computed from the
+estimate of sample :math:`k`: call ``update(q_k, v_k)`` without it, then
+``apply(tau_k)`` with the torque actually applied (after saturation) before
+the next update; ``apply`` may also replace a ``tau`` given too early.
+
 Subclasses implement one step from sample :math:`k-1` to :math:`k`
 (:meth:`Observer._advance`); the base class checks every input and keeps the
 previous sample (copied: callers may reuse their buffers).
