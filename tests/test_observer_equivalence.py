@@ -34,6 +34,8 @@ from nldob import bench
 from nldob.observers import momentum, nonlinear
 
 RELATIVE_TOLERANCE = 1e-9  # see the module docstring
+#: Every (observer, discretization) pair the library offers.
+EVERY_STEP = [("ndob", d) for d in nonlinear.DISCRETIZATIONS] + [("momentum", d) for d in momentum.DISCRETIZATIONS]
 SAMPLES = 40
 DT = 1e-3
 
@@ -172,10 +174,7 @@ def test_momentum_matches_dense_reference(key, discretization):
 
 
 @pytest.mark.parametrize("key", ["panda", "solo12_floating"])
-@pytest.mark.parametrize(
-    ("kind", "discretization"),
-    [("ndob", d) for d in nonlinear.DISCRETIZATIONS] + [("momentum", d) for d in momentum.DISCRETIZATIONS],
-)
+@pytest.mark.parametrize(("kind", "discretization"), EVERY_STEP)
 def test_irregular_steps_match_reference(key, kind, discretization):
     """With sample times t (irregular steps), estimate and update(dt=...) equal the reference."""
     robot = _robot(key)
@@ -266,10 +265,7 @@ def test_friction_changed_after_construction_is_used():
 
 
 @pytest.mark.parametrize("key", ["panda", "solo12_floating"])
-@pytest.mark.parametrize(
-    ("kind", "discretization"),
-    [("ndob", d) for d in nonlinear.DISCRETIZATIONS] + [("momentum", d) for d in momentum.DISCRETIZATIONS],
-)
+@pytest.mark.parametrize(("kind", "discretization"), EVERY_STEP)
 def test_update_continues_after_estimate(key, kind, discretization):
     """After estimate over N samples, update with sample N gives row N of the estimate over N + 1 samples."""
     robot = _robot(key)
