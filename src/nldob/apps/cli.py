@@ -33,11 +33,10 @@ from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_proble
 from nldob.apps.progress_bar import ProgressBar
 from nldob.apps.validation import report as validation_report
 from nldob.bandwidth import observer_gain
-from nldob.estimation import GAINLESS, estimate_log, estimate_target, nominal_step, summary, write_estimate
+from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
 from nldob.exceptions import InvalidParameterError, NldobError
 from nldob.friction import identify_friction, save_friction
 from nldob.io import JointLog, read_log
-from nldob.io.chunked import chunkable
 from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
@@ -119,11 +118,11 @@ def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
 
 
 def _streamed(args: argparse.Namespace) -> bool:
-    """Whether ``nldob estimate`` runs in bounded memory (:func:`nldob.streaming.stream_estimate`).
+    """Whether ``nldob estimate`` writes its table as the log is read (:func:`nldob.streaming.stream_estimate`).
 
-    It does for a ``.csv``, ``.npz`` or ``.parquet`` output without ``--plot`` and ``--tare`` (both need the
-    whole estimate), but for a log that is read whole anyway (an NPZ of the arrays schema) and a table
-    ``write_estimate`` writes.
+    Both ways run the one pipeline (the same numbers): a ``.csv``, ``.npz`` or ``.parquet`` output is streamed
+    in bounded memory unless ``--plot`` or ``--tare`` is given, which need the whole estimate in memory; ROS
+    outputs are written from memory.
 
     Raises:
         InvalidParameterError: A ``.parquet`` output with ``--plot`` or ``--tare``.
@@ -131,12 +130,8 @@ def _streamed(args: argparse.Namespace) -> bool:
     suffix = Path(args.out).suffix.lower()
     if suffix not in STREAM_FORMATS:
         return False
-    if args.observer in GAINLESS or args.observer == "higher_order":
-        if suffix not in TABLE_FORMATS:
-            raise InvalidParameterError("a .parquet estimate is streamed with the ndob or momentum observer only")
-        return False  # the observer family runs on the whole log
     if args.plot is None and args.tare is None:
-        return chunkable(args.log) or suffix not in TABLE_FORMATS  # a .parquet: stream_estimate's error
+        return True
     if suffix not in TABLE_FORMATS:
         raise InvalidParameterError(
             f"cannot write {args.out} with --plot or --tare: a .parquet estimate is streamed in bounded memory, "
@@ -197,20 +192,20 @@ def _stream_estimate(args: argparse.Namespace) -> int:
         with one_line_warnings("estimate"):
             robot = load_robot(args.robot)
             scanned = scan_log(args.log, robot, args.topic, _extra_joints(args))
-            for note in scanned.log.notes:
+            for note in scanned.notes:
                 print(f"note: {note}", file=sys.stderr)
             setting = chosen_gain(args, robot, scanned.nominal_step)
-            assert setting is not None  # _streamed() sends only the observers with a gain here
             bar = ProgressBar("estimate")
             try:
                 result = stream_estimate(
                     args.log,
                     args.out,
                     robot,
-                    setting.gain,
+                    None if setting is None else setting.gain,
                     progress=bar,
                     scanned=scanned,
                     inputs=(args.log, args.robot, args.friction),
+                    options=observer_options(args),
                     **_estimate_options(args),
                 )
             finally:

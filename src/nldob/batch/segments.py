@@ -58,8 +58,8 @@ import numpy as np
 import pinocchio as pin
 
 from nldob.bandwidth import inertia_eigenvalue_range
+from nldob.estimation.source import LogSource
 from nldob.exceptions import InvalidParameterError
-from nldob.io.chunks import LogChunks
 from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
 from nldob.typing import Matrix, Vector
@@ -141,7 +141,7 @@ def warm_up(robot: RobotModel, observer: Observer, dt: float, tolerance: float) 
     return WarmUp(math.log(1.0 / tolerance) / rate, rate, tolerance, inertia)
 
 
-def plan(log: LogChunks, samples: int, count: int, warmup: float) -> list[Segment]:
+def plan(log: LogSource, samples: int, count: int, warmup: float) -> list[Segment]:
     """``count`` segments of about equal length (fewer if the log is shorter), each with its warm-up start.
 
     Reads the log's times twice (the segments' start times, then the warm-up starts).

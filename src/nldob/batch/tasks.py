@@ -28,6 +28,7 @@ import pyarrow.parquet as pq
 from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
+from nldob.estimation.pipeline import EstimatedChunk
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import JointLog
 from nldob.io.timeline import Timeline
@@ -35,7 +36,7 @@ from nldob.io.writers import atomic_path
 from nldob.model import RobotModel
 from nldob.robots import load_robot
 from nldob.streaming import estimate_chunks, open_stream, stream_estimate
-from nldob.streaming.estimate import EstimatedChunk, WrenchWarnings
+from nldob.streaming.estimate import WrenchWarnings
 from nldob.streaming.writers import EstimateWriter, open_writer
 from nldob.typing import Discretization, ObserverName
 

@@ -12,7 +12,6 @@
 from nldob.estimation.output import estimate_target, summary, write_estimate
 from nldob.estimation.pipeline import (
     GAINLESS,
-    GAP_FACTOR,
     OBSERVERS,
     Estimate,
     ObserverOptions,
@@ -21,12 +20,14 @@ from nldob.estimation.pipeline import (
     make_observer,
     nominal_step,
 )
+from nldob.estimation.source import GAP_FACTOR, LogSource
 
 __all__ = [
     "GAINLESS",
     "GAP_FACTOR",
     "OBSERVERS",
     "Estimate",
+    "LogSource",
     "ObserverOptions",
     "Progress",
     "estimate_log",

@@ -1,17 +1,24 @@
-r"""The log-to-estimate pipeline: log -> robot -> observer -> joint estimate -> wrench.
+r"""The one estimation pipeline: source -> robot and observer -> estimate chunks -> sink.
 
-:func:`estimate_log` runs an observer over a recorded :class:`~nldob.io.log.JointLog`
-aligned to the robot, with the real time step of every sample
-(``update(q_k, v_k, tau_k, dt=t_k - t_{k-1})``), so irregular sampling is
-handled; the observer's nominal ``dt`` is the median step. A step longer
-than :data:`GAP_FACTOR` times the median is a gap: the observer steps over
-it, and a :class:`~nldob.exceptions.LogWarning` says where. An identified
-friction model (:mod:`nldob.friction`) replaces the robot's viscous and
-Coulomb friction for the run, and its offsets :math:`o` are removed from the
-logged effort (:math:`\tau - o`), since the model is
-:math:`D\ddot q + C\dot q + G + b\dot q + f_c\,\mathrm{sgn}(\dot q) + o = \tau + d`.
-With a frame, the joint estimate is turned into the wrench at that frame
-(:func:`nldob.wrench.contact_wrench_result`), with the samples where it is damped.
+Every entry runs the same three steps:
+
+1. **source**: a :class:`~nldob.estimation.source.LogSource`, a file read by its
+   format's reader a chunk at a time or a :class:`~nldob.io.log.JointLog` in
+   memory; its timeline gives the observer's nominal ``dt`` (the median step)
+   and the gaps (steps longer than :data:`GAP_FACTOR` medians, warned of once);
+2. **observer**: :func:`open_estimation` puts an identified friction model
+   (:mod:`nldob.friction`) in the robot for the run and builds the observer;
+   the model's offsets :math:`o` are removed from the logged effort, since the
+   model is :math:`D\ddot q + C\dot q + G + b\dot q + f_c\,\mathrm{sgn}(\dot q) + o = \tau + d`;
+3. **estimate**: :func:`estimate_chunks` hands each chunk to the observer's
+   block kernel, ``update_block(Q, V, TAU - o, dt)`` with the real step
+   :math:`t_k - t_{k-1}` of every sample (irregular sampling and gaps included),
+   bit for bit the per-sample ``update`` calls.
+
+The sinks differ by entry: :func:`estimate_log` keeps the rows in memory, tares
+them (:mod:`nldob.tare`) and turns them into the wrench at a frame
+(:func:`nldob.wrench.contact_wrench_result`); :func:`nldob.streaming.stream_estimate`
+writes them as they come; the batch writes Parquet segments.
 """
 
 from __future__ import annotations
@@ -20,7 +27,6 @@ import contextlib
 import dataclasses
 import math
 import os
-import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Literal, get_args
@@ -28,9 +34,11 @@ from typing import Literal, get_args
 import numpy as np
 
 from nldob.bandwidth import observer_gain
-from nldob.exceptions import InvalidParameterError, LogWarning, NonFiniteError
+from nldob.estimation.source import ONE_SAMPLE_STEP, LogSource
+from nldob.exceptions import InvalidParameterError, NonFiniteError
 from nldob.friction import FrictionModel, load_friction
-from nldob.io.log import JointLog, check_aligned
+from nldob.io.log import JointLog
+from nldob.io.timeline import Timeline
 from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
 from nldob.observers.higher_order import HigherOrderDisturbanceObserver
@@ -45,8 +53,6 @@ from nldob.wrench import contact_wrench_result, frame_id
 
 #: The observers by their command-line name.
 OBSERVERS: tuple[ObserverName, ...] = get_args(ObserverName)
-#: A time step longer than this many median steps is reported as a gap.
-GAP_FACTOR = 5.0
 #: ``progress(done, total)``, called as the observer goes through the log.
 Progress = Callable[[int, int], None]
 
@@ -174,44 +180,156 @@ def _family_observer(
     return SlidingModeObserver(robot, dt, *super_twisting_gains(options.rate_bound), velocity=velocity)
 
 
+@dataclass
+class Stream:
+    """A log opened for estimation and the observer set up for it (see :func:`open_estimation`).
+
+    Attributes:
+        log: The log's rows, chunk by chunk.
+        timeline: Its times' summary.
+        robot: The robot (friction from the model while the stream is open).
+        observer: The observer, nominal ``dt`` the median step.
+        offsets: Effort offsets removed from the logged effort (``None`` without a friction model).
+        frame: The wrench's frame, or ``None``.
+        notes: How the estimate is made, as :attr:`Estimate.notes`.
+    """
+
+    log: LogSource
+    timeline: Timeline
+    robot: RobotModel
+    observer: Observer
+    offsets: Vector | None
+    frame: str | None
+    notes: tuple[str, ...]
+
+
+@dataclass
+class EstimatedChunk:
+    """Consecutive samples of the log and their estimates.
+
+    Attributes:
+        offset: Row of the first sample in the log.
+        log: The samples.
+        external_effort: The estimates (m, nv).
+    """
+
+    offset: int
+    log: JointLog
+    external_effort: Matrix
+
+
 @contextlib.contextmanager
-def observer_for_log(
+def open_estimation(
+    source: LogSource,
     robot: RobotModel,
-    friction: FrictionModel | None,
     gain: float | None,
-    nominal: float,
-    observer: ObserverName,
-    discretization: Discretization | None,
-    velocity: VelocityScheme,
-    notes: list[str],
+    observer: ObserverName = "ndob",
+    discretization: Discretization | None = None,
+    friction: FrictionModel | str | os.PathLike[str] | None = None,
+    frame: str | None = None,
+    velocity: VelocityScheme | None = None,
     options: ObserverOptions | None = None,
-) -> Iterator[Observer]:
+) -> Iterator[Stream]:
     """The observer of a log's run, with ``friction`` (if any) in ``robot`` until the block ends.
 
     The friction model's viscous and Coulomb terms replace the robot's for the
-    run and are restored after it, whatever happens; what was used is appended
-    to ``notes`` (the model, the observer's ``repr``, the median step and the
-    velocity scheme). :func:`estimate_log` and the streaming path
-    (:func:`nldob.streaming.open_stream`) both run in this block.
+    run and are restored after it, whatever happens; its offsets are removed from
+    the logged effort. The notes say what was used: the log's own, the model, the
+    observer's ``repr``, the median step and the velocity scheme. Every entry
+    (:func:`estimate_log`, :func:`nldob.streaming.stream_estimate`, the batch, the
+    contact detector) runs in this block.
+
+    Args:
+        source: The log (:meth:`LogSource.open` or :meth:`LogSource.of`).
+        robot: The robot; its friction is restored when the block ends.
+        gain: The observer gain (``None`` for the observers whose figures come from ``options``).
+        observer: The observer's name (:data:`OBSERVERS`).
+        discretization: The observer's discretization (``None``: its default).
+        friction: A friction model or its YAML path (:func:`nldob.load_friction`).
+        frame: A frame of the robot for the contact wrench, or ``None``.
+        velocity: How the log's velocities were obtained (:mod:`nldob.timing`); ``None``: the log's own scheme.
+        options: What the higher-order, Kalman and sliding-mode observers need.
+
+    Raises:
+        InvalidParameterError: Unknown observer, discretization or frame, bad gain, missing figures.
     """
+    if frame is not None:
+        frame_id(robot, frame)  # fail before the long part
+    model = load_friction(friction) if isinstance(friction, (str, os.PathLike)) else friction
+    nominal = source.nominal_step
+    scheme = source.velocity_scheme if velocity is None else velocity
+    notes = list(source.notes)
     saved = robot.viscous, robot.coulomb
     try:
-        if friction is not None:
-            friction.apply(robot)
-            notes.append(
-                f"friction from the model of {friction.robot or 'a file'} for {', '.join(friction.joint_names)}"
-            )
-        estimator = make_observer(robot, gain, nominal, observer, discretization, velocity=velocity, options=options)
-        notes.append(f"{estimator!r}; dt per sample from t (median {nominal:.6g} s); velocity {velocity}")
-        yield estimator
+        if model is not None:
+            model.apply(robot)
+            notes.append(f"friction from the model of {model.robot or 'a file'} for {', '.join(model.joint_names)}")
+        estimator = make_observer(robot, gain, nominal, observer, discretization, velocity=scheme, options=options)
+        notes.append(f"{estimator!r}; dt per sample from t (median {nominal:.6g} s); velocity {scheme}")
+        offsets = None if model is None else model.offsets(robot)
+        yield Stream(source, source.timeline, robot, estimator, offsets, frame, tuple(notes))
     finally:
         robot.set_friction(viscous=saved[0], coulomb=saved[1])
+
+
+def estimate_chunks(
+    stream: Stream, first: int = 0, stop: int | None = None, progress: Progress | None = None
+) -> Iterator[EstimatedChunk]:
+    r"""The estimates of rows ``first .. stop - 1``, the observer reset at row ``first``.
+
+    Each chunk goes through the observer's block kernel in one call,
+    ``update_block(Q, V, TAU - o, dt)`` with the real step
+    :math:`t_k - t_{k-1}` of every sample (the first of the window has none), which
+    equals the per-sample updates bit for bit: the estimate does not depend on how
+    the log is cut into chunks. Positions outside the URDF's limits are warned about
+    once, as ``read_log`` does. A non-finite estimate names the log's sample.
+
+    Args:
+        stream: The log and its observer (:func:`open_estimation`).
+        first: Row where the observer starts from its initial estimate.
+        stop: Row after the last (``None``: the log's end).
+        progress: Called with (rows done, rows in the window) after each chunk.
+    """
+    estimator, offsets, log = stream.observer, stream.offsets, stream.log
+    estimator.reset()
+    previous: float | None = None  # the time of the sample before, None at the window's first
+    offset, total = first, (stream.timeline.samples if stop is None else stop) - first
+    limits_checked = False
+    for chunk in log.chunks(first, stop):
+        if not limits_checked:
+            limits_checked = log.warn_outside_limits(chunk, stream.robot)
+        effort = chunk.effort if offsets is None else chunk.effort - offsets
+        steps = np.empty(len(chunk))
+        steps[1:] = np.diff(chunk.t)
+        steps[0] = 1.0 if previous is None else chunk.t[0] - previous  # unused after the reset
+        try:
+            out = estimator.update_block(chunk.position, chunk.velocity, effort, steps)
+        except NonFiniteError:
+            _raise_at_sample(stream, chunk, effort, steps, offset)
+            raise
+        yield EstimatedChunk(offset, chunk, out)
+        offset += len(chunk)
+        previous = float(chunk.t[-1])
+        if progress is not None:
+            progress(offset - first, total)
+
+
+def _raise_at_sample(stream: Stream, chunk: JointLog, effort: Matrix, steps: Vector, offset: int) -> None:
+    """Find the chunk's sample whose estimate overflowed (the observer is as before the block) and name it."""
+    estimator = stream.observer
+    for k in range(len(chunk)):
+        try:
+            estimator.update(chunk.position[k], chunk.velocity[k], effort[k], dt=None if k == 0 else float(steps[k]))
+        except NonFiniteError as error:
+            raise NonFiniteError(
+                f"{stream.log.source}: sample {offset + k} (t = {chunk.t[k]:.6g} s): {error}"
+            ) from error
 
 
 def nominal_step(log: JointLog) -> float:
     """The observer's nominal time step for ``log``: the median step (1 ms for a one-sample log)."""
     steps = log.steps
-    return float(np.median(steps)) if len(steps) else 1e-3
+    return float(np.median(steps)) if len(steps) else ONE_SAMPLE_STEP
 
 
 def estimate_log(
@@ -227,7 +345,10 @@ def estimate_log(
     velocity: VelocityScheme | None = None,
     options: ObserverOptions | None = None,
 ) -> Estimate:
-    """Estimate the external joint torques (and the wrench at ``frame``) over a log.
+    """Estimate the external joint torques (and the wrench at ``frame``) over a log in memory.
+
+    The log runs through the one pipeline (:func:`open_estimation`, :func:`estimate_chunks`) that
+    :func:`nldob.streaming.stream_estimate` runs over a file, so the numbers are the same bit for bit.
 
     Args:
         log: A log aligned to ``robot`` (:func:`nldob.read_log` with the robot).
@@ -254,24 +375,18 @@ def estimate_log(
         LogFormatError: The log is not aligned to the robot.
         InvalidParameterError: Unknown observer, discretization or frame, bad gain.
     """
-    check_aligned(log, robot.dof_names, robot.name)
-    if frame is not None:
-        frame_id(robot, frame)  # fail before the long part
-    model = load_friction(friction) if isinstance(friction, (str, os.PathLike)) else friction
-    steps = log.steps
-    nominal = nominal_step(log)
-    _warn_gaps(log, steps, nominal)
-    effort = log.effort if model is None else log.effort - model.offsets(robot)
-    notes = list(log.notes)
-    scheme = log.velocity_scheme if velocity is None else velocity
-    with observer_for_log(robot, model, gain, nominal, observer, discretization, scheme, notes, options) as estimator:
-        external = _run(estimator, log, effort, steps, progress)
+    source = LogSource.of(log, robot)
+    if tare is not None and gain is None and tare == "auto":
+        raise InvalidParameterError(
+            f"tare='auto' skips the observer's start-up, which the {observer} observer's figures do not give "
+            "as one time constant: pass the interval (t0, t1)"
+        )
+    with open_estimation(source, robot, gain, observer, discretization, friction, frame, velocity, options) as stream:
+        parts = [chunk.external_effort for chunk in estimate_chunks(stream, progress=progress)]
+        notes = list(stream.notes)
+        nominal = source.nominal_step
+    external = np.concatenate(parts) if parts else np.empty((0, robot.nv))
     if tare is not None:
-        if gain is None and tare == "auto":
-            raise InvalidParameterError(
-                f"tare='auto' skips the observer's start-up, which the {observer} observer's figures do not give "
-                "as one time constant: pass the interval (t0, t1)"
-            )
         slowest_hz = math.inf if gain is None else observer_gain(robot, observer, gain=gain, dt=nominal).range_hz[0]
         measured = measure_tare(log.t, external, log.velocity, tare, settle=5.0 / (2.0 * math.pi * slowest_hz))
         external = measured.apply(external)
@@ -291,32 +406,3 @@ def estimate_log(
     return dataclasses.replace(
         estimate, frame=frame, wrench=wrench, singular=result.singular, sigma_min=result.sigma_min
     )
-
-
-def _run(estimator: Observer, log: JointLog, effort: Matrix, steps: Vector, progress: Progress | None) -> Matrix:
-    n = len(log)
-    out = np.empty((n, log.position.shape[1]))
-    every = max(1, -(-n // 200))  # at most 200 calls
-    estimator.reset()
-    for k in range(n):
-        dt = None if k == 0 else float(steps[k - 1])
-        try:
-            out[k] = estimator.update(log.position[k], log.velocity[k], effort[k], dt=dt)
-        except NonFiniteError as error:  # an overflow: name the log's sample
-            raise NonFiniteError(f"{log.source}: sample {k} (t = {log.t[k]:.6g} s): {error}") from error
-        if progress is not None and ((k + 1) % every == 0 or k + 1 == n):
-            progress(k + 1, n)
-    return out
-
-
-def _warn_gaps(log: JointLog, steps: Vector, nominal: float) -> None:
-    gaps = np.flatnonzero(steps > GAP_FACTOR * nominal)
-    if gaps.size:
-        k = int(gaps[0])
-        warnings.warn(
-            f"{log.source}: {gaps.size} gap(s) in time, the first of {steps[k]:.4g} s after t = {log.t[k]:.6g} s "
-            f"(sample {k}; {steps[k] / nominal:.0f} times the median step {nominal:.4g} s); "
-            "the observer steps over it with the real time step",
-            LogWarning,
-            stacklevel=3,
-        )
