@@ -15,14 +15,17 @@ from nldob.exceptions import InvalidParameterError
 def _estimate(frame: bool = True) -> Estimate:
     t = np.arange(4, dtype=np.float64) * 0.01
     effort = np.arange(24, dtype=np.float64).reshape(4, 6) / 7
-    wrench = -np.arange(24, dtype=np.float64).reshape(4, 6) / 3 if frame else None
-    return Estimate(t, effort, robot("ur5").dof_names, "tool0" if frame else None, wrench)
+    if not frame:
+        return Estimate(t, effort, robot("ur5").dof_names)
+    wrench = -np.arange(24, dtype=np.float64).reshape(4, 6) / 3
+    singular, sigma_min = np.array([False, True, False, False]), np.array([0.3, 0.004, 0.2, 0.1])
+    return Estimate(t, effort, robot("ur5").dof_names, "tool0", wrench, singular=singular, sigma_min=sigma_min)
 
 
 def test_estimate_csv_columns(tmp_path):
-    """The CSV has t, external_effort.J, force.x..z, torque.x..z, with values to 10 significant digits."""
+    """The CSV has t, external_effort.J, force.x..z, torque.x..z, singular, sigma_min, to 10 significant digits."""
     estimate = _estimate()
-    assert estimate.wrench is not None
+    assert estimate.wrench is not None and estimate.singular is not None
     write_estimate(tmp_path / "e.csv", estimate)
     header, *rows = (tmp_path / "e.csv").read_text().splitlines()
     names = robot("ur5").dof_names
@@ -30,11 +33,20 @@ def test_estimate_csv_columns(tmp_path):
         "t",
         *(f"external_effort.{n}" for n in names),
         *(f"{k}.{a}" for k in ("force", "torque") for a in "xyz"),
+        "singular",
+        "sigma_min",
     ]
     table = np.array([[float(x) for x in row.split(",")] for row in rows])
-    np.testing.assert_allclose(
-        table, np.column_stack([estimate.t, estimate.external_effort, estimate.wrench]), rtol=1e-9
-    )
+    expected = [estimate.t, estimate.external_effort, estimate.wrench, estimate.singular, estimate.sigma_min]
+    np.testing.assert_allclose(table, np.column_stack(expected), rtol=1e-9)
+
+
+def test_a_wrench_without_its_flags_is_refused(tmp_path):
+    """A hand-made estimate with a wrench but no singular / sigma_min is refused in one line; nothing is written."""
+    estimate = dataclasses.replace(_estimate(), singular=None, sigma_min=None)
+    with pytest.raises(InvalidParameterError, match="needs its singular and sigma_min"):
+        write_estimate(tmp_path / "e.csv", estimate)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_estimate_npz_arrays(tmp_path):

@@ -238,3 +238,33 @@ def test_an_arrays_schema_npz_is_refused_clearly(tmp_path):
     assert not chunkable(path) and chunkable(tmp_path / "other.csv")
     with pytest.raises(LogFormatError, match="arrays schema"):
         stream_estimate(path, tmp_path / "est.npz", robot("ur5"), 300.0)
+
+
+FAMILY = [
+    ("higher_order", 2 * np.pi * 20.0, {"order": 2}),
+    ("kalman", None, {"velocity_noise": 1e-3, "disturbance_rate": 50.0}),
+    ("sliding_mode", None, {"rate_bound": 200.0}),
+]
+
+
+@pytest.mark.parametrize("observer, gain, figures", FAMILY)
+def test_the_family_streams_as_estimate_log_runs_it(tmp_path, observer, gain, figures):
+    """Every observer of the family runs on the streamed entry too, bit for bit estimate_log's numbers.
+
+    One pipeline: the streaming path takes the family's figures (ObserverOptions) as estimate_log does
+    (before, stream_estimate(..., observer="kalman") failed asking for velocity_noise it could not be given).
+    """
+    t, q, v, tau = _log(300)
+    ur5 = robot("ur5")
+    path = joint_state_csv(tmp_path / "log.csv", t, ur5.dof_names, q, v, tau)
+    options = nldob.ObserverOptions(**figures)
+    out = tmp_path / "est.npz"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LogWarning)
+        result = stream_estimate(path, out, ur5, gain, observer=observer, rows=41, options=options)
+        reference = nldob.estimate_log(nldob.read_log(path, ur5), ur5, gain, observer=observer, options=options)
+    got_t, got, _ = _read(out)
+    np.testing.assert_array_equal(got_t, reference.t)
+    np.testing.assert_array_equal(got, reference.external_effort)
+    assert result.notes == reference.notes
+    assert np.abs(got).max() > 0.0  # the push is seen: not an all-zero run that would equal anything

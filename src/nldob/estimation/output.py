@@ -8,7 +8,9 @@ measurement, else 0) and ``sigma_min`` (the smallest singular value of the
 frame's Jacobian). The NPZ has the arrays ``t``, ``external_effort``,
 ``joint_names``, ``start_ns`` (the epoch of ``t = 0`` in integer
 nanoseconds) and, with a frame, ``force``, ``torque``, ``singular`` (bool),
-``sigma_min`` and ``frame``. Written by :func:`nldob.io.writers.write_table`.
+``sigma_min`` and ``frame``. Written by the writers that stream an estimate
+(:func:`nldob.streaming.writers.open_writer`): one writer per format, whether the rows
+come at once or a chunk at a time.
 
 **ROS** (``.mcap``, a ROS 1 ``.bag``, or a name without extension for a ROS 2
 bag directory): ``/external_effort`` (``sensor_msgs/msg/JointState``) and,
@@ -28,14 +30,13 @@ import os
 from pathlib import Path
 from typing import Literal
 
-import numpy as np
-import numpy.typing as npt
-
 from nldob.estimation.peaks import Peaks, describe
 from nldob.estimation.pipeline import Estimate
 from nldob.exceptions import InvalidParameterError
 from nldob.io.ros_output import Storage, check_ros_target, ros_format, write_ros_estimate
-from nldob.io.writers import FORMATS, Inputs, write_table
+from nldob.io.writers import FORMATS, Inputs, atomic_path, check_finite_output, output_format
+from nldob.streaming.writers import open_writer
+from nldob.wrench import WrenchResult
 
 #: What an estimate is written as: a CSV / NPZ table or ROS messages.
 EstimateTarget = Literal["table", "ros"]
@@ -89,23 +90,27 @@ def write_estimate(
             storage=storage,
             inputs=inputs,
         )
-    header = ["t"] + [f"external_effort.{joint}" for joint in estimate.joint_names]
-    columns = [estimate.t[:, None], estimate.external_effort]
-    arrays: dict[str, npt.NDArray[np.generic]] = {
-        "t": estimate.t,
-        "external_effort": estimate.external_effort,
-        "joint_names": np.array(estimate.joint_names, dtype=str),
-        "start_ns": np.array(estimate.start_ns, dtype=np.int64),
-    }
+    suffix = output_format(path)
+    frame = estimate.frame if estimate.wrench is not None else None
+    wrench = None
+    check_finite_output(os.fspath(path), "external_effort", estimate.external_effort)
     if estimate.wrench is not None:
-        header += [f"{kind}.{axis}" for kind in ("force", "torque") for axis in "xyz"]
-        columns.append(estimate.wrench)
-        arrays.update(force=estimate.wrench[:, :3], torque=estimate.wrench[:, 3:], frame=np.array(estimate.frame))
-        if estimate.singular is not None and estimate.sigma_min is not None:
-            header += ["singular", "sigma_min"]
-            columns.append(np.column_stack([estimate.singular, estimate.sigma_min]))
-            arrays.update(singular=np.asarray(estimate.singular, dtype=bool), sigma_min=estimate.sigma_min)
-    return write_table(path, header, np.hstack(columns), arrays, inputs)
+        check_finite_output(os.fspath(path), "wrench", estimate.wrench)
+        if estimate.singular is None or estimate.sigma_min is None:
+            raise InvalidParameterError(
+                f"cannot write {os.fspath(path)}: an estimate with a wrench needs its singular and sigma_min "
+                "(as estimate_log gives them: nldob.wrench.contact_wrench_result)"
+            )
+        wrench = WrenchResult(estimate.wrench, estimate.singular, estimate.sigma_min)
+    with atomic_path(path, inputs) as temporary:
+        writer = open_writer(temporary, suffix, estimate.joint_names, frame, len(estimate.t), None, estimate.start_ns)
+        try:
+            writer.write(estimate.t, estimate.external_effort, wrench)
+        except BaseException:
+            writer.abort()
+            raise
+        writer.close()
+    return Path(path)
 
 
 def estimate_peaks(estimate: Estimate) -> Peaks:
