@@ -14,23 +14,15 @@ from nldob.contact.event import ContactEvent
 from nldob.model import RobotModel
 from nldob.plots import plot_format, save_figure
 from nldob.typing import Matrix, Vector
+from nldob.units import effort_units
 
 #: Shading of each kind of event.
 COLORS = {"contact": "tab:orange", "collision": "tab:red"}
 
 
-def effort_units(robot: RobotModel) -> list[str]:
-    """The unit of each velocity coordinate's effort: ``"N"`` (prismatic, linear base coordinates) or ``"N m"``."""
-    units: list[str] = []
-    for joint in list(robot.model.joints)[1:]:
-        kind = joint.shortname()
-        if joint.nv == 6:
-            units += ["N"] * 3 + ["N m"] * 3
-        elif joint.nv == 1:
-            units.append("N" if "Prismatic" in kind or kind.startswith("JointModelP") else "N m")
-        else:
-            units += ["N m"] * joint.nv
-    return units
+def panel_labels(robot: RobotModel) -> list[str]:
+    """Each joint panel's y label: the coordinate's name and its effort's unit (:func:`nldob.units.effort_units`)."""
+    return [f"{name}\n[{unit}]" for name, unit in zip(robot.dof_names, effort_units(robot), strict=True)]
 
 
 def plot_events(
@@ -63,8 +55,8 @@ def plot_events(
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    names, units = robot.dof_names, effort_units(robot)
-    n = len(names)
+    ylabels = panel_labels(robot)
+    n = len(ylabels)
     columns = 2 if n > 4 else 1
     rows = -(-n // columns)
     figure, axes = plt.subplots(rows, columns, figsize=(7 * columns, 1.8 * rows + 1.2), sharex=True, squeeze=False)
@@ -75,7 +67,7 @@ def plot_events(
         ax.plot(t, residual[:, j], color="tab:blue", lw=0.8, label="residual r (estimated external torque)")
         for event in events:
             ax.axvspan(event.start, event.end, color=COLORS[event.kind], alpha=0.3, lw=0)
-        ax.set_ylabel(f"{names[j]}\n[{units[j]}]", fontsize=8)
+        ax.set_ylabel(ylabels[j], fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
     for ax in flat[n:]:
