@@ -5,7 +5,7 @@ f_c = 0.24 N) is held by a virtual spring-damper :math:`\tau = -K x - B \dot x`
 (K = 200 N/m, B = 2 N s/m) while a hand pushes it with a known force: smooth
 presses of 1.5 to 3 N, a 2 Hz shake and a sharp tap. The simulation
 (:func:`nldob.simulate`, RK4 at 10 kHz inside a 1 kHz zero-order hold) gives
-ideal position and velocity samples; both observers get the same samples and
+ideal position and velocity samples; the NDOB and the momentum observer get the same samples and
 the applied torques, with the same cut-off (30 Hz):
 
 - nonlinear disturbance observer, :math:`c = 2\pi\,30\,\mathrm{Hz}\cdot m`;
@@ -62,7 +62,7 @@ class DemoResult:
 
 
 def run(duration: float = 5.0, cutoff_hz: float = CUTOFF_HZ, dt: float = 1e-3) -> DemoResult:
-    """Simulate the pushed slider and estimate the push with both observers."""
+    """Simulate the pushed slider and estimate the push with the NDOB and the momentum observer."""
     robot = load_robot("slider")
     mass = float(robot.inertia(robot.neutral())[0, 0])
     omega = 2.0 * math.pi * cutoff_hz

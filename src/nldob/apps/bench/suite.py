@@ -2,7 +2,7 @@
 
 For each robot, in one process and at the same states, per sample: the
 **floor** (one ``pinocchio.aba`` call, the model's forward dynamics), ``update``
-for every discretization of both observers, ``estimate`` over a log divided by
+for every discretization of the NDOB and the momentum observer, ``estimate`` over a log divided by
 its length, and the straightforward implementation of the default observer
 (:mod:`nldob.apps.bench.baseline`). No BLAS-heavy numpy call is timed (the
 matrices are at most 38 x 38), so BLAS threading settings do not matter.

@@ -12,7 +12,7 @@ controller plus the plant's gravity, while a known joint torque :math:`d(t)`
   velocity from backward differences of the quantized angle
   :math:`\dot q_k = (q_k - q_{k-1})/\Delta t`, and white torque noise
   (:data:`TORQUE_NOISE_NM`, an assumption standing for current-sensing noise).
-  Estimate error against the truth over a range of bandwidths, both observers:
+  Estimate error against the truth over a range of bandwidths, the NDOB and the momentum observer:
   lag dominates at low bandwidth, noise at high bandwidth.
 - **Model error.** The plant carries a 2 kg payload and joint friction; the
   observer's model gets the payload mass ±20 %, link inertias +10 % or ±10 %
@@ -21,7 +21,7 @@ controller plus the plant's gravity, while a known joint torque :math:`d(t)`
   joint's static friction at rest is indeterminate within :math:`\pm f_c` and
   taken as zero) and in motion (RMS over the run, no push).
 - **Gain choice.** Error against the truth over gains from 1 Hz to 1 kHz of
-  bandwidth for every discretization of both observers: the default steps
+  bandwidth for every discretization of the NDOB and the momentum observer: the default steps
   stay stable and consistent at every gain (the error falls to the floor of
   the one-step residual), forward Euler is refused beyond its bound
   (``on_unstable="warn"`` shows what it would do).
