@@ -80,7 +80,7 @@ def estimate_peak(obs: Observer, Q: Matrix, V: Matrix, TAU: Matrix) -> int:
 def memory_report(
     label: str, robot: RobotModel, lengths: tuple[int, int] = (2000, 4000), updates: tuple[int, int] = (1000, 4000)
 ) -> list[MemoryReport]:
-    """Memory left by updates and the estimate peaks, for the default discretization of the NDOB and the momentum observer."""
+    """Memory left by updates and the estimate peaks: the default discretization of the NDOB and momentum observer."""
     Q, V, TAU = sample_log(robot, max(lengths))
     rows = list(zip(Q[:100], V[:100], TAU[:100], strict=True))
     reports = []

@@ -261,7 +261,7 @@ def error_model(sim: MujocoRobot, run: MujocoRun, observer: ObserverName, discre
 def cross_validate(
     duration: float = 1.2, bandwidths_hz: tuple[float, ...] = (10.0, 100.0), names: tuple[str, ...] | None = None
 ) -> dict[str, Any]:
-    """Every scenario, the NDOB and the momentum observer (default discretizations), each bandwidth: the numbers of the report.
+    """Every scenario, the NDOB and the momentum observer (default steps), each bandwidth: the report's numbers.
 
     Returns:
         ``{"duration_s", "bandwidths_hz", "scenarios": {name: {"nv", "truth_rms_nm", "runs": [...]}}}``;
