@@ -1,0 +1,144 @@
+"""The estimation pipeline's cost per sample, as a ratio to one ``pinocchio.aba`` call in the same run.
+
+    PYTHONPATH=src python benchmarks/bench_pipeline.py [--samples 1000000] [--robot panda] [--repeat 3]
+
+One smooth random log of ``--samples`` states of the robot on a uniform 1 kHz clock
+(:func:`nldob.apps.bench.timing.sample_log`), and the same log with its stamps jittered
+by up to +-20 us. In this one process, each figure the minimum over ``--repeat`` runs
+(the least disturbed on a shared machine) divided by the number of samples:
+
+- the floor: one ``pinocchio.aba`` per sample at the log's states;
+- the block kernels alone: ``update_block`` over the whole log (default NDOB, momentum);
+- ``estimate_log`` on the log in memory (default NDOB), uniform and jittered;
+- the streamed estimate, an NPZ log on disk to Parquet (``stream_estimate``);
+- ``nldob batch`` with one worker process (``estimate_many(..., workers=1)``): the run, and
+  the cluster's start-up apart.
+
+Ratios within the run are the meaningful numbers; the load average is printed before
+and after. Nothing here is a test: a shared machine's times are not asserted anywhere.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import nldob
+from nldob.apps.bench.timing import sample_log
+from nldob.exceptions import LogWarning
+from nldob.io.log import JointLog
+
+NDOB_BANDWIDTH_HZ = 10.0
+MOMENTUM_GAIN = 2 * np.pi * 10.0
+JITTER = 20e-6
+
+
+def best(run: Callable[[], object], repeat: int) -> float:
+    """The shortest of ``repeat`` runs, in seconds."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    """Time the pipeline's entries on one log; print seconds per sample and ratios to the ABA floor."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=1_000_000)
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--no-batch", action="store_true", help="skip nldob batch (it starts a Dask cluster)")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore", LogWarning)
+    robot = nldob.load_robot(args.robot)
+    n = args.samples
+    print(f"load average before: {os.getloadavg()}")
+    Q, V, TAU = sample_log(robot, n)
+    if robot.nq != robot.nv:
+        parser.error(f"{args.robot} has nq = {robot.nq} != nv = {robot.nv}: choose a robot whose q are joint angles")
+    angles = Q
+    t = 1e-3 * np.arange(n)
+    rng = np.random.default_rng(1)
+    jittered = t + rng.uniform(-JITTER, JITTER, n)
+    log = JointLog(t, angles, V, TAU, tuple(robot.dof_names), "bench")
+    jittered_log = JointLog(jittered, angles, V, TAU, tuple(robot.dof_names), "bench-jittered")
+    gain = nldob.gain_for_bandwidth(robot, NDOB_BANDWIDTH_HZ).gain
+    model, data = robot.model, robot.model.createData()
+
+    def floor() -> None:
+        aba = pin.aba
+        for k in range(n):
+            aba(model, data, Q[k], V[k], TAU[k])
+
+    ndob = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=1e-3)
+    momentum = nldob.MomentumObserver(robot, gain=MOMENTUM_GAIN, dt=1e-3)
+
+    def block(observer: nldob.Observer, steps: np.ndarray | None = None) -> Callable[[], object]:
+        def run() -> object:
+            observer.reset()
+            return observer.update_block(Q, V, TAU, steps)
+
+        return run
+
+    steps = np.diff(jittered, prepend=jittered[0] - 1e-3)
+    figures: dict[str, float] = {}
+    figures["pinocchio.aba (floor)"] = best(floor, args.repeat)
+    if hasattr(ndob, "update_block"):  # absent before the block kernels served the pipeline
+        figures["NDOB update_block, uniform"] = best(block(ndob), args.repeat)
+        figures["NDOB update_block, jittered"] = best(block(ndob, steps), args.repeat)
+        figures["momentum update_block, uniform"] = best(block(momentum), args.repeat)
+        figures["momentum update_block, jittered"] = best(block(momentum, steps), args.repeat)
+    else:
+        figures["NDOB estimate (batch), uniform"] = best(lambda: ndob.estimate(Q, V, TAU), args.repeat)
+        figures["momentum estimate (batch), uniform"] = best(lambda: momentum.estimate(Q, V, TAU), args.repeat)
+    figures["estimate_log, uniform"] = best(lambda: nldob.estimate_log(log, robot, gain), args.repeat)
+    figures["estimate_log, jittered"] = best(lambda: nldob.estimate_log(jittered_log, robot, gain), args.repeat)
+    with tempfile.TemporaryDirectory(prefix="nldob-bench-pipeline-") as folder:
+        source = Path(folder, "log.npz")
+        nldob.write_log(source, log)
+        out = Path(folder, "estimate.parquet")
+
+        def streamed() -> None:
+            out.unlink(missing_ok=True)
+            nldob.streaming.stream_estimate(source, out, robot, gain)
+
+        figures["stream_estimate NPZ -> Parquet"] = best(streamed, args.repeat)
+        if not args.no_batch:
+            from distributed import Client, LocalCluster
+
+            start = time.perf_counter()
+            with LocalCluster(n_workers=1, threads_per_worker=1, processes=True) as cluster, Client(cluster) as client:
+                started = time.perf_counter() - start
+                counter = iter(range(10**6))
+
+                def batch() -> None:
+                    nldob.estimate_many(
+                        [source], args.robot, gain, out=Path(folder, f"batch{next(counter)}"), client=client
+                    )
+
+                figures["nldob batch, 1 worker (cluster running)"] = best(batch, args.repeat)
+            figures["nldob batch, 1 worker, with cluster start-up"] = (
+                figures["nldob batch, 1 worker (cluster running)"] + started
+            )
+    floor_time = figures["pinocchio.aba (floor)"]
+    print(
+        f"{args.robot}, {n} samples at 1 kHz, NDOB c = {gain:.4g} ({NDOB_BANDWIDTH_HZ:g} Hz), K = {MOMENTUM_GAIN:.4g}"
+    )
+    print(f"{'what':48s} {'us/sample':>10s} {'x aba':>7s}")
+    for name, seconds in figures.items():
+        print(f"{name:48s} {1e6 * seconds / n:10.3f} {seconds / floor_time:7.2f}")
+    print(f"load average after: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()
