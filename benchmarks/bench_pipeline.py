@@ -35,6 +35,7 @@ import nldob
 from nldob.apps.bench.timing import sample_log
 from nldob.exceptions import LogWarning
 from nldob.io.log import JointLog
+from nldob.streaming import stream_estimate
 
 NDOB_BANDWIDTH_HZ = 10.0
 MOMENTUM_GAIN = 2 * np.pi * 10.0
@@ -110,7 +111,7 @@ def main() -> None:
 
         def streamed() -> None:
             out.unlink(missing_ok=True)
-            nldob.streaming.stream_estimate(source, out, robot, gain)
+            stream_estimate(source, out, robot, gain)
 
         figures["stream_estimate NPZ -> Parquet"] = best(streamed, args.repeat)
         if not args.no_batch:
