@@ -23,8 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from nldob.exceptions import InvalidParameterError
-from nldob.io.writers import atomic_path
+from nldob.io.writers import atomic_path, output_format
 from nldob.typing import Vector
 
 #: Extensions :func:`write_events` understands.
@@ -142,12 +141,7 @@ class ContactState:
 
 def event_format(path: str | os.PathLike[str]) -> str:
     """``".csv"`` or ``".json"`` from the extension of ``path``, or raise before any work."""
-    suffix = Path(path).suffix.lower()
-    if suffix not in EVENT_FORMATS:
-        raise InvalidParameterError(
-            f"cannot write events to {path}: the extension must be .csv or .json, got {suffix or 'none'!r}"
-        )
-    return suffix
+    return output_format(path, EVENT_FORMATS, "events")
 
 
 def _cell(value: Any) -> str:

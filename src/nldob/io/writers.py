@@ -109,13 +109,20 @@ def _umask() -> int:
     return mask
 
 
-def output_format(path: str | os.PathLike[str]) -> str:
-    """The format of ``path`` by extension (``".csv"`` or ``".npz"``), or raise."""
+def output_format(path: str | os.PathLike[str], formats: Sequence[str] = FORMATS, what: str = "") -> str:
+    """The format of ``path`` by its extension, one of ``formats``, or raise before any work is done.
+
+    Every writer names its format this way (tables here, streamed estimates, events), so the refusal reads
+    alike everywhere: ``cannot write [what to ]PATH: the extension must be .csv or .npz, got '.txt'``.
+
+    Raises:
+        InvalidParameterError: Another extension, or none.
+    """
     suffix = Path(path).suffix.lower()
-    if suffix not in FORMATS:
-        raise InvalidParameterError(
-            f"cannot write {os.fspath(path)}: the extension must be .csv or .npz, got {suffix or 'none'!r}"
-        )
+    if suffix not in formats:
+        allowed = ", ".join(formats[:-1]) + f" or {formats[-1]}" if len(formats) > 1 else formats[0]
+        target = f"{what} to {os.fspath(path)}" if what else os.fspath(path)
+        raise InvalidParameterError(f"cannot write {target}: the extension must be {allowed}, got {suffix or 'none'!r}")
     return suffix
 
 

@@ -36,6 +36,7 @@ from typing import IO, Any
 import numpy as np
 
 from nldob.exceptions import InvalidParameterError
+from nldob.io.writers import output_format
 from nldob.typing import Matrix, Vector
 from nldob.wrench import WrenchResult
 
@@ -207,12 +208,7 @@ class NpzEstimateWriter(EstimateWriter):
 
 def stream_format(path: str | os.PathLike[str]) -> str:
     """The format of ``path`` by extension (``".csv"``, ``".npz"`` or ``".parquet"``), or raise."""
-    suffix = Path(path).suffix.lower()
-    if suffix not in STREAM_FORMATS:
-        raise InvalidParameterError(
-            f"cannot write {path}: the extension must be .csv, .npz or .parquet, got {suffix or 'none'!r}"
-        )
-    return suffix
+    return output_format(path, STREAM_FORMATS)
 
 
 def open_writer(
