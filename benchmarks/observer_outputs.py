@@ -66,19 +66,10 @@ def outputs() -> dict[str, np.ndarray]:
                         if kind == "ndob":
                             gain = smallest / DT / 3.0 if name == "euler" else 3.0 * smallest / DT
                             return nldob.NonlinearDisturbanceObserver(
-                                robot,
-                                gain,
-                                DT,
-                                name,
-                                on_unstable="warn",
-                                **options,
+                                robot, DT, gain=gain, discretization=name, on_unstable="warn", **options
                             )
                         return nldob.MomentumObserver(
-                            robot,
-                            np.linspace(20, 200, robot.nv),
-                            DT,
-                            name,
-                            **options,
+                            robot, DT, gain=np.linspace(20, 200, robot.nv), discretization=name, **options
                         )
 
                     tag = f"{key}-{int(friction)}-{kind}-{name}"

@@ -73,11 +73,11 @@ def main() -> int:
         choice = nldob.gain_for_bandwidth(robot, BANDWIDTH_HZ, samples=50)
         omega = 2 * math.pi * BANDWIDTH_HZ
         runs = [
-            nldob.NonlinearDisturbanceObserver(robot, choice.gain, DT),
-            nldob.NonlinearDisturbanceObserver(robot, choice.gain, DT, "exact"),
-            nldob.MomentumObserver(robot, omega, DT),
-            nldob.NonlinearDisturbanceObserver(robot, 100 * choice.euler_max_gain, DT),
-            nldob.MomentumObserver(robot, 100 * 2.0 / DT, DT),
+            nldob.NonlinearDisturbanceObserver(robot, DT, gain=choice.gain),
+            nldob.NonlinearDisturbanceObserver(robot, DT, gain=choice.gain, discretization="exact"),
+            nldob.MomentumObserver(robot, DT, gain=omega),
+            nldob.NonlinearDisturbanceObserver(robot, DT, gain=100 * choice.euler_max_gain),
+            nldob.MomentumObserver(robot, DT, gain=100 * 2.0 / DT),
         ]
         errors = [relative_rms(obs.estimate(log.q, log.v, log.tau), log.d, settled) for obs in runs]
         name = source + (" (floating)" if floating else "")

@@ -52,7 +52,7 @@ def slider_table() -> None:
         run = nldob.simulate(slider, lambda t, q, v: np.array([kicks[round(t / DT)]]), lambda t: np.zeros(1),
                              [0.0], [0.0], 5.0, dt=DT)  # fmt: skip
         for gain in (15.0, 83.0):
-            observer = nldob.NonlinearDisturbanceObserver(slider, gain)
+            observer = nldob.NonlinearDisturbanceObserver(slider, gain=gain)
             for scheme in SCHEMES:
                 V = derived(run.q, run.v[0], scheme)
                 naive = observer.estimate(run.q, V, run.tau)[:-1]

@@ -23,8 +23,10 @@ def make(kind: str, discretization: Discretization, robot: nldob.RobotModel, **k
     """An observer with a gain that is stable for every discretization on every test robot."""
     if kind == "ndob":
         lam_min = nldob.inertia_eigenvalue_range(robot, samples=10)[0]
-        return nldob.NonlinearDisturbanceObserver(robot, 0.5 * lam_min / DT, DT, discretization, **kwargs)
-    return nldob.MomentumObserver(robot, 30.0, DT, discretization, **kwargs)
+        return nldob.NonlinearDisturbanceObserver(
+            robot, DT, gain=0.5 * lam_min / DT, discretization=discretization, **kwargs
+        )
+    return nldob.MomentumObserver(robot, DT, gain=30.0, discretization=discretization, **kwargs)
 
 
 def held(value: np.ndarray):

@@ -13,7 +13,7 @@ def test_straightforward_baseline_computes_the_same_estimates():
     robot = nldob.load_robot("ur5")
     Q, V, TAU = bench.sample_log(robot, 30)
     robot.set_friction(viscous=0.1, coulomb=0.05)
-    got = nldob.NonlinearDisturbanceObserver(robot, bench.NDOB_GAIN).estimate(Q, V, TAU)
+    got = nldob.NonlinearDisturbanceObserver(robot, gain=bench.NDOB_GAIN).estimate(Q, V, TAU)
     for lean in (False, True):
         naive = bench.Straightforward(robot, bench.NDOB_GAIN, 1e-3, lean=lean)
         expected = np.array([naive.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)])
@@ -36,7 +36,7 @@ def test_updates_do_not_grow_memory():
     robot = nldob.load_robot("panda")
     Q, V, TAU = bench.sample_log(robot, 50)
     rows = list(zip(Q, V, TAU, strict=True))
-    for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
+    for obs in (nldob.NonlinearDisturbanceObserver(robot, gain=5.0), nldob.MomentumObserver(robot, gain=50.0)):
         assert abs(bench.update_growth(obs, rows, 3000)) < 4096  # a handful of state arrays, not 3000 samples
 
 
@@ -51,7 +51,7 @@ def test_estimate_memory_is_linear_in_the_log_length():
         robot = nldob.load_robot(name)
         Q, V, TAU = bench.sample_log(robot, 6000)
         row = 8 * robot.nv
-        for obs in (nldob.NonlinearDisturbanceObserver(robot, 5.0), nldob.MomentumObserver(robot, 50.0)):
+        for obs in (nldob.NonlinearDisturbanceObserver(robot, gain=5.0), nldob.MomentumObserver(robot, gain=50.0)):
             small, large = (bench.estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in (3000, 6000))
             assert 0.9 * 3000 * row <= large - small <= 1.25 * 3000 * row
 

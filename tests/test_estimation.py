@@ -32,7 +32,7 @@ def test_regular_log_matches_the_observer_and_the_truth():
     """On a regular log the pipeline gives the core observer's batch estimate, which tracks the known torque."""
     trajectory = pushed_ur5()
     result = estimate_log(_log(trajectory), robot("ur5"), GAIN)
-    reference = nldob.NonlinearDisturbanceObserver(robot("ur5"), GAIN, dt=1e-3).estimate(
+    reference = nldob.NonlinearDisturbanceObserver(robot("ur5"), gain=GAIN, dt=1e-3).estimate(
         trajectory.q, trajectory.v, trajectory.tau
     )
     np.testing.assert_allclose(result.external_effort, reference, rtol=1e-9, atol=1e-9)  # same steps, same floats
@@ -55,7 +55,9 @@ def test_irregular_sampling_uses_the_real_steps():
     # the same 0.1 N m lag bound: the held torque is still exact over each longer step
     assert np.abs(error).max() < 0.1
     # the nominal step instead of the real ones would be wrong by a lot: check the test can fail
-    wrong = nldob.NonlinearDisturbanceObserver(robot("ur5"), GAIN, dt=float(np.median(np.diff(trajectory.t[keep]))))
+    wrong = nldob.NonlinearDisturbanceObserver(
+        robot("ur5"), gain=GAIN, dt=float(np.median(np.diff(trajectory.t[keep])))
+    )
     wrong_estimate = wrong.estimate(trajectory.q[keep], trajectory.v[keep], trajectory.tau[keep])
     assert np.abs(wrong_estimate[settled] - trajectory.d[keep][settled]).max() > 0.5  # 5 times the bound
 

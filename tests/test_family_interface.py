@@ -14,7 +14,6 @@ from conftest import ROBOTS
 import nldob
 from nldob.apps import bench
 from nldob.exceptions import DimensionError, NonFiniteError
-from nldob.observers import super_twisting_gains
 
 FAMILY = ["higher_order", "kalman", "sliding_mode"]
 
@@ -22,10 +21,12 @@ FAMILY = ["higher_order", "kalman", "sliding_mode"]
 def make(kind: str, model: nldob.RobotModel, **kwargs) -> nldob.Observer:
     """A family observer with parameters that make every term matter on a random log."""
     if kind == "higher_order":
-        return nldob.HigherOrderDisturbanceObserver(model, 8.0, DT, order=3, **kwargs)
+        return nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=8.0, order=3, **kwargs)
     if kind == "kalman":
-        return nldob.KalmanDisturbanceObserver(model, DT, 0.1, 1e-3, 50.0, **kwargs)
-    return nldob.SlidingModeObserver(model, DT, *super_twisting_gains(300.0), **kwargs)
+        return nldob.KalmanDisturbanceObserver(
+            model, DT, torque_noise=0.1, velocity_noise=1e-3, disturbance_rate=50.0, **kwargs
+        )
+    return nldob.SlidingModeObserver(model, DT, rate_bound=300.0, **kwargs)
 
 
 def _log(model: nldob.RobotModel, samples: int = 30):

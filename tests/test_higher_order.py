@@ -39,7 +39,7 @@ def test_order_one_is_the_momentum_observer_bit_for_bit(key):
     """order=1 at bandwidth f equals MomentumObserver(K = 2 pi f, exact) bit for bit, by estimate and by update."""
     model = robot(key)
     Q, V, TAU = _log(key)
-    higher = nldob.HigherOrderDisturbanceObserver(model, 7.0, DT, order=1)
+    higher = nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=7.0, order=1)
     first = nldob.MomentumObserver(model, gain=2 * math.pi * 7.0, dt=DT)
     np.testing.assert_array_equal(higher.estimate(Q, V, TAU), first.estimate(Q, V, TAU))
     higher.reset()
@@ -54,7 +54,9 @@ def test_estimate_rows_are_updates_bit_for_bit(key, order):
     """Row k of estimate is the k-th update, bit for bit, and the state left is the same (next update agrees)."""
     model = robot(key)
     Q, V, TAU = _log(key, 41)
-    assert_estimate_is_updates(nldob.HigherOrderDisturbanceObserver(model, 4.0, DT, order=order), Q, V, TAU)
+    assert_estimate_is_updates(
+        nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=4.0, order=order), Q, V, TAU
+    )
 
 
 @pytest.mark.parametrize("h", [0.01, 1.0, 100.0])
@@ -122,7 +124,7 @@ def test_ramp_steady_state_error(order):
     log = ramp_log()
     slope = 10.0 * SCALE / 4.0
     omega = 2 * math.pi * 5.0
-    obs = nldob.HigherOrderDisturbanceObserver(nldob.load_robot("ur5"), 5.0, DT, order=order)
+    obs = nldob.HigherOrderDisturbanceObserver(nldob.load_robot("ur5"), DT, bandwidth_hz=5.0, order=order)
     error = log.d[-1] - obs.estimate(log.q, log.v, log.tau)[-1]
     if order == 1:
         np.testing.assert_allclose(error, slope / omega, rtol=1e-3)
@@ -148,9 +150,9 @@ def test_matches_the_continuous_transfer_function(order):
     numerator = np.polysub(np.poly1d([1.0, omega]) ** order, np.poly1d([1.0] + [0.0] * order)).coeffs
     system = signal.lti(numerator, (np.poly1d([1.0, omega]) ** order).coeffs)
     ideal = np.array([signal.lsim(system, [external(t)[j] for t in fine], fine)[1][::10] for j in range(6)]).T
-    estimate = nldob.HigherOrderDisturbanceObserver(nldob.load_robot("ur5"), 8.0, DT, order=order).estimate(
-        log.q, log.v, log.tau
-    )
+    estimate = nldob.HigherOrderDisturbanceObserver(
+        nldob.load_robot("ur5"), DT, bandwidth_hz=8.0, order=order
+    ).estimate(log.q, log.v, log.tau)
     span = np.ptp(log.d, axis=0)
     assert np.all(np.abs(estimate - ideal).max(axis=0) < 5e-4 * span)
 
@@ -159,10 +161,10 @@ def test_parameters_are_checked():
     """Bad bandwidth and order raise InvalidParameterError before anything runs."""
     ur5 = robot("ur5")
     with pytest.raises(InvalidParameterError, match="bandwidth"):
-        nldob.HigherOrderDisturbanceObserver(ur5, 0.0, DT)
+        nldob.HigherOrderDisturbanceObserver(ur5, DT, bandwidth_hz=0.0)
     for order in (0, 2.0, 7):  # 2.0: a float is refused
         with pytest.raises(InvalidParameterError, match="order"):
-            nldob.HigherOrderDisturbanceObserver(ur5, 5.0, DT, order=order)  # type: ignore[arg-type]
+            nldob.HigherOrderDisturbanceObserver(ur5, DT, bandwidth_hz=5.0, order=order)  # type: ignore[arg-type]
 
 
 def test_initial_estimate_is_a_steady_state():
@@ -172,7 +174,7 @@ def test_initial_estimate_is_a_steady_state():
     """
     ur5 = nldob.load_robot("ur5")
     log = ur5_log(lambda t: np.zeros(6), duration=0.3)
-    obs = nldob.HigherOrderDisturbanceObserver(ur5, 5.0, DT, order=3)
+    obs = nldob.HigherOrderDisturbanceObserver(ur5, DT, bandwidth_hz=5.0, order=3)
     obs.reset(d0=SCALE)
     out = np.array([obs.update(q, v, tau) for q, v, tau in zip(log.q, log.v, log.tau, strict=True)])
     np.testing.assert_array_equal(out[0], SCALE)
@@ -204,6 +206,6 @@ def test_very_high_bandwidth_gives_the_dense_momentum_residual(key):
         [(p[k] - p[k - 1]) / DT - TAU[k - 1] - 0.5 * (beta[k - 1] + beta[k]) for k in range(1, len(Q))]
     )
     bandwidth = 100.0 / (2 * math.pi * DT)
-    estimate = nldob.HigherOrderDisturbanceObserver(model, bandwidth, DT, order=3).estimate(Q, V, TAU)
+    estimate = nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=bandwidth, order=3).estimate(Q, V, TAU)
     scale = np.abs(residuals).max()
     np.testing.assert_allclose(estimate[1:], residuals, rtol=0, atol=1e-9 * scale)

@@ -88,7 +88,7 @@ def test_timing_property_on_mujoco():
     still = Push("tool0", np.zeros(3), lambda t: np.zeros(3))
     run = simulate_mujoco(sim, torque, still, model_error.POSTURE, np.zeros(6), 1.0).trajectory
     V = np.asarray(np.gradient(run.q, 1e-3, axis=0))
-    observer = nldob.NonlinearDisturbanceObserver(ur5, nldob.gain_for_bandwidth(ur5, 10.0).gain)
+    observer = nldob.NonlinearDisturbanceObserver(ur5, gain=nldob.gain_for_bandwidth(ur5, 10.0).gain)
     naive = observer.estimate(run.q, V, run.tau)[:-1]  # the last sample has a one-sided velocity
     matched = observer.estimate(run.q, V, matched_torque(run.tau, "central_difference"))[:-1]
     assert np.sqrt(np.mean(naive**2)) > 0.1

@@ -49,7 +49,7 @@ def test_continuous_joints_through_the_estimate(tmp_path):
         joint_state_csv(tmp_path / "p.csv", t, pendulum.dof_names, wrapped, velocity, effort), pendulum
     )
     result = nldob.estimate_log(log, pendulum, gain=5.0)
-    reference = nldob.NonlinearDisturbanceObserver(pendulum, 5.0).estimate(angle, velocity, effort)
+    reference = nldob.NonlinearDisturbanceObserver(pendulum, gain=5.0).estimate(angle, velocity, effort)
     np.testing.assert_allclose(result.external_effort, reference, atol=1e-9)  # the angle enters as (cos, sin)
 
 

@@ -53,7 +53,9 @@ def model_log(model: nldob.RobotModel, samples: int, rng: np.random.Generator):
 
 
 def _filter(model: nldob.RobotModel) -> nldob.KalmanDisturbanceObserver:
-    return nldob.KalmanDisturbanceObserver(model, DT, TORQUE_NOISE, VELOCITY_NOISE, RATE, initial_std=PRIOR)
+    return nldob.KalmanDisturbanceObserver(
+        model, DT, torque_noise=TORQUE_NOISE, velocity_noise=VELOCITY_NOISE, disturbance_rate=RATE, initial_std=PRIOR
+    )
 
 
 @pytest.mark.parametrize("key", list(ROBOTS))
@@ -61,7 +63,7 @@ def test_estimate_rows_are_updates_bit_for_bit(key):
     """Row k of estimate is the k-th update, bit for bit, and the covariance and state left are the same."""
     model = robot(key)
     Q, V, TAU = bench.sample_log(model, 41, seed=13, dt=DT)
-    obs = nldob.KalmanDisturbanceObserver(model, DT, 0.1, 1e-3, 50.0)
+    obs = nldob.KalmanDisturbanceObserver(model, DT, torque_noise=0.1, velocity_noise=1e-3, disturbance_rate=50.0)
     obs.estimate(Q, V, TAU)
     covariance = obs.covariance
     assert_estimate_is_updates(obs, Q, V, TAU)
@@ -74,7 +76,14 @@ def _nees_totals(model: nldob.RobotModel, rate: float, runs: int, checked: tuple
     totals = np.zeros(len(checked))
     for _ in range(runs):
         Q, V, TAU, d = model_log(model, checked[-1] + 1, rng)
-        obs = nldob.KalmanDisturbanceObserver(model, DT, TORQUE_NOISE, VELOCITY_NOISE, rate, initial_std=PRIOR)
+        obs = nldob.KalmanDisturbanceObserver(
+            model,
+            DT,
+            torque_noise=TORQUE_NOISE,
+            velocity_noise=VELOCITY_NOISE,
+            disturbance_rate=rate,
+            initial_std=PRIOR,
+        )
         for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
             estimate = obs.update(q, v, tau)
             if k in checked:
@@ -116,7 +125,7 @@ def test_at_least_as_good_as_the_best_tuned_momentum_observer():
     kalman = _filter(model).estimate(Q, V, TAU)
     kalman_rms = float(np.sqrt(np.mean((kalman - d)[skip:] ** 2)))
     momentum_rms = [
-        float(np.sqrt(np.mean((nldob.MomentumObserver(model, gain, DT).estimate(Q, V, TAU) - d)[skip:] ** 2)))
+        float(np.sqrt(np.mean((nldob.MomentumObserver(model, DT, gain=gain).estimate(Q, V, TAU) - d)[skip:] ** 2)))
         for gain in np.geomspace(5.0, 2000.0, 25)
     ]
     assert kalman_rms <= min(momentum_rms), (kalman_rms, min(momentum_rms))
@@ -142,10 +151,10 @@ def test_parameters_are_checked():
     """Negative torque noise, non-positive velocity noise or rate raise InvalidParameterError."""
     model = robot("ur5")
     with pytest.raises(InvalidParameterError, match="torque_noise"):
-        nldob.KalmanDisturbanceObserver(model, DT, -0.1, 1e-3, 10.0)
+        nldob.KalmanDisturbanceObserver(model, DT, torque_noise=-0.1, velocity_noise=1e-3, disturbance_rate=10.0)
     with pytest.raises(DimensionError, match="torque_noise"):
-        nldob.KalmanDisturbanceObserver(model, DT, [0.1, 0.1], 1e-3, 10.0)
+        nldob.KalmanDisturbanceObserver(model, DT, torque_noise=[0.1, 0.1], velocity_noise=1e-3, disturbance_rate=10.0)
     with pytest.raises(InvalidParameterError, match="velocity_noise"):
-        nldob.KalmanDisturbanceObserver(model, DT, 0.1, 0.0, 10.0)
+        nldob.KalmanDisturbanceObserver(model, DT, torque_noise=0.1, velocity_noise=0.0, disturbance_rate=10.0)
     with pytest.raises(InvalidParameterError, match="disturbance_rate"):
-        nldob.KalmanDisturbanceObserver(model, DT, 0.1, 1e-3, math.inf)
+        nldob.KalmanDisturbanceObserver(model, DT, torque_noise=0.1, velocity_noise=1e-3, disturbance_rate=math.inf)

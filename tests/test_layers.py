@@ -35,14 +35,13 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "nldob.model",
             "nldob.robots",
             "nldob.payload",
-            "nldob.units",
             "nldob.wrench",
             "nldob.friction",
             "nldob.simulation",
-            "nldob.bandwidth",
         ),
     ),
-    ("observers", ("nldob.observers",)),
+    # the gains and their units read the observers' registry (nldob.observers.registry)
+    ("observers", ("nldob.observers", "nldob.bandwidth", "nldob.units")),
     ("estimation", ("nldob.estimation", "nldob.plots", "nldob.streaming", "nldob.tare", "nldob.identification")),
     ("contact", ("nldob.contact",)),  # events from estimates, above one log's estimation
     ("batch", ("nldob.batch",)),  # many logs on Dask, above one log's estimation

@@ -301,7 +301,9 @@ def test_measured_decay_of_v_per_step_lies_within_the_contraction_bounds(
     if discretization == "euler":
         gain = min(gain, lam_min / DT)
         d_bar = residuals(robot, log, at_midpoint=False)
-    estimate = nldob.NonlinearDisturbanceObserver(robot, gain, DT, discretization).estimate(log.q, log.v, log.tau)
+    estimate = nldob.NonlinearDisturbanceObserver(robot, DT, gain=gain, discretization=discretization).estimate(
+        log.q, log.v, log.tau
+    )
     e = np.linalg.norm(d - estimate, axis=1)
     w = np.linalg.norm(d - d_bar, axis=1)
     rounding = 1e-12 * (np.linalg.norm(d) + np.linalg.norm(log.tau, axis=1).max())  # of e, computed in float64
@@ -333,7 +335,9 @@ def test_discrete_ndob_error_under_envelope(robots, closed_loop_logs, name, disc
     log, d, d_bar, (lam_min, lam_max) = closed_loop_logs[name]
     gain = gain_for(robot)
     alpha = gain * DT
-    estimate = nldob.NonlinearDisturbanceObserver(robot, gain, DT, discretization).estimate(log.q, log.v, log.tau)
+    estimate = nldob.NonlinearDisturbanceObserver(robot, DT, gain=gain, discretization=discretization).estimate(
+        log.q, log.v, log.tau
+    )
     e = np.linalg.norm(d - estimate, axis=1)
     if discretization == "exact":
         a, b = math.exp(-alpha / lam_max), 1 - math.exp(-alpha / lam_min)
@@ -360,7 +364,7 @@ def test_discrete_momentum_observer_error_under_envelope(robots, closed_loop_log
     robot = robots[name]
     log, d, _, _ = closed_loop_logs[name]
     K = 2 * math.pi * 3.0
-    estimate = nldob.MomentumObserver(robot, K, DT).estimate(log.q, log.v, log.tau)
+    estimate = nldob.MomentumObserver(robot, DT, gain=K).estimate(log.q, log.v, log.tau)
     p = np.array([robot.inertia(q) @ v for q, v in zip(log.q, log.v)])
     beta = np.array(
         [robot.coriolis_matrix(q, v).T @ v - robot.gravity(q) - robot.friction(v) for q, v in zip(log.q, log.v)]
@@ -380,12 +384,16 @@ def test_forward_euler_bound_is_sharp_on_the_slider(robots):
     n = 300
     Q, V = np.zeros((n, 1)), np.full((n, 1), 0.1)
     TAU = np.full((n, 1), slider.friction([0.1])[0] - 1.0)  # constant velocity: d = +1 N exactly
-    stable = nldob.NonlinearDisturbanceObserver(slider, 1.9 * m / DT, DT, "euler").estimate(Q, V, TAU)
+    stable = nldob.NonlinearDisturbanceObserver(slider, DT, gain=1.9 * m / DT, discretization="euler").estimate(
+        Q, V, TAU
+    )
     assert abs(stable[-1, 0] - 1.0) < 1e-6
     with pytest.raises(StabilityError, match="forward Euler is unstable"):
-        nldob.NonlinearDisturbanceObserver(slider, 2.1 * m / DT, DT, "euler")
+        nldob.NonlinearDisturbanceObserver(slider, DT, gain=2.1 * m / DT, discretization="euler")
     with pytest.warns(StabilityWarning):
-        observer = nldob.NonlinearDisturbanceObserver(slider, 2.1 * m / DT, DT, "euler", on_unstable="warn")
+        observer = nldob.NonlinearDisturbanceObserver(
+            slider, DT, gain=2.1 * m / DT, discretization="euler", on_unstable="warn"
+        )
         diverged = observer.estimate(Q, V, TAU)
     assert abs(diverged[-1, 0] - 1.0) > 1e6  # |1 − 2.1|^300 ≈ 2.6e12
 
@@ -394,9 +402,9 @@ def test_forward_euler_violation_is_detected_on_a_multi_dof_robot(robots):
     """On the UR5, c just above 2 λmin(D)/dt at the neutral configuration raises; the message gives the bound."""
     ur5 = robots["ur5"]
     lam_min = np.linalg.eigvalsh(ur5.inertia(ur5.neutral()))[0]
-    nldob.NonlinearDisturbanceObserver(ur5, 1.9 * lam_min / DT, DT, "euler")
+    nldob.NonlinearDisturbanceObserver(ur5, DT, gain=1.9 * lam_min / DT, discretization="euler")
     with pytest.raises(StabilityError, match=f"keep gain below {2 * lam_min / DT:.4g}"):
-        nldob.NonlinearDisturbanceObserver(ur5, 2.1 * lam_min / DT, DT, "euler")
+        nldob.NonlinearDisturbanceObserver(ur5, DT, gain=2.1 * lam_min / DT, discretization="euler")
 
 
 @pytest.mark.parametrize("discretization", ["backward_euler", "exact"])
@@ -412,7 +420,9 @@ def test_default_is_stable_100x_past_the_euler_bound(robots, closed_loop_logs, n
     log, d, d_bar, (lam_min, lam_max) = closed_loop_logs[name]
     gain = 100 * 2 * lam_min / DT
     alpha = gain * DT
-    estimate = nldob.NonlinearDisturbanceObserver(robot, gain, DT, discretization).estimate(log.q, log.v, log.tau)
+    estimate = nldob.NonlinearDisturbanceObserver(robot, DT, gain=gain, discretization=discretization).estimate(
+        log.q, log.v, log.tau
+    )
     assert np.isfinite(estimate).all()
     if discretization == "exact":
         a, b = math.exp(-alpha / lam_max), 1 - math.exp(-alpha / lam_min)
@@ -431,7 +441,7 @@ def test_very_high_gain_tends_to_the_finite_difference_residual(robots, closed_l
     robot = robots[name]
     log, _, d_bar, (_, lam_max) = closed_loop_logs[name]
     gain = 1e4 * lam_max / DT
-    estimate = nldob.NonlinearDisturbanceObserver(robot, gain, DT).estimate(log.q, log.v, log.tau)
+    estimate = nldob.NonlinearDisturbanceObserver(robot, DT, gain=gain).estimate(log.q, log.v, log.tau)
     contraction = lam_max / (lam_max + gain * DT)
     gap = np.linalg.norm(estimate[1:] - d_bar[1:], axis=1)
     previous_gap = np.linalg.norm(estimate[:-1] - d_bar[1:], axis=1)
@@ -462,7 +472,9 @@ def test_slider_estimate_is_first_order_low_pass_of_the_force(robots, frequency_
 
     log = nldob.simulate(slider, hold_speed, lambda t: np.array([math.sin(omega * t)]), [0.0], [0.2], 1.5, DT)
     assert (log.v > 0).all()
-    estimate = nldob.NonlinearDisturbanceObserver(slider, gain, DT, discretization).estimate(log.q, log.v, log.tau)
+    estimate = nldob.NonlinearDisturbanceObserver(slider, DT, gain=gain, discretization=discretization).estimate(
+        log.q, log.v, log.tau
+    )
     settled = log.t > 0.5
     t = log.t[settled]
     basis = np.column_stack([np.sin(omega * t), np.cos(omega * t)])
@@ -480,4 +492,4 @@ def test_no_warning_from_stable_discretizations(robots, closed_loop_logs):
     log, *_ = closed_loop_logs["panda"]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        nldob.NonlinearDisturbanceObserver(robots["panda"], 1e6, DT).estimate(log.q, log.v, log.tau)
+        nldob.NonlinearDisturbanceObserver(robots["panda"], DT, gain=1e6).estimate(log.q, log.v, log.tau)

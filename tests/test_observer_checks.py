@@ -31,29 +31,29 @@ def test_parameter_errors(robots):
     slider = robots["slider"]
     for bad in (0.0, -1.0, math.nan, math.inf, "x"):
         with pytest.raises(InvalidParameterError, match="gain"):
-            nldob.NonlinearDisturbanceObserver(slider, bad)  # type: ignore[arg-type]
+            nldob.NonlinearDisturbanceObserver(slider, gain=bad)  # type: ignore[arg-type]
         with pytest.raises(InvalidParameterError, match="dt"):
-            nldob.NonlinearDisturbanceObserver(slider, 1.0, dt=bad)  # type: ignore[arg-type]
+            nldob.NonlinearDisturbanceObserver(slider, gain=1.0, dt=bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="gain"):
-        nldob.MomentumObserver(slider, [-1.0])
+        nldob.MomentumObserver(slider, gain=[-1.0])
     with pytest.raises(DimensionError, match=r"gain has shape \(2,\)"):
-        nldob.MomentumObserver(slider, [1.0, 2.0])
+        nldob.MomentumObserver(slider, gain=[1.0, 2.0])
     with pytest.raises(InvalidParameterError, match="'rk4' is not one of"):
-        nldob.NonlinearDisturbanceObserver(slider, 1.0, discretization="rk4")  # type: ignore[arg-type]
+        nldob.NonlinearDisturbanceObserver(slider, gain=1.0, discretization="rk4")  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="limit"):
-        nldob.NonlinearDisturbanceObserver(slider, 1.0, limit=0.0)
+        nldob.NonlinearDisturbanceObserver(slider, gain=1.0, limit=0.0)
     with pytest.raises(TypeError):
         nldob.NonlinearDisturbanceObserver(slider, gain=1.0, damping=2.0)  # type: ignore[call-arg]
     with pytest.raises(TypeError, match="RobotModel"):
-        nldob.NonlinearDisturbanceObserver("slider", 1.0)  # type: ignore[arg-type]
+        nldob.NonlinearDisturbanceObserver("slider", gain=1.0)  # type: ignore[arg-type]
     with pytest.raises(StabilityError, match="gain \\* dt = 3"):
-        nldob.MomentumObserver(slider, 3000.0, discretization="euler")
+        nldob.MomentumObserver(slider, gain=3000.0, discretization="euler")
 
 
 def test_input_errors_name_the_argument(robots):
     """Wrong shapes and NaN in update/estimate raise with the argument, its shape and the position."""
     ur5 = robots["ur5"]
-    observer = nldob.NonlinearDisturbanceObserver(ur5, 10.0)
+    observer = nldob.NonlinearDisturbanceObserver(ur5, gain=10.0)
     q, v = np.zeros(6), np.zeros(6)
     with pytest.raises(DimensionError, match=r"tau has shape \(7,\), expected \(6,\)"):
         observer.update(q, v, np.zeros(7))
@@ -74,7 +74,7 @@ def test_input_errors_name_the_argument(robots):
 def test_apply_errors(robots):
     """A missing apply, an apply before any sample, and a wrong torque raise the library's errors."""
     slider = robots["slider"]
-    observer = nldob.NonlinearDisturbanceObserver(slider, 80.0)
+    observer = nldob.NonlinearDisturbanceObserver(slider, gain=80.0)
     with pytest.raises(InvalidParameterError, match="needs a sample first"):
         observer.apply([0.0])
     observer.update([0.0], [0.0])
@@ -185,14 +185,14 @@ def test_observer_bad_discretization(robot, cls, name):
     if name in ("backward_euler", "exact", "euler"):
         return
     with pytest.raises(InvalidParameterError):
-        cls(robot, 10.0, discretization=name)
+        cls(robot, gain=10.0, discretization=name)
 
 
 @pytest.mark.parametrize("cls", [nldob.NonlinearDisturbanceObserver, nldob.MomentumObserver])
 def test_observer_robot_must_be_a_model(cls):
     """The robot argument must be a RobotModel (TypeError by design, it is an object argument)."""
     with pytest.raises(TypeError, match="RobotModel"):
-        cls("ur5", 10.0)
+        cls("ur5", gain=10.0)
 
 
 @FAST
@@ -200,7 +200,7 @@ def test_observer_robot_must_be_a_model(cls):
 def test_update_bad_input_keeps_state(data, robot, cls, seed):
     """A rejected update raises the library's error and leaves the state as if it never happened."""
     q, v, tau = state(robot, seed)
-    reference, probe = cls(robot, 20.0), cls(robot, 20.0)
+    reference, probe = cls(robot, gain=20.0), cls(robot, gain=20.0)
     for obs in (reference, probe):
         obs.update(q, v, tau)
     argument = data.draw(st.sampled_from(("q", "v", "tau", "dt")))
@@ -220,7 +220,7 @@ def test_estimate_good_input_shape_and_finite(robot, cls, seed, n):
     rng = np.random.default_rng(seed)
     Q = np.array([robot.random_configuration(rng) for _ in range(n)])
     V, TAU = rng.uniform(-3, 3, (n, robot.nv)), rng.uniform(-50, 50, (n, robot.nv))
-    obs = cls(robot, 50.0)
+    obs = cls(robot, gain=50.0)
     out = obs.estimate(Q, V, TAU)
     assert out.shape == (n, robot.nv) and np.isfinite(out).all()
     assert obs.update(Q[0], V[0], TAU[0]).shape == (robot.nv,)
@@ -248,7 +248,7 @@ def test_estimate_bad_logs(data, robot, cls):
     else:
         Q = data.draw(not_numbers)
     with pytest.raises(NldobError):
-        cls(robot, 10.0).estimate(Q, V, TAU, t=t)
+        cls(robot, gain=10.0).estimate(Q, V, TAU, t=t)
 
 
 @FAST
@@ -257,7 +257,7 @@ def test_reset_bad_input(robot, cls, value):
     """``reset`` refuses a d0, q or v that does not fit the robot (None means "not given")."""
     if value is None:
         return
-    obs = cls(robot, 10.0)
+    obs = cls(robot, gain=10.0)
     for key in ("d0", "q", "v"):
         with pytest.raises(NldobError):
             obs.reset(**{key: value})

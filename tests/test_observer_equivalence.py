@@ -195,7 +195,7 @@ def test_irregular_steps(key, kind, discretization):
 
     def make() -> nldob.Observer:
         if kind == "ndob":
-            return nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=discretization)
+            return nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization)
         return nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
 
     obs = make()
@@ -223,7 +223,7 @@ def test_joint_angles_limit_and_initial_estimate(kind):
     steps = np.full(len(Q), DT)
     if kind == "ndob":
         expected = reference_ndob(robot, 2.0, "backward_euler", Q, V, TAU, steps)
-        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, 2.0, dt=DT, limit=0.5)
+        obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(robot, gain=2.0, dt=DT, limit=0.5)
     else:
         expected = reference_momentum(robot, 30.0, "exact", Q, V, TAU, steps)
         obs = nldob.MomentumObserver(robot, gain=30.0, dt=DT, limit=0.5)
@@ -255,7 +255,7 @@ def test_update_continues_after_estimate(key, kind, discretization):
     Q, V, TAU = _log(robot, seed=10)
     if kind == "ndob":
         obs: nldob.Observer = nldob.NonlinearDisturbanceObserver(
-            robot, _ndob_gain(robot, discretization, Q), dt=DT, discretization=discretization
+            robot, gain=_ndob_gain(robot, discretization, Q), dt=DT, discretization=discretization
         )
     else:
         obs = nldob.MomentumObserver(robot, gain=50.0, dt=DT, discretization=discretization)
@@ -282,7 +282,7 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
     else:
         c = _ndob_gain(robot, kind, Q)
         expected = reference_ndob(robot, c, kind, Q, V, TAU, steps)
-        obs = nldob.NonlinearDisturbanceObserver(robot, c, dt=DT, discretization=kind)
+        obs = nldob.NonlinearDisturbanceObserver(robot, gain=c, dt=DT, discretization=kind)
     for n in (len(Q), 15, 8, 2):  # 40 = 5 * 7 + 5; 15 = 2 * 7 + 1; 8 = 7 + 1; 2
         _assert_same(obs.estimate(Q[:n], V[:n], TAU[:n]), expected[:n])
     obs.reset()
@@ -308,14 +308,14 @@ def test_forward_euler_bound_is_checked_in_estimate_like_in_update():
     neutral = np.linalg.eigvalsh(_inertia(robot.model, data, robot.neutral()))[0]
     assert smallest < neutral
     gain = (smallest + neutral) / DT  # 2 lambda / dt for a lambda between the two: fine at neutral, not at Q[20]
-    obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization="euler")
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization="euler")
     with pytest.raises(nldob.StabilityError):
         obs.estimate(Q, V, TAU)
     obs.reset()
     with pytest.raises(nldob.StabilityError):
         for q, v, tau in zip(Q, V, TAU, strict=True):
             obs.update(q, v, tau)
-    warned = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization="euler", on_unstable="warn")
+    warned = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization="euler", on_unstable="warn")
     with pytest.warns(nldob.StabilityWarning) as batch:
         got = warned.estimate(Q, V, TAU)
     warned.reset()
@@ -333,7 +333,7 @@ def test_default_and_other_steps_mixed(discretization):
     steps = np.where(np.arange(len(Q)) % 3 == 1, 2 * DT, DT)
     gain = _ndob_gain(robot, discretization, Q) / 2  # forward Euler: the double step stays stable
     expected = reference_ndob(robot, gain, discretization, Q, V, TAU, steps)
-    obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=discretization)
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization)
     got = [obs.update(q, v, tau, dt=None if s == DT else s) for q, v, tau, s in zip(Q, V, TAU, steps, strict=True)]
     _assert_same(np.array(got), expected)
 
@@ -349,10 +349,10 @@ def test_armature_is_honoured_by_every_shortcut():
     steps = np.full(len(Q), DT)
     for name in nonlinear.DISCRETIZATIONS:
         gain = _ndob_gain(robot, name, Q)
-        obs = nldob.NonlinearDisturbanceObserver(robot, gain, dt=DT, discretization=name)
+        obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=name)
         _assert_same(obs.estimate(Q, V, TAU), reference_ndob(robot, gain, name, Q, V, TAU, steps))
     for name in momentum_steps.DISCRETIZATIONS:
-        mo = nldob.MomentumObserver(robot, 50.0, dt=DT, discretization=name)
+        mo = nldob.MomentumObserver(robot, gain=50.0, dt=DT, discretization=name)
         _assert_same(mo.estimate(Q, V, TAU), reference_momentum(robot, 50.0, name, Q, V, TAU, steps))
 
 
@@ -368,14 +368,14 @@ def test_gain_and_dt_may_be_reassigned(discretization):
     base = _ndob_gain(robot, discretization, Q) / 2
     gains = np.where(np.arange(len(Q)) < 20, base, 1.5 * base)
     steps = np.where(np.arange(len(Q)) < 20, DT, 0.8 * DT)
-    obs = nldob.NonlinearDisturbanceObserver(robot, base, dt=DT, discretization=discretization)
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=base, dt=DT, discretization=discretization)
     got = []
     for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
         if k == 20:
             obs.gain, obs.dt = 1.5 * base, 0.8 * DT
         got.append(obs.update(q, v, tau))
     _assert_same(np.array(got), reference_ndob(robot, gains, discretization, Q, V, TAU, steps))
-    mo = nldob.MomentumObserver(robot, 50.0, dt=DT)
+    mo = nldob.MomentumObserver(robot, gain=50.0, dt=DT)
     expected = reference_momentum(robot, 80.0, "exact", Q, V, TAU, np.full(len(Q), DT))
     mo.update(Q[0], V[0], TAU[0])
     mo.gain = 80.0

@@ -17,7 +17,7 @@ from _observers import DT, OBSERVERS, make, simulated_logs
 
 import nldob
 from nldob.exceptions import DimensionError, InvalidParameterError, NonFiniteError, StabilityError
-from nldob.observers import Discretization, super_twisting_gains
+from nldob.observers import Discretization
 
 
 @pytest.fixture(scope="module")
@@ -44,11 +44,11 @@ def test_estimate_row_k_equals_kth_update(robots, logs, name, kind, discretizati
 def test_torque_enters_the_next_update_only(robots, logs):
     """tau_k does not affect the estimate at sample k, and does affect the one at k+1."""
     robot, log = robots["ur5"], logs["ur5"]
-    observer = nldob.NonlinearDisturbanceObserver(robot, 50.0, DT)
+    observer = nldob.NonlinearDisturbanceObserver(robot, DT, gain=50.0)
     observer.reset()
     for q, v, tau in zip(log.q[:10], log.v[:10], log.tau[:10]):
         observer.update(q, v, tau)
-    other = nldob.NonlinearDisturbanceObserver(robot, 50.0, DT)
+    other = nldob.NonlinearDisturbanceObserver(robot, DT, gain=50.0)
     other.reset()
     for k, (q, v, tau) in enumerate(zip(log.q[:10], log.v[:10], log.tau[:10])):
         same = other.update(q, v, tau + (1.0 if k == 9 else 0.0))
@@ -61,7 +61,7 @@ def test_torque_enters_the_next_update_only(robots, logs):
 def test_reset_with_initial_estimate(robots):
     """reset(d0=...) makes the first update return d0; reset() forgets the past."""
     slider = robots["slider"]
-    observer = nldob.NonlinearDisturbanceObserver(slider, 80.0, DT)
+    observer = nldob.NonlinearDisturbanceObserver(slider, DT, gain=80.0)
     observer.reset(d0=[1.5])
     assert observer.update([0.0], [0.0], [0.0])[0] == 1.5
     observer.update([0.0], [0.0], [0.0])
@@ -75,7 +75,7 @@ def test_joint_angles_accepted_for_continuous_joints(robots, logs):
     """For continuous joints, logging angles (nv) or (cos, sin) pairs (nq) gives the same estimates."""
     robot, log = robots["double_pendulum_continuous"], logs["double_pendulum_continuous"]
     angles = np.array([robot.joint_angles(q) for q in log.q])
-    observer = nldob.NonlinearDisturbanceObserver(robot, 1.0, DT)
+    observer = nldob.NonlinearDisturbanceObserver(robot, DT, gain=1.0)
     np.testing.assert_allclose(
         observer.estimate(angles, log.v, log.tau), observer.estimate(log.q, log.v, log.tau), atol=1e-9
     )
@@ -102,8 +102,8 @@ def test_output_limit_clips_without_wind_up(robots, kind):
     )
     gain = 80.0 if kind == "ndob" else 80.0 / 0.416
     cls = nldob.NonlinearDisturbanceObserver if kind == "ndob" else nldob.MomentumObserver
-    free = cls(slider, gain, DT).estimate(log.q, log.v, log.tau)
-    limited = cls(slider, gain, DT, limit=4.0).estimate(log.q, log.v, log.tau)
+    free = cls(slider, DT, gain=gain).estimate(log.q, log.v, log.tau)
+    limited = cls(slider, DT, gain=gain, limit=4.0).estimate(log.q, log.v, log.tau)
     assert free.max() > 5.5
     np.testing.assert_array_equal(limited, np.clip(free, -4.0, 4.0))
 
@@ -115,8 +115,10 @@ def test_both_observers_agree_in_one_dof(robots):
     log = nldob.simulate(
         slider, lambda t, q, v: -100 * q - 2 * v, lambda t: np.array([math.sin(9 * t)]), [0.0], [0.1], 1.0
     )
-    ndob = nldob.NonlinearDisturbanceObserver(slider, K * m, DT, "exact").estimate(log.q, log.v, log.tau)
-    momentum = nldob.MomentumObserver(slider, K, DT).estimate(log.q, log.v, log.tau)
+    ndob = nldob.NonlinearDisturbanceObserver(slider, DT, gain=K * m, discretization="exact").estimate(
+        log.q, log.v, log.tau
+    )
+    momentum = nldob.MomentumObserver(slider, DT, gain=K).estimate(log.q, log.v, log.tau)
     # both filter the same physical force, with second-order residuals that differ only where
     # Coulomb friction switches inside a step: there the NDOB takes f_c sgn(v_mid), the momentum
     # observer the mean of the end points' signs, up to f_c = 0.24 N apart for a step (two such
@@ -176,7 +178,7 @@ def test_observers_share_no_state(robots, logs):
     kinds = [make(kind, discretization, robot) for kind, discretization in OBSERVERS]
     alone = [obs.estimate(log.q, log.v, log.tau) for obs in kinds]
     observers = [make(kind, discretization, robot) for kind, discretization in OBSERVERS]
-    other = nldob.NonlinearDisturbanceObserver(robot, 100.0)  # fed different data in between
+    other = nldob.NonlinearDisturbanceObserver(robot, gain=100.0)  # fed different data in between
     backwards = slice(None, None, -1)
     together = [np.empty_like(a) for a in alone]
     for k in range(len(log.t)):
@@ -208,7 +210,7 @@ def test_deterministic_bit_for_bit(cls):
             np.zeros(6),
             0.3,
         )
-        runs.append((traj, cls(robot, 100.0).estimate(traj.q, traj.v, traj.tau)))
+        runs.append((traj, cls(robot, gain=100.0).estimate(traj.q, traj.v, traj.tau)))
     (traj_a, est_a), (traj_b, est_b) = runs
     np.testing.assert_array_equal(traj_a.q, traj_b.q)
     np.testing.assert_array_equal(est_a, est_b)
@@ -286,14 +288,16 @@ def test_on_unstable_may_be_reassigned(robots):
     """After on_unstable = "warn", forward Euler past its bound warns instead of raising; other values are refused."""
     slider = robots["slider"]
     mass = slider.inertia([0.0])[0, 0]
-    ndob = nldob.NonlinearDisturbanceObserver(slider, 1.9 * mass / DT, DT, "euler")  # c dt / m = 1.9: stable
+    ndob = nldob.NonlinearDisturbanceObserver(
+        slider, DT, gain=1.9 * mass / DT, discretization="euler"
+    )  # c dt / m = 1.9: stable
     ndob.update([0.0], [0.0], [0.0])
     with pytest.raises(StabilityError):
         ndob.update([0.0], [0.0], [0.0], dt=1.2 * DT)  # 2.28
     ndob.on_unstable = "warn"
     with pytest.warns(nldob.StabilityWarning):
         ndob.update([0.0], [0.0], [0.0], dt=1.2 * DT)
-    momentum = nldob.MomentumObserver(slider, 1500.0, DT, "euler")  # K dt = 1.5
+    momentum = nldob.MomentumObserver(slider, DT, gain=1500.0, discretization="euler")  # K dt = 1.5
     with pytest.raises(StabilityError):
         momentum.gain = 2500.0
     assert momentum.gain[0] == 1500.0  # the refused gain changed nothing
@@ -484,7 +488,7 @@ def test_forward_euler_unstable_part_way_leaves_the_observer_as_before(robots, l
     lowest = np.linalg.eigvalsh(robot.inertia(robot.neutral()))[0]
     gain = 1.9 * lowest / DT  # stable at the neutral configuration
     weak = next(q for q in (robot.random_configuration(rng) for _ in range(500)) if _lam_min(robot, q) < 0.9 * lowest)
-    a, b = (nldob.NonlinearDisturbanceObserver(robot, gain, DT, "euler") for _ in range(2))
+    a, b = (nldob.NonlinearDisturbanceObserver(robot, DT, gain=gain, discretization="euler") for _ in range(2))
     Q = np.repeat(robot.neutral()[None], 40, axis=0)
     Q[25] = weak
     zeros = np.zeros((40, robot.nv))
@@ -549,9 +553,9 @@ def test_a_huge_first_sample_never_gives_nan(robots, logs, kind, discretization)
 def _family(robot: nldob.RobotModel) -> list[nldob.Observer]:
     """One of each observer of the family beyond the NDOB and the momentum observer, at 10 Hz."""
     return [
-        nldob.HigherOrderDisturbanceObserver(robot, 10.0, DT, order=2),
-        nldob.KalmanDisturbanceObserver(robot, DT, 0.1, 0.01, 50.0),
-        nldob.SlidingModeObserver(robot, DT, *super_twisting_gains(50.0)),
+        nldob.HigherOrderDisturbanceObserver(robot, DT, bandwidth_hz=10.0, order=2),
+        nldob.KalmanDisturbanceObserver(robot, DT, torque_noise=0.1, velocity_noise=0.01, disturbance_rate=50.0),
+        nldob.SlidingModeObserver(robot, DT, rate_bound=50.0),
     ]
 
 

@@ -44,7 +44,7 @@ def test_estimate_rows_are_updates_bit_for_bit(key):
     """Row k of estimate is the k-th update, bit for bit, and the state left is the same (next update agrees)."""
     model = robot(key)
     Q, V, TAU = bench.sample_log(model, 41, seed=12, dt=DT)
-    assert_estimate_is_updates(nldob.SlidingModeObserver(model, DT, *super_twisting_gains(500.0)), Q, V, TAU)
+    assert_estimate_is_updates(nldob.SlidingModeObserver(model, DT, rate_bound=500.0), Q, V, TAU)
 
 
 def test_finite_time_convergence_on_a_constant_force():
@@ -56,7 +56,7 @@ def test_finite_time_convergence_on_a_constant_force():
     d = 2.0 * SCALE
     log = ur5_log(lambda t: d, duration=0.6)
     k1, k2 = super_twisting_gains(200.0)
-    sigma = nldob.SlidingModeObserver(nldob.load_robot("ur5"), DT, k1, k2).estimate(log.q, log.v, log.tau)
+    sigma = nldob.SlidingModeObserver(nldob.load_robot("ur5"), DT, k1=k1, k2=k2).estimate(log.q, log.v, log.tau)
     for j in range(6):
         late = np.flatnonzero(np.abs(sigma[:, j] - d[j]) > 1e-4 * d[j])
         reached = (late[-1] + 1) * DT if len(late) else 0.0
@@ -76,7 +76,7 @@ def test_bounded_error_on_a_sine():
     log = ur5_log(lambda t: amplitude * np.sin(omega * t), duration=1.0)
     rates = amplitude * omega
     k1, k2 = super_twisting_gains(float(rates.max()))
-    sigma = nldob.SlidingModeObserver(nldob.load_robot("ur5"), DT, k1, k2).estimate(log.q, log.v, log.tau)
+    sigma = nldob.SlidingModeObserver(nldob.load_robot("ur5"), DT, k1=k1, k2=k2).estimate(log.q, log.v, log.tau)
     error = np.abs(sigma - log.d)
     assert np.all(error.max(axis=0) <= 1.01 * rates * DT / 2.0)
 
@@ -105,4 +105,4 @@ def test_gain_rule_and_parameters():
     with pytest.raises(InvalidParameterError, match="rate_bound"):
         super_twisting_gains(0.0)
     with pytest.raises(InvalidParameterError, match="k2"):
-        nldob.SlidingModeObserver(robot("ur5"), DT, 1.0, -1.0)
+        nldob.SlidingModeObserver(robot("ur5"), DT, k1=1.0, k2=-1.0)

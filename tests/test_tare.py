@@ -57,7 +57,7 @@ def test_tare_removes_a_constant_bias_not_a_pose_dependent_one():
     """
     plant, run = _two_poses()
     nominal = nldob.load_robot("ur5")
-    observer = nldob.MomentumObserver(nominal, 2 * math.pi * 10.0, dt=DT)
+    observer = nldob.MomentumObserver(nominal, gain=2 * math.pi * 10.0, dt=DT)
     estimate = observer.estimate(run.q, run.v, run.tau)
     settle = 10.0 / (2 * math.pi * 10.0)
     result = tare(run.t, estimate, run.v, "auto", settle=settle)
@@ -83,7 +83,7 @@ def test_tare_removes_a_torque_sensor_offset_everywhere():
     """
     plant, run = _two_poses()
     offset = np.array([0.5, -1.5, 0.8, 0.2, -0.3, 0.1])
-    observer = nldob.MomentumObserver(plant, 2 * math.pi * 10.0, dt=DT)
+    observer = nldob.MomentumObserver(plant, gain=2 * math.pi * 10.0, dt=DT)
     estimate = observer.estimate(run.q, run.v, run.tau + offset)  # d_hat converges to -offset
     tared = tare(run.t, estimate, run.v, (0.2, 0.9)).apply(estimate)
     end_b = run.t > run.t[-1] - 0.1

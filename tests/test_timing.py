@@ -65,8 +65,8 @@ def _random_torque_run(name: str, duration: float = 1.0) -> tuple[nldob.RobotMod
 def _observers(robot: nldob.RobotModel) -> list[nldob.Observer]:
     """Both observers at a 10 Hz bandwidth (NDOB: in its slowest direction), default discretizations."""
     return [
-        nldob.NonlinearDisturbanceObserver(robot, nldob.gain_for_bandwidth(robot, 10.0).gain, dt=DT),
-        nldob.MomentumObserver(robot, 2 * math.pi * 10.0, dt=DT),
+        nldob.NonlinearDisturbanceObserver(robot, gain=nldob.gain_for_bandwidth(robot, 10.0).gain, dt=DT),
+        nldob.MomentumObserver(robot, gain=2 * math.pi * 10.0, dt=DT),
     ]
 
 

@@ -27,15 +27,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import get_args
-
-import numpy as np
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
-from nldob.model import RobotModel
+from nldob.model import RobotModel, inertia_eigenvalue_range
+from nldob.observers.registry import observer_spec
 from nldob.typing import ObserverName
 from nldob.units import gain_unit
+
+__all__ = ["GainChoice", "ObserverGain", "gain_for_bandwidth", "inertia_eigenvalue_range", "observer_gain"]
 
 
 @dataclass(frozen=True)
@@ -72,20 +72,6 @@ class GainChoice:
             f"bandwidth range: {self.bandwidth_hz:.4g} Hz (heaviest direction) to {self.fastest_hz:.4g} Hz (lightest)\n"
             f"forward Euler at dt = {self.dt:g} s needs gain < {self.euler_max_gain:.4g}"
         )
-
-
-def inertia_eigenvalue_range(robot: RobotModel, samples: int = 200, seed: int = 0) -> tuple[float, float]:
-    """Smallest and largest eigenvalue of D(q) over the neutral and ``samples`` random configurations."""
-    if not isinstance(robot, RobotModel):
-        raise TypeError(f"robot must be a RobotModel from nldob.load_robot, got {type(robot).__name__}")
-    rng = np.random.default_rng(_checks.count("seed", seed))
-    samples = _checks.count("samples", samples)
-    configurations = [robot.neutral()] + [robot.random_configuration(rng) for _ in range(samples)]
-    smallest, largest = math.inf, 0.0
-    for q in configurations:
-        eigenvalues = np.linalg.eigvalsh(robot.inertia(q))
-        smallest, largest = min(smallest, float(eigenvalues[0])), max(largest, float(eigenvalues[-1]))
-    return smallest, largest
 
 
 def gain_for_bandwidth(
@@ -207,22 +193,26 @@ def observer_gain(
         InvalidParameterError: Neither or both of ``bandwidth_hz`` and ``gain``, a value that is
             not positive, an unknown observer.
     """
-    name = _checks.choice("observer", observer, get_args(ObserverName))
+    spec = observer_spec(observer)
+    name = spec.name
     step = _checks.positive("dt", dt)
     unit = gain_unit(robot, observer)  # refuses the observers without a single gain
-    if gain is not None and bandwidth_hz is None:
-        value = _checks.positive("gain", gain)
-        if name != "ndob":  # a rate: K, or the higher-order observer's pole
-            rate = value / (2.0 * math.pi)
-            return ObserverGain(observer, value, unit, None, (rate, rate), 2.0 / step, step)
+    if (bandwidth_hz is None) == (gain is None):
+        raise InvalidParameterError("give either a bandwidth (Hz) or a gain, not both and not neither")
+    frequency = None if bandwidth_hz is None else _checks.positive("bandwidth_hz", bandwidth_hz)
+    if name == "ndob":  # the workspace analysis, over ``samples`` configurations
+        if frequency is not None:
+            choice = gain_for_bandwidth(robot, frequency, dt=step, samples=samples, seed=seed)
+            span = (choice.bandwidth_hz, choice.fastest_hz)
+            return ObserverGain("ndob", choice.gain, unit, frequency, span, choice.euler_max_gain, step, choice)
+        value = _checks.positive("gain", gain)  # type: ignore[arg-type]
         smallest, largest = inertia_eigenvalue_range(robot, samples, seed)
         span = (value / largest / (2.0 * math.pi), value / smallest / (2.0 * math.pi))
         return ObserverGain("ndob", value, unit, None, span, 2.0 * smallest / step, step)
-    if bandwidth_hz is None or gain is not None:
-        raise InvalidParameterError("give either a bandwidth (Hz) or a gain, not both and not neither")
-    frequency = _checks.positive("bandwidth_hz", bandwidth_hz)
-    if name != "ndob":
-        return ObserverGain(observer, 2.0 * math.pi * frequency, unit, frequency, (frequency,) * 2, 2.0 / step, step)
-    choice = gain_for_bandwidth(robot, frequency, dt=step, samples=samples, seed=seed)
-    span = (choice.bandwidth_hz, choice.fastest_hz)
-    return ObserverGain("ndob", choice.gain, unit, frequency, span, choice.euler_max_gain, step, choice)
+    # a rate (K, or the higher-order observer's pole): its spec maps the bandwidth and gives the cut-offs
+    if frequency is not None:
+        value = float(spec.from_bandwidth(robot, frequency, step, {})["gain"])
+    else:
+        value = _checks.positive("gain", gain)  # type: ignore[arg-type]
+    span = spec.cutoffs(robot, {"gain": value, "dt": step}) if spec.cutoffs is not None else (math.nan, math.nan)
+    return ObserverGain(observer, value, unit, frequency, span, 2.0 / step, step)

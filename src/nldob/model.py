@@ -436,6 +436,24 @@ class RobotModel:
                 )
 
 
+def inertia_eigenvalue_range(robot: RobotModel, samples: int = 200, seed: int = 0) -> tuple[float, float]:
+    """Smallest and largest eigenvalue of D(q) over the neutral and ``samples`` random configurations.
+
+    The workspace's extremes that the NDOB's gain for a bandwidth and its cut-offs follow
+    (:mod:`nldob.bandwidth`); configurations drawn within the joint limits, seeded.
+    """
+    if not isinstance(robot, RobotModel):
+        raise TypeError(f"robot must be a RobotModel from nldob.load_robot, got {type(robot).__name__}")
+    rng = np.random.default_rng(_checks.count("seed", seed))
+    samples = _checks.count("samples", samples)
+    configurations = [robot.neutral()] + [robot.random_configuration(rng) for _ in range(samples)]
+    smallest, largest = math.inf, 0.0
+    for q in configurations:
+        eigenvalues = np.linalg.eigvalsh(robot.inertia(q))
+        smallest, largest = min(smallest, float(eigenvalues[0])), max(largest, float(eigenvalues[-1]))
+    return smallest, largest
+
+
 _NONE, _VISCOUS, _COULOMB, _BOTH = 0, 1, 2, 3
 
 

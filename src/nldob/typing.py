@@ -15,7 +15,8 @@ Matrix = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
 #: Anything numpy can turn into a float array.
 ArrayLike = npt.ArrayLike
-#: An observer by its command-line name: the nonlinear disturbance observer or the momentum observer.
+#: An observer by its command-line name, for typing: the keys of :data:`nldob.observers.registry.OBSERVERS`
+#: (``tests/test_registry.py`` checks that they are equal).
 ObserverName = Literal["ndob", "momentum", "higher_order", "kalman", "sliding_mode"]
 #: A discretization of an observer's continuous-time filter (each observer's docstring says which are offered).
 Discretization = Literal["backward_euler", "exact", "euler"]

@@ -5,7 +5,8 @@ free flyer or a planar joint: effort in N, velocity in m/s) or *angular*
 (revolute, continuous, spherical, helical, the rotation of a free flyer:
 effort in N m, velocity in rad/s), read from the Pinocchio joint type.
 
-The gains have different units for the two observers. The nonlinear
+The gains have different units for the observers (each observer's spec,
+:mod:`nldob.observers.registry`, gives its parameters' units). The nonlinear
 disturbance observer's error decays as :math:`\dot e = -c\,D(q)^{-1} e`,
 so :math:`c` has the units of :math:`D` per second: N m s/rad on angular
 degrees of freedom (kg m²/s), N s/m on linear ones (kg/s). On a robot with
@@ -16,22 +17,17 @@ each direction's own unit. The momentum observer's residual obeys
 
 from __future__ import annotations
 
-from typing import Literal, get_args
+from typing import Literal
 
-from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
-from nldob.typing import ObserverName
+from nldob.observers.registry import observer_spec
+from nldob.observers.spec import Parameter
 
 #: A degree of freedom moves along a line (effort in N) or turns (effort in N m).
 DofKind = Literal["linear", "angular"]
 #: The unit of an external effort on each kind of degree of freedom.
 EFFORT_UNITS: dict[DofKind, str] = {"linear": "N", "angular": "N m"}
-#: The unit of the NDOB's gain c on each kind of degree of freedom.
-NDOB_GAIN_UNITS: dict[DofKind, str] = {"linear": "N s/m", "angular": "N m s/rad"}
-#: The unit of the momentum observer's gain K.
-MOMENTUM_GAIN_UNIT = "1/s"
-
 #: Pinocchio joint types (``JointModel.shortname()``) whose degrees of freedom are not all angular.
 _LINEAR_JOINTS: dict[str, tuple[DofKind, ...]] = {
     "JointModelPX": ("linear",),
@@ -59,25 +55,28 @@ def effort_units(robot: RobotModel) -> tuple[str, ...]:
     return tuple(EFFORT_UNITS[kind] for kind in dof_kinds(robot))
 
 
-def gain_unit(robot: RobotModel, observer: ObserverName) -> str:
-    """The unit of ``observer``'s gain on ``robot``: the NDOB's c (N m s/rad, N s/m or both), else a rate (1/s).
+def gain_unit(robot: RobotModel, observer: str) -> str:
+    """The unit of ``observer``'s gain on ``robot``, from its spec's ``gain`` parameter.
 
-    The momentum observer's K and the higher-order observer's pole are rates; the Kalman and
-    sliding-mode observers have no single gain.
+    The NDOB's c is read in each direction's own unit (N m s/rad, N s/m or both); the momentum
+    observer's K and the higher-order observer's pole are rates (1/s); the Kalman and sliding-mode
+    observers have no single gain.
 
     Raises:
         InvalidParameterError: An unknown observer name, or one without a gain.
     """
-    name = _checks.choice("observer", observer, get_args(ObserverName))
-    if name in ("momentum", "higher_order"):
-        return MOMENTUM_GAIN_UNIT
-    if name != "ndob":
-        raise InvalidParameterError(
-            f"the {name} observer has no single gain: give its noise figures (kalman) or rate bound (sliding_mode)"
-        )
+    spec = observer_spec(observer)
+    if not spec.needs_gain:
+        figures = ", ".join(parameter.name for parameter in spec.parameters if parameter.required)
+        raise InvalidParameterError(f"the {spec.name} observer has no single gain: give its {figures} instead")
+    return parameter_unit(robot, spec.parameter("gain"))
+
+
+def parameter_unit(robot: RobotModel, parameter: Parameter) -> str:
+    """The unit of an observer's parameter on ``robot``: its angular unit, linear unit, or both."""
     kinds = set(dof_kinds(robot))
+    if parameter.linear_unit is None or kinds == {"angular"}:
+        return parameter.unit
     if kinds == {"linear"}:
-        return NDOB_GAIN_UNITS["linear"]
-    if kinds == {"angular"}:
-        return NDOB_GAIN_UNITS["angular"]
-    return f"{NDOB_GAIN_UNITS['angular']} ({NDOB_GAIN_UNITS['linear']} on linear joints)"
+        return parameter.linear_unit
+    return f"{parameter.unit} ({parameter.linear_unit} on linear joints)"

@@ -33,7 +33,7 @@ from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_proble
 from nldob.apps.progress_bar import ProgressBar
 from nldob.apps.validation import report as validation_report
 from nldob.bandwidth import observer_gain
-from nldob.estimation import GAINLESS, estimate_log, estimate_target, nominal_step, summary, write_estimate
+from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
 from nldob.exceptions import InvalidParameterError, NldobError
 from nldob.friction import identify_friction, save_friction
 from nldob.io import JointLog, read_log
@@ -42,12 +42,13 @@ from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
+from nldob.observers.registry import OBSERVERS, STREAMED
 from nldob.plots import plot_estimate, plot_format
 from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
 from nldob.streaming import STREAM_FORMATS, scan_log, stream_estimate
 from nldob.tare import TareInterval, parse_interval
 from nldob.timing import VELOCITY_SCHEMES, VelocityScheme
-from nldob.typing import Discretization, ObserverName
+from nldob.typing import Discretization
 
 ROBOT_HELP = "URDF path, 'slider' or an example-robot-data name"
 #: What ``nldob paper --quick`` numbers are not good for; the report's first lines give the detail
@@ -131,9 +132,11 @@ def _streamed(args: argparse.Namespace) -> bool:
     suffix = Path(args.out).suffix.lower()
     if suffix not in STREAM_FORMATS:
         return False
-    if args.observer in GAINLESS or args.observer == "higher_order":
+    if args.observer not in STREAMED:
         if suffix not in TABLE_FORMATS:
-            raise InvalidParameterError("a .parquet estimate is streamed with the ndob or momentum observer only")
+            raise InvalidParameterError(
+                f"a .parquet estimate is streamed with the {' or '.join(STREAMED)} observer only"
+            )
         return False  # the observer family runs on the whole log
     if args.plot is None and args.tare is None:
         return chunkable(args.log) or suffix not in TABLE_FORMATS  # a .parquet: stream_estimate's error
@@ -330,7 +333,12 @@ def build_parser() -> argparse.ArgumentParser:
     gain.add_argument(
         "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's slowest direction)"
     )
-    gain.add_argument("--observer", choices=get_args(ObserverName), default="ndob", help="(default: %(default)s)")
+    gain.add_argument(
+        "--observer",
+        choices=tuple(OBSERVERS),
+        default="ndob",
+        help="(default: %(default)s)",
+    )
     gain.add_argument("--dt", type=float, default=1e-3, help="sample period [s] (default: %(default)s)")
     gain.add_argument("--samples", type=int, default=200, help="random configurations (default: %(default)s)")
     gain.add_argument("--floating-base", action="store_true", help="add a free-flyer root joint")
@@ -350,7 +358,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--discretization",
         choices=get_args(Discretization),
         default=None,
-        help="(default: backward_euler for ndob, exact for momentum)",
+        help="(default: "
+        + ", ".join(f"{spec.default_discretization} for {spec.name}" for spec in OBSERVERS.values())
+        + ")",
     )
     estimate.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
     estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")

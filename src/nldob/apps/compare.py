@@ -117,12 +117,14 @@ def family(
     bound = np.maximum(rate_bound, 1e-6 * rate_bound.max())  # joints with no push still get positive gains
     k1, k2 = super_twisting_gains(1.0)
     return {
-        "ndob": lambda r, h: NonlinearDisturbanceObserver(r, ndob_gain, h),
-        "momentum": lambda r, h: MomentumObserver(r, omega, h),
-        "higher_order 2": lambda r, h: HigherOrderDisturbanceObserver(r, bandwidth, h, order=2),
-        "higher_order 3": lambda r, h: HigherOrderDisturbanceObserver(r, bandwidth, h, order=3),
-        "kalman": lambda r, h: KalmanDisturbanceObserver(r, h, torque_noise, velocity_noise, rates),
-        "sliding_mode": lambda r, h: SlidingModeObserver(r, h, k1 * np.sqrt(bound), k2 * bound),
+        "ndob": lambda r, h: NonlinearDisturbanceObserver(r, h, gain=ndob_gain),
+        "momentum": lambda r, h: MomentumObserver(r, h, gain=omega),
+        "higher_order 2": lambda r, h: HigherOrderDisturbanceObserver(r, h, bandwidth_hz=bandwidth, order=2),
+        "higher_order 3": lambda r, h: HigherOrderDisturbanceObserver(r, h, bandwidth_hz=bandwidth, order=3),
+        "kalman": lambda r, h: KalmanDisturbanceObserver(
+            r, h, torque_noise=torque_noise, velocity_noise=velocity_noise, disturbance_rate=rates
+        ),
+        "sliding_mode": lambda r, h: SlidingModeObserver(r, h, k1=k1 * np.sqrt(bound), k2=k2 * bound),
     }
 
 

@@ -12,36 +12,37 @@ prints it with its unit.
 from __future__ import annotations
 
 import argparse
-from typing import get_args
+import dataclasses
 
 from nldob.bandwidth import ObserverGain, observer_gain
-from nldob.estimation import GAINLESS, ObserverOptions
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
-from nldob.typing import ObserverName
+from nldob.observers import registry
+from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
 
 
 def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--observer``, ``--gain | --bandwidth`` and the figures of the observer family to ``parser``.
+    """Add ``--observer``, ``--gain | --bandwidth`` and the observers' own parameters to ``parser``.
 
+    The choices, the parameters' options and their help come from :data:`nldob.observers.registry.OBSERVERS`.
     One of ``--gain`` and ``--bandwidth`` is needed by the observers with a gain (ndob, momentum,
     higher_order); the Kalman observer takes its noise figures, the sliding-mode observer its rate bound.
     """
-    parser.add_argument("--observer", choices=get_args(ObserverName), default="ndob", help="(default: %(default)s)")
+    parser.add_argument("--observer", choices=tuple(OBSERVERS), default="ndob", help="(default: %(default)s)")
     family = parser.add_argument_group("observer family")
-    family.add_argument("--order", type=int, default=2, help="higher_order: number of poles (default: %(default)s)")
-    family.add_argument("--torque-noise", type=float, default=0.0, help="kalman: torque noise std [N m]")
-    family.add_argument("--velocity-noise", type=float, default=None, help="kalman: velocity noise std [rad/s]")
-    family.add_argument(
-        "--disturbance-rate", type=float, default=None, help="kalman: random-walk intensity [N m/s/sqrt(Hz)]"
-    )
-    family.add_argument("--rate-bound", type=float, default=None, help="sliding_mode: bound on |d'| [N m/s]")
+    defaults = ObserverOptions()
+    for name, (parameter, owners) in registry.parameters().items():
+        default = getattr(defaults, name)
+        shown = f" (default: {default})" if default is not None else ""
+        family.add_argument(
+            "--" + name.replace("_", "-"),
+            type=parameter.kind,
+            default=default,
+            help=f"{', '.join(owners)}: {parameter.description} [{parameter.unit}]{shown}",
+        )
+    gains = "; ".join(f"{spec.name} {spec.parameter('gain').unit}" for spec in OBSERVERS.values() if spec.needs_gain)
     choice = parser.add_mutually_exclusive_group()
-    choice.add_argument(
-        "--gain",
-        type=float,
-        help="the gain itself: the NDOB's c [N m s/rad, N s/m on linear joints], momentum K [1/s]",
-    )
+    choice.add_argument("--gain", type=float, help=f"the gain itself: {gains} (N s/m on linear joints for ndob)")
     choice.add_argument(
         "--bandwidth",
         type=float,
@@ -67,7 +68,7 @@ def gain_problem(args: argparse.Namespace) -> str | None:
 
 def observer_options(args: argparse.Namespace) -> ObserverOptions:
     """The family's figures from the options of :func:`add_gain_arguments`."""
-    return ObserverOptions(args.order, args.torque_noise, args.velocity_noise, args.disturbance_rate, args.rate_bound)
+    return ObserverOptions(**{field.name: getattr(args, field.name) for field in dataclasses.fields(ObserverOptions)})
 
 
 def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bool = True) -> ObserverGain | None:

@@ -50,15 +50,16 @@ from nldob.contact.isolation import KinematicTree
 from nldob.contact.localization import Localizer
 from nldob.contact.thresholds import Thresholds, quantile_shape
 from nldob.contact.trigger import Episode, Rules, Trigger, episodes
-from nldob.estimation import estimate_log, make_observer
+from nldob.estimation import estimate_log
 from nldob.exceptions import InvalidParameterError, SingularityWarning
 from nldob.io import JointLog, read_log
 from nldob.model import RobotModel
+from nldob.observers import registry
 from nldob.typing import Discretization, Matrix, ObserverName
 from nldob.wrench import contact_wrench
 
-#: The observers the detector runs.
-CONTACT_OBSERVERS: tuple[ObserverName, ...] = ("ndob", "momentum")
+#: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
+CONTACT_OBSERVERS: tuple[ObserverName, ...] = registry.CONTACT_OBSERVERS  # type: ignore[assignment]
 
 #: Default false-alarm rate, events per minute of contact-free motion like the calibration's.
 FALSE_ALARM_RATE = 0.1
@@ -192,7 +193,9 @@ class ContactDetector:
         self.geometry = geometry if isinstance(geometry, CollisionGeometry) else None
         self.tree = KinematicTree(robot)
         self._localizer = Localizer(robot, self.geometry)
-        self._observer = make_observer(robot, self.gain, self.dt, self.observer, discretization)
+        self._observer = registry.make_observer(
+            robot, self.observer, self.dt, gain=self.gain, discretization=discretization
+        )
         self._motion = MotionFilter(robot.nv, self.feature_cutoff_hz, self.dt)
         self._trigger = Trigger(robot.nv, self.rules)
         self._forced_collision = False

@@ -23,7 +23,7 @@ import os
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import Literal
 
 import numpy as np
 
@@ -32,10 +32,9 @@ from nldob.exceptions import InvalidParameterError, LogWarning, NonFiniteError
 from nldob.friction import FrictionModel, load_friction
 from nldob.io.log import JointLog, check_aligned
 from nldob.model import RobotModel
-from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
-from nldob.observers.higher_order import HigherOrderDisturbanceObserver
-from nldob.observers.kalman import KalmanDisturbanceObserver
-from nldob.observers.sliding_mode import SlidingModeObserver, super_twisting_gains
+from nldob.observers import Observer, registry
+from nldob.observers.registry import GAINLESS as GAINLESS
+from nldob.observers.registry import ObserverOptions as ObserverOptions
 from nldob.tare import TareInterval
 from nldob.tare import tare as measure_tare
 from nldob.timing import VelocityScheme
@@ -43,8 +42,8 @@ from nldob.typing import Discretization, Mask, Matrix, ObserverName, Vector
 from nldob.units import effort_units
 from nldob.wrench import contact_wrench_result, frame_id
 
-#: The observers by their command-line name.
-OBSERVERS: tuple[ObserverName, ...] = get_args(ObserverName)
+#: The observers by their command-line name (:data:`nldob.observers.registry.OBSERVERS`).
+OBSERVERS: tuple[ObserverName, ...] = tuple(registry.OBSERVERS)  # type: ignore[arg-type]
 #: A time step longer than this many median steps is reported as a gap.
 GAP_FACTOR = 5.0
 #: ``progress(done, total)``, called as the observer goes through the log.
@@ -83,25 +82,6 @@ class Estimate:
     effort_units: tuple[str, ...] = ()
 
 
-@dataclass(frozen=True)
-class ObserverOptions:
-    """What the observer family needs beyond the gain (see :func:`make_observer`).
-
-    Attributes:
-        order: Poles of ``"higher_order"`` (its disturbance model has degree order - 1).
-        torque_noise: ``"kalman"``: standard deviation of the logged torque's noise (N m).
-        velocity_noise: ``"kalman"``: standard deviation of the velocity's noise (rad/s), required.
-        disturbance_rate: ``"kalman"``: random-walk intensity of the disturbance (N m/s/√Hz), required.
-        rate_bound: ``"sliding_mode"``: the bound L on ``|d'|`` (N m/s) its gains follow, required.
-    """
-
-    order: int = 2
-    torque_noise: float = 0.0
-    velocity_noise: float | None = None
-    disturbance_rate: float | None = None
-    rate_bound: float | None = None
-
-
 def make_observer(
     robot: RobotModel,
     gain: float | None,
@@ -112,66 +92,26 @@ def make_observer(
     velocity: VelocityScheme = "sampled",
     options: ObserverOptions | None = None,
 ) -> Observer:
-    """The observer named ``observer`` with its default (``None``) or the given discretization.
+    """The observer named ``observer``: :func:`nldob.observers.registry.make_observer` with ``options``' figures.
 
-    ``gain`` is the NDOB's ``c``, the momentum observer's ``K`` and the higher-order observer's pole
-    (rad/s: 2 pi times its bandwidth); the Kalman and sliding-mode observers take their figures from
-    ``options`` instead. ``velocity`` says how the velocities it will be given were obtained
-    (:mod:`nldob.timing`).
+    Kept for the callers of the log pipeline's positional form; ``gain`` is the NDOB's ``c``, the momentum
+    observer's ``K`` and the higher-order observer's pole (rad/s), ``None`` for the Kalman and sliding-mode
+    observers, whose figures come from ``options`` (those the observer takes).
 
     Raises:
         InvalidParameterError: An unknown observer or discretization, a bad gain or step, missing figures.
     """
-    if observer not in OBSERVERS:
-        raise InvalidParameterError(f"observer {observer!r} is not one of {OBSERVERS}")
-    if observer in _FAMILY:
-        return _family_observer(robot, gain, dt, observer, discretization, options or ObserverOptions(), velocity)
-    if gain is None:
-        raise InvalidParameterError(f"the {observer} observer needs a gain")
-    if observer == "ndob":
-        return NonlinearDisturbanceObserver(
-            robot,
-            gain=gain,
-            dt=dt,
-            discretization=discretization or "backward_euler",
-            on_unstable=on_unstable,
-            velocity=velocity,
-        )
-    return MomentumObserver(
-        robot, gain=gain, dt=dt, discretization=discretization or "exact", on_unstable=on_unstable, velocity=velocity
+    figures = (options or ObserverOptions()).for_observer(observer)
+    return registry.make_observer(
+        robot,
+        observer,
+        dt,
+        gain=gain if registry.observer_spec(observer).needs_gain else None,  # the log pipeline's gain is unused there
+        discretization=discretization,
+        velocity=velocity,
+        on_unstable=on_unstable,
+        **figures,
     )
-
-
-_FAMILY = {"higher_order": "exact", "kalman": "exact", "sliding_mode": "backward_euler"}  # their one discretization
-#: The observers without a gain: their figures come from :class:`ObserverOptions`.
-GAINLESS: tuple[ObserverName, ...] = ("kalman", "sliding_mode")
-
-
-def _family_observer(
-    robot: RobotModel,
-    gain: float | None,
-    dt: float,
-    observer: str,
-    discretization: str | None,
-    options: ObserverOptions,
-    velocity: VelocityScheme,
-) -> Observer:
-    """A higher-order, Kalman or sliding-mode observer (one discretization each), with the figures it needs."""
-    if discretization is not None and discretization != _FAMILY[observer]:
-        raise InvalidParameterError(f"the {observer} observer has one discretization, {_FAMILY[observer]!r}")
-    if observer == "higher_order":
-        if gain is None:
-            raise InvalidParameterError("the higher_order observer needs a gain (its pole, rad/s)")
-        return HigherOrderDisturbanceObserver(robot, gain / (2.0 * math.pi), dt, order=options.order, velocity=velocity)
-    if observer == "kalman":
-        if options.velocity_noise is None or options.disturbance_rate is None:
-            raise InvalidParameterError("the kalman observer needs velocity_noise and disturbance_rate")
-        return KalmanDisturbanceObserver(
-            robot, dt, options.torque_noise, options.velocity_noise, options.disturbance_rate, velocity=velocity
-        )
-    if options.rate_bound is None:
-        raise InvalidParameterError("the sliding_mode observer needs rate_bound, the bound on |d'| in N m/s")
-    return SlidingModeObserver(robot, dt, *super_twisting_gains(options.rate_bound), velocity=velocity)
 
 
 @contextlib.contextmanager

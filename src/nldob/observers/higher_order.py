@@ -46,10 +46,12 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
+from nldob.observers.momentum import rate_cutoffs, rate_gain
 from nldob.observers.momentum_steps import filter_gain, filtered
 from nldob.observers.residual import ResidualObserver
+from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Matrix, Vector
+from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
 #: The largest order offered: beyond it the companion form loses digits (binomials up to 924) for no use.
 MAX_ORDER = 6
@@ -107,10 +109,14 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
 
     Args:
         robot: The robot model.
-        bandwidth: The bandwidth in Hz; all ``order`` poles at -2 pi bandwidth.
         dt: Sample period in seconds (per-step values may be passed to ``update``).
+        gain: The pole omega in rad/s: all ``order`` poles at -omega in every joint.
+        bandwidth_hz: Instead of ``gain``: omega = 2 pi bandwidth_hz.
         order: The number of poles, 1 to 6 (1: the first-order momentum observer).
+        discretization: ``"exact"``, its one (the zero-order hold of the filter).
         limit: Optional output saturation, a scalar or one value per coordinate.
+        on_unstable: Accepted for the common shape; the exact step is stable at every step.
+        velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
     """
 
     #: What a step replaces, restored after a rejected call: the filter state too.
@@ -119,19 +125,26 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
     def __init__(
         self,
         robot: RobotModel,
-        bandwidth: float,
         dt: float = 1e-3,
+        *,
+        gain: float | None = None,
+        bandwidth_hz: float | None = None,
         order: int = 2,
+        discretization: Discretization = "exact",
         limit: ArrayLike | None = None,
+        on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, "exact", ("exact",), velocity=velocity)
-        self._bandwidth = _checks.positive("bandwidth", bandwidth)
+        super().__init__(robot, dt, limit, discretization, ("exact",), on_unstable, velocity)
+        mapped = gain_or_bandwidth(
+            type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: rate_gain(robot, hz, self._dt, {})["gain"]
+        )
+        self._omega = _checks.positive("gain", mapped)
+        self._bandwidth = self._omega / (2.0 * math.pi) if bandwidth_hz is None else float(bandwidth_hz)
         self._order = _checks.count("order", order, minimum=1)
         if self._order > MAX_ORDER:
             raise InvalidParameterError(f"order must be at most {MAX_ORDER}, got {order!r}")
-        self._omega = 2.0 * math.pi * self._bandwidth
         self._x = np.zeros((self._order, robot.nv))  # the filter state, one column per coordinate
         self._coefficients_dt = math.nan
         self._coefficients: tuple[Matrix, Matrix, Vector] = (np.eye(1), np.zeros((1, 1)), np.ones(1))
@@ -140,6 +153,11 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
     def bandwidth(self) -> float:
         """The bandwidth in Hz (omega = 2 pi bandwidth)."""
         return self._bandwidth
+
+    @property
+    def gain(self) -> float:
+        """The pole omega in rad/s."""
+        return self._omega
 
     @property
     def order(self) -> int:
@@ -183,3 +201,23 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
             estimate = np.dot(c, x, out)
         self._x = x
         return estimate
+
+
+SPEC = ObserverSpec(
+    name="higher_order",
+    cls=HigherOrderDisturbanceObserver,
+    parameters=(
+        Parameter("gain", "1/s", "the pole omega (rad/s): all order poles of the error dynamics at -omega"),
+        Parameter(
+            "order", "1", f"the number of poles, 1 to {MAX_ORDER} (the disturbance model's degree + 1)", 2, kind=int
+        ),
+    ),
+    discretizations=("exact",),
+    from_bandwidth=rate_gain,
+    cutoffs=rate_cutoffs,
+    disturbance="polynomial of degree `order − 1`",
+    summary="`[1 − (s/(s+ω))^order] d`, `ω = 2π·bandwidth`",
+    block_kernel=True,
+    contact=False,
+    needs_gain=True,
+)

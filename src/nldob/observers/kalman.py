@@ -29,6 +29,8 @@ Sample 0 sets :math:`\hat p = z_0`, :math:`P_{pp} = R_0`, :math:`P_{pd} = 0`,
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -37,8 +39,9 @@ from nldob.exceptions import DimensionError, InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers.base import Observer
 from nldob.observers.momentum_steps import MomentumTerms
+from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Matrix, Vector
+from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
 
 def rate_for_bandwidth(
@@ -125,12 +128,17 @@ class KalmanDisturbanceObserver(Observer):
     Args:
         robot: The robot model.
         dt: Sample period in seconds (per-step values may be passed to ``update``).
-        torque_noise: Standard deviation of the logged torque's noise (N m), >= 0,
-            a scalar or one value per coordinate.
         velocity_noise: Standard deviation of the measured velocity's noise (rad/s or m/s), > 0.
         disturbance_rate: Intensity of the disturbance's random walk (N m/s/√Hz), > 0.
+        bandwidth_hz: Instead of ``disturbance_rate``: the steady-state filter's cut-off in Hz at the
+            neutral configuration (:func:`rate_for_bandwidth` with the diagonal of D there).
+        torque_noise: Standard deviation of the logged torque's noise (N m), >= 0,
+            a scalar or one value per coordinate.
         initial_std: Prior standard deviation of the disturbance at sample 0 (N m).
+        discretization: ``"exact"``, its one.
         limit: Optional output saturation, a scalar or one value per coordinate.
+        on_unstable: Accepted for the common shape; the exact step is stable at every step.
+        velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
     """
 
     #: What a step replaces, restored after a rejected call (the covariances are added by :meth:`_history`).
@@ -150,20 +158,36 @@ class KalmanDisturbanceObserver(Observer):
     def __init__(
         self,
         robot: RobotModel,
-        dt: float,
-        torque_noise: ArrayLike,
-        velocity_noise: ArrayLike,
-        disturbance_rate: ArrayLike,
+        dt: float = 1e-3,
+        *,
+        velocity_noise: ArrayLike | None = None,
+        disturbance_rate: ArrayLike | None = None,
+        bandwidth_hz: float | None = None,
+        torque_noise: ArrayLike = 0.0,
         initial_std: float = INITIAL_STD,
+        discretization: Discretization = "exact",
         limit: ArrayLike | None = None,
+        on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, "exact", ("exact",), "raise", velocity)
+        super().__init__(robot, dt, limit, discretization, ("exact",), on_unstable, velocity)
+        if velocity_noise is None:
+            raise InvalidParameterError(
+                "KalmanDisturbanceObserver needs velocity_noise and disturbance_rate (or bandwidth_hz)"
+            )
+        figures = {"velocity_noise": velocity_noise, "torque_noise": torque_noise}
+        rate = gain_or_bandwidth(
+            type(self).__name__,
+            "disturbance_rate",
+            disturbance_rate,
+            bandwidth_hz,
+            lambda hz: _from_bandwidth(robot, hz, self._dt, figures)["disturbance_rate"],
+        )
         self._noise = KalmanCovariance(
             _standard_deviations("torque_noise", torque_noise, robot.nv),
             _checks.positive_vector("velocity_noise", velocity_noise, robot.nv),
-            _checks.positive_vector("disturbance_rate", disturbance_rate, robot.nv),
+            _checks.positive_vector("disturbance_rate", rate, robot.nv),
         )
         self._initial_variance = _checks.positive("initial_std", initial_std) ** 2
         self._terms = MomentumTerms(robot)
@@ -219,3 +243,47 @@ def _standard_deviations(name: str, value: ArrayLike, size: int) -> Vector:
 
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the Kalman observer does not keep
+
+
+def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``disturbance_rate`` of :func:`rate_for_bandwidth` at the neutral configuration's inertia."""
+    if parameters.get("velocity_noise") is None:
+        raise InvalidParameterError("the kalman observer needs velocity_noise= (rad/s) to map a bandwidth to its rate")
+    inertia = robot.inertia(robot.neutral())
+    noise = parameters["velocity_noise"], parameters.get("torque_noise", 0.0)
+    return {"disturbance_rate": rate_for_bandwidth(inertia, bandwidth_hz, *noise, dt)}
+
+
+def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, float]:
+    r"""The steady-state cut-offs (Hz) per joint at the neutral configuration, slowest and fastest.
+
+    :func:`rate_for_bandwidth` inverted: :math:`r\omega_c^4 + N\omega_c^2 - q = 0`.
+    """
+    inertia = robot.inertia(robot.neutral())
+    size, step = robot.nv, float(keywords["dt"])
+    velocity = _checks.positive_vector("velocity_noise", keywords["velocity_noise"], size)
+    torque = _standard_deviations("torque_noise", keywords.get("torque_noise", 0.0), size)
+    q = _checks.positive_vector("disturbance_rate", keywords["disturbance_rate"], size) ** 2
+    r, n = velocity**2 * np.diag(inertia) ** 2 * step, torque**2 * step
+    hz = np.sqrt((np.sqrt(n * n + 4.0 * r * q) - n) / (2.0 * r)) / (2.0 * math.pi)
+    return float(hz.min()), float(hz.max())
+
+
+SPEC = ObserverSpec(
+    name="kalman",
+    cls=KalmanDisturbanceObserver,
+    parameters=(
+        Parameter("velocity_noise", "rad/s", "standard deviation of the measured velocity's noise", linear_unit="m/s"),
+        Parameter("disturbance_rate", "N m/s/√Hz", "intensity of the disturbance's random walk", linear_unit="N/s/√Hz"),
+        Parameter("torque_noise", "N m", "standard deviation of the logged torque's noise", 0.0, linear_unit="N"),
+        Parameter("initial_std", "N m", "prior standard deviation of the disturbance at sample 0", INITIAL_STD),
+    ),
+    discretizations=("exact",),
+    from_bandwidth=_from_bandwidth,
+    cutoffs=_cutoffs,
+    disturbance="random walk",
+    summary="optimal for the given noise figures; `.covariance` of the estimate",
+    block_kernel=False,
+    contact=False,
+    needs_gain=False,
+)

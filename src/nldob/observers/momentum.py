@@ -20,6 +20,8 @@ discretization: ``"exact"``, the default, ``"backward_euler"`` and ``"euler"``).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +30,7 @@ from nldob.exceptions import NonFiniteError, StabilityError
 from nldob.model import RobotModel
 from nldob.observers.base import BLOCK, Observer
 from nldob.observers.momentum_steps import DISCRETIZATIONS, MomentumTerms, filter_gain, filtered, residual
+from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
@@ -37,8 +40,9 @@ class MomentumObserver(Observer):
 
     Args:
         robot: The robot model.
-        gain: The cut-off K in rad/s, a scalar or one value per coordinate.
         dt: Sample period in seconds (per-step values may be passed to ``update``).
+        gain: The cut-off K in rad/s, a scalar or one value per coordinate.
+        bandwidth_hz: Instead of ``gain``: the cut-off in Hz (K = 2 pi bandwidth_hz in every joint).
         discretization: ``"exact"`` (default), ``"backward_euler"`` or ``"euler"``.
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: With ``"euler"``: ``"raise"`` (default) or ``"warn"`` when
@@ -51,8 +55,10 @@ class MomentumObserver(Observer):
     def __init__(
         self,
         robot: RobotModel,
-        gain: ArrayLike,
         dt: float = 1e-3,
+        *,
+        gain: ArrayLike | None = None,
+        bandwidth_hz: float | None = None,
         discretization: Discretization = "exact",
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
@@ -60,7 +66,10 @@ class MomentumObserver(Observer):
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity)
-        self._gain = _checks.positive_vector("gain", gain, robot.nv)
+        mapped = gain_or_bandwidth(
+            type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: rate_gain(robot, hz, self._dt, {})["gain"]
+        )
+        self._gain = _checks.positive_vector("gain", mapped, robot.nv)
         self._terms = MomentumTerms(robot)
         self._momentum, self._balance = np.zeros(robot.nv), np.zeros(robot.nv)  # p and beta of the last sample
         self._half = np.full(robot.nv, 0.5)
@@ -152,3 +161,30 @@ class MomentumObserver(Observer):
 
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep
+
+
+def rate_gain(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
+    r"""A rate observer's gain for a bandwidth: :math:`K = 2\pi f` (the same cut-off in every joint)."""
+    return {"gain": 2.0 * math.pi * bandwidth_hz}
+
+
+def rate_cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, float]:
+    r"""The cut-offs :math:`K/2\pi` in Hz of a rate observer's gain, slowest and fastest joint."""
+    rates = np.atleast_1d(np.asarray(keywords["gain"], dtype=np.float64)) / (2.0 * math.pi)
+    return float(rates.min()), float(rates.max())
+
+
+SPEC = ObserverSpec(
+    name="momentum",
+    cls=MomentumObserver,
+    parameters=(Parameter("gain", "1/s", "the cut-off K of the residual's first-order low-pass, in every joint"),),
+    discretizations=DISCRETIZATIONS,
+    from_bandwidth=rate_gain,
+    cutoffs=rate_cutoffs,
+    disturbance="constant",
+    summary="`ω/(s+ω) d` in every joint",
+    block_kernel=True,
+    contact=True,
+    needs_gain=True,
+    streamed=True,
+)

@@ -59,15 +59,18 @@ output rejoins it with the observer's own time constant.
 
 from __future__ import annotations
 
+import math
 import operator
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from nldob import _checks
-from nldob.model import RobotModel
+from nldob.model import RobotModel, inertia_eigenvalue_range
 from nldob.observers.base import BLOCK, Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
+from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
@@ -82,10 +85,11 @@ class NonlinearDisturbanceObserver(Observer):
 
     Args:
         robot: The robot model.
-        gain: The observer constant ``c`` > 0 (N s/m or N m s/rad); the error
-            decays at ``c / lambda`` along each eigenvector of D(q). See
-            :func:`nldob.gain_for_bandwidth` to choose it.
         dt: Sample period in seconds (per-step values may be passed to ``update``).
+        gain: The observer constant ``c`` > 0 (N s/m or N m s/rad); the error
+            decays at ``c / lambda`` along each eigenvector of D(q).
+        bandwidth_hz: Instead of ``gain``: the cut-off in Hz of the slowest direction over the
+            workspace (``c`` of :func:`nldob.gain_for_bandwidth`).
         discretization: ``"backward_euler"`` (default), ``"exact"`` or ``"euler"``.
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: With ``"euler"``: ``"raise"`` (default) or ``"warn"`` when
@@ -99,8 +103,10 @@ class NonlinearDisturbanceObserver(Observer):
     def __init__(
         self,
         robot: RobotModel,
-        gain: float,
         dt: float = 1e-3,
+        *,
+        gain: float | None = None,
+        bandwidth_hz: float | None = None,
         discretization: Discretization = "backward_euler",
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
@@ -108,7 +114,10 @@ class NonlinearDisturbanceObserver(Observer):
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity)
-        self._gain = _checks.positive("gain", gain)
+        mapped = gain_or_bandwidth(
+            type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: _from_bandwidth(robot, hz, self._dt, {})["gain"]
+        )
+        self._gain = _checks.positive("gain", mapped)
         name = self._discretization
         self._kernel: BackwardEuler | Exact | ForwardEuler
         if name == "backward_euler":
@@ -178,6 +187,18 @@ class NonlinearDisturbanceObserver(Observer):
         return out
 
 
+def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
+    r""":math:`c = 2\pi f\,\max_q\lambda_{\max}(D(q))`: the slowest direction over the workspace reaches ``f``."""
+    return {"gain": 2.0 * math.pi * bandwidth_hz * inertia_eigenvalue_range(robot)[1]}
+
+
+def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, float]:
+    r""":math:`c/(2\pi\lambda)` of the heaviest and the lightest direction over the workspace, in Hz."""
+    smallest, largest = inertia_eigenvalue_range(robot)
+    gain = float(keywords["gain"])
+    return gain / largest / (2.0 * math.pi), gain / smallest / (2.0 * math.pi)
+
+
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:
     """A function returning the attributes ``names`` of an object as a tuple (``()`` for none)."""
     if not names:
@@ -187,3 +208,26 @@ def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:
         return lambda kernel: (one(kernel),)
     getter: Callable[[object], tuple[object, ...]] = operator.attrgetter(*names)
     return getter
+
+
+SPEC = ObserverSpec(
+    name="ndob",
+    cls=NonlinearDisturbanceObserver,
+    parameters=(
+        Parameter(
+            "gain",
+            "N m s/rad",
+            "the observer constant c; the error decays at c / lambda along each eigenvector of D(q)",
+            linear_unit="N s/m",
+        ),
+    ),
+    discretizations=DISCRETIZATIONS,
+    from_bandwidth=_from_bandwidth,
+    cutoffs=_cutoffs,
+    disturbance="constant",
+    summary="`ḋ̂ = c D⁻¹ (d − d̂)`: bandwidth varies with the inertia",
+    block_kernel=True,
+    contact=True,
+    needs_gain=True,
+    streamed=True,
+)

@@ -39,15 +39,18 @@ whose :math:`\sigma` oscillates by :math:`O(k_2\Delta t)`), stable at every step
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from nldob import _checks
+from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers.residual import ResidualObserver
+from nldob.observers.spec import ObserverSpec, Parameter
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Vector
+from nldob.typing import ArrayLike, Discretization, OnUnstable, Vector
 
 #: The Moreno-Osorio factors: k1 = 1.5 sqrt(L), k2 = 1.1 L.
 K1_FACTOR, K2_FACTOR = 1.5, 1.1
@@ -78,13 +81,22 @@ def super_twisting_step(
 class SlidingModeObserver(ResidualObserver):
     """Super-twisting momentum observer; the estimate is the integral term sigma.
 
+    Its gains come from exactly one of: ``rate_bound`` (:func:`super_twisting_gains`), ``k1`` with ``k2``,
+    or ``bandwidth_hz`` with ``amplitude`` (the bound ``2 pi bandwidth_hz amplitude`` on ``|d'|`` of a sine of
+    that amplitude and frequency: followed without slew limiting).
+
     Args:
         robot: The robot model.
         dt: Sample period in seconds (per-step values may be passed to ``update``).
+        rate_bound: The bound L on ``|d'|`` (N m/s), a scalar or one value per coordinate.
         k1: The root gain in sqrt(N m/s), a scalar or one value per coordinate.
-        k2: The integral gain in N m/s (above the bound on ``|d'|``), likewise
-            (:func:`super_twisting_gains` gives both from that bound).
+        k2: The integral gain in N m/s (above the bound on ``|d'|``), likewise.
+        bandwidth_hz: The frequency in Hz of the fastest sine of ``amplitude`` to follow.
+        amplitude: With ``bandwidth_hz``: that sine's amplitude (N m).
+        discretization: ``"backward_euler"``, its one (implicit: stable at every step).
         limit: Optional output saturation, a scalar or one value per coordinate.
+        on_unstable: Accepted for the common shape; the implicit step is stable at every step.
+        velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
     """
 
     #: What a step replaces, restored after a rejected call: the super-twisting states too.
@@ -93,16 +105,40 @@ class SlidingModeObserver(ResidualObserver):
     def __init__(
         self,
         robot: RobotModel,
-        dt: float,
-        k1: ArrayLike,
-        k2: ArrayLike,
+        dt: float = 1e-3,
+        *,
+        rate_bound: ArrayLike | None = None,
+        k1: ArrayLike | None = None,
+        k2: ArrayLike | None = None,
+        bandwidth_hz: float | None = None,
+        amplitude: ArrayLike | None = None,
+        discretization: Discretization = "backward_euler",
         limit: ArrayLike | None = None,
+        on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, "backward_euler", ("backward_euler",), velocity=velocity)
-        self._k1 = _checks.positive_vector("k1", k1, robot.nv)
-        self._k2 = _checks.positive_vector("k2", k2, robot.nv)
+        super().__init__(robot, dt, limit, discretization, ("backward_euler",), on_unstable, velocity)
+        given = [name for name, value in (("rate_bound", rate_bound), ("k1", k1), ("k2", k2)) if value is not None]
+        if bandwidth_hz is not None:
+            given.append("bandwidth_hz")
+            if amplitude is None:
+                raise InvalidParameterError("SlidingModeObserver needs amplitude= (N m) with bandwidth_hz=")
+            rate_bound = _from_bandwidth(
+                robot, _checks.positive("bandwidth_hz", bandwidth_hz), self._dt, {"amplitude": amplitude}
+            )["rate_bound"]
+        elif amplitude is not None:
+            raise InvalidParameterError("SlidingModeObserver takes amplitude= only with bandwidth_hz=")
+        if given not in (["rate_bound"], ["bandwidth_hz"], ["k1", "k2"]):
+            raise InvalidParameterError(
+                "SlidingModeObserver needs exactly one of rate_bound=, k1= with k2=, bandwidth_hz= with amplitude=; "
+                f"got {', '.join(given) or 'none'}"
+            )
+        if rate_bound is not None:
+            bound = _checks.positive_vector("rate_bound", rate_bound, robot.nv)
+            k1, k2 = K1_FACTOR * np.sqrt(bound), K2_FACTOR * bound
+        self._k1 = _checks.positive_vector("k1", k1, robot.nv)  # type: ignore[arg-type]  # given, or from the bound
+        self._k2 = _checks.positive_vector("k2", k2, robot.nv)  # type: ignore[arg-type]
         self._error = np.zeros(robot.nv)  # e = p - p_hat
         self._sigma = np.zeros(robot.nv)
 
@@ -135,3 +171,31 @@ class SlidingModeObserver(ResidualObserver):
         self._error, self._sigma = error, sigma
         estimate: Vector = sigma.copy()
         return estimate
+
+
+def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
+    r"""The rate bound :math:`L = 2\pi f A` of a sine of amplitude :math:`A` (``amplitude``) at :math:`f` Hz."""
+    if parameters.get("amplitude") is None:
+        raise InvalidParameterError("the sliding_mode observer needs amplitude= (N m) to map a bandwidth to its gains")
+    amplitude = _checks.positive_vector("amplitude", parameters["amplitude"], robot.nv)
+    return {"rate_bound": 2.0 * math.pi * bandwidth_hz * amplitude}
+
+
+SPEC = ObserverSpec(
+    name="sliding_mode",
+    cls=SlidingModeObserver,
+    parameters=(
+        Parameter("rate_bound", "N m/s", "the bound L on |d'| the gains follow (k1 = 1.5 sqrt L, k2 = 1.1 L)"),
+        Parameter("k1", "sqrt(N m/s)", "the root gain (instead of rate_bound, with k2)", None),
+        Parameter("k2", "N m/s", "the integral gain, its slew-rate limit (instead of rate_bound, with k1)", None),
+        Parameter("amplitude", "N m", "with bandwidth_hz: the amplitude of the fastest sine to follow", None),
+    ),
+    discretizations=("backward_euler",),
+    from_bandwidth=_from_bandwidth,
+    cutoffs=None,
+    disturbance="`|ḋ| ≤ L`",
+    summary="super-twisting: `σ = d` after a finite time",
+    block_kernel=True,
+    contact=False,
+    needs_gain=False,
+)

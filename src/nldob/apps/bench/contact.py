@@ -52,7 +52,7 @@ def bench(name: str, samples: int, repeats: int) -> list[tuple[str, float, float
         for k in range(samples):
             pin.aba(model, data, Q[k], V[k], TAU[k])
 
-    observer = nldob.NonlinearDisturbanceObserver(robot, GAIN, 1e-3)
+    observer = nldob.NonlinearDisturbanceObserver(robot, 1e-3, gain=GAIN)
 
     def observe() -> None:
         observer.reset()

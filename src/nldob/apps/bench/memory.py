@@ -85,8 +85,8 @@ def memory_report(
     rows = list(zip(Q[:100], V[:100], TAU[:100], strict=True))
     reports = []
     observers: tuple[tuple[str, Observer], ...] = (
-        ("ndob backward_euler", NonlinearDisturbanceObserver(robot, NDOB_GAIN)),
-        ("momentum exact", MomentumObserver(robot, MOMENTUM_GAIN)),
+        ("ndob backward_euler", NonlinearDisturbanceObserver(robot, gain=NDOB_GAIN)),
+        ("momentum exact", MomentumObserver(robot, gain=MOMENTUM_GAIN)),
     )
     for name, obs in observers:
         peaks = tuple(estimate_peak(obs, Q[:n], V[:n], TAU[:n]) for n in lengths)

@@ -55,9 +55,11 @@ def observers(robot: RobotModel, dt: float) -> dict[str, Observer]:
     out: dict[str, Observer] = {}
     for name in nonlinear.DISCRETIZATIONS:
         gain = EULER_GAIN if name == "euler" else NDOB_GAIN
-        out[f"ndob {name}"] = NonlinearDisturbanceObserver(robot, gain, dt, name, on_unstable="warn")
+        out[f"ndob {name}"] = NonlinearDisturbanceObserver(
+            robot, dt, gain=gain, discretization=name, on_unstable="warn"
+        )
     for name in momentum_steps.DISCRETIZATIONS:
-        out[f"momentum {name}"] = MomentumObserver(robot, MOMENTUM_GAIN, dt, name)
+        out[f"momentum {name}"] = MomentumObserver(robot, dt, gain=MOMENTUM_GAIN, discretization=name)
     return out
 
 
