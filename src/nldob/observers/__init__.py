@@ -8,7 +8,10 @@
 - :mod:`~nldob.observers.residual`: the momentum family's sampling of the step residual;
 - :mod:`~nldob.observers.higher_order`: the higher-order momentum observer (no lag to a ramp);
 - :mod:`~nldob.observers.kalman`: the Kalman momentum observer (random-walk disturbance);
-- :mod:`~nldob.observers.sliding_mode`: the super-twisting momentum observer.
+- :mod:`~nldob.observers.sliding_mode`: the super-twisting momentum observer;
+- :mod:`~nldob.observers.spec` and :mod:`~nldob.observers.registry`: what each observer module declares
+  of its observer (:class:`~nldob.observers.spec.ObserverSpec`) and the one place that collects them
+  (:data:`~nldob.observers.registry.OBSERVERS`, :func:`~nldob.observers.registry.make_observer`).
 """
 
 from nldob.observers.base import Observer

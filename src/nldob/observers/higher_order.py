@@ -167,7 +167,7 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
     def __repr__(self) -> str:
         """Bandwidth, order and step."""
         return (
-            f"HigherOrderDisturbanceObserver({self.robot.name!r}, bandwidth={self._bandwidth:g}, "
+            f"HigherOrderDisturbanceObserver({self.robot.name!r}, bandwidth_hz={self._bandwidth:g}, "
             f"dt={self.dt:g}, order={self._order})"
         )
 
