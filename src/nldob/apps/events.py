@@ -27,6 +27,8 @@ COMMAND = "events"
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``nldob events`` on the ``nldob`` command's subparsers."""
+    from nldob.observers.registry import CONTACT_OBSERVERS, OBSERVERS
+
     parser: argparse.ArgumentParser = subparsers.add_parser(
         COMMAND, help="contact/collision events (start, end, link, force, point) with calibrated thresholds"
     )
@@ -38,12 +40,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     level = parser.add_mutually_exclusive_group(required=True)
     level.add_argument("--gain", type=float, help="observer gain (NDOB c, or momentum K in 1/s)")
     level.add_argument("--bandwidth", type=float, help="observer bandwidth [Hz] (the gain is derived)")
-    parser.add_argument("--observer", choices=["ndob", "momentum"], default="ndob", help="(default: %(default)s)")
+    parser.add_argument("--observer", choices=CONTACT_OBSERVERS, default="ndob", help="(default: %(default)s)")
     parser.add_argument(
         "--discretization",
         choices=["backward_euler", "exact", "euler"],
         default=None,
-        help="(default: backward_euler for ndob, exact for momentum)",
+        help="(default: "
+        + ", ".join(f"{OBSERVERS[name].default_discretization} for {name}" for name in CONTACT_OBSERVERS)
+        + ")",
     )
     parser.add_argument(
         "--false-alarm-rate",

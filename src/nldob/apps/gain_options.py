@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from typing import Any
 
 from nldob.bandwidth import ObserverGain, observer_gain
 from nldob.exceptions import InvalidParameterError
@@ -32,8 +33,11 @@ def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
     family = parser.add_argument_group("observer family")
     defaults = ObserverOptions()
     for name, (parameter, owners) in registry.parameters().items():
+        if parameter.with_bandwidth:
+            continue  # --bandwidth chooses a gain here, not the figures of the observers without one
         default = getattr(defaults, name)
-        shown = f" (default: {default})" if default is not None else ""
+        declared = None if parameter.required else parameter.default
+        shown = f" (default: {declared if default is None else default})" if (default or declared) is not None else ""
         family.add_argument(
             "--" + name.replace("_", "-"),
             type=parameter.kind,
@@ -57,10 +61,7 @@ def gain_problem(args: argparse.Namespace) -> str | None:
         return None  # a command without these options
     given = args.gain is not None or args.bandwidth is not None
     if args.observer in GAINLESS and given:
-        return (
-            f"the {args.observer} observer has no gain: give --velocity-noise and --disturbance-rate (kalman) "
-            "or --rate-bound (sliding_mode) instead of --gain/--bandwidth"
-        )
+        return _no_gain(args.observer)
     if args.observer not in GAINLESS and not given:
         return f"one of the arguments --gain --bandwidth is required with --observer {args.observer}"
     return None
@@ -68,7 +69,8 @@ def gain_problem(args: argparse.Namespace) -> str | None:
 
 def observer_options(args: argparse.Namespace) -> ObserverOptions:
     """The family's figures from the options of :func:`add_gain_arguments`."""
-    return ObserverOptions(**{field.name: getattr(args, field.name) for field in dataclasses.fields(ObserverOptions)})
+    given: dict[str, Any] = vars(args)
+    return ObserverOptions(**{f.name: given[f.name] for f in dataclasses.fields(ObserverOptions) if f.name in given})
 
 
 def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bool = True) -> ObserverGain | None:
@@ -87,12 +89,15 @@ def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bo
     """
     if args.observer in GAINLESS:
         if args.gain is not None or args.bandwidth is not None:
-            raise InvalidParameterError(
-                f"the {args.observer} observer has no gain: give --velocity-noise and --disturbance-rate (kalman) "
-                "or --rate-bound (sliding_mode) instead of --gain/--bandwidth"
-            )
+            raise InvalidParameterError(_no_gain(args.observer))
         return None
     setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain)
     if show:
         print(setting)
     return setting
+
+
+def _no_gain(observer: str) -> str:
+    """The usage error of ``--gain``/``--bandwidth`` given to an observer without a gain: its figures instead."""
+    figures = " and ".join("--" + p.name.replace("_", "-") for p in OBSERVERS[observer].parameters if p.required)
+    return f"the {observer} observer has no gain: give {figures} instead of --gain/--bandwidth"

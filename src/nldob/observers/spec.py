@@ -55,6 +55,8 @@ class Parameter:
         default: Its default, or :data:`REQUIRED`.
         linear_unit: Its unit on linear degrees of freedom where it differs (the NDOB's gain: N s/m).
         kind: ``int`` or ``float`` (the command line's type).
+        with_bandwidth: Only taken with ``bandwidth_hz`` (the command line, whose ``--bandwidth`` is a gain's
+            alternative, does not offer it).
     """
 
     name: str
@@ -63,6 +65,7 @@ class Parameter:
     default: Any = REQUIRED
     linear_unit: str | None = None
     kind: type = float
+    with_bandwidth: bool = False
 
     @property
     def required(self) -> bool:

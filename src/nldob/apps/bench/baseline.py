@@ -9,7 +9,7 @@ Per step ``crba``, ``computeCoriolisMatrix``, ``computeGeneralizedGravity`` and
     = \alpha\big(D\,\Delta\dot q/\Delta t + C\dot q + G + F - \tau - \hat d_{k-1}\big),
 
 terms at the step's midpoint: the same update rule and timing convention as
-``NonlinearDisturbanceObserver(robot, gain, dt)`` (backward Euler), without input checks.
+``NonlinearDisturbanceObserver(robot, dt, gain=gain)`` (backward Euler), without input checks.
 """
 
 from __future__ import annotations

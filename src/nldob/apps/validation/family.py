@@ -38,12 +38,13 @@ from nldob.bandwidth import gain_for_bandwidth
 from nldob.model import RobotModel
 from nldob.observers import Observer
 from nldob.observers.kalman import INITIAL_STD, KalmanCovariance, rate_for_bandwidth
+from nldob.observers.registry import OBSERVERS
 from nldob.typing import Matrix, Vector
 
 #: The scenarios of the family's cross-check by default.
 NAMES: tuple[str, ...] = ("ur5", "panda")
 #: The observers validated here, the NDOB and the momentum observer on the ramp too.
-FAMILY: tuple[str, ...] = ("ndob", "momentum", "higher_order", "kalman", "sliding_mode")
+FAMILY: tuple[str, ...] = tuple(OBSERVERS)
 #: The noise figures the Kalman filter is told (the MuJoCo samples are exact; these set its bandwidth).
 VELOCITY_NOISE, TORQUE_NOISE = 1e-3, 0.05
 #: The ramp: start (s) and time to reach the scenario's peak force (s).
