@@ -12,36 +12,41 @@ prints it with its unit.
 from __future__ import annotations
 
 import argparse
-from typing import get_args
+import dataclasses
+from typing import Any
 
 from nldob.bandwidth import ObserverGain, observer_gain
-from nldob.estimation import GAINLESS, ObserverOptions
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
-from nldob.typing import ObserverName
+from nldob.observers import registry
+from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
 
 
 def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--observer``, ``--gain | --bandwidth`` and the figures of the observer family to ``parser``.
+    """Add ``--observer``, ``--gain | --bandwidth`` and the observers' own parameters to ``parser``.
 
+    The choices, the parameters' options and their help come from :data:`nldob.observers.registry.OBSERVERS`.
     One of ``--gain`` and ``--bandwidth`` is needed by the observers with a gain (ndob, momentum,
     higher_order); the Kalman observer takes its noise figures, the sliding-mode observer its rate bound.
     """
-    parser.add_argument("--observer", choices=get_args(ObserverName), default="ndob", help="(default: %(default)s)")
+    parser.add_argument("--observer", choices=tuple(OBSERVERS), default="ndob", help="(default: %(default)s)")
     family = parser.add_argument_group("observer family")
-    family.add_argument("--order", type=int, default=2, help="higher_order: number of poles (default: %(default)s)")
-    family.add_argument("--torque-noise", type=float, default=0.0, help="kalman: torque noise std [N m]")
-    family.add_argument("--velocity-noise", type=float, default=None, help="kalman: velocity noise std [rad/s]")
-    family.add_argument(
-        "--disturbance-rate", type=float, default=None, help="kalman: random-walk intensity [N m/s/sqrt(Hz)]"
-    )
-    family.add_argument("--rate-bound", type=float, default=None, help="sliding_mode: bound on |d'| [N m/s]")
+    defaults = ObserverOptions()
+    for name, (parameter, owners) in registry.parameters().items():
+        if parameter.with_bandwidth:
+            continue  # --bandwidth chooses a gain here, not the figures of the observers without one
+        default = getattr(defaults, name)
+        declared = None if parameter.required else parameter.default
+        shown = f" (default: {declared if default is None else default})" if (default or declared) is not None else ""
+        family.add_argument(
+            "--" + name.replace("_", "-"),
+            type=parameter.kind,
+            default=default,
+            help=f"{', '.join(owners)}: {parameter.description} [{parameter.unit}]{shown}",
+        )
+    gains = "; ".join(f"{spec.name} {spec.parameter('gain').unit}" for spec in OBSERVERS.values() if spec.needs_gain)
     choice = parser.add_mutually_exclusive_group()
-    choice.add_argument(
-        "--gain",
-        type=float,
-        help="the gain itself: the NDOB's c [N m s/rad, N s/m on linear joints], momentum K [1/s]",
-    )
+    choice.add_argument("--gain", type=float, help=f"the gain itself: {gains} (N s/m on linear joints for ndob)")
     choice.add_argument(
         "--bandwidth",
         type=float,
@@ -56,10 +61,7 @@ def gain_problem(args: argparse.Namespace) -> str | None:
         return None  # a command without these options
     given = args.gain is not None or args.bandwidth is not None
     if args.observer in GAINLESS and given:
-        return (
-            f"the {args.observer} observer has no gain: give --velocity-noise and --disturbance-rate (kalman) "
-            "or --rate-bound (sliding_mode) instead of --gain/--bandwidth"
-        )
+        return _no_gain(args.observer)
     if args.observer not in GAINLESS and not given:
         return f"one of the arguments --gain --bandwidth is required with --observer {args.observer}"
     return None
@@ -67,7 +69,8 @@ def gain_problem(args: argparse.Namespace) -> str | None:
 
 def observer_options(args: argparse.Namespace) -> ObserverOptions:
     """The family's figures from the options of :func:`add_gain_arguments`."""
-    return ObserverOptions(args.order, args.torque_noise, args.velocity_noise, args.disturbance_rate, args.rate_bound)
+    given: dict[str, Any] = vars(args)
+    return ObserverOptions(**{f.name: given[f.name] for f in dataclasses.fields(ObserverOptions) if f.name in given})
 
 
 def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bool = True) -> ObserverGain | None:
@@ -86,12 +89,15 @@ def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bo
     """
     if args.observer in GAINLESS:
         if args.gain is not None or args.bandwidth is not None:
-            raise InvalidParameterError(
-                f"the {args.observer} observer has no gain: give --velocity-noise and --disturbance-rate (kalman) "
-                "or --rate-bound (sliding_mode) instead of --gain/--bandwidth"
-            )
+            raise InvalidParameterError(_no_gain(args.observer))
         return None
     setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain)
     if show:
         print(setting)
     return setting
+
+
+def _no_gain(observer: str) -> str:
+    """The usage error of ``--gain``/``--bandwidth`` given to an observer without a gain: its figures instead."""
+    figures = " and ".join("--" + p.name.replace("_", "-") for p in OBSERVERS[observer].parameters if p.required)
+    return f"the {observer} observer has no gain: give {figures} instead of --gain/--bandwidth"
