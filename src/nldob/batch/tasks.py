@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
-from nldob.estimation.pipeline import EstimatedChunk
+from nldob.estimation.pipeline import EstimatedChunk, Settings
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import JointLog
 from nldob.io.timeline import Timeline
@@ -77,8 +77,12 @@ class Job:
     rows: int = CHUNK_ROWS
     parameters: dict[str, Any] = field(default_factory=dict)
 
+    def settings(self) -> Settings:
+        """How the log is estimated (:class:`nldob.estimation.pipeline.Settings`)."""
+        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame)
+
     def stream_options(self) -> dict[str, Any]:
-        """The keyword arguments of :func:`nldob.streaming.open_stream` after the log and robot."""
+        """The keyword arguments of :func:`nldob.streaming.stream_estimate` after the log, output and robot."""
         return {
             "gain": self.gain,
             "observer": self.observer,
@@ -185,7 +189,7 @@ def plan_segments(job: Job, count: int, tolerance: float) -> SegmentPlan | Outco
         try:
             source = Fingerprint.of(Path(job.log))
             robot = robot_for(job.robot)
-            with open_stream(job.log, robot, **job.stream_options()) as stream:
+            with open_stream(job.log, robot, job.settings(), job.topic, rows=job.rows) as stream:
                 warmup = warm_up(robot, stream.observer, stream.observer.dt, tolerance)
                 segments = plan(stream.log, stream.timeline.samples, count, warmup.seconds)
                 timeline, notes, start_ns = stream.timeline, stream.notes, stream.log.start_ns
@@ -209,7 +213,9 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
     nv = robot.nv
     peak, squares, factor = np.zeros(nv), np.zeros(nv), 1.0
     with _warnings_as_lines(job) as lines:
-        with open_stream(job.log, robot, **job.stream_options(), timeline=segment_plan.timeline) as stream:
+        with open_stream(
+            job.log, robot, job.settings(), job.topic, rows=job.rows, timeline=segment_plan.timeline
+        ) as stream:
             wrenches = WrenchWarnings(robot, job.frame) if job.frame is not None else None
             previous: tuple[float, np.ndarray] | None = None
             with (

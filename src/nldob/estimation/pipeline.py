@@ -158,19 +158,33 @@ class EstimatedChunk:
     external_effort: Matrix
 
 
+@dataclass(frozen=True)
+class Settings:
+    """How a log is estimated: the same settings, with the same meaning, on every entry.
+
+    Attributes:
+        gain: The observer gain (``c`` of the NDOB, ``K`` of the momentum observer, the higher-order
+            observer's pole in rad/s; ``None`` for the observers whose figures come from ``options``).
+        observer: The observer's name (:data:`OBSERVERS`).
+        discretization: The observer's discretization (``None``: its default).
+        friction: A friction model or its YAML path (:func:`nldob.load_friction`).
+        frame: A frame of the robot for the contact wrench, or ``None``.
+        velocity: How the log's velocities were obtained (:mod:`nldob.timing`); ``None``: as the reader says.
+        options: What the higher-order, Kalman and sliding-mode observers need.
+    """
+
+    gain: float | None
+    observer: ObserverName = "ndob"
+    discretization: Discretization | None = None
+    friction: FrictionModel | str | os.PathLike[str] | None = None
+    frame: str | None = None
+    velocity: VelocityScheme | None = None
+    options: ObserverOptions | None = None
+
+
 @contextlib.contextmanager
-def open_estimation(
-    source: LogSource,
-    robot: RobotModel,
-    gain: float | None,
-    observer: ObserverName = "ndob",
-    discretization: Discretization | None = None,
-    friction: FrictionModel | str | os.PathLike[str] | None = None,
-    frame: str | None = None,
-    velocity: VelocityScheme | None = None,
-    options: ObserverOptions | None = None,
-) -> Iterator[Stream]:
-    """The observer of a log's run, with ``friction`` (if any) in ``robot`` until the block ends.
+def open_estimation(source: LogSource, robot: RobotModel, settings: Settings) -> Iterator[Stream]:
+    """The observer of a log's run, with the friction model (if any) in ``robot`` until the block ends.
 
     The friction model's viscous and Coulomb terms replace the robot's for the
     run and are restored after it, whatever happens; its offsets are removed from
@@ -182,32 +196,35 @@ def open_estimation(
     Args:
         source: The log (:meth:`LogSource.open` or :meth:`LogSource.of`).
         robot: The robot; its friction is restored when the block ends.
-        gain: The observer gain (``None`` for the observers whose figures come from ``options``).
-        observer: The observer's name (:data:`OBSERVERS`).
-        discretization: The observer's discretization (``None``: its default).
-        friction: A friction model or its YAML path (:func:`nldob.load_friction`).
-        frame: A frame of the robot for the contact wrench, or ``None``.
-        velocity: How the log's velocities were obtained (:mod:`nldob.timing`); ``None``: the log's own scheme.
-        options: What the higher-order, Kalman and sliding-mode observers need.
+        settings: The observer and what goes with it.
 
     Raises:
         InvalidParameterError: Unknown observer, discretization or frame, bad gain, missing figures.
     """
-    if frame is not None:
-        frame_id(robot, frame)  # fail before the long part
+    if settings.frame is not None:
+        frame_id(robot, settings.frame)  # fail before the long part
+    friction = settings.friction
     model = load_friction(friction) if isinstance(friction, (str, os.PathLike)) else friction
     nominal = source.nominal_step
-    scheme = source.velocity_scheme if velocity is None else velocity
+    scheme = source.velocity_scheme if settings.velocity is None else settings.velocity
     notes = list(source.notes)
     saved = robot.viscous, robot.coulomb
     try:
         if model is not None:
             model.apply(robot)
             notes.append(f"friction from the model of {model.robot or 'a file'} for {', '.join(model.joint_names)}")
-        estimator = make_observer(robot, gain, nominal, observer, discretization, velocity=scheme, options=options)
+        estimator = make_observer(
+            robot,
+            settings.gain,
+            nominal,
+            settings.observer,
+            settings.discretization,
+            velocity=scheme,
+            options=settings.options,
+        )
         notes.append(f"{estimator!r}; dt per sample from t (median {nominal:.6g} s); velocity {scheme}")
         offsets = None if model is None else model.offsets(robot)
-        yield Stream(source, source.timeline, robot, estimator, offsets, frame, tuple(notes))
+        yield Stream(source, source.timeline, robot, estimator, offsets, settings.frame, tuple(notes))
     finally:
         robot.set_friction(viscous=saved[0], coulomb=saved[1])
 
@@ -321,7 +338,8 @@ def estimate_log(
             f"tare='auto' skips the observer's start-up, which the {observer} observer's figures do not give "
             "as one time constant: pass the interval (t0, t1)"
         )
-    with open_estimation(source, robot, gain, observer, discretization, friction, frame, velocity, options) as stream:
+    settings = Settings(gain, observer, discretization, friction, frame, velocity, options)
+    with open_estimation(source, robot, settings) as stream:
         parts = [chunk.external_effort for chunk in estimate_chunks(stream, progress=progress)]
         notes = list(stream.notes)
         nominal = source.nominal_step

@@ -30,6 +30,7 @@ from nldob.estimation.pipeline import (
     EstimatedChunk,
     ObserverOptions,
     Progress,
+    Settings,
     Stream,
     estimate_chunks,
     open_estimation,
@@ -125,46 +126,34 @@ def scan_log(
 def open_stream(
     log_path: str | os.PathLike[str],
     robot: RobotModel,
-    gain: float | None,
-    observer: ObserverName = "ndob",
-    discretization: Discretization | None = None,
-    friction: FrictionModel | str | os.PathLike[str] | None = None,
-    frame: str | None = None,
+    settings: Settings,
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
     rows: int = CHUNK_ROWS,
     timeline: Timeline | None = None,
-    velocity: VelocityScheme | None = None,
     scanned: LogSource | None = None,
-    options: ObserverOptions | None = None,
 ) -> Iterator[Stream]:
     """Open a log file and set up its observer (:func:`nldob.estimation.pipeline.open_estimation`).
 
     Args:
         log_path: The log (any format ``nldob.read_log`` reads).
         robot: The robot; its friction is restored when the stream closes.
-        gain: The observer gain (``None`` for the observers whose figures come from ``options``).
-        observer: The observer's name.
-        discretization: The observer's discretization (``None``: its default).
-        friction: A friction model or its YAML path.
-        frame: A frame for the contact wrench.
+        settings: The observer and what goes with it.
         topic: The JointState topic of a bag.
         extra_joints: As in ``read_log``.
         rows: Samples per chunk.
         timeline: The log's timeline if known already (it is then not read again, nor its gaps warned about).
-        velocity: How the velocities were obtained; ``None``: as the reader says.
         scanned: The log already opened by :func:`scan_log` (``topic``, ``extra_joints``, ``rows`` and
             ``timeline`` are then not used), or ``None``.
-        options: What the higher-order, Kalman and sliding-mode observers need.
 
     Raises:
         LogFormatError, LogFileNotFoundError: As ``read_log``.
         InvalidParameterError: Unknown observer, discretization or frame, bad gain.
     """
-    if frame is not None:
-        frame_id(robot, frame)  # fail before reading the log
+    if settings.frame is not None:
+        frame_id(robot, settings.frame)  # fail before reading the log
     source = scanned if scanned is not None else LogSource.open(log_path, robot, topic, extra_joints, rows, timeline)
-    with open_estimation(source, robot, gain, observer, discretization, friction, frame, velocity, options) as stream:
+    with open_estimation(source, robot, settings) as stream:
         yield stream
 
 
@@ -254,21 +243,8 @@ def stream_estimate(
         The output's path and a summary of the estimate.
     """
     suffix = stream_format(out_path)  # a bad extension fails before the long part
-    with open_stream(
-        log_path,
-        robot,
-        gain,
-        observer,
-        discretization,
-        friction,
-        frame,
-        topic,
-        extra_joints,
-        rows,
-        velocity=velocity,
-        scanned=scanned,
-        options=options,
-    ) as s:
+    settings = Settings(gain, observer, discretization, friction, frame, velocity, options)
+    with open_stream(log_path, robot, settings, topic, extra_joints, rows, scanned=scanned) as s:
         wrenches = WrenchWarnings(robot, frame) if frame is not None else None
         info = {**(metadata or {}), "notes": "\n".join(s.notes), "source": s.log.source}
         peaks = Peaks(tuple(robot.dof_names), effort_units(robot), frame)
