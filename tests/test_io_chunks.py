@@ -9,7 +9,7 @@ import pytest
 from _logs import joint_state_csv, messages_from, pushed_ur5, robot, write_bag
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.bag import JointStateMerger, _samples
+from nldob.io.bag import JointStateMerger
 from nldob.io.chunked import open_chunks
 from nldob.io.read import read_log
 from nldob.io.timeline import Timeline
@@ -150,8 +150,6 @@ def test_merger_rules():
     samples = [s for s in map(merger.push, messages) if s is not None] + [merger.close()]
     assert [(s[0], s[1].tolist(), s[4]) for s in samples if s is not None] == [(20, [2.0, 3.0], 1), (30, [4.0, 3.0], 4)]
     assert (merger.dropped, merger.repeated, merger.held) == (1, 1, 1)
-    rows, first, held, dropped, repeated = _samples("bag", "/joint_states", messages, ["a", "b"])
-    assert (len(rows), first, held, dropped, repeated) == (2, [1, 4], 1, 1, 1)
     conflict = JointStateMerger(["a"], "bag", "/joint_states")
     conflict.push(message(0, 10, ["a"], [1.0]))
     with pytest.raises(LogFormatError, match=r"messages 0 and 1 of /joint_states have the same stamp"):
@@ -258,7 +256,7 @@ def test_bag_without_effort_is_an_error(tmp_path):
 def test_npz_members_are_memory_mapped(tmp_path):
     """A stored NPZ member is read through a memory map at the right offset (not by loading the archive)."""
     path = tmp_path / "log.npz"
-    t = np.arange(10.0)
+    t = 0.125 + 0.25 * np.arange(10.0)  # seconds (whole numbers would be read as milliseconds)
     np.savez(
         path, t=t, position=np.zeros((10, 6)), effort=np.ones((10, 6)), joint_names=np.array(robot("ur5").dof_names)
     )

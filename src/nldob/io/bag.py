@@ -14,21 +14,29 @@ been seen are dropped. Both are said in the log's notes. Times are the header
 stamps, or the bag's receive times when some stamps are zero, measured from
 the first sample (integer nanoseconds, so no float64 precision is lost on
 epoch times); the first stamp is the log's ``start_ns``.
+
+:class:`BagChunks` reads the bag one message at a time, in passes: the joint
+names of the topic's messages (to map the robot's joints by name) and whether
+some header stamps are zero; the merged samples (:class:`JointStateMerger`),
+for their number, the first stamp and the joints that never carry an effort
+or a velocity; then the samples a chunk at a time, checked, scaled and
+differentiated by :mod:`nldob.io.chunks`. :func:`read_bag` is the
+concatenation of the chunks.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import sqlite3
 import struct
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import ExtraJoints, JointLog, assemble, check_unique, check_values, select_joints
+from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
+from nldob.io.log import ExtraJoints, JointLog, TimeScale, check_unique, select_joints
 from nldob.typing import Vector
 
 DEFAULT_TOPIC = "/joint_states"
@@ -67,95 +75,7 @@ def read_bag(
         LogFormatError: Unreadable bag, no such topic, another message type,
             inconsistent messages, joints that do not fit, NaN, time going back.
     """
-    path = Path(path)
-    source = path.name
-    if not path.exists():
-        raise LogFileNotFoundError(f"bag not found: {path}")
-    messages, received = _messages(path, topic)
-    if not messages:
-        raise LogFormatError(f"{source}: topic {topic} has no messages")
-    seen: list[str] = []
-    for message in messages:
-        seen += [name for name in message["name"] if name not in seen]
-    indices, notes = select_joints(seen, joints, source, robot_name, extra_joints, what="JointState entry")
-    wanted = [seen[i] for i in indices]
-    rows, first_message, held, dropped, repeated = _samples(source, topic, messages, wanted)
-    if not rows:
-        raise LogFormatError(f"{source}: no message of {topic} carries a joint of {robot_name} ({', '.join(wanted)})")
-    stamps = np.array([row[0] for row in rows], dtype=np.int64)
-    t = (stamps - stamps[0]).astype(np.float64) * 1e-9
-    position, velocity, effort = (np.array([row[k] for row in rows]) for k in (1, 2, 3))
-    stamp_kind = "bag receive times (some header stamps are zero)" if received else "header stamps"
-    notes.append(f"t from the {stamp_kind} of {topic}, 0 at {stamps[0] * 1e-9:.9f} s")
-    if dropped:
-        notes.append(f"dropped {dropped} sample(s) before every joint of {robot_name} had been seen")
-    if repeated:
-        notes.append(f"ignored {repeated} repeated message(s): the same stamp and values as an earlier one")
-    if held:
-        notes.append(f"{held} sample(s) hold joints from earlier messages (messages with a subset of the joints)")
-
-    def row_label(k: int) -> str:
-        return f"message {first_message[k]} of {topic} (t = {t[k]:.6f} s)"
-
-    def column_label(field: str, j: int) -> str:
-        return f"{field} of joint {wanted[j]!r}"
-
-    no_effort = [wanted[j] for j in range(len(wanted)) if np.isnan(effort[:, j]).all()]
-    if no_effort:
-        raise LogFormatError(
-            f"{source}: no message of {topic} carries an effort for joint {no_effort[0]!r}"
-            f"{f' (nor for {len(no_effort) - 1} more)' if len(no_effort) > 1 else ''}; "
-            "the observers need the applied torque (a position-controlled driver may not publish it)"
-        )
-    no_velocity = [j for j in range(len(wanted)) if np.isnan(velocity[:, j]).all()]
-    measured = [j for j in range(len(wanted)) if j not in no_velocity]
-    check_values(
-        source,
-        t,
-        {"position": position, "velocity": velocity[:, measured], "effort": effort},
-        row_label,
-        lambda field, j: column_label(field, measured[j] if field == "velocity" else j),
-    )
-    fields = {"position": position, "velocity": np.nan_to_num(velocity), "effort": effort}
-    return dataclasses.replace(assemble(source, t, fields, wanted, notes, no_velocity), start_ns=int(stamps[0]))
-
-
-def _messages(path: Path, topic: str) -> tuple[list[dict[str, Any]], bool]:
-    """The JointState messages of ``topic`` as plain dicts, in bag order; whether receive times replace stamps."""
-    # Imported here, not with nldob: a slow import that CSV and NPZ users need not pay (docs/architecture.md).
-    try:
-        from rosbags.highlevel import AnyReader, AnyReaderError
-        from rosbags.typesys import Stores, get_typestore
-    except ImportError as error:  # a core dependency, but say what to do if it was left out
-        raise LogFormatError(f"reading ROS bags needs the rosbags package (pip install rosbags): {error}") from error
-
-    source = path.name
-    out: list[dict[str, Any]] = []
-    try:
-        with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
-            connections = [c for c in reader.connections if c.topic == topic]
-            if not connections:
-                topics = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
-                raise LogFormatError(
-                    f"{source} has no topic {topic}; it has {', '.join(topics) or 'no topics'} (--topic)"
-                )
-            types = {c.msgtype for c in connections}
-            if types != {JOINT_STATE}:
-                raise LogFormatError(f"{source}: topic {topic} carries {', '.join(sorted(types))}, not {JOINT_STATE}")
-            for number, (connection, timestamp, raw) in enumerate(reader.messages(connections=connections)):
-                message = reader.deserialize(raw, connection.msgtype)
-                out.append(as_dict(source, topic, number, message, int(timestamp)))
-    except LogFormatError:
-        raise
-    except FileNotFoundError as error:
-        raise LogFileNotFoundError(f"bag not found: {path}") from error
-    except (AnyReaderError, *FOREIGN_FILE_ERRORS) as error:  # type: ignore[misc]  # rosbags is untyped
-        raise unreadable_bag(source, error) from error
-    received = any(message["stamp"] <= 0 for message in out)
-    if received:
-        for message in out:
-            message["stamp"] = message["received"]
-    return out, received
+    return BagChunks(path, joints, robot_name, extra_joints, topic).read()
 
 
 def as_dict(source: str, topic: str, number: int, message: Any, received: int) -> dict[str, Any]:
@@ -271,19 +191,150 @@ def unreadable_bag(source: str, error: Exception) -> LogFormatError:
     return LogFormatError(f"cannot read bag {source} (corrupt, truncated or not a ROS bag): {detail}")
 
 
-def _samples(
-    source: str, topic: str, messages: list[dict[str, Any]], wanted: list[str]
-) -> tuple[list[tuple[Any, ...]], list[int], int, int, int]:
-    """Merge messages into samples (:class:`JointStateMerger`): rows, first messages, held, dropped, repeated."""
-    merger = JointStateMerger(wanted, source, topic)
-    samples = [sample for sample in map(merger.push, messages) if sample is not None]
-    last = merger.close()
-    samples += [] if last is None else [last]
-    rows = [sample[:4] for sample in samples]
-    return rows, [sample[4] for sample in samples], merger.held, merger.dropped, merger.repeated
-
-
 def _differs(held: float, values: np.ndarray, k: int) -> bool:
     """Whether entry k of a message's field differs from the value already taken at its stamp (NaN: absent)."""
     value = values[k] if values.size else np.nan
     return not (held == value or (np.isnan(held) and np.isnan(value)))
+
+
+class BagChunks(LogChunks):
+    """A ROS 1 or ROS 2 bag's JointState topic read by chunks; arguments as :func:`nldob.io.bag.read_bag`'s."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        joints: Sequence[str] | None = None,
+        robot_name: str = "the robot",
+        extra_joints: ExtraJoints = "ignore",
+        topic: str = DEFAULT_TOPIC,
+        rows: int = CHUNK_ROWS,
+    ) -> None:
+        """Read the bag twice (names, then samples) to know its joints, start and notes."""
+        super().__init__(path, rows)
+        self.topic = topic
+        if not self.path.exists():
+            raise LogFileNotFoundError(f"bag not found: {self.path}")
+        seen: list[str] = []
+        self._received = False
+        for message in self._messages(received=False):
+            seen += [name for name in message["name"] if name not in seen]
+            self._received = self._received or message["stamp"] <= 0
+        indices, notes = select_joints(seen, joints, self.source, robot_name, extra_joints, what="JointState entry")
+        self._wanted = [seen[i] for i in indices]
+        self.samples, self._start, merger = self._survey(robot_name)
+        self.start_ns = self._start
+        self._fixed_scale = TimeScale(1e-9, self._start)  # nanosecond stamps from the first
+        stamp_kind = "bag receive times (some header stamps are zero)" if self._received else "header stamps"
+        notes.append(f"t from the {stamp_kind} of {topic}, 0 at {self._start * 1e-9:.9f} s")
+        if merger.dropped:
+            notes.append(f"dropped {merger.dropped} sample(s) before every joint of {robot_name} had been seen")
+        if merger.repeated:
+            notes.append(f"ignored {merger.repeated} repeated message(s): the same stamp and values as an earlier one")
+        if merger.held:
+            notes.append(
+                f"{merger.held} sample(s) hold joints from earlier messages (messages with a subset of the joints)"
+            )
+        self._opened_notes = tuple(notes)
+        self.joint_names = tuple(self._wanted)
+
+    def _survey(self, robot_name: str) -> tuple[int, int, JointStateMerger]:
+        """Samples, first stamp, merge counts; raise for joints never given an effort, note those without velocity."""
+        merger = JointStateMerger(self._wanted, self.source, self.topic)
+        n = len(self._wanted)
+        samples, start = 0, 0
+        effort, velocity = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        for sample in self._samples(merger):
+            start = sample[0] if samples == 0 else start
+            samples += 1
+            velocity |= ~np.isnan(sample[2])
+            effort |= ~np.isnan(sample[3])
+        if not samples:
+            raise LogFormatError(
+                f"{self.source}: no message of {self.topic} carries a joint of {robot_name} ({', '.join(self._wanted)})"
+            )
+        no_effort = [self._wanted[j] for j in range(n) if not effort[j]]
+        if no_effort:
+            raise LogFormatError(
+                f"{self.source}: no message of {self.topic} carries an effort for joint {no_effort[0]!r}"
+                f"{f' (nor for {len(no_effort) - 1} more)' if len(no_effort) > 1 else ''}; "
+                "the observers need the applied torque (a position-controlled driver may not publish it)"
+            )
+        self.differentiated = tuple(j for j in range(n) if not velocity[j])
+        return samples, start, merger
+
+    def _samples(self, merger: JointStateMerger) -> Iterator[Sample]:
+        for message in self._messages(self._received):
+            sample = merger.push(message)
+            if sample is not None:
+                yield sample
+        last = merger.close()
+        if last is not None:
+            yield last
+
+    def _messages(self, received: bool) -> Iterator[dict[str, Any]]:
+        """The topic's messages as ``read_bag``'s dicts, one at a time; receive times as stamps if asked."""
+        # Imported here, not with nldob: a slow import that CSV and NPZ users need not pay (docs/architecture.md).
+        try:
+            from rosbags.highlevel import AnyReader, AnyReaderError
+            from rosbags.typesys import Stores, get_typestore
+        except ImportError as error:  # a core dependency, but say what to do if it was left out
+            raise LogFormatError(
+                f"reading ROS bags needs the rosbags package (pip install rosbags): {error}"
+            ) from error
+        try:
+            with AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
+                connections = [c for c in reader.connections if c.topic == self.topic]
+                if not connections:
+                    topics = sorted({f"{c.topic} ({c.msgtype})" for c in reader.connections})
+                    raise LogFormatError(
+                        f"{self.source} has no topic {self.topic}; it has {', '.join(topics) or 'no topics'} (--topic)"
+                    )
+                types = {c.msgtype for c in connections}
+                if types != {JOINT_STATE}:
+                    raise LogFormatError(
+                        f"{self.source}: topic {self.topic} carries {', '.join(sorted(types))}, not {JOINT_STATE}"
+                    )
+                count = 0
+                for count, (connection, timestamp, raw) in enumerate(reader.messages(connections=connections), 1):
+                    decoded = reader.deserialize(raw, connection.msgtype)
+                    message = as_dict(self.source, self.topic, count - 1, decoded, int(timestamp))
+                    if received:
+                        message["stamp"] = message["received"]
+                    yield message
+                if count == 0:
+                    raise LogFormatError(f"{self.source}: topic {self.topic} has no messages")
+        except LogFormatError:
+            raise
+        except FileNotFoundError as error:
+            raise LogFileNotFoundError(f"bag not found: {self.path}") from error
+        except (AnyReaderError, *FOREIGN_FILE_ERRORS) as error:  # type: ignore[misc]  # rosbags is untyped
+            raise unreadable_bag(self.source, error) from error
+
+    def _column_label(self, field: str, j: int) -> str:
+        return f"{field} of joint {self._wanted[j]!r}"
+
+    def _raw(self, start: int, stop: int | None) -> Iterator[RawChunk]:
+        merger = JointStateMerger(self._wanted, self.source, self.topic)
+        batch: list[Sample] = []
+        offset = start
+        for row, sample in enumerate(self._samples(merger)):
+            if row < start:
+                continue
+            if stop is not None and row >= stop:
+                break
+            batch.append(sample)
+            if len(batch) == self.rows:
+                yield self._chunk(batch, offset)
+                offset, batch = offset + len(batch), []
+        if batch:
+            yield self._chunk(batch, offset)
+
+    def _chunk(self, batch: list[Sample], offset: int) -> RawChunk:
+        stamps = np.array([sample[0] for sample in batch], dtype=np.int64)
+        position, velocity, effort = (np.array([sample[k] for sample in batch]) for k in (1, 2, 3))
+        first = [sample[4] for sample in batch]
+
+        def row_label(k: int) -> str:
+            return f"message {first[k]} of {self.topic} (t = {(stamps[k] - self._start) * 1e-9:.6f} s)"
+
+        return RawChunk(offset, stamps, position, velocity, effort, row_label)

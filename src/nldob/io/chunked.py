@@ -1,10 +1,10 @@
 """``open_chunks``: any supported log opened for chunked reading, chosen by its extension as ``read_log`` does.
 
-``.csv`` (:mod:`nldob.io.csv_chunks`), ``.npz`` of the named schema
-(:mod:`nldob.io.npz_chunks`; the README's arrays schema is read whole, :func:`chunkable`),
-``.bag`` / ``.db3`` / ``.mcap`` or a ROS 2 bag directory
-(:mod:`nldob.io.bag_chunks`). The readers take the robot's joint names (not
-the robot), like the whole-file readers.
+``.csv`` (:class:`nldob.io.csv.CsvChunks`), ``.npz`` of either schema
+(:class:`nldob.io.npz.NpzChunks`), ``.bag`` / ``.db3`` / ``.mcap`` or a ROS 2
+bag directory (:class:`nldob.io.bag.BagChunks`): the one reader of each
+format, which ``read_log`` concatenates. The readers take the robot's joint
+names (not the robot).
 """
 
 from __future__ import annotations
@@ -13,14 +13,12 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from nldob.exceptions import LogFormatError
-from nldob.io.bag import DEFAULT_TOPIC, is_bag
-from nldob.io.bag_chunks import BagChunks
+from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.bag import DEFAULT_TOPIC, BagChunks, is_bag
 from nldob.io.chunks import CHUNK_ROWS, LogChunks
-from nldob.io.csv_chunks import CsvChunks
+from nldob.io.csv import CsvChunks
 from nldob.io.log import ExtraJoints
-from nldob.io.npz_chunks import NpzChunks, reads_by_chunks
-from nldob.io.read import read_log
+from nldob.io.npz import NpzChunks
 
 
 def open_chunks(
@@ -43,7 +41,7 @@ def open_chunks(
         rows: Samples per chunk.
 
     Raises:
-        LogFileNotFoundError: No such file (``read_log``'s message).
+        LogFileNotFoundError: No such file.
         LogFormatError: An unknown extension, or what the format's reader finds wrong.
     """
     file = Path(path)
@@ -54,15 +52,17 @@ def open_chunks(
         return CsvChunks(file, joints, robot_name, extra_joints or "error", rows)
     if suffix == ".npz":
         return NpzChunks(file, joints, robot_name, extra_joints or "error", rows)
-    read_log(file)  # a missing file or an unknown extension: raises read_log's error
-    raise LogFormatError(f"{file.name}: cannot be read by chunks")  # pragma: no cover - read_log raised
+    if not file.exists():
+        raise LogFileNotFoundError(f"log file not found: {file}")
+    raise LogFormatError(
+        f"{file.name}: unknown log format {suffix or '(no extension)'!r}; use .csv, .npz, .bag, .db3 or .mcap"
+    )
 
 
 def chunkable(path: str | os.PathLike[str]) -> bool:
-    """Whether :func:`open_chunks` reads ``path`` by chunks: every log but an NPZ of the arrays schema (read whole).
+    """Whether :func:`open_chunks` reads ``path`` by chunks: always (every format has one reader, by chunks).
 
-    A file :func:`open_chunks` refuses for another reason (missing, unknown extension) counts as chunkable, so
-    that its error is the one reported.
+    Kept for its callers; a file :func:`open_chunks` refuses (missing, unknown extension) counts as chunkable,
+    so that its error is the one reported.
     """
-    file = Path(path)
-    return is_bag(file) or file.suffix.lower() != ".npz" or reads_by_chunks(file)
+    return True

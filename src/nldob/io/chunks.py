@@ -1,39 +1,57 @@
-"""A joint log read a chunk of rows at a time, in memory that does not grow with its length.
+r"""A joint log read a chunk of rows at a time: the one reader every format shares.
 
-:class:`LogChunks` is what the format readers of :mod:`nldob.io.csv_chunks`,
-:mod:`nldob.io.npz_chunks` and :mod:`nldob.io.bag_chunks` share: the log's
-joints, notes and the columns whose velocity is differentiated, the times
-(:meth:`LogChunks.times`, for :class:`~nldob.io.timeline.Timeline`) and the
-rows as :class:`~nldob.io.log.JointLog` chunks (:meth:`LogChunks.chunks`).
-Each format's structure (header, arrays, topic, joints) is checked when the
-reader is opened and its numbers chunk by chunk, with the whole-file
-readers' messages; an error is raised by the first chunk that has one.
+Each format (:mod:`nldob.io.csv`, :mod:`nldob.io.npz`, :mod:`nldob.io.bag`)
+checks its structure (header, arrays, topic, joints) when it is opened and
+then only yields its rows as they are in the file (:class:`RawChunk`: the
+time column as written, integers included, and a label naming each row as the
+file does). Everything else is done here, once, for every chunk and every
+caller, so that no path can differ:
 
-Concatenated, the chunks are the log :func:`nldob.read_log` gives, bit for bit:
-the numbers are parsed by the same functions, and differentiated velocities
-are continued across chunks by :class:`~nldob.io.derivative.RunningDerivative`
-(which needs the log's :attr:`~nldob.io.timeline.Timeline.uniform_step`, hence
-two passes: times first, then the rows). The arrays also have the memory
-layout of ``read_log``'s: whether a row is contiguous changes the observers'
-arithmetic in the last bits (the momentum observer's ``v.dot(C)`` takes
-another BLAS path for a strided ``v``), so each reader records the layout of
-the whole-file reader's log of its first rows (:attr:`LogChunks.row_layout`)
-and the chunks are laid out alike, one-row chunks included.
-Memory: two chunks of rows.
+- the numbers are checked (:func:`~nldob.io.log.check_values`: non-finite
+  cells, time not increasing, across the joins of chunks too);
+- the time unit is decided from the *whole* time column
+  (:func:`~nldob.io.log.guess_time_scale`: whether every value is an integer,
+  and the median raw step, found by :class:`~nldob.io.timeline.Timeline` over a
+  spill file of the times measured from the first sample), in one pass over
+  the log (:meth:`LogChunks.scan`), and then applied identically to every
+  chunk (:class:`~nldob.io.log.TimeScale`: integers subtracted as integers);
+- velocities the log lacks are differentiated chunk by chunk by
+  :class:`~nldob.io.derivative.RunningDerivative` (equal bit for bit to
+  ``numpy.gradient`` of the whole log, given the log's
+  :attr:`~nldob.io.timeline.Timeline.uniform_step`);
+- every array of a chunk is a new C-contiguous float64 array.
+
+Reading a whole log (:meth:`LogChunks.read`, hence :func:`nldob.read_log`) is
+concatenating these chunks: the raw chunks of the scan are kept in memory
+instead of being read a second time, and go through the same steps.
+Memory of the chunked reading: two chunks of rows, and 16 bytes a sample on disk.
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO, Any
 
 import numpy as np
+import numpy.typing as npt
 
+from nldob.exceptions import InvalidParameterError, LogFormatError
 from nldob.io.derivative import RunningDerivative
-from nldob.io.log import JointLog, check_values
+from nldob.io.log import (
+    JointLog,
+    TimeScale,
+    check_values,
+    derived_scheme,
+    differentiated_note,
+    guess_time_scale,
+    integral,
+)
+from nldob.io.timeline import Timeline
 from nldob.typing import Matrix, Vector
 
 #: Rows per chunk by default: 3.7 MB of a 9-joint log's numbers (t and 3 x 9 columns of float64).
@@ -42,21 +60,23 @@ CHUNK_ROWS = 1 << 14
 
 @dataclass
 class RawChunk:
-    """Rows ``offset .. offset + len(t) - 1`` as read, velocities not yet differentiated (zero there).
+    """Rows ``offset .. offset + len(t) - 1`` as the file has them, not yet checked.
 
     Attributes:
         offset: Index of the first row in the log.
-        t: Times (m,).
+        t: The time column as written (int64 or float64, (m,)); in seconds only once scaled.
         position: Joint positions (m, n), columns in the log's joint order.
-        velocity: Logged velocities (m, n); zero in the columns to differentiate.
+        velocity: Logged velocities (m, n); anything in the columns to differentiate.
         effort: Applied efforts (m, n).
+        row_label: Names row k of the chunk as the file does (``"line 12"``, ``"sample 7"``).
     """
 
     offset: int
-    t: Vector
+    t: npt.NDArray[np.generic]
     position: Matrix
     velocity: Matrix
     effort: Matrix
+    row_label: Callable[[int], str]
 
 
 class LogChunks(ABC):
@@ -66,35 +86,68 @@ class LogChunks(ABC):
         path: The log's file (or bag directory).
         source: The log's name, for messages.
         joint_names: The columns' joints (the robot's order when opened with joints).
-        notes: What was done to the data on the way in, as :attr:`JointLog.notes`.
         differentiated: Columns whose velocity is differentiated (the log has none).
         rows: Rows per chunk.
-        row_layout: Per field, whether ``read_log``'s rows are contiguous (see the module docstring).
         start_ns: The epoch of ``t = 0`` in integer nanoseconds, as :attr:`JointLog.start_ns` (0 but for a bag).
     """
 
     path: Path
     source: str
     joint_names: tuple[str, ...]
-    notes: tuple[str, ...]
     differentiated: tuple[int, ...]
     rows: int
-    #: Per field, whether read_log's rows are contiguous in memory (absent: as the reader makes them).
-    row_layout: dict[str, bool]
     start_ns: int
+    #: The format's notes, known when it is opened (joints ignored, samples held, ...).
+    _opened_notes: tuple[str, ...]
+    #: The format's time unit when it has one (a bag's nanosecond stamps); ``None``: guessed from the column.
+    _fixed_scale: TimeScale | None
 
     def __init__(self, path: str | os.PathLike[str], rows: int) -> None:
         """The file and the chunk size; the format's reader sets the rest."""
+        if rows < 1:
+            raise InvalidParameterError(f"rows must be at least 1, got {rows}")
         self.path = Path(path)
         self.source = self.path.name
         self.rows = rows
-        self.row_layout = {}
         self.start_ns = 0
+        self.differentiated = ()
+        self._opened_notes = ()
+        self._fixed_scale = None
+        self._scale: TimeScale | None = None
+        self._spill: IO[bytes] | None = None  # the times of the scan: float64 as written, or int64 from the first
+        self._kept: list[RawChunk] | None = None  # raw chunks kept by read() instead of reading the file again
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """What was done to the data on the way in, as :attr:`JointLog.notes` (scans the log if not yet done)."""
+        return (*self._opened_notes, *self.scan().notes, *differentiated_note(self.joint_names, self.differentiated))
+
+    def scan(self) -> TimeScale:
+        """Read the log once, checking every number, and decide its time unit from the whole time column.
+
+        Done once (later calls return the same); :meth:`times`, :meth:`chunks` and :attr:`notes` call it.
+        """
+        if self._scale is None:
+            self._scale = self._scan()
+        return self._scale
 
     def times(self) -> Iterator[Vector]:
-        """The log's times, chunk by chunk, every number of the log checked on the way."""
-        for chunk in self._checked(0, None):
-            yield chunk.t
+        """The log's times in seconds, chunk by chunk (the first call reads and checks the whole log)."""
+        scale = self.scan()
+        spill = self._spill
+        if spill is None:  # pragma: no cover - scan() spills
+            return
+        position = 0
+        while True:
+            spill.seek(position)  # each call reads from its own place: two may run at once
+            raw = spill.read(8 * self.rows)
+            if not raw:
+                return
+            position += len(raw)
+            if scale.factor is None:
+                yield np.frombuffer(raw, dtype=np.float64).copy()
+            else:
+                yield scale.from_relative(np.frombuffer(raw, dtype=np.int64))
 
     def chunks(self, uniform_step: float | None, start: int = 0, stop: int | None = None) -> Iterator[JointLog]:
         """Rows ``start .. stop - 1`` (``None``: to the end) as logs of at most :attr:`rows` samples.
@@ -108,84 +161,170 @@ class LogChunks(ABC):
                 angle wrapped before ``start``).
             stop: Row after the last (``None``: the log's end).
         """
+        scale, notes = self.scan(), self.notes
         columns = list(self.differentiated)
         if not columns:
             for raw in self._checked(start, stop):
-                yield from self._trimmed(raw, start, stop)
+                yield from self._trimmed(scale, raw, None, start, stop, notes)
             return
         derivative = RunningDerivative(uniform_step)
-        pending: RawChunk | None = None
+        pending: tuple[RawChunk, Vector] | None = None
         # from the left neighbour of row ``start`` to the right neighbour of row ``stop - 1``
         for raw in self._checked(max(start - 1, 0), None if stop is None else stop + 1):
-            velocity = derivative.push(raw.t, raw.position[:, columns])
+            t = scale.seconds(raw.t)
+            velocity = derivative.push(t, raw.position[:, columns])
             if pending is not None:
-                pending.velocity[:, columns] = velocity
-                yield from self._trimmed(pending, start, stop)
-            pending = raw
+                yield from self._trimmed(scale, pending[0], velocity, start, stop, notes)
+            pending = (raw, t)
         if pending is not None:
-            pending.velocity[:, columns] = derivative.finish()
-            yield from self._trimmed(pending, start, stop)
+            yield from self._trimmed(scale, pending[0], derivative.finish(), start, stop, notes)
 
-    def _trimmed(self, raw: RawChunk, start: int, stop: int | None) -> Iterator[JointLog]:
-        """``raw`` cut to rows ``start .. stop - 1`` (nothing if it has none of them).
+    def read(self) -> JointLog:
+        """The whole log: its chunks concatenated (the raw rows of the scan kept in memory, not read again)."""
+        if self._scale is None:
+            self._kept = []
+        try:
+            uniform_step = None
+            if self.differentiated:
+                steps = np.diff(np.concatenate([np.empty(0), *self.times()]))
+                uniform_step = float(steps[0]) if steps.size and bool((steps == steps[0]).all()) else None
+            parts = list(self.chunks(uniform_step))
+        finally:
+            self._kept = None
+        fields = {name: np.concatenate([getattr(part, name) for part in parts]) for name in _FIELDS}
+        return JointLog(
+            t=np.concatenate([part.t for part in parts]),
+            **fields,
+            joint_names=self.joint_names,
+            source=self.source,
+            notes=self.notes,
+            start_ns=self.start_ns,
+            velocity_scheme=derived_scheme(len(self.differentiated), len(self.joint_names)),
+        )
+
+    def _scan(self) -> TimeScale:
+        """The scan pass: check every chunk, spill its times, find the unit (see :meth:`scan`)."""
+        floats, relative = tempfile.TemporaryFile(), tempfile.TemporaryFile()  # as written; integers from the first
+        try:
+            samples, start, whole = 0, 0, True
+            for raw in self._checked(0, None):
+                if samples == 0:
+                    whole = integral(raw.t)
+                    start = int(raw.t[0]) if whole else 0
+                else:
+                    whole = whole and integral(raw.t)
+                np.ascontiguousarray(raw.t, dtype=np.float64).tofile(floats)
+                if whole:
+                    (np.asarray(raw.t).astype(np.int64) - np.int64(start)).tofile(relative)
+                samples += len(raw.t)
+                if self._kept is not None:
+                    self._kept.append(raw)
+            if samples == 0:
+                raise LogFormatError(self._no_samples())
+            if self._fixed_scale is not None:
+                scale = self._fixed_scale
+            else:
+                median = Timeline.of(_relative_blocks(relative), np.inf).median_step if whole and samples > 1 else None
+                scale = guess_time_scale(samples, whole, start, median)
+        except BaseException:
+            floats.close()
+            relative.close()
+            raise
+        kept, dropped = (relative, floats) if scale.factor is not None else (floats, relative)
+        dropped.close()
+        self._spill = kept
+        return scale
+
+    def _trimmed(
+        self,
+        scale: TimeScale,
+        raw: RawChunk,
+        derived: Matrix | None,
+        start: int,
+        stop: int | None,
+        notes: tuple[str, ...],
+    ) -> Iterator[JointLog]:
+        """``raw`` in seconds, its derived velocities in, cut to rows ``start .. stop - 1`` (nothing if none).
 
         The rows read beyond the window (its neighbours ``start - 1`` and
         ``stop``, differentiated as the ends of a log) are dropped.
         """
         a = max(start - raw.offset, 0)
         b = len(raw.t) if stop is None else min(len(raw.t), stop - raw.offset)
-        if a < b:
-            rows, layout = slice(a, b), self.row_layout
-            yield JointLog(
-                raw.t[rows],
-                _laid_out(raw.position[rows], layout.get("position")),
-                _laid_out(raw.velocity[rows], layout.get("velocity")),
-                _laid_out(raw.effort[rows], layout.get("effort")),
-                self.joint_names,
-                self.source,
-                self.notes,
-            )
+        if a >= b:
+            return
+        velocity = np.array(raw.velocity, dtype=np.float64)
+        if derived is not None:
+            velocity[:, list(self.differentiated)] = derived
+        rows = slice(a, b)
+        yield JointLog(
+            np.ascontiguousarray(scale.seconds(raw.t)[rows]),
+            np.ascontiguousarray(raw.position[rows], dtype=np.float64),
+            np.ascontiguousarray(velocity[rows]),
+            np.ascontiguousarray(raw.effort[rows], dtype=np.float64),
+            self.joint_names,
+            self.source,
+            notes,
+            start_ns=self.start_ns,
+            velocity_scheme=derived_scheme(len(self.differentiated), len(self.joint_names)),
+        )
 
     def _checked(self, start: int, stop: int | None) -> Iterator[RawChunk]:
-        """The format's rows, with time checked to increase across the joins of chunks too."""
-        previous: RawChunk | None = None
+        """The format's rows from ``start`` (a chunk may run past ``stop``), every number checked.
+
+        Time must increase from the last row of one chunk to the first of the next too. Rows kept by
+        :meth:`read` were checked when they were read.
+        """
+        if self._kept is not None and self._scale is not None:
+            for raw in self._kept:
+                if raw.offset + len(raw.t) > start and (stop is None or raw.offset < stop):
+                    yield raw
+            return
+        measured = [j for j in range(len(self.joint_names)) if j not in self.differentiated]
+        fixed = self._fixed_scale
+        unit = "" if fixed is None else " s"  # t as written while its unit is not known yet
+
+        def column(field: str, j: int) -> str:
+            return self._column_label(field, measured[j] if field == "velocity" else j)
+
+        previous: npt.NDArray[np.generic] | None = None
         for raw in self._raw(start, stop):
+            if len(raw.t) == 0:
+                continue
+            t: npt.NDArray[Any] = raw.t if fixed is None else fixed.seconds(raw.t)
             if previous is not None:
-                self._check_join(previous, raw)
-            previous = raw
+                check_values(self.source, np.array([previous[-1], t[0]]), {}, _joined(raw.row_label), _no_column, unit)
+            fields = {"position": raw.position, "velocity": raw.velocity[:, measured], "effort": raw.effort}
+            check_values(self.source, t, fields, raw.row_label, column, unit)
+            previous = t
             yield raw
 
-    def _check_join(self, previous: RawChunk, raw: RawChunk) -> None:
-        """Time must increase from the last row of one chunk to the first of the next."""
-
-        def row_label(k: int) -> str:
-            return self._row_label(raw.offset - 1 + k)
-
-        check_values(self.source, np.array([previous.t[-1], raw.t[0]]), {}, row_label, _no_column)
+    def _no_samples(self) -> str:
+        """The message for a log without samples."""
+        return f"{self.source} has no samples"
 
     @abstractmethod
     def _raw(self, start: int, stop: int | None) -> Iterator[RawChunk]:
-        """Rows from ``start`` until ``stop`` (or the end; a chunk may run past ``stop``), numbers checked."""
+        """Rows from ``start`` until ``stop`` (or the end; a chunk may run past ``stop``), as written."""
 
     @abstractmethod
-    def _row_label(self, row: int) -> str:
-        """How the whole-file reader names row ``row`` in messages (``"line 12"``, ``"sample 10"``)."""
+    def _column_label(self, field: str, j: int) -> str:
+        """How the format names field ``field`` of column ``j`` (``"column 'position.J'"``...)."""
 
 
-def _laid_out(array: Matrix, contiguous_rows: bool | None) -> Matrix:
-    """``array`` with contiguous rows or strided ones (column-major), as asked (``None``: as it is)."""
-    if contiguous_rows is None or array[0].flags.c_contiguous == contiguous_rows:
-        return array
-    if contiguous_rows:
-        return np.ascontiguousarray(array)
-    buffer = np.empty((array.shape[0] + 1, array.shape[1]), order="F")  # a spare row keeps even one row strided
-    buffer[:-1] = array
-    return buffer[:-1]
+_FIELDS = ("position", "velocity", "effort")
 
 
-def row_layout(log: JointLog) -> dict[str, bool]:
-    """Whether each field's rows are contiguous in ``log`` (a whole-file reader's log of the same file)."""
-    return {field: bool(getattr(log, field)[0].flags.c_contiguous) for field in ("position", "velocity", "effort")}
+def _relative_blocks(spill: IO[bytes]) -> Iterator[Vector]:
+    """The spilled integer times (from the first sample) as float64 blocks, for the median raw step."""
+    spill.seek(0)
+    while raw := spill.read(8 << 16):
+        yield np.frombuffer(raw, dtype=np.int64).astype(np.float64)
+
+
+def _joined(row_label: Callable[[int], str]) -> Callable[[int], str]:
+    """Labels of the pair (last row of a chunk, first of the next): row 1 of the pair is the chunk's row 0."""
+    return lambda k: row_label(k - 1)
 
 
 def _no_column(field: str, j: int) -> str:  # pragma: no cover - a join is checked for time only

@@ -3,24 +3,37 @@
 The columns may come in any order; the names are the fields of
 ``sensor_msgs/JointState``. Positions are joint angles as logged (one column
 per joint, continuous joints included). A joint without a ``velocity.J``
-column has its velocity differentiated (:func:`nldob.io.log.differentiate`).
-The numbers are read with ``numpy.loadtxt``; when that fails, the file is
-scanned again with :mod:`csv` to name the line and column of the bad cell.
+column has its velocity differentiated. Lines that are empty once a ``#``
+comment is cut are skipped; every message names the file's own (physical)
+line.
+
+:class:`CsvChunks` checks the header when it is opened and parses
+:attr:`~nldob.io.chunks.LogChunks.rows` lines at a time with
+``numpy.loadtxt``; when that fails, the chunk's lines are scanned with the
+rules of :func:`raise_bad_cell` to name the line and column of the bad cell.
+A time column of integers beyond float64's exact range (epoch nanoseconds) is
+parsed again as int64, so that no nanosecond is lost. The checks, the time
+unit and the differentiation are :mod:`nldob.io.chunks`'; :func:`read_csv` is
+the concatenation of the chunks.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import itertools
 import re
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
+import numpy.typing as npt
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import FIELDS, ExtraJoints, JointLog, assemble, check_unique, check_values, seconds, select_joints
+from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
+from nldob.io.log import FIELDS, ExtraJoints, JointLog, check_unique, select_joints
 from nldob.typing import Matrix
 
 
@@ -30,7 +43,7 @@ def read_csv(
     robot_name: str = "the robot",
     extra_joints: ExtraJoints = "error",
 ) -> JointLog:
-    """Read a CSV joint log.
+    """Read a CSV joint log: :meth:`CsvChunks.read`.
 
     Args:
         path: The CSV file.
@@ -45,59 +58,116 @@ def read_csv(
         LogFileNotFoundError: No such file.
         LogFormatError: A bad header or cell, a NaN, time not increasing, joints that do not fit.
     """
-    path = Path(path)
-    source = path.name
-    header = read_header(path)
-    check_unique(source, header, "column", lambda k: f"column {k + 1}")
-    columns: dict[str, dict[str, int]] = {name: {} for name in FIELDS}
-    order: list[str] = []
-    for k, label in enumerate(header):
-        if label == "t":
-            continue
-        field, _, joint = label.partition(".")
-        if field not in columns or not joint:
-            raise LogFormatError(
-                f"{source}: column {k + 1} {label!r} is not 't', 'position.J', 'velocity.J' or 'effort.J'"
-            )
-        columns[field][joint] = k
-        if joint not in order:
-            order.append(joint)
-    if "t" not in header:
-        raise LogFormatError(f"{source}: no 't' column (sample times in seconds); the header is {','.join(header)}")
-    if not columns["position"]:
-        raise LogFormatError(f"{source}: no 'position.J' column")
-    names = list(columns["position"])
-    indices, notes = select_joints(names, joints, source, robot_name, extra_joints, what="column 'position.J'")
-    selected = [names[i] for i in indices]
-    for joint in selected:
-        if joint not in columns["effort"]:
-            raise LogFormatError(f"{source}: no column 'effort.{joint}' (the applied torque of joint {joint!r})")
-    data = _numbers(path, header)
-    t, time_notes = seconds(source, _times(path, data, header.index("t")))
-    notes = [*notes, *time_notes]
-    lines: list[int] = []
-
-    def line(k: int) -> str:  # the file's line of data row k (blank and comment lines are skipped), found on error
-        if not lines:
-            lines.extend(_data_lines(path))
-        return f"line {lines[k]}"
-
-    def take(field: str, chosen: Sequence[str]) -> Matrix:
-        return data[:, [columns[field][joint] for joint in chosen]].reshape(len(t), len(chosen))
-
-    with_velocity = [joint for joint in selected if joint in columns["velocity"]]
-    fields = {"position": take("position", selected), "effort": take("effort", selected)}
-    fields["velocity"] = take("velocity", with_velocity)
-    check_values(source, t, fields, line, lambda f, j: _column(f, selected, with_velocity, j))
-    missing = [j for j, joint in enumerate(selected) if joint not in columns["velocity"]]
-    velocity = np.zeros_like(fields["position"])
-    velocity[:, [j for j in range(len(selected)) if j not in missing]] = fields["velocity"]
-    return assemble(source, t, {**fields, "velocity": velocity}, selected, notes, missing)
+    return CsvChunks(path, joints, robot_name, extra_joints).read()
 
 
-def _column(field: str, selected: Sequence[str], with_velocity: Sequence[str], j: int) -> str:
-    joint = (with_velocity if field == "velocity" else selected)[j]
-    return f"column '{field}.{joint}'"
+class CsvChunks(LogChunks):
+    """A CSV joint log read by chunks of lines.
+
+    Args:
+        path: The CSV file.
+        joints: The robot's joint names, in the order wanted (``None``: the file's order).
+        robot_name: For messages.
+        extra_joints: ``"error"`` or ``"ignore"`` for joints not in ``joints``.
+        rows: Lines per chunk (comment and blank lines included).
+
+    Raises:
+        LogFileNotFoundError: No such file.
+        LogFormatError: A bad header or joints that do not fit.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        joints: Sequence[str] | None = None,
+        robot_name: str = "the robot",
+        extra_joints: ExtraJoints = "error",
+        rows: int = CHUNK_ROWS,
+    ) -> None:
+        """Check the header; see the class docstring."""
+        super().__init__(path, rows)
+        source = self.source
+        header = self._header = read_header(self.path)
+        check_unique(source, header, "column", lambda k: f"column {k + 1}")
+        columns: dict[str, dict[str, int]] = {name: {} for name in FIELDS}
+        for k, label in enumerate(header):
+            if label == "t":
+                continue
+            field, _, joint = label.partition(".")
+            if field not in columns or not joint:
+                raise LogFormatError(
+                    f"{source}: column {k + 1} {label!r} is not 't', 'position.J', 'velocity.J' or 'effort.J'"
+                )
+            columns[field][joint] = k
+        if "t" not in header:
+            raise LogFormatError(f"{source}: no 't' column (sample times in seconds); the header is {','.join(header)}")
+        if not columns["position"]:
+            raise LogFormatError(f"{source}: no 'position.J' column")
+        names = list(columns["position"])
+        indices, notes = select_joints(names, joints, source, robot_name, extra_joints, what="column 'position.J'")
+        selected = [names[i] for i in indices]
+        for joint in selected:
+            if joint not in columns["effort"]:
+                raise LogFormatError(f"{source}: no column 'effort.{joint}' (the applied torque of joint {joint!r})")
+        self.joint_names = tuple(selected)
+        self._opened_notes = tuple(notes)
+        self._t = header.index("t")
+        self._columns = {field: [columns[field].get(joint, -1) for joint in selected] for field in FIELDS}
+        self.differentiated = tuple(j for j, k in enumerate(self._columns["velocity"]) if k < 0)
+        self._velocity = [max(k, 0) for k in self._columns["velocity"]]  # a differentiated column reads any cell
+
+    def _no_samples(self) -> str:
+        return f"{self.source} has a header but no samples"
+
+    def _column_label(self, field: str, j: int) -> str:
+        return f"column '{field}.{self.joint_names[j]}'"
+
+    def _raw(self, start: int, stop: int | None) -> Iterator[RawChunk]:
+        try:
+            with self.path.open(encoding="utf-8") as handle:
+                line = _skip_rows(handle, 1 + start, self.source)  # lines read: the header and the rows before start
+                offset = start
+                while stop is None or offset < stop:
+                    lines = list(itertools.islice(handle, self.rows))
+                    if not lines:
+                        return
+                    chunk = self._chunk(lines, line + 1, offset)
+                    line += len(lines)
+                    if chunk is not None:
+                        yield chunk
+                        offset += len(chunk.t)
+        except UnicodeDecodeError:
+            _raise_undecodable(self.path)
+            raise  # pragma: no cover - _raise_undecodable always raises
+
+    def _chunk(self, lines: list[str], first: int, offset: int) -> RawChunk | None:
+        """The rows of ``lines`` (the first is line ``first`` of the file); ``None`` if none is a row."""
+        numbered = list(enumerate(lines, first))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # lines without data: None
+                data = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=np.float64)
+        except ValueError as error:
+            raise_bad_cell(self.source, self._header, numbered, error)
+            raise  # pragma: no cover - raise_bad_cell always raises
+        if data.shape[0] == 0:
+            return None
+        if data.shape[1] != len(self._header):
+            raise_bad_cell(self.source, self._header, numbered, None)
+        t: npt.NDArray[np.generic] = np.ascontiguousarray(data[:, self._t])
+        if np.isfinite(t).all() and np.abs(t).max(initial=0.0) >= 2.0**53 and np.array_equal(t, np.round(t)):
+            with contextlib.suppress(ValueError):  # cells such as 1.7e18: keep the floats
+                t = np.loadtxt(lines, delimiter=",", usecols=[self._t], ndmin=1, dtype=np.int64)
+        numbers = None if data.shape[0] == len(lines) else [n for n, text in numbered if _cells(text)]
+
+        def row_label(k: int) -> str:
+            return f"line {first + k if numbers is None else numbers[k]}"
+
+        def take(columns: Sequence[int]) -> Matrix:
+            return np.ascontiguousarray(data[:, list(columns)]).reshape(len(data), len(columns))
+
+        position, effort = take(self._columns["position"]), take(self._columns["effort"])
+        return RawChunk(offset, t, position, take(self._velocity), effort, row_label)
 
 
 def read_header(path: Path) -> list[str]:
@@ -107,42 +177,26 @@ def read_header(path: Path) -> list[str]:
             first = next(csv.reader(handle), None)
     except FileNotFoundError as error:
         raise LogFileNotFoundError(f"log file not found: {path}") from error
-    except (OSError, UnicodeDecodeError) as error:
+    except UnicodeDecodeError:
+        _raise_undecodable(path)
+        raise  # pragma: no cover - _raise_undecodable always raises
+    except OSError as error:
         raise LogFormatError(f"cannot read {path}: {error}") from error
     if not first:
         raise LogFormatError(f"{path.name} is empty: expected a header 't,position.J,velocity.J,effort.J,...'")
     return [label.strip() for label in first]
 
 
-def _numbers(path: Path, header: list[str]) -> Matrix:
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data": raised below instead
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=np.float64, encoding="utf-8")
-    except ValueError as error:
-        raise_bad_cell(path, header, error)
-        raise  # pragma: no cover - raise_bad_cell always raises
-    if data.size == 0:
-        raise LogFormatError(f"{path.name} has a header but no samples")
-    if data.shape[1] != len(header):
-        raise_bad_cell(path, header, None)
-    return np.asarray(data)
-
-
-def _times(path: Path, data: Matrix, column: int) -> np.ndarray:
-    """The time column; re-read as int64 when it holds integers beyond float64's exact range (epoch nanoseconds)."""
-    t = data[:, column]
-    if np.isfinite(t).all() and np.abs(t).max(initial=0.0) >= 2.0**53 and np.array_equal(t, np.round(t)):
-        with contextlib.suppress(ValueError):  # cells such as 1.7e18: keep the floats
-            exact = np.loadtxt(path, delimiter=",", skiprows=1, usecols=[column], ndmin=1, dtype=np.int64)
-            return np.asarray(exact)
-    return t
-
-
-def _data_lines(path: Path) -> list[int]:
-    """The line number of each row ``numpy.loadtxt`` reads: after the header, lines not empty once comments go."""
-    with path.open(encoding="utf-8", errors="replace") as handle:
-        return [number for number, text in enumerate(handle, start=1) if number > 1 and _cells(text)]
+def _skip_rows(handle: TextIO, rows: int, source: str) -> int:
+    """Read past ``rows`` rows (the header, then data lines) without parsing them; return the lines read."""
+    skipped = lines = 0
+    while skipped < rows:
+        text = handle.readline()
+        if not text:
+            raise LogFormatError(f"{source} has fewer than {rows - 1} samples")
+        lines += 1
+        skipped += lines == 1 or bool(_cells(text))
+    return lines
 
 
 def _cells(text: str) -> str:
@@ -154,31 +208,39 @@ def _cells(text: str) -> str:
 _NUMBER = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE)
 
 
-def raise_bad_cell(path: Path, header: list[str], error: ValueError | None) -> None:
-    """Raise a ``LogFormatError`` naming the first line (and column) of ``path`` that numpy cannot read."""
-    with path.open(encoding="utf-8", errors="surrogateescape") as handle:  # bytes that are not UTF-8: named below
+def raise_bad_cell(
+    source: str, header: list[str], lines: Iterable[tuple[int, str]], error: ValueError | None
+) -> None:
+    """Raise a ``LogFormatError`` naming the first of the numbered ``lines`` (and column) numpy cannot read."""
+    for line, text in lines:
+        cells = _cells(text)
+        if not cells:
+            continue
+        if not cells.strip():
+            raise LogFormatError(f"{source}: line {line} holds only spaces; delete it or make it empty")
+        row = cells.split(",")
+        if len(row) != len(header):
+            raise LogFormatError(f"{source}: line {line} has {len(row)} cells, the header has {len(header)}")
+        for label, cell in zip(header, row, strict=True):
+            if not _NUMBER.fullmatch(cell):
+                shown = "empty" if not cell.strip() else repr(cell.strip())
+                why = (
+                    " (quoted cells are not read: write plain numbers)"
+                    if '"' in cell or "'" in cell
+                    else " (no digit separators)"
+                    if "_" in cell
+                    else ""
+                )
+                raise LogFormatError(f"{source}: line {line}, column {label!r}: {shown} is not a number{why}")
+    detail = f": {error}" if error is not None else ""
+    raise LogFormatError(f"{source}: numpy.loadtxt cannot read the numbers{detail}")
+
+
+def _raise_undecodable(path: Path) -> None:
+    """Raise a ``LogFormatError`` naming the first line of ``path`` that is not UTF-8 text, and its byte."""
+    with path.open(encoding="utf-8", errors="surrogateescape") as handle:
         for line, text in enumerate(handle, start=1):
             undecoded = [ord(c) - 0xDC00 for c in text if "\udc80" <= c <= "\udcff"]
             if undecoded:
                 raise LogFormatError(f"{path.name}: line {line} is not UTF-8 text (byte 0x{undecoded[0]:02x})")
-            cells = _cells(text)
-            if line == 1 or not cells:
-                continue
-            if not cells.strip():
-                raise LogFormatError(f"{path.name}: line {line} holds only spaces; delete it or make it empty")
-            row = cells.split(",")
-            if len(row) != len(header):
-                raise LogFormatError(f"{path.name}: line {line} has {len(row)} cells, the header has {len(header)}")
-            for label, cell in zip(header, row, strict=True):
-                if not _NUMBER.fullmatch(cell):
-                    shown = "empty" if not cell.strip() else repr(cell.strip())
-                    why = (
-                        " (quoted cells are not read: write plain numbers)"
-                        if '"' in cell or "'" in cell
-                        else " (no digit separators)"
-                        if "_" in cell
-                        else ""
-                    )
-                    raise LogFormatError(f"{path.name}: line {line}, column {label!r}: {shown} is not a number{why}")
-    detail = f": {error}" if error is not None else ""
-    raise LogFormatError(f"{path.name}: numpy.loadtxt cannot read the numbers{detail}")
+    raise LogFormatError(f"cannot read {path}: not UTF-8 text")  # pragma: no cover - the decoder found a byte

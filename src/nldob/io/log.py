@@ -145,15 +145,17 @@ def check_values(
     fields: dict[str, Matrix],
     row_label: Callable[[int], str],
     column_label: Callable[[str, int], str],
+    time_unit: str = " s",
 ) -> None:
     """Raise on a non-finite number or on time that does not increase strictly.
 
     Args:
         source: The log's name, for messages.
-        t: Sample times (N,).
+        t: Sample times (N,), in seconds or as the file has them (integers included).
         fields: Arrays (N, n) by field name (``"position"``, ...).
         row_label: Names row k as the file does (``"line 12"``, ``"message 57"``).
         column_label: Names column j of a field as the file does.
+        time_unit: The unit of ``t`` in messages (``""``: the file's own, before it is known).
 
     Raises:
         LogFormatError: With the first offending row and column.
@@ -177,10 +179,16 @@ def check_values(
     if back.size:
         k = int(back[0]) + 1
         verb = "repeats" if t[k] == t[k - 1] else "goes back to"
+        now, before = _time(t[k]) + time_unit, _time(t[k - 1]) + time_unit
         raise LogFormatError(
-            f"{source}: {row_label(k)}: time {verb} t = {float(t[k])!r} s after t = {float(t[k - 1])!r} s "
+            f"{source}: {row_label(k)}: time {verb} t = {now} after t = {before} "
             "(time must increase strictly; sort the log or drop duplicate rows)"
         )
+
+
+def _time(value: np.generic) -> str:
+    """A time as the file writes it: an integer as an integer, a float as its shortest repr."""
+    return str(int(value)) if isinstance(value, np.integer) else repr(float(value))
 
 
 def check_unique(source: str, names: Sequence[str], what: str, position: Callable[[int], str]) -> None:
@@ -209,37 +217,66 @@ def check_unique(source: str, names: Sequence[str], what: str, position: Callabl
 _INTEGER_UNITS: tuple[tuple[float, float, str], ...] = ((1e5, 1e-9, "nanoseconds"), (1e2, 1e-6, "microseconds"))
 
 
-def seconds(source: str, t: npt.NDArray[np.generic]) -> tuple[Vector, list[str]]:
-    """Sample times in seconds, converting integer nanoseconds, microseconds or milliseconds (with a note).
+@dataclass(frozen=True)
+class TimeScale:
+    """How a log's time column becomes seconds: as it is, or integers from the first sample times a unit.
 
-    A time column of integers whose median step is at least 1 is not seconds
-    (a joint log sampled at 1 Hz or slower cannot feed an observer): it is read
-    as milliseconds for a median step below 100, microseconds below
-    :math:`10^5` and nanoseconds above (the unit that puts the sampling rate
-    between 10 Hz and 10 kHz), measured from the first sample, and said in
-    the notes. Integer nanoseconds are subtracted as integers, so epoch stamps
-    lose no precision.
-
-    Returns:
-        The times in seconds (N,) and the notes (empty when ``t`` was seconds).
+    Attributes:
+        factor: Seconds per unit of the column (``None``: the column is seconds, kept as it is).
+        start: The column's first value (an integer), subtracted as an integer before scaling.
+        notes: What was guessed (:func:`guess_time_scale`'s note), for the log's notes.
     """
-    integral = t.dtype.kind in "iu"
-    times = np.asarray(t, dtype=np.float64)
-    if len(times) < 2 or not np.isfinite(times).all():
-        return times, []  # check_values names a non-finite time
-    if not integral and not np.array_equal(times, np.round(times)):
-        return times, []
-    step = float(np.median(np.diff(times)))
-    if step < 1.0:
-        return times, []
+
+    factor: float | None = None
+    start: int = 0
+    notes: tuple[str, ...] = ()
+
+    def seconds(self, raw: npt.NDArray[np.generic]) -> Vector:
+        """The times of a chunk of the column in seconds (a new C-contiguous float64 array)."""
+        if self.factor is None:
+            return np.array(raw, dtype=np.float64, order="C")
+        return self.from_relative(np.asarray(raw).astype(np.int64) - np.int64(self.start))
+
+    def from_relative(self, relative: npt.NDArray[np.int64]) -> Vector:
+        """Seconds of integer times already measured from :attr:`start` (what :meth:`seconds` scales)."""
+        factor = 1.0 if self.factor is None else self.factor
+        return np.ascontiguousarray(relative.astype(np.float64) * factor)
+
+
+def integral(raw: npt.NDArray[np.generic]) -> bool:
+    """Whether a chunk of a time column holds integers only (exactly as int64: below :math:`2^{63}`)."""
+    if raw.dtype.kind in "iu":
+        return True
+    values = np.asarray(raw, dtype=np.float64)
+    return bool(np.all(np.abs(values) < 2.0**63)) and np.array_equal(values, np.round(values))
+
+
+def guess_time_scale(samples: int, whole: bool, start: int, median_step: float | None) -> TimeScale:
+    """The unit of a time column, from the whole column: seconds, or integer ns, us or ms (with a note).
+
+    A time column of integers (``whole``) whose median step is at least 1 is
+    not seconds (a joint log sampled at 1 Hz or slower cannot feed an
+    observer): it is read as milliseconds for a median step below 100,
+    microseconds below :math:`10^5` and nanoseconds above (the unit that puts
+    the sampling rate between 10 Hz and 10 kHz), measured from the first
+    sample, and said in the notes. Integer times are subtracted as integers
+    (:meth:`TimeScale.seconds`), so epoch stamps lose no precision.
+
+    Args:
+        samples: Length of the column.
+        whole: Whether every value of the column is an integer (:func:`integral`).
+        start: The column's first value (when ``whole``).
+        median_step: ``numpy.median`` of the column's steps (when ``whole`` and two samples or more).
+    """
+    if samples < 2 or not whole or median_step is None or median_step < 1.0:
+        return TimeScale()
+    step = median_step
     scale, unit = next(((s, u) for bound, s, u in _INTEGER_UNITS if step >= bound), (1e-3, "milliseconds"))
-    start = t[0]
-    relative = (t - start).astype(np.float64) if integral else times - times[0]
     note = (
         f"t read as integer {unit} (median step {step:.6g}, {1.0 / (step * scale):.4g} Hz) and converted to seconds "
         f"from the first sample, at {float(start) * scale:.9g} s; write t in seconds to avoid the guess"
     )
-    return relative * scale, [note]
+    return TimeScale(scale, start, (note,))
 
 
 def check_aligned(log: JointLog, names: Sequence[str], robot_name: str) -> None:
@@ -258,34 +295,14 @@ def differentiate(t: Vector, position: Matrix) -> Matrix:
     return np.asarray(np.gradient(np.unwrap(position, axis=0), t, axis=0, edge_order=1), dtype=np.float64)
 
 
-def assemble(
-    source: str,
-    t: Vector,
-    fields: dict[str, Matrix],
-    joint_names: Sequence[str],
-    notes: list[str],
-    no_velocity: Sequence[int] = (),
-) -> JointLog:
-    """Build the log, differentiating the velocity of the columns ``no_velocity`` (the log had none)."""
-    velocity = fields["velocity"].copy()
-    if len(no_velocity):
-        columns = list(no_velocity)
-        velocity[:, columns] = differentiate(t, fields["position"][:, columns])
-        notes = [
-            *notes,
-            f"velocity differentiated from position for {_short([joint_names[j] for j in columns])} "
-            "(numpy.gradient over the real time steps; no velocity in the log)",
-        ]
-    return JointLog(
-        t=np.array(t, dtype=np.float64),
-        position=fields["position"],
-        velocity=velocity,
-        effort=fields["effort"],
-        joint_names=tuple(joint_names),
-        source=source,
-        notes=tuple(notes),
-        velocity_scheme=derived_scheme(len(no_velocity), len(joint_names)),
-    )
+def differentiated_note(joint_names: Sequence[str], columns: Sequence[int]) -> list[str]:
+    """The note of a log whose velocity of ``columns`` is differentiated (none: no note)."""
+    if not len(columns):
+        return []
+    return [
+        f"velocity differentiated from position for {_short([joint_names[j] for j in columns])} "
+        "(numpy.gradient over the real time steps; no velocity in the log)"
+    ]
 
 
 def derived_scheme(differentiated: int, joints: int) -> VelocityScheme:

@@ -1,4 +1,4 @@
-r"""Joint logs as NumPy ``.npz``, in either of two schemas.
+r"""Joint logs as NumPy ``.npz``, in either of two schemas, read a chunk of rows at a time.
 
 **Named** (what :func:`nldob.write_log` writes): arrays ``t`` (N,),
 ``position``, ``velocity`` and ``effort`` (N, n) with one column per name of
@@ -14,24 +14,36 @@ robot's order.
 
 In both, the velocity (``velocity`` or ``v``) may be left out: it is then
 differentiated; with one joint, (N,) arrays are its column. A file that fits
-neither schema is refused with the keys it has and the two it could have. The
-file is opened with ``numpy.load(allow_pickle=False)``, so ``joint_names``
-must be a string array, not Python objects.
+neither schema is refused with the keys it has and the two it could have.
+``joint_names`` must be a string array, not Python objects (nothing is unpickled).
+
+An ``.npz`` is a zip of ``.npy`` files. :class:`NpzChunks` checks the arrays
+from their ``.npy`` headers (names, dtypes, shapes) when it is opened, and
+reads their rows a chunk at a time: an array stored uncompressed
+(``numpy.savez``) is memory-mapped where it lies in the zip (the member's
+local header gives the offset of the ``.npy`` inside it, whose header gives
+the data's), a compressed one (``numpy.savez_compressed``) is decompressed as
+a stream. A compressed array in Fortran order cannot be read by rows and is
+loaded whole (a note says so). The checks, the time unit and the
+differentiation are :mod:`nldob.io.chunks`'; :func:`read_npz` is the
+concatenation of the chunks.
 """
 
 from __future__ import annotations
 
+import contextlib
+import struct
 import zipfile
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import IO, Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
-from nldob.io.log import ExtraJoints, JointLog, assemble, check_unique, check_values, seconds, select_joints
-from nldob.typing import Matrix, Vector
+from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
+from nldob.io.log import ExtraJoints, JointLog, TimeScale, check_unique, select_joints
 
 #: The arrays the named schema needs (``velocity`` is optional).
 REQUIRED: tuple[str, ...] = ("t", "position", "effort", "joint_names")
@@ -43,8 +55,6 @@ SCHEMAS = (
     "or arrays in the robot's joint order: q, v (optional), tau with t or dt"
 )
 
-Arrays = Mapping[str, npt.NDArray[np.generic]]
-
 
 def read_npz(
     path: str | Path,
@@ -52,7 +62,7 @@ def read_npz(
     robot_name: str = "the robot",
     extra_joints: ExtraJoints = "error",
 ) -> JointLog:
-    """Read an NPZ joint log of either schema; see :func:`nldob.io.csv.read_csv` for the arguments.
+    """Read an NPZ joint log of either schema (:meth:`NpzChunks.read`); see :func:`nldob.io.csv.read_csv`.
 
     Raises:
         LogFileNotFoundError: No such file.
@@ -60,131 +70,239 @@ def read_npz(
             ``dt`` both or neither (arrays schema), an arrays log without the robot's joint names,
             NaN, time not increasing, joints that do not fit.
     """
-    path = Path(path)
-    source = path.name
-    if not path.exists():
-        raise LogFileNotFoundError(f"log file not found: {path}")
-    if not zipfile.is_zipfile(path):  # np.load would try it as a .npy or a pickle and say "pickled data"
-        raise LogFormatError(
-            f"{source} is not an .npz archive (not a zip file, or truncated); write it with numpy.savez"
-        )
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {key: archive[key] for key in archive.files}
-    except (OSError, ValueError, EOFError, zlib.error, zipfile.BadZipFile) as error:
-        raise LogFormatError(
-            f"cannot read {source} as .npz (string joint_names, no pickled objects): {error}"
-        ) from error
-    named = sorted(set(arrays) & {"position", "velocity", "effort"})
-    unnamed = sorted(set(arrays) & {"q", "v", "tau", "dt"})
-    if named and unnamed:
-        raise LogFormatError(
-            f"{source} mixes the two NPZ schemas ({', '.join(named)} and {', '.join(unnamed)}); "
-            f"use one of them ({SCHEMAS})"
-        )
-    if unnamed:
-        return _read_arrays(source, arrays, joints, robot_name, extra_joints)
-    if not named:
-        raise LogFormatError(f"{source} is not a joint log: it has {sorted(arrays)}; an NPZ log has ({SCHEMAS})")
-    absent = [key for key in REQUIRED if key not in arrays]
-    if absent:
-        raise LogFormatError(f"{source} has no array {absent[0]!r}; it has {sorted(arrays)}, needs {list(REQUIRED)}")
-    names = _joint_names(source, arrays["joint_names"])
-    t, time_notes = _times(source, arrays["t"])
-    return _assemble(source, t, arrays, NAMED_FIELDS, names, joints, robot_name, extra_joints, time_notes)
+    return NpzChunks(path, joints, robot_name, extra_joints).read()
 
 
-def _read_arrays(
-    source: str, arrays: Arrays, joints: Sequence[str] | None, robot_name: str, extra_joints: ExtraJoints
-) -> JointLog:
-    """The arrays schema: ``q``, ``v``, ``tau`` in the robot's order (or ``joint_names``), ``t`` or ``dt``."""
-    absent = [key for key in ("q", "tau") if key not in arrays]
-    if absent:
-        raise LogFormatError(
-            f"{source} has no array {absent[0]!r}; it has {sorted(arrays)}; an NPZ log of joint arrays has "
-            "q, v (optional) and tau (N, n) in the robot's joint order, with t (N,) or dt"
-        )
-    rows = int(np.shape(arrays["q"])[0]) if np.ndim(arrays["q"]) else 0
-    notes: list[str] = []
-    if "t" in arrays and "dt" in arrays:
-        raise LogFormatError(f"{source} has both 't' and 'dt': give the sample times t or the sample period dt")
-    if "t" in arrays:
-        t, time_notes = _times(source, arrays["t"])
-        notes += time_notes
-    elif "dt" in arrays:
-        dt = _numeric(source, "dt", arrays["dt"])
-        if dt.size != 1 or not np.isfinite(dt).all() or float(dt.reshape(())) <= 0.0:
-            raise LogFormatError(f"{source}: dt must be one positive sample period in seconds, got {dt.tolist()}")
-        t = float(dt.reshape(())) * np.arange(rows, dtype=np.float64)
-        notes.append(f"t = k dt from dt = {float(dt.reshape(())):g} s (no t in the log)")
-    else:
-        raise LogFormatError(
-            f"{source} has q and tau but no time: add the sample times 't' (N,) or the sample period 'dt' [s]"
-        )
-    if "joint_names" in arrays:
-        names = _joint_names(source, arrays["joint_names"])
-    elif joints is None:
-        raise LogFormatError(
-            f"{source}: q, v and tau without joint_names are in the robot's joint order; "
-            "read it with read_log(path, robot), or add joint_names"
-        )
-    else:
-        names = list(joints)
-        notes.append(f"columns of q, v, tau taken as {robot_name}'s joints in order")
-    return _assemble(source, t, arrays, ARRAY_FIELDS, names, joints, robot_name, extra_joints, notes)
+def reads_by_chunks(path: str | Path) -> bool:
+    """Whether :class:`NpzChunks` reads ``path`` by chunks: always (both schemas), kept for its callers."""
+    return True
 
 
-def _assemble(
-    source: str,
-    t: Vector,
-    arrays: Arrays,
-    keys: Mapping[str, str],
-    names: list[str],
-    joints: Sequence[str] | None,
-    robot_name: str,
-    extra_joints: ExtraJoints,
-    notes: list[str],
-) -> JointLog:
-    """Check the fields' shapes, select the robot's joints, check the values; differentiate a missing velocity."""
-    fields: dict[str, Matrix] = {}
-    for field, key in keys.items():
-        if key not in arrays:
-            continue
-        array = _numeric(source, key, arrays[key])
-        if array.ndim == 1 and len(names) == 1:
-            array = array[:, np.newaxis]  # one joint: (N,) is its column
-        if array.shape != (len(t), len(names)):
+class _Member:
+    """One ``.npy`` of the zip, read by rows: a memory map (stored) or a decompressing stream."""
+
+    def __init__(self, path: Path, archive: zipfile.ZipFile, name: str) -> None:
+        self.path, self.archive, self.name = path, archive, name
+        info = archive.getinfo(name)
+        with archive.open(info) as stream:
+            self.shape, self.fortran, self.dtype, header_size = _npy_header(stream)
+        self.stored = info.compress_type == zipfile.ZIP_STORED
+        self._data_offset = _data_offset(path, info) + header_size if self.stored else -1
+        self._whole: np.ndarray | None = None
+
+    @property
+    def loaded_whole(self) -> bool:
+        """Whether reading it needs the whole array in memory (compressed, Fortran order)."""
+        return not self.stored and self.fortran and len(self.shape) > 1
+
+    @property
+    def row_bytes(self) -> int:
+        return int(self.dtype.itemsize * int(np.prod(self.shape[1:], dtype=np.int64)))
+
+    def rows(self, start: int, stop: int) -> np.ndarray:
+        """Rows ``start .. stop - 1`` (a 0-d array whole), from the memory map or the array loaded whole."""
+        if self.stored:
+            order: Literal["F", "C"] = "F" if self.fortran else "C"
+            mapped: np.ndarray = np.memmap(self.path, self.dtype, "r", self._data_offset, self.shape, order=order)
+            return np.array(mapped[start:stop] if self.shape else mapped)
+        if self._whole is None:
+            with self.archive.open(self.name) as stream:
+                self._whole = np.load(stream, allow_pickle=False)
+        return self._whole[start:stop] if self.shape else self._whole
+
+    def stream(self, start: int, rows: int) -> Iterator[np.ndarray]:
+        """Blocks of ``rows`` rows from row ``start`` to the end."""
+        if self.stored or self.loaded_whole:
+            for a in range(start, self.shape[0], rows):
+                yield self.rows(a, min(a + rows, self.shape[0]))
+            return
+        with self.archive.open(self.name) as handle:
+            _npy_header(handle)
+            _discard(handle, start * self.row_bytes)
+            for a in range(start, self.shape[0], rows):
+                count = min(rows, self.shape[0] - a)
+                raw = handle.read(count * self.row_bytes)
+                yield np.frombuffer(raw, dtype=self.dtype).reshape((count, *self.shape[1:]))
+
+
+class NpzChunks(LogChunks):
+    """An NPZ joint log of either schema read by chunks; see :class:`nldob.io.csv.CsvChunks` for the arguments."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        joints: Sequence[str] | None = None,
+        robot_name: str = "the robot",
+        extra_joints: ExtraJoints = "error",
+        rows: int = CHUNK_ROWS,
+    ) -> None:
+        """Check the arrays from their headers (see the module docstring)."""
+        super().__init__(path, rows)
+        source = self.source
+        if not self.path.exists():
+            raise LogFileNotFoundError(f"log file not found: {self.path}")
+        if not zipfile.is_zipfile(self.path):  # np.load would try it as a .npy or a pickle and say "pickled data"
+            raise LogFormatError(
+                f"{source} is not an .npz archive (not a zip file, or truncated); write it with numpy.savez"
+            )
+        try:
+            with zipfile.ZipFile(self.path) as archive:
+                members = {Path(name).stem: _Member(self.path, archive, name) for name in archive.namelist()}
+                small = {
+                    key: np.load(archive.open(members[key].name), allow_pickle=False)
+                    for key in ("joint_names", "dt")
+                    if key in members
+                }
+        except (OSError, ValueError, EOFError, zlib.error, zipfile.BadZipFile) as error:
+            raise LogFormatError(
+                f"cannot read {source} as .npz (string joint_names, no pickled objects): {error}"
+            ) from error
+        named = sorted(set(members) & {"position", "velocity", "effort"})
+        unnamed = sorted(set(members) & {"q", "v", "tau", "dt"})
+        if named and unnamed:
+            raise LogFormatError(
+                f"{source} mixes the two NPZ schemas ({', '.join(named)} and {', '.join(unnamed)}); "
+                f"use one of them ({SCHEMAS})"
+            )
+        notes: list[str] = []
+        self._dt: float | None = None
+        if unnamed:
+            keys = ARRAY_FIELDS
+            absent = [key for key in ("q", "tau") if key not in members]
+            if absent:
+                raise LogFormatError(
+                    f"{source} has no array {absent[0]!r}; it has {sorted(members)}; an NPZ log of joint arrays has "
+                    "q, v (optional) and tau (N, n) in the robot's joint order, with t (N,) or dt"
+                )
+            length = members["q"].shape[0] if members["q"].shape else 0
+            if "t" in members and "dt" in members:
+                raise LogFormatError(
+                    f"{source} has both 't' and 'dt': give the sample times t or the sample period dt"
+                )
+            if "t" in members:
+                length = self._time_length(members["t"])
+            elif "dt" in members:
+                dt = _numeric(source, "dt", small["dt"])
+                if dt.size != 1 or not np.isfinite(dt).all() or float(dt.reshape(())) <= 0.0:
+                    raise LogFormatError(
+                        f"{source}: dt must be one positive sample period in seconds, got {dt.tolist()}"
+                    )
+                self._dt = float(dt.reshape(()))
+                self._fixed_scale = TimeScale()
+                notes.append(f"t = k dt from dt = {self._dt:g} s (no t in the log)")
+            else:
+                raise LogFormatError(
+                    f"{source} has q and tau but no time: add the sample times 't' (N,) or the sample period 'dt' [s]"
+                )
+            if "joint_names" in members:
+                names = _joint_names(source, small["joint_names"])
+            elif joints is None:
+                raise LogFormatError(
+                    f"{source}: q, v and tau without joint_names are in the robot's joint order; "
+                    "read it with read_log(path, robot), or add joint_names"
+                )
+            else:
+                names = list(joints)
+                notes.append(f"columns of q, v, tau taken as {robot_name}'s joints in order")
+        else:
+            keys = NAMED_FIELDS
+            if not named:
+                raise LogFormatError(
+                    f"{source} is not a joint log: it has {sorted(members)}; an NPZ log has ({SCHEMAS})"
+                )
+            absent = [key for key in REQUIRED if key not in members]
+            if absent:
+                raise LogFormatError(
+                    f"{source} has no array {absent[0]!r}; it has {sorted(members)}, needs {list(REQUIRED)}"
+                )
+            names = _joint_names(source, small["joint_names"])
+            length = self._time_length(members["t"])
+        for key in keys.values():
+            if key in members:
+                self._check_shape(members[key], key, length, names, "joint_names" in members, robot_name)
+        indices, selection_notes = select_joints(
+            names, joints, source, robot_name, extra_joints, what="column in joint_names"
+        )
+        self.joint_names = tuple(names[i] for i in indices)
+        self._indices, self._keys = indices, {field: key for field, key in keys.items() if key in members}
+        self._members = {key: members[key].name for key in ("t", *self._keys.values()) if key in members}
+        self.differentiated = () if "velocity" in self._keys else tuple(range(len(indices)))
+        whole = [key for key in self._members if members[key].loaded_whole]
+        if whole:
+            selection_notes.append(f"{', '.join(whole)} compressed in Fortran order: loaded whole, not by chunks")
+        self._opened_notes = (*notes, *selection_notes)
+        self._length = length
+
+    def _time_length(self, member: _Member) -> int:
+        """Check the dtype and shape of ``t``; its length."""
+        if member.dtype.kind not in "fiu":
+            raise LogFormatError(f"{self.source}: t has dtype {member.dtype}, expected numbers")
+        if len(member.shape) != 1:
+            raise LogFormatError(f"{self.source}: t has shape {member.shape}, expected (N,)")
+        return int(member.shape[0])
+
+    def _check_shape(
+        self, member: _Member, key: str, length: int, names: list[str], named: bool, robot_name: str
+    ) -> None:
+        """A field's array must be numbers of shape (N, n), or (N,) for one joint."""
+        if member.dtype.kind not in "fiu":
+            raise LogFormatError(f"{self.source}: {key} has dtype {member.dtype}, expected numbers")
+        shape = member.shape
+        if len(shape) == 1 and len(names) == 1:
+            shape = (*shape, 1)  # one joint: (N,) is its column
+        if shape != (length, len(names)):
             hint = (
                 ""
-                if array.ndim != 2 or array.shape[0] != len(t) or key != "q"
+                if len(shape) != 2 or shape[0] != length or key != "q"
                 else "; q must hold one joint angle per joint: convert a Pinocchio configuration with "
                 "(cos, sin) entries using RobotModel.joint_angles, or write the log with Trajectory.to_log(robot)"
             )
-            what = "(len(t), len(joint_names))" if "joint_names" in arrays else f"(len(t), {robot_name}'s joints)"
+            what = "(len(t), len(joint_names))" if named else f"(len(t), {robot_name}'s joints)"
             raise LogFormatError(
-                f"{source}: {key} has shape {array.shape}, expected ({len(t)}, {len(names)}) {what}{hint}"
+                f"{self.source}: {key} has shape {shape}, expected ({length}, {len(names)}) {what}{hint}"
             )
-        fields[field] = array
-    indices, selection_notes = select_joints(
-        names, joints, source, robot_name, extra_joints, what="column in joint_names"
-    )
-    selected = [names[i] for i in indices]
-    fields = {field: array[:, indices] for field, array in fields.items()}
-    check_values(
-        source,
-        t,
-        fields,
-        lambda k: f"sample {k}",
-        lambda f, j: f"{keys[f]}[:, {indices[j]}] (joint {selected[j]!r})",
-    )
-    notes = [*notes, *selection_notes]
-    if "velocity" in fields:
-        return assemble(source, t, fields, selected, notes)
-    velocity = np.zeros_like(fields["position"])
-    return assemble(source, t, {**fields, "velocity": velocity}, selected, notes, range(len(selected)))
+
+    def _column_label(self, field: str, j: int) -> str:
+        return f"{self._keys[field]}[:, {self._indices[j]}] (joint {self.joint_names[j]!r})"
+
+    def _raw(self, start: int, stop: int | None) -> Iterator[RawChunk]:
+        with zipfile.ZipFile(self.path) as archive:
+            members = {key: _Member(self.path, archive, name) for key, name in self._members.items()}
+            keys = list(members)
+            streams = [members[key].stream(start, self.rows) for key in keys]
+            if self._dt is not None:
+                keys.insert(0, "t")
+                streams.insert(0, _periods(self._dt, start, self._length, self.rows))
+            offset = start
+            for blocks in zip(*streams, strict=True):
+                if stop is not None and offset >= stop:
+                    return
+                yield self._chunk(dict(zip(keys, blocks, strict=True)), offset)
+                offset += len(blocks[0])
+
+    def _chunk(self, blocks: Mapping[str, np.ndarray], offset: int) -> RawChunk:
+        raw = blocks["t"]
+        t = np.asarray(raw, dtype=np.int64 if raw.dtype.kind in "iu" else np.float64)
+        fields = {}
+        for field in ("position", "velocity", "effort"):
+            key = self._keys.get(field, self._keys["position"])  # no velocity: any array, differentiated
+            array = np.asarray(blocks[key], dtype=np.float64)
+            array = array[:, np.newaxis] if array.ndim == 1 else array
+            fields[field] = np.ascontiguousarray(array[:, self._indices])
+
+        def row_label(k: int) -> str:
+            return f"sample {offset + k}"
+
+        return RawChunk(offset, t, fields["position"], fields["velocity"], fields["effort"], row_label)
 
 
-def _joint_names(source: str, names_array: npt.NDArray[np.generic]) -> list[str]:
+def _periods(dt: float, start: int, length: int, rows: int) -> Iterator[np.ndarray]:
+    """The times k dt for k from ``start`` to ``length - 1``, ``rows`` at a time."""
+    for a in range(start, length, rows):
+        yield dt * np.arange(a, min(a + rows, length), dtype=np.float64)
+
+
+def _joint_names(source: str, names_array: np.ndarray) -> list[str]:
     if names_array.ndim != 1 or names_array.dtype.kind not in "US":
         raise LogFormatError(
             f"{source}: joint_names must be a 1-D string array, got {names_array.dtype} {names_array.shape}"
@@ -194,19 +312,39 @@ def _joint_names(source: str, names_array: npt.NDArray[np.generic]) -> list[str]
     return names
 
 
-def _times(source: str, array: npt.NDArray[np.generic]) -> tuple[Vector, list[str]]:
-    """The times in seconds (integer milliseconds, microseconds or nanoseconds converted, with a note)."""
-    if array.dtype.kind not in "fiu":
-        raise LogFormatError(f"{source}: t has dtype {array.dtype}, expected numbers")
-    # integer times are converted exactly by seconds(): keep them integers until then
-    raw = np.asarray(array, dtype=np.int64) if array.dtype.kind in "iu" else np.asarray(array, dtype=np.float64)
-    if raw.ndim != 1:
-        raise LogFormatError(f"{source}: t has shape {raw.shape}, expected (N,)")
-    t, notes = seconds(source, raw)
-    return t, list(notes)
-
-
-def _numeric(source: str, key: str, array: npt.NDArray[np.generic]) -> npt.NDArray[np.float64]:
+def _numeric(source: str, key: str, array: np.ndarray) -> np.ndarray:
     if array.dtype.kind not in "fiu":
         raise LogFormatError(f"{source}: {key} has dtype {array.dtype}, expected numbers")
     return np.asarray(array, dtype=np.float64)
+
+
+def _npy_header(stream: IO[bytes]) -> tuple[tuple[int, ...], bool, np.dtype[Any], int]:
+    """Shape, Fortran order, dtype and header length of the ``.npy`` at the stream's start."""
+    version = np.lib.format.read_magic(stream)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(stream)
+    else:
+        raise ValueError(f".npy format version {version} is not read by chunks")
+    if dtype.hasobject:
+        raise ValueError(f"dtype {dtype} holds Python objects")
+    return shape, fortran, dtype, int(stream.tell())
+
+
+def _data_offset(path: Path, info: zipfile.ZipInfo) -> int:
+    """Where a stored member's bytes start in the zip: after its local header and name."""
+    with path.open("rb") as handle:
+        handle.seek(info.header_offset)
+        local = handle.read(30)
+    name_length, extra_length = struct.unpack("<HH", local[26:30])
+    return int(info.header_offset) + 30 + int(name_length) + int(extra_length)
+
+
+def _discard(handle: IO[bytes], count: int) -> None:
+    with contextlib.suppress(EOFError):
+        while count > 0:
+            chunk = handle.read(min(count, 1 << 20))
+            if not chunk:
+                raise EOFError
+            count -= len(chunk)

@@ -4,7 +4,9 @@ The format is chosen by the extension: ``.csv`` (:mod:`nldob.io.csv`),
 ``.npz`` (:mod:`nldob.io.npz`), ``.bag`` / ``.db3`` / ``.mcap`` or a ROS 2 bag
 directory (:mod:`nldob.io.bag`). Columns come back in the robot's order
 (``robot.dof_names``); positions are joint angles, which the observers accept
-directly. Positions beyond the URDF's joint limits (by more than
+directly. The log is the concatenation of the chunks of the format's one
+reader (:func:`nldob.io.chunked.open_chunks`, :meth:`~nldob.io.chunks.LogChunks.read`).
+Positions beyond the URDF's joint limits (by more than
 :data:`LIMIT_TOLERANCE`) raise a :class:`~nldob.exceptions.LogWarning`: a log
 of another robot with the same joint names would show that way.
 """
@@ -18,11 +20,10 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from nldob.exceptions import LogFileNotFoundError, LogFormatError, LogWarning
-from nldob.io.bag import DEFAULT_TOPIC, is_bag, read_bag
-from nldob.io.csv import read_csv
+from nldob.exceptions import LogFormatError, LogWarning
+from nldob.io.bag import DEFAULT_TOPIC
+from nldob.io.chunked import open_chunks
 from nldob.io.log import ExtraJoints, JointLog
-from nldob.io.npz import read_npz
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -93,19 +94,7 @@ def read_log(
                 f"{robot.name} has multi-DoF joints (a floating base?); joint logs give one angle per joint"
             )
         joints, name = list(robot.dof_names), robot.name
-    suffix = file.suffix.lower()
-    if is_bag(file):
-        log = read_bag(file, joints, name, extra_joints or "ignore", topic=topic)
-    elif suffix == ".csv":
-        log = read_csv(file, joints, name, extra_joints or "error")
-    elif suffix == ".npz":
-        log = read_npz(file, joints, name, extra_joints or "error")
-    elif not file.exists():
-        raise LogFileNotFoundError(f"log file not found: {file}")
-    else:
-        raise LogFormatError(
-            f"{file.name}: unknown log format {suffix or '(no extension)'!r}; use .csv, .npz, .bag, .db3 or .mcap"
-        )
+    log = open_chunks(file, joints, name, extra_joints, topic).read()  # the chunks of the format's reader, joined
     if robot is not None:
         warn_outside_limits(log, robot)
     return log
