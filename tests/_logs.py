@@ -176,3 +176,30 @@ def ur5_with_friction(duration: float = 4.0) -> tuple[nldob.Trajectory, np.ndarr
     zero = np.zeros(6)
     trajectory = nldob.simulate(ur5, _tracking(ur5, 0.4), lambda t: zero, UR5_POSTURE, zero, duration, substeps=4)
     return trajectory, trajectory.tau + UR5_OFFSET
+
+
+def annotated_csv(
+    path: Path, header: Sequence[str], rows: Sequence[Sequence[object]], between: dict[int, Sequence[str]] | None = None
+) -> list[int]:
+    """Write a CSV with the csv module, with lines ``between[k]`` (comments, blank lines) written before row k.
+
+    Cells are written as ``str`` (so an ``int`` is an integer cell and a float its repr); a key
+    ``len(rows)`` puts lines after the last row.
+
+    Returns:
+        The file's (physical, 1-based) line number of each row.
+    """
+    between = between or {}
+    numbers, line = [], 1
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle, lineterminator="\n")
+        writer.writerow(header)
+        for k in range(len(rows) + 1):
+            for text in between.get(k, ()):
+                handle.write(text + "\n")
+                line += 1
+            if k < len(rows):
+                writer.writerow([repr(float(x)) if isinstance(x, float) else str(x) for x in rows[k]])
+                line += 1
+                numbers.append(line)
+    return numbers

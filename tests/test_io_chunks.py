@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import re
 import zipfile
 
 import numpy as np
 import pytest
-from _logs import joint_state_csv, messages_from, pushed_ur5, robot, write_bag
+from _logs import annotated_csv, joint_state_csv, messages_from, pushed_ur5, robot, write_bag
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
 from nldob.io.bag import JointStateMerger
 from nldob.io.chunked import open_chunks
+from nldob.io.log import differentiate
 from nldob.io.read import read_log
 from nldob.io.timeline import Timeline
 
@@ -105,11 +109,12 @@ def _partial_messages(n=120):
     return messages
 
 
+@pytest.mark.parametrize("rows", [1, 16, 1000])
 @pytest.mark.parametrize("version", [1, 2])
-def test_bag_chunks_equal_read_log(tmp_path, version):
+def test_bag_chunks_equal_read_log(tmp_path, version, rows):
     """A bag with partial, held and dropped samples and an extra joint, chunked, is read_log's log bit for bit."""
     path = write_bag(tmp_path / ("ur5.bag" if version == 1 else "ur5"), _partial_messages(), version=version)
-    chunks, joined = _concatenated(path, 16)
+    chunks, joined = _concatenated(path, rows)
     log = read_log(path, robot("ur5"))
     _assert_same(chunks, joined, log)
     assert any("held" in note or "hold" in note for note in log.notes)
@@ -264,3 +269,233 @@ def test_npz_members_are_memory_mapped(tmp_path):
         assert archive.getinfo("t.npy").compress_type == zipfile.ZIP_STORED
     chunks = open_chunks(path, robot("ur5").dof_names, "ur5", rows=3)
     np.testing.assert_array_equal(np.concatenate(list(chunks.times())), t)
+
+
+# --- one reader: read_log is the concatenation of the chunks, whatever their size ---------------------------------
+
+PROPERTY = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+#: Lines a CSV may hold between rows that are not rows (numpy.loadtxt skips them).
+NOT_ROWS = ["# a comment", "", "#", "# t,position.a"]
+
+
+def _streamed(path, rows):
+    """The chunks of ``path`` (its own joints) joined, each chunk checked to be C-contiguous and at most ``rows``."""
+    chunks = open_chunks(path, rows=rows)
+    timeline = Timeline.of(chunks.times(), 5.0)
+    parts = list(chunks.chunks(timeline.uniform_step))
+    for part in parts:
+        assert len(part) <= rows
+        assert all(getattr(part, field).flags.c_contiguous for field in ("t", *FIELDS))
+    return chunks, {field: np.concatenate([getattr(part, field) for part in parts]) for field in ("t", *FIELDS)}
+
+
+@st.composite
+def _csv_logs(draw):
+    """A valid CSV log: 1-3 joints, some without velocity, irregular times in seconds, non-rows in between."""
+    n = draw(st.integers(2, 30))
+    joints = draw(st.integers(1, 3))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, n)) + draw(st.sampled_from([0.0, 12.345]))
+    q = rng.uniform(-3.2, 3.2, (n, joints))  # wraps: unwrapped before differentiation
+    v, tau = rng.normal(size=(n, joints)), rng.normal(size=(n, joints))
+    measured = [draw(st.booleans()) for _ in range(joints)]
+    header, columns = ["t"], [t]
+    for j in range(joints):
+        header += [f"position.j{j}", f"effort.j{j}"] + ([f"velocity.j{j}"] if measured[j] else [])
+        columns += [q[:, j], tau[:, j]] + ([v[:, j]] if measured[j] else [])
+    between = draw(st.dictionaries(st.integers(0, n), st.lists(st.sampled_from(NOT_ROWS), min_size=1, max_size=3)))
+    return header, np.column_stack(columns), between, measured
+
+
+@PROPERTY
+@given(log=_csv_logs(), rows=st.integers(1, 32))
+def test_any_chunk_size_gives_the_whole_csv_log(tmp_path, log, rows):
+    """Whole and streamed reads of any valid CSV log, any chunk size (1..N+1), are equal bit for bit, notes too.
+
+    And both are the file's numbers: t and positions as written, velocities as written or numpy.gradient of
+    the unwrapped positions (nldob.io.log.differentiate, the whole-array reference).
+    """
+    header, table, between, measured = log
+    path = tmp_path / "log.csv"
+    annotated_csv(path, header, table.tolist(), between)
+    whole = read_log(path)
+    chunks, joined = _streamed(path, min(rows, len(table) + 1))
+    assert chunks.notes == whole.notes
+    assert chunks.joint_names == whole.joint_names
+    for field in ("t", *FIELDS):
+        assert np.array_equal(joined[field], getattr(whole, field)), field
+        assert getattr(whole, field).flags.c_contiguous, field
+    np.testing.assert_array_equal(whole.t, table[:, 0])
+    for j, name in enumerate(whole.joint_names):
+        np.testing.assert_array_equal(whole.position[:, j], table[:, header.index(f"position.{name}")])
+        expected = (
+            table[:, header.index(f"velocity.{name}")]
+            if measured[j]
+            else differentiate(whole.t, whole.position[:, [j]])[:, 0]
+        )
+        np.testing.assert_array_equal(whole.velocity[:, j], expected)
+
+
+@PROPERTY
+@given(log=_csv_logs(), rows=st.integers(1, 32), data=st.data())
+def test_any_corrupted_csv_log_fails_alike_at_its_physical_line(tmp_path, log, rows, data):
+    """A bad cell, a NaN or time going back at a random row: both paths raise one message naming its file line."""
+    header, table, between, _ = log
+    cells: list[list[object]] = table.tolist()
+    k = data.draw(st.integers(1, len(cells) - 1))
+    kind = data.draw(st.sampled_from(["cell", "nan", "repeat", "back"]))
+    column = data.draw(st.integers(1, len(header) - 1))
+    expected = {
+        "cell": f"line {{}}, column '{header[column]}': 'x1' is not a number",
+        "nan": f"line {{}}: column '{header[column]}' is nan",
+        "repeat": "line {}: time repeats",
+        "back": "line {}: time goes back",
+    }[kind]
+    if kind in ("cell", "nan"):
+        cells[k][column] = "x1" if kind == "cell" else "nan"
+    else:
+        cells[k][0] = cells[k - 1][0] if kind == "repeat" else float(cells[k - 1][0]) - 1e-4
+    path = tmp_path / "log.csv"
+    lines = annotated_csv(path, header, cells, between)
+    with pytest.raises(LogFormatError) as whole:
+        read_log(path)
+    with pytest.raises(LogFormatError) as streamed:
+        _streamed(path, min(rows, len(cells) + 1))
+    assert str(streamed.value) == str(whole.value)
+    assert f"log.csv: {expected.format(lines[k])}" in str(whole.value), (str(whole.value), lines[k])
+
+
+@st.composite
+def _npz_logs(draw):
+    """A valid NPZ log of either schema, stored or compressed, with or without velocity."""
+    n = draw(st.integers(2, 30))
+    joints = draw(st.integers(1, 3))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    t = np.cumsum(rng.uniform(0.5e-3, 1.5e-3, n))
+    q, v, tau = rng.uniform(-3.2, 3.2, (n, joints)), rng.normal(size=(n, joints)), rng.normal(size=(n, joints))
+    names = np.array([f"j{j}" for j in range(joints)])
+    velocity = draw(st.booleans())
+    if draw(st.booleans()):
+        arrays = {"t": t, "position": q, "effort": tau, "joint_names": names} | ({"velocity": v} if velocity else {})
+    else:
+        time = {"t": t} if draw(st.booleans()) else {"dt": np.float64(1e-3)}
+        arrays = {"q": q, "tau": tau, "joint_names": names, **time} | ({"v": v} if velocity else {})
+    return arrays, draw(st.booleans())
+
+
+@PROPERTY
+@given(log=_npz_logs(), rows=st.integers(1, 32), data=st.data())
+def test_any_chunk_size_gives_the_whole_npz_log(tmp_path, log, rows, data):
+    """Whole and streamed reads of any NPZ log (either schema, any chunk size) are equal.
+
+    A NaN or time going back at a random sample fails both alike, naming that sample.
+    """
+    arrays, compressed = log
+    path = tmp_path / "log.npz"
+    (np.savez_compressed if compressed else np.savez)(path, **arrays)
+    whole = read_log(path)
+    n = len(whole)
+    chunks, joined = _streamed(path, min(rows, n + 1))
+    assert chunks.notes == whole.notes
+    for field in ("t", *FIELDS):
+        assert np.array_equal(joined[field], getattr(whole, field)), field
+    position = arrays.get("position", arrays.get("q"))
+    np.testing.assert_array_equal(whole.position, position)
+    k = data.draw(st.integers(1, n - 1))
+    if "t" in arrays and data.draw(st.booleans()):
+        arrays["t"] = arrays["t"].copy()
+        arrays["t"][k] = arrays["t"][k - 1]
+        expected = f"sample {k}: time repeats"
+    else:
+        position = position.copy()
+        position[k, 0] = np.nan
+        arrays["position" if "position" in arrays else "q"] = position
+        expected = f"sample {k}: {'position' if 'position' in arrays else 'q'}[:, 0] (joint 'j0') is nan"
+    (np.savez_compressed if compressed else np.savez)(path, **arrays)
+    with pytest.raises(LogFormatError, match=re.escape(expected)) as caught:
+        read_log(path)
+    with pytest.raises(LogFormatError) as streamed:
+        _streamed(path, min(rows, n + 1))
+    assert str(streamed.value) == str(caught.value)
+
+
+# --- time units: decided from the whole column, applied to every chunk ------------------------------------------
+
+
+def _unit_logs(tmp_path):
+    """60 samples (about 1 kHz, jittered) in integer units, as CSV and NPZ, and the same log in float seconds.
+
+    Returns the (path, unit name, path of the seconds log) of each log; the seconds are Python's correctly
+    rounded ``(x - x_0) / unit`` of the integers.
+    """
+    rng = np.random.default_rng(3)
+    position = rng.normal(size=(60, 2))
+    header = ["t", "position.a", "position.b", "effort.a", "effort.b"]
+    epoch = 1_765_600_000_123_456_789
+    variants = {
+        "ms": (5_000, (1, 3), 1_000, "milliseconds"),
+        "us": (0, (900, 1_100), 1_000_000, "microseconds"),
+        "ns-epoch": (epoch, (900_000, 1_100_000), 1_000_000_000, "nanoseconds"),
+        "ns-zero": (0, (900_000, 1_100_000), 1_000_000_000, "nanoseconds"),
+    }
+    logs = []
+    for name, (start, (low, high), per_second, unit) in variants.items():
+        raw = [start]
+        for step in rng.integers(low, high, 59):
+            raw.append(raw[-1] + int(step))
+        seconds = tmp_path / f"{name}-seconds.csv"
+        annotated_csv(
+            seconds, header, [[(x - raw[0]) / per_second, *position[k], *position[k]] for k, x in enumerate(raw)]
+        )
+        integers = [[x, *position[k], *position[k]] for k, x in enumerate(raw)]
+        annotated_csv(tmp_path / f"{name}.csv", header, integers, {5: ["# c"]})
+        logs.append((tmp_path / f"{name}.csv", unit, seconds))
+        if name == "ms":  # milliseconds written as whole-number floats
+            annotated_csv(tmp_path / "ms-float.csv", header, [[float(x), *row[1:]] for x, row in zip(raw, integers)])
+            logs.append((tmp_path / "ms-float.csv", unit, seconds))
+        arrays = {"t": np.array(raw, dtype=np.int64), "position": position, "effort": position}
+        np.savez(tmp_path / f"{name}.npz", joint_names=np.array(["a", "b"]), **arrays)
+        logs.append((tmp_path / f"{name}.npz", unit, seconds))
+    return logs
+
+
+@pytest.mark.parametrize("rows", [1, 7, 1000])
+def test_integer_time_units_read_as_seconds_by_both_paths(tmp_path, rows):
+    """Integer ms, us, ns (epoch and from zero) and whole-number float ms read as the same log in seconds.
+
+    To 1e-12 s, with one note naming the unit, by read_log and by chunks of any size, alike bit for bit.
+    """
+    for path, unit, seconds in _unit_logs(tmp_path):
+        reference = read_log(seconds).t
+        whole = read_log(path)
+        chunks, joined = _streamed(path, rows)
+        for t in (whole.t, joined["t"]):
+            np.testing.assert_allclose(t, reference, rtol=0, atol=1e-12, err_msg=path.name)
+        assert np.array_equal(joined["t"], whole.t), path.name
+        assert chunks.notes == whole.notes, path.name
+        converted = [note for note in whole.notes if "converted to seconds" in note]
+        assert len(converted) == 1 and converted[0].startswith(f"t read as integer {unit}"), whole.notes
+
+
+@pytest.mark.parametrize("rows", [1, 2, 7])
+def test_a_seconds_log_with_a_whole_number_head_stays_seconds(tmp_path, rows):
+    """A seconds log starting 0, 1.000, 1.001, ... is seconds (not milliseconds: 1.001 is not an integer)."""
+    t = np.concatenate([[0.0], 1.0 + 1e-3 * np.arange(40)])
+    header = ["t", "position.a", "effort.a"]
+    path = tmp_path / "log.csv"
+    annotated_csv(path, header, [[x, 0.1 * k, 1.0] for k, x in enumerate(t.tolist())])
+    whole = read_log(path)
+    chunks, joined = _streamed(path, rows)
+    np.testing.assert_array_equal(whole.t, t)
+    np.testing.assert_array_equal(joined["t"], t)
+    assert not any("converted" in note for note in (*whole.notes, *chunks.notes))
+
+
+def test_time_going_back_in_integer_units_is_named_as_written(tmp_path):
+    """Before the unit is known, time going back is named with the file's own values (no unit guessed)."""
+    header = ["t", "position.a", "effort.a"]
+    path = tmp_path / "log.csv"
+    lines = annotated_csv(path, header, [[0, 0.0, 1.0], [1, 0.0, 1.0], [3, 0.0, 1.0], [2, 0.0, 1.0]], {2: [""]})
+    for read in (lambda: read_log(path), lambda: _streamed(path, 2)):
+        with pytest.raises(LogFormatError, match=rf"line {lines[3]}: time goes back to t = 2 after t = 3 \("):
+            read()

@@ -230,11 +230,13 @@ def test_peak_memory_does_not_grow_with_the_log(tmp_path, monkeypatch):
     assert long < 1.1 * short, (short, long)
 
 
-def test_an_arrays_schema_npz_is_refused_clearly(tmp_path):
-    """The README's NPZ (q, v, tau, dt) is not read by chunks: a LogFormatError naming the schema, not a crash."""
+def test_an_arrays_schema_npz_is_streamed(tmp_path):
+    """The README's NPZ (q, v, tau, dt) is read by chunks too: its streamed estimate is the whole log's, bit for bit."""
     _, q, v, tau = _log(50)
     path = tmp_path / "log.npz"
     np.savez(path, q=q, v=v, tau=tau, dt=1e-3)
-    assert not chunkable(path) and chunkable(tmp_path / "other.csv")
-    with pytest.raises(LogFormatError, match="arrays schema"):
-        stream_estimate(path, tmp_path / "est.npz", robot("ur5"), 300.0)
+    assert chunkable(path) and chunkable(tmp_path / "other.csv")
+    out = tmp_path / "est.npz"
+    stream_estimate(path, out, robot("ur5"), 300.0, rows=16)
+    _, got, _ = _read(out)
+    np.testing.assert_array_equal(got, _whole(path).external_effort)

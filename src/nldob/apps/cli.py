@@ -122,8 +122,8 @@ def _streamed(args: argparse.Namespace) -> bool:
     """Whether ``nldob estimate`` runs in bounded memory (:func:`nldob.streaming.stream_estimate`).
 
     It does for a ``.csv``, ``.npz`` or ``.parquet`` output without ``--plot`` and ``--tare`` (both need the
-    whole estimate), but for a log that is read whole anyway (an NPZ of the arrays schema) and a table
-    ``write_estimate`` writes.
+    whole estimate), but for a table ``write_estimate`` writes of a log :func:`nldob.io.chunked.chunkable`
+    refuses (none today: every log format is read by chunks).
 
     Raises:
         InvalidParameterError: A ``.parquet`` output with ``--plot`` or ``--tare``.

@@ -208,9 +208,7 @@ def _cells(text: str) -> str:
 _NUMBER = re.compile(r"\s*[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)\s*", re.IGNORECASE)
 
 
-def raise_bad_cell(
-    source: str, header: list[str], lines: Iterable[tuple[int, str]], error: ValueError | None
-) -> None:
+def raise_bad_cell(source: str, header: list[str], lines: Iterable[tuple[int, str]], error: ValueError | None) -> None:
     """Raise a ``LogFormatError`` naming the first of the numbered ``lines`` (and column) numpy cannot read."""
     for line, text in lines:
         cells = _cells(text)

@@ -187,8 +187,11 @@ def check_values(
 
 
 def _time(value: np.generic) -> str:
-    """A time as the file writes it: an integer as an integer, a float as its shortest repr."""
-    return str(int(value)) if isinstance(value, np.integer) else repr(float(value))
+    """A time as a file writes it: a whole number as an integer, another float as its shortest repr."""
+    number = float(value)
+    if isinstance(value, np.integer) or (number.is_integer() and abs(number) < 2.0**53):
+        return str(int(value))
+    return repr(number)
 
 
 def check_unique(source: str, names: Sequence[str], what: str, position: Callable[[int], str]) -> None:

@@ -176,9 +176,7 @@ class NpzChunks(LogChunks):
                 )
             length = members["q"].shape[0] if members["q"].shape else 0
             if "t" in members and "dt" in members:
-                raise LogFormatError(
-                    f"{source} has both 't' and 'dt': give the sample times t or the sample period dt"
-                )
+                raise LogFormatError(f"{source} has both 't' and 'dt': give the sample times t or the sample period dt")
             if "t" in members:
                 length = self._time_length(members["t"])
             elif "dt" in members:
