@@ -75,7 +75,7 @@ def read_bag(
         LogFormatError: Unreadable bag, no such topic, another message type,
             inconsistent messages, joints that do not fit, NaN, time going back.
     """
-    return BagChunks(path, joints, robot_name, extra_joints, topic).read()
+    return BagChunks(path, joints, robot_name, extra_joints, topic, in_memory=True).read()
 
 
 def as_dict(source: str, topic: str, number: int, message: Any, received: int) -> dict[str, Any]:
@@ -208,10 +208,17 @@ class BagChunks(LogChunks):
         extra_joints: ExtraJoints = "ignore",
         topic: str = DEFAULT_TOPIC,
         rows: int = CHUNK_ROWS,
+        in_memory: bool = False,
     ) -> None:
-        """Read the bag twice (names, then samples) to know its joints, start and notes."""
+        """Read the bag twice (names, then samples) to know its joints, start and notes.
+
+        With ``in_memory`` the decoded messages are kept for the later passes (for a log read whole,
+        :func:`read_bag`), so the bag is deserialized once.
+        """
         super().__init__(path, rows)
         self.topic = topic
+        self._in_memory: list[dict[str, Any]] | None = [] if in_memory else None
+        self._kept_samples: list[Sample] | None = None
         if not self.path.exists():
             raise LogFileNotFoundError(f"bag not found: {self.path}")
         seen: list[str] = []
@@ -219,6 +226,8 @@ class BagChunks(LogChunks):
         for message in self._messages(received=False):
             seen += [name for name in message["name"] if name not in seen]
             self._received = self._received or message["stamp"] <= 0
+            if self._in_memory is not None:
+                self._in_memory.append(message)
         indices, notes = select_joints(seen, joints, self.source, robot_name, extra_joints, what="JointState entry")
         self._wanted = [seen[i] for i in indices]
         self.samples, self._start, merger = self._survey(robot_name)
@@ -243,9 +252,12 @@ class BagChunks(LogChunks):
         n = len(self._wanted)
         samples, start = 0, 0
         effort, velocity = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        kept: list[Sample] | None = None if self._in_memory is None else []
         for sample in self._samples(merger):
             start = sample[0] if samples == 0 else start
             samples += 1
+            if kept is not None:
+                kept.append(sample)
             velocity |= ~np.isnan(sample[2])
             effort |= ~np.isnan(sample[3])
         if not samples:
@@ -260,6 +272,7 @@ class BagChunks(LogChunks):
                 "the observers need the applied torque (a position-controlled driver may not publish it)"
             )
         self.differentiated = tuple(j for j in range(n) if not velocity[j])
+        self._kept_samples, self._in_memory = kept, None  # the merged samples replace the messages
         return samples, start, merger
 
     def _samples(self, merger: JointStateMerger) -> Iterator[Sample]:
@@ -272,7 +285,11 @@ class BagChunks(LogChunks):
             yield last
 
     def _messages(self, received: bool) -> Iterator[dict[str, Any]]:
-        """The topic's messages as ``read_bag``'s dicts, one at a time; receive times as stamps if asked."""
+        """The topic's messages as :func:`as_dict`'s dicts, one at a time; receive times as stamps if asked."""
+        if self._in_memory:  # kept by the first pass
+            for kept in self._in_memory:
+                yield {**kept, "stamp": kept["received"]} if received else kept
+            return
         # Imported here, not with nldob: a slow import that CSV and NPZ users need not pay (docs/architecture.md).
         try:
             from rosbags.highlevel import AnyReader, AnyReaderError
@@ -315,9 +332,10 @@ class BagChunks(LogChunks):
 
     def _raw(self, start: int, stop: int | None) -> Iterator[RawChunk]:
         merger = JointStateMerger(self._wanted, self.source, self.topic)
+        samples = self._samples(merger) if self._kept_samples is None else iter(self._kept_samples)
         batch: list[Sample] = []
         offset = start
-        for row, sample in enumerate(self._samples(merger)):
+        for row, sample in enumerate(samples):
             if row < start:
                 continue
             if stop is not None and row >= stop:

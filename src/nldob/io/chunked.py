@@ -28,6 +28,7 @@ def open_chunks(
     extra_joints: ExtraJoints | None = None,
     topic: str = DEFAULT_TOPIC,
     rows: int = CHUNK_ROWS,
+    in_memory: bool = False,
 ) -> LogChunks:
     """Open a joint log for reading ``rows`` samples at a time.
 
@@ -39,6 +40,8 @@ def open_chunks(
             (``None``: ``"ignore"`` for bags, ``"error"`` otherwise, as ``read_log``).
         topic: The JointState topic of a bag.
         rows: Samples per chunk.
+        in_memory: The log will be read whole (:meth:`~nldob.io.chunks.LogChunks.read`): a bag's decoded
+            messages are kept between its passes instead of being decoded again.
 
     Raises:
         LogFileNotFoundError: No such file.
@@ -47,7 +50,7 @@ def open_chunks(
     file = Path(path)
     suffix = file.suffix.lower()
     if is_bag(file):
-        return BagChunks(file, joints, robot_name, extra_joints or "ignore", topic, rows)
+        return BagChunks(file, joints, robot_name, extra_joints or "ignore", topic, rows, in_memory)
     if suffix == ".csv":
         return CsvChunks(file, joints, robot_name, extra_joints or "error", rows)
     if suffix == ".npz":

@@ -142,23 +142,22 @@ class CsvChunks(LogChunks):
 
     def _chunk(self, lines: list[str], first: int, offset: int) -> RawChunk | None:
         """The rows of ``lines`` (the first is line ``first`` of the file); ``None`` if none is a row."""
-        numbered = list(enumerate(lines, first))
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # lines without data: None
                 data = np.loadtxt(lines, delimiter=",", ndmin=2, dtype=np.float64)
         except ValueError as error:
-            raise_bad_cell(self.source, self._header, numbered, error)
+            raise_bad_cell(self.source, self._header, enumerate(lines, first), error)
             raise  # pragma: no cover - raise_bad_cell always raises
         if data.shape[0] == 0:
             return None
         if data.shape[1] != len(self._header):
-            raise_bad_cell(self.source, self._header, numbered, None)
+            raise_bad_cell(self.source, self._header, enumerate(lines, first), None)
         t: npt.NDArray[np.generic] = np.ascontiguousarray(data[:, self._t])
         if np.isfinite(t).all() and np.abs(t).max(initial=0.0) >= 2.0**53 and np.array_equal(t, np.round(t)):
             with contextlib.suppress(ValueError):  # cells such as 1.7e18: keep the floats
                 t = np.loadtxt(lines, delimiter=",", usecols=[self._t], ndmin=1, dtype=np.int64)
-        numbers = None if data.shape[0] == len(lines) else [n for n, text in numbered if _cells(text)]
+        numbers = None if data.shape[0] == len(lines) else [n for n, text in enumerate(lines, first) if _cells(text)]
 
         def row_label(k: int) -> str:
             return f"line {first + k if numbers is None else numbers[k]}"

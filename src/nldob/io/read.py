@@ -94,7 +94,7 @@ def read_log(
                 f"{robot.name} has multi-DoF joints (a floating base?); joint logs give one angle per joint"
             )
         joints, name = list(robot.dof_names), robot.name
-    log = open_chunks(file, joints, name, extra_joints, topic).read()  # the chunks of the format's reader, joined
+    log = open_chunks(file, joints, name, extra_joints, topic, in_memory=True).read()  # the format's chunks, joined
     if robot is not None:
         warn_outside_limits(log, robot)
     return log
