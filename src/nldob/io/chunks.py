@@ -119,8 +119,13 @@ class LogChunks(ABC):
 
     @property
     def notes(self) -> tuple[str, ...]:
-        """What was done to the data on the way in, as :attr:`JointLog.notes` (scans the log if not yet done)."""
-        return (*self._opened_notes, *self.scan().notes, *differentiated_note(self.joint_names, self.differentiated))
+        """What was done to the data on the way in, as :attr:`JointLog.notes`.
+
+        Final from the start for a format with its own time unit (a bag); otherwise the time unit's note
+        needs the whole time column, so the log is scanned (:meth:`scan`) if it was not yet.
+        """
+        scale = self._fixed_scale or self.scan()
+        return (*self._opened_notes, *scale.notes, *differentiated_note(self.joint_names, self.differentiated))
 
     def scan(self) -> TimeScale:
         """Read the log once, checking every number, and decide its time unit from the whole time column.

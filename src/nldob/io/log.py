@@ -13,10 +13,12 @@ joint logged in :math:`(-\pi, \pi]` does not jump by :math:`2\pi`. The log's
 ``notes`` say so.
 
 The readers (:mod:`nldob.io.csv`, :mod:`nldob.io.npz`, :mod:`nldob.io.bag`)
-select the robot's joints by name with :func:`select_joints` and validate the
-numbers with :func:`check_values`, which raise
-:class:`~nldob.exceptions.LogFormatError` with a one-line message naming the
-file, the row and the column or joint.
+select the robot's joints by name with :func:`select_joints`; their chunks
+are validated by :mod:`nldob.io.chunks` with :func:`check_values`, which
+raises :class:`~nldob.exceptions.LogFormatError` with a one-line message
+naming the file, the row and the column or joint. A time column's unit is
+decided from the whole column by :func:`guess_time_scale` and applied to each
+chunk by :class:`TimeScale`.
 """
 
 from __future__ import annotations
