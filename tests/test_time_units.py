@@ -108,7 +108,7 @@ def test_the_commands_estimate_converted_time_as_seconds(tmp_path, encoding, cap
         np.testing.assert_allclose(archive["external_effort"], reference.external_effort, rtol=0, atol=1e-12)
     arguments = ["batch", str(folder), "--robot", "ur5", "--gain", str(GAIN), "--out", str(tmp_path / "b")]
     assert main([*arguments, "--workers", "1"]) == 0
-    table = pq.read_table(tmp_path / "b" / "estimates" / f"{encoding}.parquet")
+    table = pq.read_table(tmp_path / "b" / "estimates" / f"{encoding}.csv.parquet")
     np.testing.assert_allclose(table.column("t").to_numpy(), reference.t, rtol=0, atol=1e-12)
     with (tmp_path / "b" / "summary.csv").open() as handle:
         row = next(r for r in csv.DictReader(line for line in handle if not line.startswith("#")))
