@@ -15,6 +15,7 @@ from __future__ import annotations
 import ast
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -196,3 +197,26 @@ def test_import_nldob_loads_no_heavy_engine_and_no_application():
     assert "nldob.estimation" in modules  # the probe sees the package's imports
     heavy = [name for name in modules if name.startswith(tuple(HEAVY)) or name.startswith("nldob.apps")]
     assert heavy == []
+
+
+def _architecture_table() -> list[tuple[str, set[str]]]:
+    """The layer table of docs/architecture.md: (layer, the backticked module names of its second column)."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "architecture.md").read_text(encoding="utf-8")
+    rows = []
+    for line in text.splitlines():
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[1].startswith("`nldob"):
+            rows.append((cells[0], set(re.findall(r"`(nldob[\w.]*)`", cells[1]))))
+    return rows
+
+
+def test_the_architecture_doc_names_the_layer_map():
+    """docs/architecture.md's layer table lists exactly LAYERS: the same layers, in order, with the same modules.
+
+    So the document a newcomer reads cannot drift from the map the import checks enforce (it once omitted
+    streaming, batch, contact, identification, tare, timing, robots and payload).
+    """
+    table = _architecture_table()
+    assert [layer for layer, _ in table] == [layer for layer, _ in LAYERS]
+    for (layer, documented), (_, prefixes) in zip(table, LAYERS, strict=True):
+        assert documented == set(prefixes), f"layer {layer}: the doc lists {sorted(documented)}, LAYERS {prefixes}"
