@@ -106,20 +106,8 @@ class StreamedEstimate:
         return None if self.peaks.force is None else self.peaks.force.value
 
 
-def scan_log(
-    log_path: str | os.PathLike[str],
-    robot: RobotModel,
-    topic: str = DEFAULT_TOPIC,
-    extra_joints: ExtraJoints | None = None,
-    rows: int = CHUNK_ROWS,
-    timeline: Timeline | None = None,
-) -> LogSource:
-    """Open a log file for estimation and read its times (:meth:`nldob.estimation.source.LogSource.open`).
-
-    Raises:
-        LogFormatError, LogFileNotFoundError: As ``read_log``.
-    """
-    return LogSource.open(log_path, robot, topic, extra_joints, rows, timeline)
+#: Open a log file for estimation and read its times: :meth:`nldob.estimation.source.LogSource.open`.
+scan_log = LogSource.open
 
 
 @contextlib.contextmanager
