@@ -201,9 +201,7 @@ class Observer(ABC):
                 :meth:`apply` was not called since.
         """
         if self._pending:
-            raise InvalidParameterError(
-                "the previous update() was given no tau: call apply(tau) with the torque applied since then first"
-            )
+            raise InvalidParameterError(_PENDING)
         if tau is None:
             if self._weights[2]:
                 raise InvalidParameterError(
@@ -263,6 +261,43 @@ class Observer(ABC):
             raise
         self._tau_before = raw
         return estimate
+
+    def update_block(self, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike, dt: ArrayLike | None = None) -> Matrix:
+        """Take a block of m samples, continuing from the observer's state; the estimates (m, nv).
+
+        This is what a pipeline calls chunk after chunk: row k equals the k-th call
+        ``update(Q[k], V[k], TAU[k], dt=dt[k])`` bit for bit, and the observer is
+        left as after those m updates (``update`` and ``update_block`` may follow
+        each other in any order, derived velocities' matched torque included).
+
+        Args:
+            Q: Configurations (m, nq), or joint angles (m, nv) where accepted.
+            V: Velocities (m, nv).
+            TAU: Applied torques (m, nv); row k acts from sample k to k+1.
+            dt: ``None`` (the observer's ``dt`` for every step), one step for
+                all, or the steps (m,): ``dt[k]`` is the time from the sample
+                before row k to row k (``dt[0]`` is unused, and not checked,
+                when no sample was taken since the last reset).
+
+        Returns:
+            Estimates (m, nv), saturated to ``limit`` like :meth:`update`'s.
+
+        Raises:
+            InvalidParameterError: The previous ``update`` had no ``tau`` and
+                :meth:`apply` was not called since, or a step is not positive.
+            NonFiniteError: A non-finite input, or an estimate that overflows
+                (naming its row). A call that raises leaves the observer as before it.
+        """
+        if self._pending:
+            raise InvalidParameterError(_PENDING)
+        configs, velocities, raw = self._checked_samples(Q, V, TAU)
+        steps = self._block_steps(dt, configs.shape[0])
+        history = self._history()
+        try:
+            return self._block(configs, velocities, raw, steps)
+        except BaseException:
+            self._restore(history)
+            raise
 
     def apply(self, tau: ArrayLike) -> None:
         """Record ``tau`` as the torque applied from the last sample until the next one.
@@ -361,6 +396,30 @@ class Observer(ABC):
             out[k] = self._state
         return out
 
+    def _block(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector) -> Matrix:
+        """The estimates (saturated) of a checked block of raw torques, continuing from the current state.
+
+        The caller restores the observer if this raises. Per sample through
+        :meth:`_take`, with the matched torque of derived velocities formed as
+        :meth:`_update_derived` forms it.
+        """
+        n, nv = V.shape
+        out = np.empty((n, nv))
+        derived = self._velocity != "sampled"
+        before, here, after = self._weights
+        for k in range(n):
+            previous = self._previous
+            if not derived or previous is None:
+                out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]), k)
+                self._tau_before = None
+                continue
+            raw = previous[2]
+            earlier = raw if self._tau_before is None else self._tau_before
+            self._previous = (previous[0], previous[1], before * earlier + here * raw + after * TAU[k])
+            out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]), k)
+            self._tau_before = raw
+        return out
+
     def _take(self, q: Vector, v: Vector, tau: Vector, dt: float, row: int | None = None) -> Vector:
         """One checked sample: start or step, remember it, return the output.
 
@@ -429,21 +488,44 @@ class Observer(ABC):
         self, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike, t: ArrayLike | None
     ) -> tuple[Matrix, Matrix, Matrix, Vector]:
         """The log as checked float arrays: normalized configurations (N, nq), V, TAU and the steps (N,)."""
+        configs, velocities, torques = self._checked_samples(Q, V, TAU)
+        n = configs.shape[0]
+        steps = np.broadcast_to(self._dt, (n,)) if t is None else _time_steps(t, n)  # a view: no memory per sample
+        return configs, velocities, torques, steps
+
+    def _checked_samples(self, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike) -> tuple[Matrix, Matrix, Matrix]:
+        """Samples as checked float arrays: normalized configurations (N, nq), V and TAU (N, nv)."""
         robot = self.robot
         widths = (robot.nq, robot.nv) if robot.accepts_joint_angles else (robot.nq,)
         configs = _checks.samples("Q", Q, widths)
         n = configs.shape[0]
         velocities = _checks.samples("V", V, robot.nv, n)
         torques = _checks.samples("TAU", TAU, robot.nv, n)
-        steps = np.broadcast_to(self._dt, (n,)) if t is None else _time_steps(t, n)  # a view: no memory per sample
         if configs.shape[1] != robot.nq:  # row by row: vectorised cos/sin may round differently from update's
             configs = np.array([robot.from_joint_angles(row) for row in configs]).reshape(n, robot.nq)
         else:
             configs = robot.normalized_rows(configs, "Q")
-        return configs, velocities, torques, steps
+        return configs, velocities, torques
+
+    def _block_steps(self, dt: ArrayLike | None, n: int) -> Vector:
+        """The steps (n,) of a block: ``dt`` broadcast and checked positive (row 0 only if it is stepped to)."""
+        if dt is None:
+            return np.broadcast_to(self._dt, (n,))
+        if np.ndim(dt) == 0:
+            return np.broadcast_to(_checks.positive("dt", dt), (n,))  # type: ignore[arg-type]
+        steps = _checks.real_array("dt", dt)
+        if steps.shape != (n,):
+            raise DimensionError(f"dt has shape {steps.shape}, expected ({n},) (one step per row) or a number")
+        used = steps if self._previous is not None else steps[1:]
+        bad = np.flatnonzero(~(np.isfinite(used) & (used > 0)))
+        if bad.size:
+            k = int(bad[0]) + (n - used.size)
+            raise InvalidParameterError(f"dt[{k}] = {steps[k]!r} must be a positive finite number (a step length)")
+        return steps
 
 
 _ON_UNSTABLE: tuple[OnUnstable, ...] = ("raise", "warn")
+_PENDING = "the previous update() was given no tau: call apply(tau) with the torque applied since then first"
 _HISTORY_GETTERS: dict[type, Callable[[object], tuple[object, ...]]] = {}  # by class: attrgetter of its HISTORY
 _ndarray = np.ndarray
 _F64 = np.dtype(np.float64)
