@@ -416,28 +416,3 @@ def test_friction_and_inertia_unchecked(rng):
         D = robot.inertia_unchecked(data, q)
         np.testing.assert_array_equal(D, D.T)
         np.testing.assert_allclose(D, robot.inertia(q), rtol=0, atol=1e-15 * scale(D))
-
-
-@pytest.mark.parametrize("shift", [1.0, 0.0, 2.5])
-def test_folded_model_solves_with_d_plus_shifted_alpha(robot, rng, shift):
-    """ABA of the model folded for alpha, at velocity sqrt(alpha) v, is alpha (D + s alpha I)^-1 (u - C v - G).
-
-    D (CRBA), C v + G (nonLinearEffects) and the solve (numpy) are dense and
-    independent of ABA; armature is set so that it must be folded too. The
-    tolerance is the solve's cond(D) * eps with a margin (cond < 1e5 here).
-    """
-    model = robot.model.copy()
-    model.armature = np.linspace(0.01, 0.1, robot.nv)
-    robot = nldob.RobotModel(model, robot.source, floating_base=robot.floating_base)
-    for alpha in (1e-3, 0.37, 40.0):
-        folded = robot.folded(alpha, shift)
-        data = folded.createData()
-        q, v, u = robot.random_configuration(rng), rng.normal(size=robot.nv), rng.normal(size=robot.nv)
-        D = robot.inertia(q)
-        expected = alpha * np.linalg.solve(D + shift * alpha * np.eye(robot.nv), u - robot.nonlinear_effects(q, v))
-        got = pin.aba(folded, data, q, math.sqrt(alpha) * v, u)
-        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
-    np.testing.assert_array_equal(robot.model.armature, model.armature)  # the robot's own model is untouched
-    for bad in ((0.0, 1.0), (-1.0, 1.0), (math.nan, 1.0), (1.0, -1.0), (1.0, math.inf)):
-        with pytest.raises(InvalidParameterError):
-            robot.folded(*bad)

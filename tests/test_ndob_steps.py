@@ -8,12 +8,15 @@ test_observer_equivalence.py (cond(D) * eps per solve, with a wide margin).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 import nldob
-from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
+from nldob.exceptions import InvalidParameterError
+from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler, fold
 
 DT = 1e-3
 STEPS = (DT, DT, 1.7 * DT, DT, 0.6 * DT, DT, DT)  # default steps (folded model) and others (unfolded)
@@ -79,30 +82,36 @@ def test_each_step_is_its_formula(robot, discretization):
 
 
 @pytest.mark.parametrize("kernel_class", [BackwardEuler, ForwardEuler])
-def test_block_run_is_the_step_loop(robot, kernel_class):
+@pytest.mark.parametrize("jitter", [False, True])
+def test_block_run_is_the_step_loop(robot, kernel_class, jitter):
     """run() over blocks of any length is the loop of step() bit for bit, and leaves the same carry.
 
     Blocks [1, 4), [4, 5), [5, 11), [11, 20): boundaries inside the log, a one-step block, a last block.
+    Steps: all the default (folded), or the default mixed with others (stretches of folded and
+    unfolded steps, a lone one, steps changing at a block boundary).
     """
     robot = _robot(robot)
     Q, V, TAU = _samples(robot, 20, seed=3)
     smallest = min(np.linalg.eigvalsh(robot.inertia(q))[0] for q in Q)
+    steps = np.full(len(Q), DT)
+    if jitter:
+        steps[[2, 3, 4, 7, 11, 12, 19]] = DT * np.array([1.02, 0.97, 1.5, 0.99, 1.01, 1.3, 0.98])
 
     def make() -> BackwardEuler | ForwardEuler:
         if kernel_class is BackwardEuler:
             return BackwardEuler(robot, 3.0 * smallest / DT, DT)
-        return ForwardEuler(robot, 0.5 * smallest / DT, DT, "raise")
+        return ForwardEuler(robot, 0.3 * smallest / DT, DT, "raise")
 
     stepped, batched = make(), make()
     stepped.start()
     loop = np.zeros((len(Q), robot.nv))
     for k in range(1, len(Q)):
-        loop[k] = stepped.step(Q[k - 1], Q[k], V[k - 1], V[k], TAU[k - 1], DT, loop[k - 1])
+        loop[k] = stepped.step(Q[k - 1], Q[k], V[k - 1], V[k], TAU[k - 1], float(steps[k]), loop[k - 1])
     batched.start()
     out = np.empty_like(V)
     out[0] = 0.0
-    for a, b in ((1, 4), (4, 5), (5, 11), (11, 20)):
-        batched.run(Q, V, TAU, out, a, b)
+    for a, b in ((1, 4), (4, 5), (5, 11), (11, 20)):  # steps into rows a .. b - 1, from rows a - 1 .. b - 2
+        batched.run(Q[a - 1 : b], V[a - 1 : b], TAU[a - 1 : b - 1], steps[a:b], out[a - 1], out[a:b])
     np.testing.assert_array_equal(out, loop)
     if isinstance(stepped, BackwardEuler) and isinstance(batched, BackwardEuler):
         np.testing.assert_array_equal(batched.carry, stepped.carry)
@@ -121,10 +130,41 @@ def test_forward_euler_refuses_past_its_bound(robots):
     kernel.check(Q[(worst + 1) % len(Q)], DT, where="here")
     with pytest.raises(nldob.StabilityError, match="gain \\* dt / lambda_min"):
         kernel.check(Q[worst], DT, where="here")
+    steps = np.full(len(Q), DT)
     with pytest.raises(nldob.StabilityError):
-        kernel.check_rows(Q)
-    kernel.check_rows(np.delete(Q, worst, axis=0))
+        kernel.check_rows(Q, steps)
+    safe, safe_smallest = np.delete(Q, worst, axis=0), np.delete(smallest, worst)
+    kernel.check_rows(safe, steps[1:])
+    longer = steps[1:].copy()
+    longer[5] = 2.5 * DT * safe_smallest[5] / (gain * DT)  # gain * dt / lambda_min = 2.5 at row 5 only
+    with pytest.raises(nldob.StabilityError, match=f"{gain:g} \\* {longer[5]:g} /"):
+        kernel.check_rows(safe, longer)
     warning = ForwardEuler(robot, gain, DT, "warn")
     with pytest.warns(nldob.StabilityWarning):
-        warning.check_rows(Q)
+        warning.check_rows(Q, steps)
     warning.check(Q[worst], DT, where="here")  # warned once per run: silent now
+
+
+@pytest.mark.parametrize("shift", [1.0, 0.0, 2.5])
+def test_folded_model_solves_with_d_plus_shifted_alpha(robot, rng, shift):
+    """ABA of the model folded for alpha, at velocity sqrt(alpha) v, is alpha (D + s alpha I)^-1 (u - C v - G).
+
+    D (CRBA), C v + G (nonLinearEffects) and the solve (numpy) are dense and
+    independent of ABA; armature is set so that it must be folded too. The
+    tolerance is the solve's cond(D) * eps with a margin (cond < 1e5 here).
+    """
+    model = robot.model.copy()
+    model.armature = np.linspace(0.01, 0.1, robot.nv)
+    robot = nldob.RobotModel(model, robot.source, floating_base=robot.floating_base)
+    for alpha in (1e-3, 0.37, 40.0):
+        folded = fold(robot.model, alpha, shift)
+        data = folded.createData()
+        q, v, u = robot.random_configuration(rng), rng.normal(size=robot.nv), rng.normal(size=robot.nv)
+        D = robot.inertia(q)
+        expected = alpha * np.linalg.solve(D + shift * alpha * np.eye(robot.nv), u - robot.nonlinear_effects(q, v))
+        got = pin.aba(folded, data, q, math.sqrt(alpha) * v, u)
+        np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    np.testing.assert_array_equal(robot.model.armature, model.armature)  # the robot's own model is untouched
+    for bad in ((0.0, 1.0), (-1.0, 1.0), (math.nan, 1.0), (1.0, -1.0), (1.0, math.inf)):
+        with pytest.raises(InvalidParameterError):
+            fold(robot.model, *bad)

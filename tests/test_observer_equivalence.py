@@ -31,7 +31,7 @@ from conftest import ROBOTS  # the suite's robots: slider, ur5, panda, continuou
 
 import nldob
 from nldob.apps import bench
-from nldob.observers import momentum, momentum_steps, nonlinear
+from nldob.observers import base, momentum_steps, nonlinear
 
 RELATIVE_TOLERANCE = 1e-9  # see the module docstring
 #: Every (observer, discretization) pair the library offers.
@@ -270,8 +270,7 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
 
     Several block boundaries and a partial last block are crossed.
     """
-    monkeypatch.setattr(nonlinear, "BLOCK", 7)
-    monkeypatch.setattr(momentum, "BLOCK", 7)
+    monkeypatch.setattr(base, "BLOCK", 7)  # the blocks of Observer._block, which every batch runs in
     robot = _robot("solo12_floating")
     Q, V, TAU = _log(robot, seed=17)
     steps = np.full(len(Q), DT)

@@ -23,8 +23,8 @@ the viscous ``b`` and Coulomb ``f_c`` coefficients read from the URDF's
 ``model.friction``), overridable per joint with :meth:`RobotModel.set_friction`.
 
 For the observers, on input checked once: the unit blocks of ``q`` and their normalization,
-a step's midpoint, friction and D(q), and the model folded for a step :math:`\alpha`
-(:meth:`RobotModel.folded`). Robots are loaded by :func:`nldob.robots.load_robot`.
+a step's midpoint, friction and D(q) (the model folded for a step is the NDOB's:
+:func:`nldob.observers.ndob_steps.fold`). Robots are loaded by :func:`nldob.robots.load_robot`.
 """
 
 from __future__ import annotations
@@ -315,33 +315,6 @@ class RobotModel:
         """
         M: Matrix = pin.crba(self.model, data, q)
         return M if self._crba_full else _symmetric(M)
-
-    def folded(self, alpha: float, shift: float = 1.0) -> pin.Model:
-        r"""A copy of :attr:`model` whose ABA at velocity :math:`\sqrt\alpha\,\dot q` solves with :math:`D + s\alpha I`.
-
-        Every link inertia is divided by :math:`\alpha`, the armature :math:`a`
-        becomes :math:`a/\alpha + s` and gravity :math:`\alpha g`. Then
-        :math:`D' = D/\alpha + s I`, and since :math:`C(q,\dot q)\dot q` is linear in
-        the inertias and quadratic in :math:`\dot q`, and :math:`G` linear in the
-        masses and in :math:`g`, the bias at the scaled velocity is unchanged:
-
-        .. math::
-
-            \operatorname{ABA}'(q, \sqrt\alpha\,\dot q, u)
-            = \alpha\,\big(D(q) + s\alpha I\big)^{-1}\big(u - C(q,\dot q)\dot q - G(q)\big).
-
-        One O(n) call then does a backward-Euler solve (:math:`s = 1`) or a forward-Euler one
-        (:math:`s = 0`) with the step folded in. ``alpha`` > 0 (a gain times a step), ``shift`` >= 0.
-        """
-        alpha = _checks.positive("alpha", alpha)
-        if not (math.isfinite(shift) and shift >= 0.0):
-            raise InvalidParameterError(f"shift must be a finite number >= 0, got {shift!r}")
-        model = self.model.copy()
-        for i in range(1, model.njoints):
-            model.inertias[i] = pin.Inertia.FromDynamicParameters(model.inertias[i].toDynamicParameters() / alpha)
-        model.armature = np.array(self.model.armature, dtype=np.float64) / alpha + shift
-        model.gravity = pin.Motion(np.array(self.model.gravity.vector) * alpha)
-        return model
 
     def with_payload(self, frame: str, mass: float, com: ArrayLike, inertia: ArrayLike | None = None) -> RobotModel:
         """This robot carrying a rigid payload at ``frame`` (see :func:`nldob.payload.make_payload`); same source."""

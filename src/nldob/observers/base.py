@@ -34,10 +34,11 @@ module that
 - implements :meth:`Observer._start` (sample 0) and :meth:`Observer._step`
   (one step, calling its kernel), and :meth:`Observer._remember` if it keeps
   other things of a sample than the base's copies of :math:`q, \dot q, \tau`;
-- may override :meth:`Observer._run` to batch a regularly sampled log: compute
-  the terms that do not depend on the estimate for a block and hand them to the
-  same kernel function as ``_step`` does, so that ``estimate`` equals ``update``
-  by construction;
+- may override :meth:`Observer._advance` to batch a block of samples (what
+  :meth:`Observer.update_block` and ``estimate`` run, with a step length per
+  sample): compute the terms that do not depend on the estimate for the block
+  and hand them to the same kernel function as ``_step`` does, so that a block
+  equals the updates by construction;
 - lists in ``HISTORY`` the attributes of its own that a step replaces (never
   writes into), so that a rejected call can restore them (:meth:`Observer._history`).
 
@@ -45,8 +46,8 @@ An observer with one discretization keeps its kernel at the top of its module;
 one with several keeps them in a ``<name>_steps`` module beside it. The timing
 convention is the base's: :meth:`Observer._step` receives what
 :meth:`Observer._remember` kept of sample k-1, whose torque acts over the step
-(:meth:`Observer.apply` replaces it), and a batch pairs row k-1 of ``TAU`` with
-step k likewise.
+(:meth:`Observer.apply` replaces it), and a block pairs step k with row k-1 of
+``TAU`` likewise (:meth:`Observer._paired`, derived velocities' matched torque included).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ import pinocchio as pin
 from nldob import _checks
 from nldob.exceptions import DimensionError, InvalidParameterError, NonFiniteError
 from nldob.model import RobotModel
-from nldob.timing import TORQUE_WEIGHTS, VELOCITY_SCHEMES, VelocityScheme, matched_torque
+from nldob.timing import TORQUE_WEIGHTS, VELOCITY_SCHEMES, VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
 #: Samples per block of a batch ``estimate``'s temporaries (bounded memory beside the output).
@@ -335,35 +336,13 @@ class Observer(ABC):
             left as after those N updates.
         """
         configs, velocities, raw, steps = self._checked_log(Q, V, TAU, t)
-        n = configs.shape[0]
-        if n == 0:
-            self.reset()
-            return np.empty((0, self.robot.nv))
-        torques = raw if self._velocity == "sampled" else matched_torque(raw, self._velocity)
         history = self._history()
         try:  # a call that raises part-way (an unstable step, an overflow) leaves the observer as before it
             self.reset()
-            if t is not None or n == 1:
-                rows = []
-                for k in range(n):
-                    rows.append(self._take(configs[k], velocities[k], torques[k], float(steps[k]), k))
-                out = np.array(rows).reshape(n, self.robot.nv)
-            else:
-                out = self._run(configs, velocities, torques)
-                bad = np.flatnonzero(~np.isfinite(out).all(axis=1))
-                if bad.size:
-                    k = int(bad[0])
-                    previous = (configs[k - 1], velocities[k - 1], torques[k - 1])
-                    raise NonFiniteError(_overflow(k, (configs[k], velocities[k]), previous))
-                self._state = out[-1].copy()
-                out = out if self.limit is None else np.clip(out, -self.limit, self.limit, out=out)
+            return self._block(configs, velocities, raw, steps)
         except BaseException:
             self._restore(history)
             raise
-        # left as after the N updates: the last sample with its raw torque (and the one before, for derived velocities)
-        self._previous = self._remember(configs[-1], velocities[-1], raw[-1])
-        self._tau_before = raw[n - 2].copy() if self._velocity != "sampled" and n >= 2 else None
-        return out
 
     # ------------------------------------------------------- for subclasses
     @abstractmethod
@@ -382,43 +361,83 @@ class Observer(ABC):
         """What the next step needs of this sample, as arrays the caller cannot change (copies)."""
         return (q.copy(), v.copy(), tau.copy())  # callers may reuse their buffers
 
-    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix) -> Matrix:
-        """Estimates (unsaturated) for a checked log of N >= 2 samples at the default step, after :meth:`reset`.
-
-        Row k and the state left must be those of the k-th update: the base
-        leaves the estimate and the last sample's :meth:`_remember`; a subclass
-        that batches the work (what does not depend on the estimate, for whole
-        blocks) leaves its kernel's own state. The base runs :meth:`_take` per sample.
-        """
-        out = np.empty_like(V)
-        for k in range(Q.shape[0]):
-            self._take(Q[k], V[k], TAU[k], self._dt, k)
-            out[k] = self._state
-        return out
-
     def _block(self, Q: Matrix, V: Matrix, TAU: Matrix, steps: Vector) -> Matrix:
-        """The estimates (saturated) of a checked block of raw torques, continuing from the current state.
+        """The estimates (saturated) of checked samples with raw torques, continuing from the current state.
 
-        The caller restores the observer if this raises. Per sample through
-        :meth:`_take`, with the matched torque of derived velocities formed as
-        :meth:`_update_derived` forms it.
+        :data:`BLOCK` rows at a time (memory: the output plus a block): the
+        torque each step is paired with (:meth:`_paired`), then
+        :meth:`_advance`, then what ``update`` leaves of the block's last
+        sample. The caller restores the observer if this raises.
         """
         n, nv = V.shape
         out = np.empty((n, nv))
-        derived = self._velocity != "sampled"
-        before, here, after = self._weights
-        for k in range(n):
+        for a in range(0, n, BLOCK):
+            b = min(a + BLOCK, n)
             previous = self._previous
-            if not derived or previous is None:
-                out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]), k)
-                self._tau_before = None
-                continue
-            raw = previous[2]
-            earlier = raw if self._tau_before is None else self._tau_before
-            self._previous = (previous[0], previous[1], before * earlier + here * raw + after * TAU[k])
-            out[k] = self._take(Q[k], V[k], TAU[k], float(steps[k]), k)
-            self._tau_before = raw
-        return out
+            paired, tau_before = self._paired(TAU[a:b])
+            self._advance(Q[a:b], V[a:b], paired, steps[a:b], out[a:b], a)
+            bad = np.flatnonzero(~np.isfinite(out[a:b]).all(axis=1))
+            if bad.size:  # a batched kernel's overflow (the per-sample loop raises at the step itself)
+                k = int(bad[0])
+                q, v = (previous[0], previous[1]) if k == 0 and previous is not None else (Q[a + k - 1], V[a + k - 1])
+                raise NonFiniteError(_overflow(a + k, (Q[a + k], V[a + k]), (q, v, paired[k])))
+            self._state = out[b - 1].copy()
+            self._previous = self._remember(Q[b - 1], V[b - 1], TAU[b - 1])
+            self._tau_before = tau_before
+        return out if self.limit is None else np.clip(out, -self.limit, self.limit, out=out)
+
+    def _paired(self, TAU: Matrix) -> tuple[Matrix, Vector | None]:
+        r"""Row k: the torque paired with the step into row k of the block; and ``_tau_before`` after the block.
+
+        :math:`\tau_{k-1}` for sampled velocities; for derived ones the matched torque
+        :math:`w_-\tau_{k-2} + w_0\tau_{k-1} + w_+\tau_k` as :meth:`_update_derived`
+        forms it (elementwise: the same bits), from the raw torques kept of the
+        samples before the block. Row 0 is not used when no sample was taken yet.
+        """
+        previous = self._previous
+        last = TAU[0] if previous is None else previous[2]  # tau_{-1}: the raw torque of the sample before
+        if self._velocity == "sampled":
+            paired = np.empty_like(TAU)
+            paired[0] = last
+            paired[1:] = TAU[:-1]
+            return paired, None
+        earlier = last if previous is None or self._tau_before is None else self._tau_before
+        raw = np.concatenate((earlier[np.newaxis], last[np.newaxis], TAU))
+        before, here, after = self._weights
+        m = TAU.shape[0]
+        tau_before = None if previous is None and m == 1 else raw[m].copy()
+        matched: Matrix = before * raw[:-2] + here * raw[1:-1] + after * raw[2:]
+        return matched, tau_before
+
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """Take checked samples into ``out`` (unsaturated), row k stepped with ``paired[k]`` over ``steps[k]``.
+
+        Row 0 starts the run if no sample was taken since the reset. The base
+        takes the rows one by one (:meth:`_start`, :meth:`_step`, :meth:`_remember`);
+        a subclass that batches the work (what does not depend on the estimate,
+        for the whole block) leaves its own state as the steps would; the base
+        then sets ``_state`` and ``_previous``. ``row`` is the block's first row
+        in the caller's numbering, for messages.
+        """
+        previous = self._previous
+        for k in range(Q.shape[0]):
+            if previous is None:
+                self._state = self._initial.copy()
+                try:
+                    self._start(Q[k], V[k])
+                except NonFiniteError as error:  # its terms overflowed: say which row
+                    raise NonFiniteError(f"row {row + k}: {error}") from None
+            else:
+                before = (previous[0], previous[1], paired[k])
+                try:
+                    state = self._step(before, Q[k], V[k], float(steps[k]))
+                except NonFiniteError as error:
+                    raise NonFiniteError(f"row {row + k}: {error}") from None
+                if not math.isfinite(sum(state.tolist())) and not np.isfinite(state).all():
+                    raise NonFiniteError(_overflow(row + k, (Q[k], V[k]), before))
+                self._state = state
+            previous = self._remember(Q[k], V[k], paired[k])  # its torque: replaced by the next row's paired one
+            out[k] = self._state
 
     def _take(self, q: Vector, v: Vector, tau: Vector, dt: float, row: int | None = None) -> Vector:
         """One checked sample: start or step, remember it, return the output.
@@ -520,7 +539,7 @@ class Observer(ABC):
         bad = np.flatnonzero(~(np.isfinite(used) & (used > 0)))
         if bad.size:
             k = int(bad[0]) + (n - used.size)
-            raise InvalidParameterError(f"dt[{k}] = {steps[k]!r} must be a positive finite number (a step length)")
+            raise InvalidParameterError(f"dt[{k}] = {float(steps[k])!r} must be a positive finite number (a step)")
         return steps
 
 

@@ -173,7 +173,7 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
     def _filtered(self, dt: float, steps: Iterable[tuple[Vector, Vector | None]]) -> Vector:
         phi, gamma, c = self._step_coefficients(dt)
         if self._order == 1:  # the momentum observer's exact filter, the same bits
-            last = filtered(self._x[0], phi, steps)
+            last = filtered(self._x[0], ((target, phi, out) for target, out in steps))
             self._x = last[np.newaxis].copy()
             return last
         x = self._x

@@ -26,8 +26,15 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import NonFiniteError, StabilityError
 from nldob.model import RobotModel
-from nldob.observers.base import BLOCK, Observer
-from nldob.observers.momentum_steps import DISCRETIZATIONS, MomentumTerms, filter_gain, filtered, residual
+from nldob.observers.base import Observer
+from nldob.observers.momentum_steps import (
+    DISCRETIZATIONS,
+    MomentumTerms,
+    filter_gain,
+    filtered,
+    residual,
+    step_residuals,
+)
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
@@ -108,11 +115,7 @@ class MomentumObserver(Observer):
 
     def _start(self, q: Vector, v: Vector) -> None:
         momentum, balance = self._terms.at(q, v)
-        if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):  # p = D v or C^T v overflowed
-            raise NonFiniteError(
-                f"the momentum terms of the first sample are not finite: the dynamics overflow "
-                f"(largest |v| = {np.abs(v).max():.6g}); the call is rejected and the observer left as before it"
-            )
+        _check_first(momentum, balance, v)
         self._momentum, self._balance = momentum, balance
 
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
@@ -124,31 +127,40 @@ class MomentumObserver(Observer):
         gain, step = (self._filter, self._step_vector) if dt == self._filter_dt else self._filter_for(dt)
         target = residual(self._momentum, momentum, self._balance, balance, previous[2], step, self._half)
         self._momentum, self._balance = momentum, balance
-        return filtered(self._state, gain, ((target, None),))
+        return filtered(self._state, ((target, gain, None),))
 
-    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix) -> Matrix:
-        r"""The same steps for a regularly sampled log, a block of samples at a time.
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        r"""The same steps for a block, any step lengths.
 
-        :math:`p` and :math:`\beta` (:meth:`~MomentumTerms.rows`) and the residuals
-        are computed for a block; the filter runs per sample. Memory: the output
-        plus a block.
+        :math:`p` and :math:`\beta` (:meth:`~MomentumTerms.rows`), the residuals and
+        the filter gains are computed for the block; the filter runs per sample.
         """
-        n = Q.shape[0]
-        gain, step = self._filter_for(self._dt)
-        out = np.empty_like(V)
-        out[0] = self._initial
-        for a in range(0, n, BLOCK):  # samples a .. b - 1, after the last one of the previous block
-            b = min(a + BLOCK, n)
-            momentum, balance = self._terms.rows(Q[a:b], V[a:b], self._batched_rnea)
-            if a > 0:
-                momentum = np.concatenate((self._momentum[np.newaxis], momentum))
-                balance = np.concatenate((self._balance[np.newaxis], balance))
-            targets = residual(
-                momentum[:-1], momentum[1:], balance[:-1], balance[1:], TAU[max(a, 1) - 1 : b - 1], step, self._half
-            )
-            filtered(out[max(a, 1) - 1], gain, zip(targets, out[max(a, 1) : b], strict=True))
-            self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-        return out
+        momentum, balance = self._terms.rows(Q, V, self._batched_rnea)
+        before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
+        state = self._state
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            _check_first(momentum[0], balance[0], V[0])
+            out[0] = state = self._initial
+            before, paired, steps, out = None, paired[1:], steps[1:], out[1:]
+        gains = self._gains(steps)  # may raise (forward Euler's bound): before any change
+        targets = step_residuals(momentum, balance, before, paired, steps, self._half)
+        filtered(state, zip(targets, gains, out, strict=True))
+        self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
+
+    def _gains(self, steps: Vector) -> Matrix:
+        """The filter gain of each step (s, nv): the cached one broadcast if the steps are equal."""
+        if steps.size and (steps == steps[0]).all():
+            return np.broadcast_to(self._filter_for(float(steps[0]))[0], (steps.size, self.robot.nv))
+        return filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
+
+
+def _check_first(momentum: Vector, balance: Vector, v: Vector) -> None:
+    """Refuse a first sample whose p = D v or C^T v overflowed (before any change)."""
+    if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
+        raise NonFiniteError(
+            f"the momentum terms of the first sample are not finite: the dynamics overflow "
+            f"(largest |v| = {np.abs(v).max():.6g}); the call is rejected and the observer left as before it"
+        )
 
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep

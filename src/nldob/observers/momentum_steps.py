@@ -16,13 +16,15 @@ estimate is the first-order filter :math:`r_k = r_{k-1} + g\,(\bar d_k - r_{k-1}
 per coordinate, with :math:`g` from the discretization (:func:`filter_gain`).
 
 ``update`` calls :meth:`MomentumTerms.at`, :func:`residual` and :func:`filtered`
-once per sample; a batch ``estimate`` calls :meth:`MomentumTerms.rows` and
-:func:`residual` for a block (elementwise numpy: the same bits as per sample)
-and :func:`filtered` per sample, so row :math:`k` is the :math:`k`-th update.
+once per sample; a block (``update_block``, ``estimate``) calls
+:meth:`MomentumTerms.rows`, :func:`step_residuals` and :func:`filter_gain` for
+the block (elementwise numpy: the same bits as per sample, whatever the step
+lengths) and :func:`filtered` per sample, so row :math:`k` is the :math:`k`-th update.
 """
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable, Iterable
 
@@ -98,20 +100,44 @@ def residual(p0: Vector, p1: Vector, beta0: Vector, beta1: Vector, tau0: Vector,
     return (p1 - p0) / dt - tau0 - half * (beta0 + beta1)
 
 
-def filtered(r: Vector, gain: Vector, steps: Iterable[tuple[Vector, Vector | None]]) -> Vector:
-    r"""The filter :math:`r_k = r_{k-1} + g\,(\bar d_k - r_{k-1})` over each step (target, out) in turn; the last r_k.
+def step_residuals(
+    momentum: Matrix,
+    balance: Matrix,
+    before: tuple[Vector, Vector] | None,
+    torques: Matrix,
+    steps: Vector,
+    half: Vector,
+) -> Matrix:
+    r""":func:`residual` of each step into a row of a block from (p, beta) of its rows, (s, nv).
 
-    :math:`r_k` goes into ``out`` (a row of the batch's output) or a new array (``None``).
-    ``update`` passes one step, a batch a block: the loop is here once, not a call per sample.
+    ``before``: (p, beta) of the sample before the block, the s = m steps into its m
+    rows; ``None``: row 0 is sample 0, the s = m - 1 steps into rows 1 .. m - 1.
+    ``torques`` and ``steps`` (s rows) are those of the steps.
+    """
+    if before is not None:
+        momentum = np.concatenate((before[0][np.newaxis], momentum))
+        balance = np.concatenate((before[1][np.newaxis], balance))
+    dt = np.broadcast_to(steps[:, np.newaxis], torques.shape)  # divides as update's np.full(nv, dt) does
+    return residual(momentum[:-1], momentum[1:], balance[:-1], balance[1:], torques, dt, half)
+
+
+def filtered(r: Vector, steps: Iterable[tuple[Vector, Vector, Vector | None]]) -> Vector:
+    r"""The filter :math:`r_k = r_{k-1} + g_k\,(\bar d_k - r_{k-1})` over each step (target, g_k, out); the last r_k.
+
+    :math:`r_k` goes into ``out`` (a row of the block's output) or a new array (``None``).
+    ``update`` passes one step, a block many: the loop is here once, not a call per sample.
     """
     add = np.add
-    for target, out in steps:
+    for target, gain, out in steps:
         r = add(r, gain * (target - r), out)
     return r
 
 
-def filter_gain(discretization: Discretization, gain: Vector, dt: float, on_unstable: OnUnstable) -> Vector:
+def filter_gain(discretization: Discretization, gain: Vector, dt: float | Matrix, on_unstable: OnUnstable) -> Vector:
     r"""The filter gain :math:`g` for the cut-off :math:`K` (``gain``, per coordinate) and the step :math:`\Delta t`.
+
+    ``dt`` is one step, or a column (s, 1) of steps for the gains (s, nv) of a block
+    (elementwise: each row the same bits as for its step alone).
 
     - ``"exact"``: :math:`g = 1 - e^{-K\Delta t}`, the zero-order-hold step of :math:`\dot r = K(d - r)`;
     - ``"backward_euler"``: :math:`g = K\Delta t/(1 + K\Delta t)`;
@@ -121,12 +147,15 @@ def filter_gain(discretization: Discretization, gain: Vector, dt: float, on_unst
     All three stay consistent as :math:`K\Delta t \to \infty` except forward Euler.
     """
     kdt = gain * dt
-    if discretization == "exact":
-        return -np.expm1(-kdt)
+    if discretization == "exact":  # math.expm1 per entry: numpy's may round by vector width
+        return -np.array([math.expm1(-x) for x in kdt.ravel().tolist()]).reshape(kdt.shape)
     if discretization == "backward_euler":
         return kdt / (1.0 + kdt)
-    worst = float(kdt.max())
-    if worst >= 2.0:
+    rows = kdt.reshape(-1, gain.size)
+    unstable = np.flatnonzero(rows.max(axis=1) >= 2.0)
+    if unstable.size:
+        k = int(unstable[0])
+        worst, dt = float(rows[k].max()), float(np.ravel(dt)[k])
         message = (
             f"forward Euler is unstable: gain * dt = {worst:.3g} >= 2 (keep gain below {2 / dt:.4g} rad/s, "
             f"or use discretization='exact', stable for every gain)"

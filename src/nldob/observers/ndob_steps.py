@@ -1,13 +1,23 @@
 r"""One step of Chen's observer for each discretization: the math every path of the NDOB runs.
 
 Each kernel advances the estimate from sample :math:`k-1` to :math:`k`. Its
-:meth:`step` serves ``update`` (any step length); its :meth:`run` serves a
-batch ``estimate`` at the default step: it computes the terms that do not
-depend on the estimate for a whole block with elementwise numpy (the same bits
-as for one step) and hands them to the same function as :meth:`step` does
+:meth:`step` serves ``update``; its :meth:`run` serves a block
+(``update_block``, ``estimate``): it computes the terms that do not depend on
+the estimate for the whole block with elementwise numpy (the same bits as for
+one step) and hands them to the same function as :meth:`step` does
 (:func:`_backward`, :func:`_forward`), which iterates over the steps it is
-given. So row :math:`k` of ``estimate`` is the :math:`k`-th ``update`` by
-construction, and a batch pays no Python call per sample.
+given. So row :math:`k` of a block is the :math:`k`-th ``update`` by
+construction, and a block pays no Python call per sample beyond the ABA.
+
+Step lengths. The solve :math:`(D + \alpha I)^{-1}` (backward Euler) or
+:math:`D^{-1}` (forward Euler) of a step at the default :math:`\Delta t` is one ABA
+of the model folded for :math:`\alpha = c\,\Delta t` (:func:`fold`); a step of
+another length :math:`\Delta t_k` is :math:`\alpha_k = c\,\Delta t_k` times the ABA of
+the plain model (forward Euler) or of a copy whose armature is set to
+:math:`a + \alpha_k` before it (backward Euler). A block runs each stretch of
+default steps folded and the others unfolded, their armatures and scales
+computed for the stretch at once; only :math:`\alpha` depends on the step
+(:math:`W_k` and :math:`E_k` do not).
 
 Terms of step :math:`k`, at the point :math:`(\tilde q_k, \tilde v_k)` where
 the dynamics are evaluated: the step's midpoint
@@ -22,14 +32,16 @@ for forward Euler; the effort :math:`E_k = \tau_{k-1} - F(\tilde v_k)`; and
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 import pinocchio as pin
 
-from nldob.exceptions import StabilityError, StabilityWarning
+from nldob import _checks
+from nldob.exceptions import InvalidParameterError, StabilityError, StabilityWarning
 from nldob.model import RobotModel
 from nldob.typing import Matrix, Vector
 
@@ -40,9 +52,49 @@ def _effort(robot: RobotModel, tau: Vector, v: Vector) -> Vector:
     return tau if friction is None else tau - friction
 
 
-#: The precomputed terms of one step, and where its result goes (``None``: a new array).
-_BackwardStep = tuple[Vector, Vector, Vector, Vector | None]  # q, w, r, out
-_ForwardStep = tuple[Vector, Vector, Vector, Vector, Vector | None]  # q, w, E, W, out
+def fold(model: pin.Model, alpha: float, shift: float = 1.0) -> pin.Model:
+    r"""A copy of ``model`` whose ABA at velocity :math:`\sqrt\alpha\,\dot q` solves with :math:`D + s\alpha I`.
+
+    Every link inertia is divided by :math:`\alpha`, the armature :math:`a`
+    becomes :math:`a/\alpha + s` and gravity :math:`\alpha g`. Then
+    :math:`D' = D/\alpha + s I`, and since :math:`C(q,\dot q)\dot q` is linear in
+    the inertias and quadratic in :math:`\dot q`, and :math:`G` linear in the
+    masses and in :math:`g`, the bias at the scaled velocity is unchanged:
+
+    .. math::
+
+        \operatorname{ABA}'(q, \sqrt\alpha\,\dot q, u)
+        = \alpha\,\big(D(q) + s\alpha I\big)^{-1}\big(u - C(q,\dot q)\dot q - G(q)\big).
+
+    One O(n) call then does a backward-Euler solve (:math:`s = 1`) or a forward-Euler one
+    (:math:`s = 0`) with the step folded in. ``alpha`` > 0 (a gain times a step), ``shift`` >= 0.
+
+    Raises:
+        InvalidParameterError: ``alpha`` is not a positive finite number, or ``shift`` not a finite one >= 0.
+    """
+    alpha = _checks.positive("alpha", alpha)
+    if not (math.isfinite(shift) and shift >= 0.0):
+        raise InvalidParameterError(f"shift must be a finite number >= 0, got {shift!r}")
+    folded = model.copy()
+    for i in range(1, folded.njoints):
+        folded.inertias[i] = pin.Inertia.FromDynamicParameters(folded.inertias[i].toDynamicParameters() / alpha)
+    folded.armature = np.array(model.armature, dtype=np.float64) / alpha + shift
+    folded.gravity = pin.Motion(np.array(model.gravity.vector) * alpha)
+    return folded
+
+
+#: The precomputed terms of one step, and where its result goes (``None``: a new array). ``a``: the armature
+#: to set before the ABA (``None``: the model's, e.g. folded); ``s``: the scale of its result (``None``: 1).
+_BackwardStep = tuple[Vector, Vector, Vector, Vector | None, Vector | None, Vector | None]  # q, w, r, a, s, out
+_ForwardStep = tuple[Vector, Vector, Vector, Vector, Vector | None, Vector | None]  # q, w, E, W, s, out
+
+
+def _stretches(steps: Vector, dt: float) -> Iterator[tuple[int, int, bool]]:
+    """(start, stop, default) of each stretch of consecutive steps that are (or are not) ``dt``."""
+    default = steps == dt
+    edges = [0, *(np.flatnonzero(default[1:] != default[:-1]) + 1).tolist(), steps.size]
+    for a, b in itertools.pairwise(edges):
+        yield a, b, bool(default[a])
 
 
 class _FirstOrder:
@@ -68,10 +120,10 @@ class _FirstOrder:
             self.current = None
 
     def folded(self) -> tuple[pin.Model, pin.Data]:
-        """:meth:`~nldob.model.RobotModel.folded` for alpha = c dt and this kernel's shift, made once per alpha."""
+        """:func:`fold` for alpha = c dt and this kernel's shift, made once per alpha."""
         if self.current is None:
             alpha = self.gain * self.dt
-            model = self.robot.folded(alpha, self.shift)
+            model = fold(self.robot.model, alpha, self.shift)
             self.current = (model, model.createData())
             self._folded_alpha = alpha
             self.root = np.full(self.robot.nv, math.sqrt(alpha))
@@ -96,7 +148,7 @@ class BackwardEuler(_FirstOrder):
         x_k = u_k - S_k(u_k), \quad \hat d_k = x_k - E_k,
 
     with :math:`S(u) = \alpha\,(D + \alpha I)^{-1}(u - C\tilde v - G)` (one ABA of the
-    model folded for :math:`\alpha`, :meth:`~nldob.model.RobotModel.folded`; for another step
+    model folded for :math:`\alpha`, :func:`fold`; for another step
     :math:`\alpha` times the ABA of a copy whose armature is raised by :math:`\alpha`)
     and, after a reset, :math:`u_1 = (E_1 + \hat d_0) + W_1`. Per sample a batch then does one
     ABA and two vector operations.
@@ -107,11 +159,9 @@ class BackwardEuler(_FirstOrder):
         super().__init__(robot, gain, dt)
         self.carry: Vector | None = None  # x_{k-1}; None: start from the estimate
         self.last_effort = np.zeros(robot.nv)  # E_{k-1}
-        self.unfolded = robot.model.copy()  # armature raised by alpha, for steps other than dt
+        self.unfolded = robot.model.copy()  # armature raised by alpha before each step other than dt
         self.unfolded_data = self.unfolded.createData()
         self.armature = np.array(robot.model.armature, dtype=np.float64)
-        self.unfolded_alpha = math.nan
-        self.alpha_vector = np.zeros(robot.nv)
 
     def start(self) -> None:
         """Forget the carry: the next step starts from the estimate."""
@@ -130,50 +180,56 @@ class BackwardEuler(_FirstOrder):
             x, r = carry, (effort - self.last_effort) + step
         if dt == self.dt:
             model, data = self.current or self.folded()
-            x = _backward(model, data, x, ((q_mid, self.root * v_mid, r, None),))
+            x = _backward(model, data, x, ((q_mid, self.root * v_mid, r, None, None, None),))
         else:
-            alpha = self._unfolded(self.gain * dt)
-            x = _backward(self.unfolded, self.unfolded_data, x, ((q_mid, v_mid, r, None),), alpha)
+            alpha = self.gain * dt
+            step_terms = (q_mid, v_mid, r, self.armature + alpha, np.full(self.robot.nv, alpha), None)
+            x = _backward(self.unfolded, self.unfolded_data, x, (step_terms,))
         self.carry, self.last_effort = x, effort
         return x - effort
 
-    def run(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
-        """Steps a .. b-1 of a regularly sampled log into ``out`` (rows a-1 and the carry from steps before)."""
-        window = slice(a - 1, b)  # samples a-1 .. b-1
-        V_mid = self.half * (V[a - 1 : b - 1] + V[a:b])  # row i: step a + i
-        E = self.effort(TAU[a - 1 : b - 1], V_mid)
-        W = self.gain_vector * (V[a:b] - V[a - 1 : b - 1])
+    def run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, d0: Vector, out: Matrix) -> None:
+        """The s steps between the s + 1 rows of (Q, V) into ``out`` (s rows), from the estimate ``d0``.
+
+        Step i goes from row i to row i + 1 of ``Q``, ``V`` over ``steps[i]`` with
+        the torque ``T[i]``; the carry is the kernel's, from the steps before.
+        """
+        V_mid = self.half * (V[:-1] + V[1:])  # row i: step i
+        E = self.effort(T, V_mid)
+        W = self.gain_vector * (V[1:] - V[:-1])
         R = np.empty_like(W)
         R[1:] = (E[1:] - E[:-1]) + W[1:]
         if self.carry is None:
-            x, R[0] = E[0] + out[a - 1], W[0]
+            x, R[0] = E[0] + d0, W[0]
         else:
             x, R[0] = self.carry, (E[0] - self.last_effort) + W[0]
-        model, data = self.folded()
-        x = _backward(model, data, x, zip(self.robot.midpoints(Q[window]), self.root * V_mid, R, out[a:b], strict=True))
-        self.carry, self.last_effort = x.copy(), E[-1].copy()  # E may be a view of TAU
-        out[a:b] -= E
+        Q_mid, none = self.robot.midpoints(Q), itertools.repeat(None)
+        for a, b, default in _stretches(steps, self.dt):
+            terms = (Q_mid[a:b], V_mid[a:b], R[a:b])
+            if default:
+                model, data = self.folded()
+                x = _backward(model, data, x, zip(terms[0], self.root * terms[1], terms[2], none, none, out[a:b]))
+            else:
+                alpha = self.gain * steps[a:b, np.newaxis]  # (b - a, 1): the same bits as gain * dt per step
+                shape = (b - a, self.robot.nv)
+                armatures, scales = self.armature + alpha, np.broadcast_to(alpha, shape)
+                x = _backward(self.unfolded, self.unfolded_data, x, zip(*terms, armatures, scales, out[a:b]))
+        self.carry, self.last_effort = x.copy(), E[-1].copy()  # E may be a view of T
+        out -= E
 
-    def _unfolded(self, alpha: float) -> Vector:
-        """Raise the unfolded copy's armature to ``armature + alpha`` (if not already); return alpha as a vector."""
-        if alpha != self.unfolded_alpha:
-            self.unfolded.armature = self.armature + alpha
-            self.alpha_vector = np.full(self.robot.nv, alpha)
-            self.unfolded_alpha = alpha
-        return self.alpha_vector
 
+def _backward(model: pin.Model, data: pin.Data, x: Vector, steps: Iterable[_BackwardStep]) -> Vector:
+    """x_k = u - S(u), u = x_{k-1} + r_k, for each step (q, w, r_k, armature, scale, out) in turn; the last x_k.
 
-def _backward(
-    model: pin.Model, data: pin.Data, x: Vector, steps: Iterable[_BackwardStep], scale: Vector | None = None
-) -> Vector:
-    """x_k = u - S(u), u = x_{k-1} + r_k, for each step (q, w, r_k, out) in turn; the last x_k.
-
-    One ABA at (q, w) per step; ``scale`` multiplies it when the model is not folded; x_k
-    goes into ``out`` (a row of the batch's output) or a new array (``None``). ``update``
-    passes one step, a batch a block: the loop is here once, not a call per sample.
+    One ABA at (q, w) per step, after setting the model's armature if one is given
+    (an unfolded step), its result times ``scale`` if one is given; x_k goes into
+    ``out`` (a row of the block's output) or a new array (``None``). ``update`` passes
+    one step, a block many: the loop is here once, not a call per sample.
     """
     aba, subtract = pin.aba, np.subtract
-    for q, w, r, out in steps:
+    for q, w, r, armature, scale, out in steps:
+        if armature is not None:
+            model.armature = armature
         u = x + r
         solved: Vector = aba(model, data, q, w, u)
         x = subtract(u, solved if scale is None else scale * solved, out)
@@ -217,18 +273,29 @@ class ForwardEuler(_FirstOrder):
         effort, step = self.effort(tau0, v0), self.gain_vector * (v1 - v0)
         if dt == self.dt:
             model, data = self.folded()
-            return _forward(model, data, d0, ((q0, self.root * v0, effort, step, None),))
+            return _forward(model, data, d0, ((q0, self.root * v0, effort, step, None, None),))
         alpha = np.full(self.robot.nv, self.gain * dt)
-        return _forward(self.model, self.data, d0, ((q0, v0, effort, step, None),), alpha)
+        return _forward(self.model, self.data, d0, ((q0, v0, effort, step, alpha, None),))
 
-    def run(self, Q: Matrix, V: Matrix, TAU: Matrix, out: Matrix, a: int, b: int) -> None:
-        """Steps a .. b-1 of a regularly sampled log into ``out`` (row a-1 holds the estimate before them)."""
-        before = slice(a - 1, b - 1)  # the samples the steps are evaluated at
-        self.check_rows(Q[before])
-        E = self.effort(TAU[before], V[before])
-        W = self.gain_vector * (V[a:b] - V[before])
-        model, data = self.folded()
-        _forward(model, data, out[a - 1], zip(Q[before], self.root * V[before], E, W, out[a:b], strict=True))
+    def run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, d0: Vector, out: Matrix) -> None:
+        """The s steps between the s + 1 rows of (Q, V) into ``out`` (s rows), from the estimate ``d0``.
+
+        Step i goes from row i to row i + 1 over ``steps[i]`` with the torque ``T[i]``,
+        every term at row i (after :meth:`check_rows` of the whole block).
+        """
+        Q0, V0 = Q[:-1], V[:-1]  # the samples the steps are evaluated at
+        self.check_rows(Q0, steps)
+        E = self.effort(T, V0)
+        W = self.gain_vector * (V[1:] - V0)
+        d, none = d0, itertools.repeat(None)
+        for a, b, default in _stretches(steps, self.dt):
+            terms = (Q0[a:b], V0[a:b], E[a:b], W[a:b])
+            if default:
+                model, data = self.folded()
+                d = _forward(model, data, d, zip(terms[0], self.root * terms[1], *terms[2:], none, out[a:b]))
+            else:
+                scales = np.broadcast_to(self.gain * steps[a:b, np.newaxis], (b - a, self.robot.nv))
+                d = _forward(self.model, self.data, d, zip(*terms, scales, out[a:b]))
 
     def check(self, q: Vector, dt: float, where: str) -> None:
         """Raise (or warn once) if gain * dt / lambda_min(D(q)) >= 2."""
@@ -247,8 +314,8 @@ class ForwardEuler(_FirstOrder):
             warnings.warn(message, StabilityWarning, stacklevel=6)
             self.warned = True
 
-    def check_rows(self, Q: Matrix) -> None:
-        """:meth:`check` at every row of ``Q``: one batched Cholesky of D - alpha/2 I.
+    def check_rows(self, Q: Matrix, steps: Vector) -> None:
+        """:meth:`check` at every row of ``Q`` with its step: one batched Cholesky of D - alpha_k/2 I.
 
         ``alpha / lambda_min < 2`` exactly when ``D - alpha/2 I`` is positive
         definite; only if the Cholesky fails are the eigenvalues computed, and
@@ -259,25 +326,25 @@ class ForwardEuler(_FirstOrder):
         D = np.empty((Q.shape[0], self.robot.nv, self.robot.nv))
         for q, row in zip(Q, D, strict=True):
             row[...] = self.robot.inertia_unchecked(self.data, q)
+        half_alpha = (0.5 * self.gain * steps)[:, np.newaxis, np.newaxis]
         try:
-            np.linalg.cholesky(D - 0.5 * self.gain * self.dt * np.eye(self.robot.nv))
+            np.linalg.cholesky(D - half_alpha * np.eye(self.robot.nv))
         except np.linalg.LinAlgError:
             smallest = np.linalg.eigvalsh(D)[:, 0]
-            for q, lam in zip(Q, smallest, strict=True):
-                if self.gain * self.dt / lam >= 2.0:
-                    self.check(q, self.dt, where="at the previous sample")
+            for q, lam, dt in zip(Q, smallest, steps.tolist(), strict=True):
+                if self.gain * dt / lam >= 2.0:
+                    self.check(q, dt, where="at the previous sample")
                     return
 
 
-def _forward(
-    model: pin.Model, data: pin.Data, d: Vector, steps: Iterable[_ForwardStep], scale: Vector | None = None
-) -> Vector:
-    """d_k = (u - S0(u) - E_k) + W_k, u = E_k + d_{k-1}, for each step (q, w, E_k, W_k, out) in turn; the last d_k.
+def _forward(model: pin.Model, data: pin.Data, d: Vector, steps: Iterable[_ForwardStep]) -> Vector:
+    """d_k = (u - S0(u) - E_k) + W_k, u = E_k + d_{k-1}, for each step (q, w, E_k, W_k, scale, out) in turn.
 
-    As :func:`_backward`: one ABA at (q, w) per step, ``scale`` when not folded, d_k into ``out`` or a new array.
+    As :func:`_backward`: one ABA at (q, w) per step, times ``scale`` when not folded, d_k into ``out`` or a
+    new array; the last d_k.
     """
     aba, add = pin.aba, np.add
-    for q, w, e, step, out in steps:
+    for q, w, e, step, scale, out in steps:
         u = e + d
         solved: Vector = aba(model, data, q, w, u)
         d = add(u - (solved if scale is None else scale * solved) - e, step, out)

@@ -66,7 +66,7 @@ import numpy as np
 
 from nldob import _checks
 from nldob.model import RobotModel
-from nldob.observers.base import BLOCK, Observer
+from nldob.observers.base import Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
@@ -160,22 +160,26 @@ class NonlinearDisturbanceObserver(Observer):
         q0, v0, tau0 = previous
         return self._kernel.step(q0, q, v0, v, tau0, dt, self._state)
 
-    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix) -> Matrix:
-        """Backward or forward Euler over a regularly sampled log, a block of samples at a time.
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """Backward or forward Euler over a block, any step lengths (``"exact"`` goes sample by sample).
 
-        The kernel computes the terms that do not depend on the estimate for a
-        block (memory: the output plus a block) and calls, per sample, the
-        function its :meth:`update` step calls. ``"exact"`` goes sample by sample.
+        The kernel computes the terms that do not depend on the estimate for the
+        block and calls, per sample, the function its :meth:`update` step calls.
         """
         kernel = self._kernel
         if isinstance(kernel, Exact):
-            return super()._run(Q, V, TAU)
-        out = np.empty_like(V)
-        out[0] = self._initial
-        kernel.start()
-        for a in range(1, Q.shape[0], BLOCK):  # steps k = a .. b - 1 use samples a - 1 .. b - 1
-            kernel.run(Q, V, TAU, out, a, min(a + BLOCK, Q.shape[0]))
-        return out
+            super()._advance(Q, V, paired, steps, out, row)
+            return
+        previous = self._previous
+        if previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            out[0] = self._initial
+            kernel.start()
+            if Q.shape[0] > 1:
+                kernel.run(Q, V, paired[1:], steps[1:], self._initial, out[1:])
+            return
+        Q = np.concatenate((previous[0][np.newaxis], Q))
+        V = np.concatenate((previous[1][np.newaxis], V))
+        kernel.run(Q, V, paired, steps, self._state, out)
 
 
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:

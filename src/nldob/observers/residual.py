@@ -27,8 +27,8 @@ import numpy as np
 
 from nldob.exceptions import NonFiniteError
 from nldob.model import RobotModel
-from nldob.observers.base import BLOCK, Observer
-from nldob.observers.momentum_steps import MomentumTerms, residual
+from nldob.observers.base import Observer
+from nldob.observers.momentum_steps import MomentumTerms, residual, step_residuals
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
@@ -89,43 +89,39 @@ class ResidualObserver(Observer):
         self._momentum, self._balance = momentum, balance
         return estimate
 
-    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix) -> Matrix:
-        r"""The same steps for a regularly sampled log, a block of samples at a time.
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        r"""The same steps for a block of equal steps (otherwise sample by sample).
 
-        :math:`p`, :math:`\beta` and the residuals are computed for a block; the
-        filter runs per sample. Memory: the output plus a block.
+        :math:`p`, :math:`\beta` and the residuals are computed for the block; the
+        filter runs per sample.
         """
-        n = Q.shape[0]
-        step = np.full(self.robot.nv, self._dt)
-        out = np.empty_like(V)
-        out[0] = self._initial
-        for a in range(0, n, BLOCK):  # samples a .. b - 1, after the last one of the previous block
-            b = min(a + BLOCK, n)
-            momentum, balance = self._terms.rows(Q[a:b], V[a:b], self._batched_rnea)
-            if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
-                k = a + int(np.flatnonzero(~(np.isfinite(momentum) & np.isfinite(balance)).all(axis=1))[0])
-                _check_terms(momentum[k - a], balance[k - a], V[k])  # raises; estimate() restores the observer
-            if a == 0:
-                self._reset_filter(self._initial)
-            else:
-                momentum = np.concatenate((self._momentum[np.newaxis], momentum))
-                balance = np.concatenate((self._balance[np.newaxis], balance))
-            targets = residual(
-                momentum[:-1], momentum[1:], balance[:-1], balance[1:], TAU[max(a, 1) - 1 : b - 1], step, self._half
-            )
-            self._filtered(self._dt, zip(targets, out[max(a, 1) : b], strict=True))
-            self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-        return out
+        start = self._previous is None
+        stepped = steps[1:] if start else steps
+        if not stepped.size or not (stepped == stepped[0]).all():
+            super()._advance(Q, V, paired, steps, out, row)
+            return
+        momentum, balance = self._terms.rows(Q, V, self._batched_rnea)
+        if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
+            k = int(np.flatnonzero(~(np.isfinite(momentum) & np.isfinite(balance)).all(axis=1))[0])
+            _check_terms(momentum[k], balance[k], V[k], f"row {row + k}")  # raises; the caller restores the observer
+        before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
+        if start:
+            self._reset_filter(self._initial)
+            out[0] = self._initial
+            before, paired, out = None, paired[1:], out[1:]
+        targets = step_residuals(momentum, balance, before, paired, stepped, self._half)
+        self._filtered(float(stepped[0]), zip(targets, out, strict=True))
+        self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
 
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum family does not keep
 
 
-def _check_terms(momentum: Vector, balance: Vector, v: Vector) -> None:
+def _check_terms(momentum: Vector, balance: Vector, v: Vector, where: str = "this sample") -> None:
     """Refuse a sample whose momentum p = D v or balance beta = C^T v - G - F overflowed (before any change)."""
     if not math.isfinite(sum(momentum.tolist()) + sum(balance.tolist())):  # Python sums never warn
         j = int(np.argmax(np.abs(v)))
         raise NonFiniteError(
-            f"the momentum terms of this sample are not finite: the dynamics overflow (largest velocity "
+            f"the momentum terms of {where} are not finite: the dynamics overflow (largest velocity "
             f"v[{j}] = {v[j]:.6g}); the call is rejected and the observer left as before it"
         )
