@@ -21,10 +21,11 @@ def test_straightforward_baseline_computes_the_same_estimates():
 
 
 def test_bench_robot_reports_every_operation():
-    """One robot at tiny sizes: a positive time for the floor, the baseline and each update and estimate."""
+    """One robot at tiny sizes: a positive time for the floor, the baseline and each update, estimate and block."""
     result = bench.bench_robot("slider", nldob.load_robot("slider"), samples=5, repeat=1)
     names = {timing.name for timing in result.timings}
-    assert len(names) == 12 and "ndob backward_euler update" in names and "momentum euler estimate" in names
+    assert len(names) == 24 and "ndob backward_euler update" in names and "momentum euler estimate" in names
+    assert {"ndob backward_euler update_block, jittered", "momentum exact update_block, dt per sample"} <= names
     assert result.floor.median > 0 and result.straightforward.median > 0 and result.lean.median > 0
     assert all(timing.median >= timing.minimum > 0 for timing in result.timings)
     assert "x floor" in bench.format_robot_table([result])

@@ -20,10 +20,11 @@ from nldob.apps.bench.memory import (
 )
 from nldob.apps.bench.suite import DOF_ROBOTS, ROBOTS, bench_robot, machine, observers, run
 from nldob.apps.bench.tables import RobotBench, format_dof_table, format_robot_table
-from nldob.apps.bench.timing import Timing, per_sample, sample_log
+from nldob.apps.bench.timing import JITTER, Timing, jittered_steps, per_sample, sample_log
 
 __all__ = [
     "DOF_ROBOTS",
+    "JITTER",
     "MOMENTUM_GAIN",
     "NDOB_GAIN",
     "ROBOTS",
@@ -35,6 +36,7 @@ __all__ = [
     "estimate_peak",
     "format_dof_table",
     "format_robot_table",
+    "jittered_steps",
     "machine",
     "memory_report",
     "observers",

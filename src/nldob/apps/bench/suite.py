@@ -3,7 +3,9 @@
 For each robot, in one process and at the same states, per sample: the
 **floor** (one ``pinocchio.aba`` call, the model's forward dynamics), ``update``
 for every discretization of both observers, ``estimate`` over a log divided by
-its length, and the straightforward implementation of the default observer
+its length, ``update_block`` over the same log with a step per sample (all equal
+to ``dt``, and jittered stamps: ``dt`` +- :data:`~nldob.apps.bench.timing.JITTER`,
+uniform), and the straightforward implementation of the default observer
 (:mod:`nldob.apps.bench.baseline`). No BLAS-heavy numpy call is timed (the
 matrices are at most 38 x 38), so BLAS threading settings do not matter.
 """
@@ -21,7 +23,7 @@ from nldob.apps.bench import contact
 from nldob.apps.bench.baseline import Straightforward
 from nldob.apps.bench.memory import MOMENTUM_GAIN, NDOB_GAIN, memory_report
 from nldob.apps.bench.tables import RobotBench, format_dof_table, format_robot_table
-from nldob.apps.bench.timing import per_sample, sample_log
+from nldob.apps.bench.timing import jittered_steps, per_sample, sample_log
 from nldob.exceptions import UnknownRobotError
 from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer, momentum_steps, nonlinear
@@ -73,6 +75,7 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
     """
     Q, V, TAU = sample_log(robot, samples, dt=dt)
     rows = list(zip(Q, V, TAU, strict=True))
+    uniform, jittered = np.full(samples, dt), jittered_steps(samples, dt)
     model, data = robot.model, robot.model.createData()
     aba = pin.aba
     naive, lean = Straightforward(robot, NDOB_GAIN, dt), Straightforward(robot, NDOB_GAIN, dt, lean=True)
@@ -104,7 +107,16 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
         def batch(obs: Observer = obs) -> None:
             obs.estimate(Q, V, TAU)
 
+        def block(obs: Observer = obs) -> None:
+            obs.reset()
+            obs.update_block(Q, V, TAU, uniform)
+
+        def block_jittered(obs: Observer = obs) -> None:
+            obs.reset()
+            obs.update_block(Q, V, TAU, jittered)
+
         runs += [(f"{name} update", updates), (f"{name} estimate", batch)]
+        runs += [(f"{name} update_block, dt per sample", block), (f"{name} update_block, jittered", block_jittered)]
     floor_timing, straightforward_timing, lean_timing, *timings = per_sample(runs, samples, repeat)
     return RobotBench(label, robot.nv, floor_timing, straightforward_timing, lean_timing, timings)
 

@@ -18,7 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from nldob.model import RobotModel
-from nldob.typing import Matrix
+from nldob.typing import Matrix, Vector
+
+#: Half-width of the uniform jitter of the benchmark's irregular stamps (seconds).
+JITTER = 2e-5
 
 
 @dataclass
@@ -41,6 +44,12 @@ def sample_log(robot: RobotModel, samples: int, seed: int = 0, dt: float = 1e-3)
         q = np.asarray(pin.integrate(robot.model, q, v * dt), dtype=np.float64)
         v = v + rng.normal(0.0, 0.2, robot.nv)
     return Q, V, rng.normal(0.0, 1.0, (samples, robot.nv))
+
+
+def jittered_steps(samples: int, dt: float = 1e-3, seed: int = 0) -> Vector:
+    """Steps (samples,) of jittered stamps: ``dt`` +- :data:`JITTER`, uniform (none equals ``dt``: no folded step)."""
+    steps: Vector = dt + np.random.default_rng(seed).uniform(-JITTER, JITTER, samples)
+    return steps
 
 
 def per_sample(runs: Sequence[tuple[str, Callable[[], object]]], samples: int, repeat: int) -> list[Timing]:
