@@ -69,7 +69,8 @@ def test_residual_and_filter_step():
         np.testing.assert_array_equal(rows[k - 1], one)
         np.testing.assert_allclose(one, (P[k] - P[k - 1]) / 1e-3 - TAU[k - 1] - 0.5 * (B[k - 1] + B[k]), rtol=1e-15)
     r, gain, target = rng.normal(size=(3, 4))
-    np.testing.assert_allclose(filtered(r, ((target, gain, None),)), (1 - gain) * r + gain * target, rtol=1e-13)
+    expected = (1 - gain) * r + gain * target
+    np.testing.assert_allclose(filtered(r, ((gain * target, 1 - gain, None),)), expected, rtol=1e-13)
 
 
 @pytest.mark.parametrize("discretization", DISCRETIZATIONS)

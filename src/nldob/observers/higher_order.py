@@ -154,11 +154,11 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         )
 
     def _step_coefficients(self, dt: float) -> tuple[Matrix, Matrix, Vector]:
-        r"""(:math:`\Phi`, :math:`\Gamma` as a column, :math:`C`) for a step ``dt``, or for order 1 (g, -, -)."""
+        r"""(:math:`\Phi`, :math:`\Gamma` as a column, :math:`C`) for a step ``dt``, or for order 1 (g, 1 - g, -)."""
         if dt != self._coefficients_dt:
             if self._order == 1:
                 gain = filter_gain("exact", np.full(self.robot.nv, self._omega), dt, "raise")
-                self._coefficients = (gain, gain, gain)
+                self._coefficients = (gain, 1.0 - gain, gain)  # g and 1 - g, as the momentum observer's filter
             else:
                 phi, gamma, c = zero_order_hold(self._order, self._omega * dt)
                 self._coefficients = (phi, gamma[:, np.newaxis], c)
@@ -173,7 +173,8 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
     def _filtered(self, dt: float, steps: Iterable[tuple[Vector, Vector | None]]) -> Vector:
         phi, gamma, c = self._step_coefficients(dt)
         if self._order == 1:  # the momentum observer's exact filter, the same bits
-            last = filtered(self._x[0], ((target, phi, out) for target, out in steps))
+            keep = gamma
+            last = filtered(self._x[0], ((phi * target, keep, out) for target, out in steps))
             self._x = last[np.newaxis].copy()
             return last
         x = self._x

@@ -19,7 +19,9 @@ discretization: ``"exact"``, the default, ``"backward_euler"`` and ``"euler"``).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections.abc import Iterable
 
 import numpy as np
 
@@ -72,7 +74,8 @@ class MomentumObserver(Observer):
         self._momentum, self._balance = np.zeros(robot.nv), np.zeros(robot.nv)  # p and beta of the last sample
         self._half = np.full(robot.nv, 0.5)
         self._filter_dt = math.nan  # the step the cached filter gain is for
-        self._filter, self._step_vector = np.zeros(robot.nv), np.full(robot.nv, self._dt)
+        self._filter, self._keep = np.zeros(robot.nv), np.ones(robot.nv)  # g and 1 - g for the cached step
+        self._step_vector = np.full(robot.nv, self._dt)
         self._filter_for(self._dt)  # forward Euler's bound is checked now
 
     @property
@@ -103,13 +106,14 @@ class MomentumObserver(Observer):
         """Forget the filter gain cached for a step: it derives from the gain (and checks forward Euler's bound)."""
         self._filter_dt = math.nan
 
-    def _filter_for(self, dt: float) -> tuple[Vector, Vector]:
-        """The filter gain for a step ``dt`` and ``dt`` as a vector (cached for the last step seen)."""
+    def _filter_for(self, dt: float) -> tuple[Vector, Vector, Vector]:
+        """The filter gain g for a step ``dt``, 1 - g, and ``dt`` as a vector (cached for the last step seen)."""
         if dt != self._filter_dt:
             self._filter = filter_gain(self._discretization, self._gain, dt, self._on_unstable)
+            self._keep = 1.0 - self._filter
             self._step_vector = np.full(self.robot.nv, dt)
             self._filter_dt = dt
-        return self._filter, self._step_vector
+        return self._filter, self._keep, self._step_vector
 
     HISTORY = (*Observer.HISTORY, "_momentum", "_balance")  # p and beta of the last sample
 
@@ -124,10 +128,13 @@ class MomentumObserver(Observer):
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
         momentum, balance = self._terms.at(q, v)
-        gain, step = (self._filter, self._step_vector) if dt == self._filter_dt else self._filter_for(dt)
+        if dt == self._filter_dt:
+            gain, keep, step = self._filter, self._keep, self._step_vector
+        else:
+            gain, keep, step = self._filter_for(dt)
         target = residual(self._momentum, momentum, self._balance, balance, previous[2], step, self._half)
         self._momentum, self._balance = momentum, balance
-        return filtered(self._state, ((target, gain, None),))
+        return filtered(self._state, ((gain * target, keep, None),))
 
     def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
         r"""The same steps for a block, any step lengths.
@@ -142,16 +149,15 @@ class MomentumObserver(Observer):
             _check_first(momentum[0], balance[0], V[0])
             out[0] = state = self._initial
             before, paired, steps, out = None, paired[1:], steps[1:], out[1:]
-        gains = self._gains(steps)  # may raise (forward Euler's bound): before any change
-        targets = step_residuals(momentum, balance, before, paired, steps, self._half)
-        filtered(state, zip(targets, gains, out, strict=True))
+        if steps.size and (steps == steps[0]).all():  # the cached gain (forward Euler's bound may raise: no change yet)
+            gain, keep, _ = self._filter_for(float(steps[0]))
+            keeps: Iterable[Vector] = itertools.repeat(keep)
+        else:
+            gain = filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
+            keeps = 1.0 - gain
+        driven = gain * step_residuals(momentum, balance, before, paired, steps, self._half)
+        filtered(state, zip(driven, keeps, out))
         self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-
-    def _gains(self, steps: Vector) -> Matrix:
-        """The filter gain of each step (s, nv): the cached one broadcast if the steps are equal."""
-        if steps.size and (steps == steps[0]).all():
-            return np.broadcast_to(self._filter_for(float(steps[0]))[0], (steps.size, self.robot.nv))
-        return filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
 
 
 def _check_first(momentum: Vector, balance: Vector, v: Vector) -> None:

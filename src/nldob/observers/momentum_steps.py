@@ -122,14 +122,17 @@ def step_residuals(
 
 
 def filtered(r: Vector, steps: Iterable[tuple[Vector, Vector, Vector | None]]) -> Vector:
-    r"""The filter :math:`r_k = r_{k-1} + g_k\,(\bar d_k - r_{k-1})` over each step (target, g_k, out); the last r_k.
+    r"""The filter :math:`r_k = (1 - g_k)\,r_{k-1} + g_k\bar d_k` over each step (driven, keep, out); the last r_k.
 
-    :math:`r_k` goes into ``out`` (a row of the block's output) or a new array (``None``).
-    ``update`` passes one step, a block many: the loop is here once, not a call per sample.
+    A step gives :math:`g_k\bar d_k` (``driven``: a block computes it for all its
+    steps at once) and :math:`1 - g_k` (``keep``), so the loop does two vector
+    operations per step; :math:`r_k` goes into ``out`` (a row of the block's output)
+    or a new array (``None``). ``update`` passes one step, a block many: the loop is
+    here once, not a call per sample.
     """
-    add = np.add
-    for target, gain, out in steps:
-        r = add(r, gain * (target - r), out)
+    add, multiply = np.add, np.multiply
+    for driven, keep, out in steps:
+        r = add(multiply(keep, r), driven, out)
     return r
 
 
