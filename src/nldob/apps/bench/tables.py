@@ -39,13 +39,14 @@ def format_robot_table(results: Sequence[RobotBench]) -> str:
             f"(median {naive.median * 1e6:.2f}) = {naive.minimum / floor.minimum:.1f} x floor; "
             f"lean straightforward {lean.minimum * 1e6:.2f} us = {lean.minimum / floor.minimum:.1f} x floor"
         )
+        width = max([34, *(len(timing.name) for timing in res.timings)])
         lines.append(
-            f"  {'operation':<34} {'min us':>8} {'median':>8} {'x floor':>8} "
+            f"  {'operation':<{width}} {'min us':>8} {'median':>8} {'x floor':>8} "
             f"{'straightforward / this':>23} {'lean / this':>12}"
         )
         for timing in res.timings:
             lines.append(
-                f"  {timing.name:<34} {timing.minimum * 1e6:>8.2f} {timing.median * 1e6:>8.2f} "
+                f"  {timing.name:<{width}} {timing.minimum * 1e6:>8.2f} {timing.median * 1e6:>8.2f} "
                 f"{timing.minimum / floor.minimum:>8.2f} {naive.minimum / timing.minimum:>23.1f} "
                 f"{lean.minimum / timing.minimum:>12.1f}"
             )
