@@ -19,8 +19,9 @@ discretization: ``"exact"``, the default, ``"backward_euler"`` and ``"euler"``).
 
 from __future__ import annotations
 
+import itertools
 import math
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -28,8 +29,15 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import NonFiniteError, StabilityError
 from nldob.model import RobotModel
-from nldob.observers.base import BLOCK, Observer
-from nldob.observers.momentum_steps import DISCRETIZATIONS, MomentumTerms, filter_gain, filtered, residual
+from nldob.observers.base import Observer
+from nldob.observers.momentum_steps import (
+    DISCRETIZATIONS,
+    MomentumTerms,
+    filter_gain,
+    filtered,
+    residual,
+    step_residuals,
+)
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
@@ -74,7 +82,8 @@ class MomentumObserver(Observer):
         self._momentum, self._balance = np.zeros(robot.nv), np.zeros(robot.nv)  # p and beta of the last sample
         self._half = np.full(robot.nv, 0.5)
         self._filter_dt = math.nan  # the step the cached filter gain is for
-        self._filter, self._step_vector = np.zeros(robot.nv), np.full(robot.nv, self._dt)
+        self._filter, self._keep = np.zeros(robot.nv), np.ones(robot.nv)  # g and 1 - g for the cached step
+        self._step_vector = np.full(robot.nv, self._dt)
         self._filter_for(self._dt)  # forward Euler's bound is checked now
 
     @property
@@ -105,23 +114,20 @@ class MomentumObserver(Observer):
         """Forget the filter gain cached for a step: it derives from the gain (and checks forward Euler's bound)."""
         self._filter_dt = math.nan
 
-    def _filter_for(self, dt: float) -> tuple[Vector, Vector]:
-        """The filter gain for a step ``dt`` and ``dt`` as a vector (cached for the last step seen)."""
+    def _filter_for(self, dt: float) -> tuple[Vector, Vector, Vector]:
+        """The filter gain g for a step ``dt``, 1 - g, and ``dt`` as a vector (cached for the last step seen)."""
         if dt != self._filter_dt:
             self._filter = filter_gain(self._discretization, self._gain, dt, self._on_unstable)
+            self._keep = 1.0 - self._filter
             self._step_vector = np.full(self.robot.nv, dt)
             self._filter_dt = dt
-        return self._filter, self._step_vector
+        return self._filter, self._keep, self._step_vector
 
     HISTORY = (*Observer.HISTORY, "_momentum", "_balance")  # p and beta of the last sample
 
     def _start(self, q: Vector, v: Vector) -> None:
         momentum, balance = self._terms.at(q, v)
-        if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):  # p = D v or C^T v overflowed
-            raise NonFiniteError(
-                f"the momentum terms of the first sample are not finite: the dynamics overflow "
-                f"(largest |v| = {np.abs(v).max():.6g}); the call is rejected and the observer left as before it"
-            )
+        _check_first(momentum, balance, v)
         self._momentum, self._balance = momentum, balance
 
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
@@ -130,34 +136,45 @@ class MomentumObserver(Observer):
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
         momentum, balance = self._terms.at(q, v)
-        gain, step = (self._filter, self._step_vector) if dt == self._filter_dt else self._filter_for(dt)
+        if dt == self._filter_dt:
+            gain, keep, step = self._filter, self._keep, self._step_vector
+        else:
+            gain, keep, step = self._filter_for(dt)
         target = residual(self._momentum, momentum, self._balance, balance, previous[2], step, self._half)
         self._momentum, self._balance = momentum, balance
-        return filtered(self._state, gain, ((target, None),))
+        return filtered(self._state, ((gain * target, keep, None),))
 
-    def _run(self, Q: Matrix, V: Matrix, TAU: Matrix) -> Matrix:
-        r"""The same steps for a regularly sampled log, a block of samples at a time.
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        r"""The same steps for a block, any step lengths.
 
-        :math:`p` and :math:`\beta` (:meth:`~MomentumTerms.rows`) and the residuals
-        are computed for a block; the filter runs per sample. Memory: the output
-        plus a block.
+        :math:`p` and :math:`\beta` (:meth:`~MomentumTerms.rows`), the residuals and
+        the filter gains are computed for the block; the filter runs per sample.
         """
-        n = Q.shape[0]
-        gain, step = self._filter_for(self._dt)
-        out = np.empty_like(V)
-        out[0] = self._initial
-        for a in range(0, n, BLOCK):  # samples a .. b - 1, after the last one of the previous block
-            b = min(a + BLOCK, n)
-            momentum, balance = self._terms.rows(Q[a:b], V[a:b], self._batched_rnea)
-            if a > 0:
-                momentum = np.concatenate((self._momentum[np.newaxis], momentum))
-                balance = np.concatenate((self._balance[np.newaxis], balance))
-            targets = residual(
-                momentum[:-1], momentum[1:], balance[:-1], balance[1:], TAU[max(a, 1) - 1 : b - 1], step, self._half
-            )
-            filtered(out[max(a, 1) - 1], gain, zip(targets, out[max(a, 1) : b], strict=True))
-            self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-        return out
+        momentum, balance = self._terms.rows(Q, V, self._batched_rnea)
+        before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
+        state = self._state
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            _check_first(momentum[0], balance[0], V[0])
+            out[0] = state = self._initial
+            before, paired, steps, out = None, paired[1:], steps[1:], out[1:]
+        if steps.size and (steps == steps[0]).all():  # the cached gain (forward Euler's bound may raise: no change yet)
+            gain, keep, _ = self._filter_for(float(steps[0]))
+            keeps: Iterable[Vector] = itertools.repeat(keep)
+        else:
+            gain = filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
+            keeps = 1.0 - gain
+        driven = gain * step_residuals(momentum, balance, before, paired, steps, self._half)
+        filtered(state, zip(driven, keeps, out))
+        self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
+
+
+def _check_first(momentum: Vector, balance: Vector, v: Vector) -> None:
+    """Refuse a first sample whose p = D v or C^T v overflowed (before any change)."""
+    if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
+        raise NonFiniteError(
+            f"the momentum terms of the first sample are not finite: the dynamics overflow "
+            f"(largest |v| = {np.abs(v).max():.6g}); the call is rejected and the observer left as before it"
+        )
 
 
 _UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep
