@@ -25,7 +25,7 @@ def _estimate(frame: bool = True) -> Estimate:
 def test_estimate_csv_columns(tmp_path):
     """The CSV has t, external_effort.J, force.x..z, torque.x..z, singular, sigma_min, to 10 significant digits."""
     estimate = _estimate()
-    assert estimate.wrench is not None and estimate.singular is not None
+    assert estimate.wrench is not None and estimate.singular is not None and estimate.sigma_min is not None
     write_estimate(tmp_path / "e.csv", estimate)
     header, *rows = (tmp_path / "e.csv").read_text().splitlines()
     names = robot("ur5").dof_names

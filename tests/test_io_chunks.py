@@ -454,7 +454,7 @@ def _unit_logs(tmp_path):
             annotated_csv(tmp_path / "ms-float.csv", header, [[float(x), *row[1:]] for x, row in zip(raw, integers)])
             logs.append((tmp_path / "ms-float.csv", unit, seconds))
         arrays = {"t": np.array(raw, dtype=np.int64), "position": position, "effort": position}
-        np.savez(tmp_path / f"{name}.npz", joint_names=np.array(["a", "b"]), **arrays)
+        np.savez(tmp_path / f"{name}.npz", joint_names=np.array(["a", "b"]), **arrays)  # type: ignore[arg-type]
         logs.append((tmp_path / f"{name}.npz", unit, seconds))
     return logs
 

@@ -85,7 +85,8 @@ def test_every_observer_builds_from_its_bandwidth(name, source):
     extra = WITH_BANDWIDTH.get(name, {})
     built = make_observer(model, name, DT, bandwidth_hz=4.0, **extra)
     assert type(built) is spec.cls
-    direct = spec.cls(model, DT, bandwidth_hz=4.0, **extra)
+    cls: Any = spec.cls  # each class has its own keywords, beyond the base's
+    direct = cls(model, DT, bandwidth_hz=4.0, **extra)
     Q, V, TAU = _log(model)
     np.testing.assert_array_equal(built.estimate(Q, V, TAU), direct.estimate(Q, V, TAU))
     assert np.isfinite(built.estimate(Q, V, TAU)).all()
@@ -180,8 +181,9 @@ def test_bandwidth_gives_the_observer_of_the_equivalent_gain(source):
     Q, V, TAU = _log(model)
     for name, keywords in equivalent.items():
         spec = observer_spec(name)
-        by_bandwidth = spec.cls(model, DT, bandwidth_hz=f, **WITH_BANDWIDTH.get(name, {}))
-        by_gain = spec.cls(model, DT, **keywords)
+        cls: Any = spec.cls
+        by_bandwidth = cls(model, DT, bandwidth_hz=f, **WITH_BANDWIDTH.get(name, {}))
+        by_gain = cls(model, DT, **keywords)
         assert repr(by_bandwidth) == repr(by_gain) or name == "higher_order"
         np.testing.assert_array_equal(by_bandwidth.estimate(Q, V, TAU), by_gain.estimate(Q, V, TAU), err_msg=name)
 
@@ -190,13 +192,13 @@ def test_gain_and_bandwidth_are_exclusive():
     """Both a gain and a bandwidth, or neither, is refused in one line naming the class."""
     ur5 = robot("ur5")
     for spec in OBSERVERS.values():
-        gain = "gain" if spec.needs_gain else None
-        if gain is None:
+        if not spec.needs_gain:
             continue
+        cls: Any = spec.cls
         with pytest.raises(InvalidParameterError, match=f"{spec.cls.__name__} needs exactly one"):
-            spec.cls(ur5, DT, gain=5.0, bandwidth_hz=5.0)
+            cls(ur5, DT, gain=5.0, bandwidth_hz=5.0)
         with pytest.raises(InvalidParameterError, match="got neither"):
-            spec.cls(ur5, DT)
+            cls(ur5, DT)
 
 
 def test_the_ndob_spec_agrees_with_the_workspace_analysis():

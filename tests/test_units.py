@@ -38,6 +38,6 @@ def test_gain_units():
     assert gain_unit(robot("panda"), "ndob") == "N m s/rad (N s/m on linear joints)"
     assert {gain_unit(robot(name), "momentum") for name in ("ur5", "slider", "panda")} == {"1/s"}
     with pytest.raises(InvalidParameterError, match="observer 'luenberger'"):
-        gain_unit(robot("ur5"), "luenberger")  # type: ignore[arg-type]
+        gain_unit(robot("ur5"), "luenberger")
     with pytest.raises(TypeError, match="RobotModel"):
         dof_kinds("ur5")  # type: ignore[arg-type]

@@ -45,8 +45,8 @@ def make(kind: str, discretization: str | None, model: nldob.RobotModel, **kwarg
         gain = (0.4 if discretization == "euler" else 3.0) * lam_min / (2.0 * DT)  # steps up to 2 dt
         return nldob.NonlinearDisturbanceObserver(model, DT, gain=gain, discretization=discretization, **kwargs)  # type: ignore[arg-type]
     if kind == "momentum":
-        gain = np.linspace(20.0, 300.0, model.nv)
-        return nldob.MomentumObserver(model, DT, gain=gain, discretization=discretization, **kwargs)  # type: ignore[arg-type]
+        gains = np.linspace(20.0, 300.0, model.nv)
+        return nldob.MomentumObserver(model, DT, gain=gains, discretization=discretization, **kwargs)  # type: ignore[arg-type]
     if kind == "higher_order":
         return nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=8.0, order=3, **kwargs)  # type: ignore[arg-type]
     if kind == "kalman":
@@ -152,7 +152,7 @@ def test_blocks_are_the_updates(key, velocity, kind, discretization, cuts, singl
     got = []
     edges = [0, *sorted(cuts), SAMPLES]
     for i, (a, b) in enumerate(itertools.pairwise(edges)):
-        dt = steps if steps is None or np.ndim(steps) == 0 else steps[a:b]
+        dt = steps if steps is None or np.ndim(steps) == 0 else np.asarray(steps)[a:b]
         if singles >> i & 1:
             got.append(_updates(blocked, Q[a:b], V[a:b], TAU[a:b], dt))
         else:
@@ -168,7 +168,7 @@ def test_estimate_with_jittered_stamps_is_the_updates(key, kind, discretization)
     model = robot(key)
     Q, V, TAU = _log(model)
     steps = _steps("jittered", 3)
-    t = 12.5 + np.cumsum(steps)
+    t = 12.5 + np.cumsum(np.asarray(steps))
     batch, loop = make(kind, discretization, model), make(kind, discretization, model)
     got = batch.estimate(Q, V, TAU, t=t)
     expected = _updates(loop, Q, V, TAU, np.concatenate(([DT], np.diff(t))))

@@ -53,12 +53,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from nldob.bandwidth import inertia_eigenvalue_range
-from nldob.estimation.source import LogSource
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
@@ -141,7 +141,14 @@ def warm_up(robot: RobotModel, observer: Observer, dt: float, tolerance: float) 
     return WarmUp(math.log(1.0 / tolerance) / rate, rate, tolerance, inertia)
 
 
-def plan(log: LogSource, samples: int, count: int, warmup: float) -> list[Segment]:
+class Times(Protocol):
+    """What :func:`plan` needs of a log: its times, block by block (a ``LogSource`` or a reader's ``LogChunks``)."""
+
+    def times(self) -> Iterator[Vector]:
+        """The times, block by block."""
+
+
+def plan(log: Times, samples: int, count: int, warmup: float) -> list[Segment]:
     """``count`` segments of about equal length (fewer if the log is shorter), each with its warm-up start.
 
     Reads the log's times twice (the segments' start times, then the warm-up starts).
