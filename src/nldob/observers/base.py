@@ -61,13 +61,16 @@ import numpy as np
 import pinocchio as pin
 
 from nldob import _checks
-from nldob.exceptions import DimensionError, InvalidParameterError, NonFiniteError
+from nldob.exceptions import InvalidParameterError, NonFiniteError
 from nldob.model import RobotModel
+from nldob.observers import samples
 from nldob.timing import TORQUE_WEIGHTS, VELOCITY_SCHEMES, VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
 #: Samples per block of a batch ``estimate``'s temporaries (bounded memory beside the output).
 BLOCK = 1024
+#: What :meth:`Observer._remember` keeps of q_k and v_k for an observer that needs neither (only tau_k).
+UNKEPT = np.empty(0)
 #: Threads of Pinocchio's batched calls: 2 were measured no faster on a shared 2-core machine.
 THREADS = 1
 
@@ -291,8 +294,8 @@ class Observer(ABC):
         """
         if self._pending:
             raise InvalidParameterError(_PENDING)
-        configs, velocities, raw = self._checked_samples(Q, V, TAU)
-        steps = self._block_steps(dt, configs.shape[0])
+        configs, velocities, raw = samples.checked(self.robot, Q, V, TAU)
+        steps = samples.block_steps(dt, self._dt, configs.shape[0], stepped_to=self._previous is not None)
         history = self._history()
         try:
             return self._block(configs, velocities, raw, steps)
@@ -335,7 +338,9 @@ class Observer(ABC):
             (bit for bit: a batch calls the same kernel), and the observer is
             left as after those N updates.
         """
-        configs, velocities, raw, steps = self._checked_log(Q, V, TAU, t)
+        configs, velocities, raw = samples.checked(self.robot, Q, V, TAU)
+        n = configs.shape[0]
+        steps = np.broadcast_to(self._dt, (n,)) if t is None else samples.time_steps(t, n)  # a view: no memory
         history = self._history()
         try:  # a call that raises part-way (an unstable step, an overflow) leaves the observer as before it
             self.reset()
@@ -380,7 +385,7 @@ class Observer(ABC):
             if bad.size:  # a batched kernel's overflow (the per-sample loop raises at the step itself)
                 k = int(bad[0])
                 q, v = (previous[0], previous[1]) if k == 0 and previous is not None else (Q[a + k - 1], V[a + k - 1])
-                raise NonFiniteError(_overflow(a + k, (Q[a + k], V[a + k]), (q, v, paired[k])))
+                raise NonFiniteError(samples.overflow(a + k, (Q[a + k], V[a + k]), (q, v, paired[k])))
             self._state = out[b - 1].copy()
             self._previous = self._remember(Q[b - 1], V[b - 1], TAU[b - 1])
             self._tau_before = tau_before
@@ -434,7 +439,7 @@ class Observer(ABC):
                 except NonFiniteError as error:
                     raise NonFiniteError(f"row {row + k}: {error}") from None
                 if not math.isfinite(sum(state.tolist())) and not np.isfinite(state).all():
-                    raise NonFiniteError(_overflow(row + k, (Q[k], V[k]), before))
+                    raise NonFiniteError(samples.overflow(row + k, (Q[k], V[k]), before))
                 self._state = state
             previous = self._remember(Q[k], V[k], paired[k])  # its torque: replaced by the next row's paired one
             out[k] = self._state
@@ -455,7 +460,7 @@ class Observer(ABC):
             state = self._step(previous, q, v, dt)
             if not math.isfinite(sum(state.tolist())) and not np.isfinite(state).all():  # Python sums never warn
                 self._restore(history)
-                raise NonFiniteError(_overflow(row, (q, v), previous))
+                raise NonFiniteError(samples.overflow(row, (q, v), previous))
             self._state = state
         self._previous = self._remember(q, v, tau)
         return self._output(self._state)
@@ -502,46 +507,6 @@ class Observer(ABC):
             return copy
         return np.clip(estimate, -self.limit, self.limit)
 
-    # ----------------------------------------------------------- internals
-    def _checked_log(
-        self, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike, t: ArrayLike | None
-    ) -> tuple[Matrix, Matrix, Matrix, Vector]:
-        """The log as checked float arrays: normalized configurations (N, nq), V, TAU and the steps (N,)."""
-        configs, velocities, torques = self._checked_samples(Q, V, TAU)
-        n = configs.shape[0]
-        steps = np.broadcast_to(self._dt, (n,)) if t is None else _time_steps(t, n)  # a view: no memory per sample
-        return configs, velocities, torques, steps
-
-    def _checked_samples(self, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike) -> tuple[Matrix, Matrix, Matrix]:
-        """Samples as checked float arrays: normalized configurations (N, nq), V and TAU (N, nv)."""
-        robot = self.robot
-        widths = (robot.nq, robot.nv) if robot.accepts_joint_angles else (robot.nq,)
-        configs = _checks.samples("Q", Q, widths)
-        n = configs.shape[0]
-        velocities = _checks.samples("V", V, robot.nv, n)
-        torques = _checks.samples("TAU", TAU, robot.nv, n)
-        if configs.shape[1] != robot.nq:  # row by row: vectorised cos/sin may round differently from update's
-            configs = np.array([robot.from_joint_angles(row) for row in configs]).reshape(n, robot.nq)
-        else:
-            configs = robot.normalized_rows(configs, "Q")
-        return configs, velocities, torques
-
-    def _block_steps(self, dt: ArrayLike | None, n: int) -> Vector:
-        """The steps (n,) of a block: ``dt`` broadcast and checked positive (row 0 only if it is stepped to)."""
-        if dt is None:
-            return np.broadcast_to(self._dt, (n,))
-        if np.ndim(dt) == 0:
-            return np.broadcast_to(_checks.positive("dt", dt), (n,))  # type: ignore[arg-type]
-        steps = _checks.real_array("dt", dt)
-        if steps.shape != (n,):
-            raise DimensionError(f"dt has shape {steps.shape}, expected ({n},) (one step per row) or a number")
-        used = steps if self._previous is not None else steps[1:]
-        bad = np.flatnonzero(~(np.isfinite(used) & (used > 0)))
-        if bad.size:
-            k = int(bad[0]) + (n - used.size)
-            raise InvalidParameterError(f"dt[{k}] = {float(steps[k])!r} must be a positive finite number (a step)")
-        return steps
-
 
 _ON_UNSTABLE: tuple[OnUnstable, ...] = ("raise", "warn")
 _PENDING = "the previous update() was given no tau: call apply(tau) with the torque applied since then first"
@@ -549,35 +514,3 @@ _HISTORY_GETTERS: dict[type, Callable[[object], tuple[object, ...]]] = {}  # by 
 _ndarray = np.ndarray
 _F64 = np.dtype(np.float64)
 _FEW = 48  # entries of (q, v, tau) up to which Python's sum of them is cheaper than numpy's dot products
-
-
-def _overflow(row: int | None, sample: tuple[Vector, Vector], previous: tuple[Vector, Vector, Vector]) -> str:
-    """The message of a step whose estimate overflowed, naming the largest input of the step's two samples."""
-    where = f"row {row}" if row is not None else "this sample"
-    before = f"row {row - 1}" if row is not None else "the previous sample"
-    inputs = [(f"{name}[{{}}] = {{:.6g}} at {where}", x) for name, x in zip(("q", "v"), sample, strict=True)]
-    inputs += [(f"{name}[{{}}] = {{:.6g}} at {before}", x) for name, x in zip(("q", "v", "tau"), previous, strict=True)]
-    text, values = max(((t, x) for t, x in inputs if x.size), key=lambda item: float(np.abs(item[1]).max()))
-    j = int(np.argmax(np.abs(values)))
-    return (
-        f"the estimate at {where} is not finite: the dynamics overflow (largest input {text.format(j, values[j])}); "
-        "the call is rejected and the observer left as before it"
-    )
-
-
-def _time_steps(t: ArrayLike, n: int) -> Vector:
-    """Steps dt_k = t_k - t_{k-1} (dt_0 unused), checking that ``t`` increases."""
-    times = _checks.vector("t", t, n) if np.ndim(t) == 1 else None
-    if times is None:
-        raise DimensionError(f"t has shape {np.shape(t)}, expected ({n},)")
-    steps = np.empty(n)
-    if n == 0:
-        return steps
-    steps[0] = 1.0
-    steps[1:] = np.diff(times)
-    if n > 1 and (steps[1:] <= 0).any():
-        k = int(np.flatnonzero(steps[1:] <= 0)[0]) + 1
-        raise InvalidParameterError(
-            f"t must increase strictly: t[{k}] = {times[k]!r} follows t[{k - 1}] = {times[k - 1]!r}"
-        )
-    return steps

@@ -37,7 +37,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import DimensionError, InvalidParameterError
 from nldob.model import RobotModel
-from nldob.observers.base import Observer
+from nldob.observers.base import UNKEPT, Observer
 from nldob.observers.momentum_steps import MomentumTerms
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
@@ -216,7 +216,7 @@ class KalmanDisturbanceObserver(Observer):
 
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
         """Only tau_k is needed of sample k; a copy."""
-        return (_UNUSED, _UNUSED, tau.copy())
+        return (UNKEPT, UNKEPT, tau.copy())
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
         momentum, balance = self._terms.at(q, v)
@@ -240,9 +240,6 @@ def _standard_deviations(name: str, value: ArrayLike, size: int) -> Vector:
     if not np.isfinite(array).all() or (array < 0.0).any():
         raise InvalidParameterError(f"{name} must be finite and >= 0, got {array}")
     return array
-
-
-_UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the Kalman observer does not keep
 
 
 def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:

@@ -27,23 +27,22 @@ from typing import Any
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import NonFiniteError, StabilityError
+from nldob.exceptions import StabilityError
 from nldob.model import RobotModel
-from nldob.observers.base import Observer
 from nldob.observers.momentum_steps import (
     DISCRETIZATIONS,
-    MomentumTerms,
     filter_gain,
     filtered,
     residual,
     step_residuals,
 )
+from nldob.observers.residual import ResidualObserver, check_terms
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 
 
-class MomentumObserver(Observer):
+class MomentumObserver(ResidualObserver):
     """Generalized-momentum residual observer.
 
     Args:
@@ -78,9 +77,6 @@ class MomentumObserver(Observer):
             type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: rate_gain(robot, hz, self._dt, {})["gain"]
         )
         self._gain = _checks.positive_vector("gain", mapped, robot.nv)
-        self._terms = MomentumTerms(robot)
-        self._momentum, self._balance = np.zeros(robot.nv), np.zeros(robot.nv)  # p and beta of the last sample
-        self._half = np.full(robot.nv, 0.5)
         self._filter_dt = math.nan  # the step the cached filter gain is for
         self._filter, self._keep = np.zeros(robot.nv), np.ones(robot.nv)  # g and 1 - g for the cached step
         self._step_vector = np.full(robot.nv, self._dt)
@@ -123,16 +119,13 @@ class MomentumObserver(Observer):
             self._filter_dt = dt
         return self._filter, self._keep, self._step_vector
 
-    HISTORY = (*Observer.HISTORY, "_momentum", "_balance")  # p and beta of the last sample
+    def _reset_filter(self, estimate: Vector) -> None:
+        """The first-order filter's state is its output: nothing else to set."""
 
-    def _start(self, q: Vector, v: Vector) -> None:
-        momentum, balance = self._terms.at(q, v)
-        _check_first(momentum, balance, v)
-        self._momentum, self._balance = momentum, balance
-
-    def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
-        """Only tau_k is needed of sample k (p_k and beta_k are kept apart); a copy."""
-        return (_UNUSED, _UNUSED, tau.copy())
+    def _filtered(self, dt: float, steps: Iterable[tuple[Vector, Vector | None]]) -> Vector:
+        """The first-order low-pass over residuals of one step length (the family's interface)."""
+        gain, keep, _ = self._filter_for(dt)
+        return filtered(self._state, ((gain * target, keep, out) for target, out in steps))
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
         momentum, balance = self._terms.at(q, v)
@@ -154,7 +147,7 @@ class MomentumObserver(Observer):
         before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
         state = self._state
         if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
-            _check_first(momentum[0], balance[0], V[0])
+            check_terms(momentum[0], balance[0], V[0], f"row {row}")
             out[0] = state = self._initial
             before, paired, steps, out = None, paired[1:], steps[1:], out[1:]
         if steps.size and (steps == steps[0]).all():  # the cached gain (forward Euler's bound may raise: no change yet)
@@ -166,18 +159,6 @@ class MomentumObserver(Observer):
         driven = gain * step_residuals(momentum, balance, before, paired, steps, self._half)
         filtered(state, zip(driven, keeps, out))
         self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
-
-
-def _check_first(momentum: Vector, balance: Vector, v: Vector) -> None:
-    """Refuse a first sample whose p = D v or C^T v overflowed (before any change)."""
-    if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
-        raise NonFiniteError(
-            f"the momentum terms of the first sample are not finite: the dynamics overflow "
-            f"(largest |v| = {np.abs(v).max():.6g}); the call is rejected and the observer left as before it"
-        )
-
-
-_UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum observer does not keep
 
 
 def rate_gain(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:

@@ -27,7 +27,7 @@ import numpy as np
 
 from nldob.exceptions import NonFiniteError
 from nldob.model import RobotModel
-from nldob.observers.base import Observer
+from nldob.observers.base import UNKEPT, Observer
 from nldob.observers.momentum_steps import MomentumTerms, residual, step_residuals
 from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
@@ -72,17 +72,17 @@ class ResidualObserver(Observer):
 
     def _start(self, q: Vector, v: Vector) -> None:
         momentum, balance = self._terms.at(q, v)
-        _check_terms(momentum, balance, v)
+        check_terms(momentum, balance, v)
         self._momentum, self._balance = momentum, balance
         self._reset_filter(self._state)
 
     def _remember(self, q: Vector, v: Vector, tau: Vector) -> tuple[Vector, Vector, Vector]:
         """Only tau_k is needed of sample k (p_k and beta_k are kept apart); a copy."""
-        return (_UNUSED, _UNUSED, tau.copy())
+        return (UNKEPT, UNKEPT, tau.copy())
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
         momentum, balance = self._terms.at(q, v)
-        _check_terms(momentum, balance, v)  # a filter that bounds its steps (super-twisting) would hide an overflow
+        check_terms(momentum, balance, v)  # a filter that bounds its steps (super-twisting) would hide an overflow
         step = np.full(self.robot.nv, dt)
         target = residual(self._momentum, momentum, self._balance, balance, previous[2], step, self._half)
         estimate = self._filtered(dt, ((target, None),))  # may raise: nothing changed yet
@@ -103,7 +103,7 @@ class ResidualObserver(Observer):
         momentum, balance = self._terms.rows(Q, V, self._batched_rnea)
         if not (np.isfinite(momentum).all() and np.isfinite(balance).all()):
             k = int(np.flatnonzero(~(np.isfinite(momentum) & np.isfinite(balance)).all(axis=1))[0])
-            _check_terms(momentum[k], balance[k], V[k], f"row {row + k}")  # raises; the caller restores the observer
+            check_terms(momentum[k], balance[k], V[k], f"row {row + k}")  # raises; the caller restores the observer
         before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
         if start:
             self._reset_filter(self._initial)
@@ -114,10 +114,7 @@ class ResidualObserver(Observer):
         self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
 
 
-_UNUSED = np.empty(0)  # placeholder for q_k, v_k, which the momentum family does not keep
-
-
-def _check_terms(momentum: Vector, balance: Vector, v: Vector, where: str = "this sample") -> None:
+def check_terms(momentum: Vector, balance: Vector, v: Vector, where: str = "this sample") -> None:
     """Refuse a sample whose momentum p = D v or balance beta = C^T v - G - F overflowed (before any change)."""
     if not math.isfinite(sum(momentum.tolist()) + sum(balance.tolist())):  # Python sums never warn
         j = int(np.argmax(np.abs(v)))
