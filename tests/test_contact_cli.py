@@ -47,7 +47,8 @@ def test_events_csv_matches_the_library_and_plots(files: dict[str, Path], tmp_pa
     """
     out, png = tmp_path / "events.csv", tmp_path / "events.png"
     assert _events(files, out, "--plot", str(png)) == 0
-    rows = list(csv.DictReader(out.open()))
+    with out.open() as handle:
+        rows = list(csv.DictReader(handle))
     import nldob
 
     robot = nldob.load_robot("ur5")

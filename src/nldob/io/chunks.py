@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -238,6 +239,7 @@ class LogChunks(ABC):
         kept, dropped = (relative, floats) if scale.factor is not None else (floats, relative)
         dropped.close()
         self._spill = kept
+        weakref.finalize(self, kept.close)  # closed with the reader (no "unclosed file" warning when it is collected)
         return scale
 
     def _trimmed(
