@@ -28,14 +28,14 @@ import pyarrow.parquet as pq
 from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
-from nldob.estimation.pipeline import EstimatedChunk, Settings
+from nldob.estimation.pipeline import EstimatedChunk, Settings, estimate_chunks
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import JointLog
 from nldob.io.timeline import Timeline
 from nldob.io.writers import atomic_path
 from nldob.model import RobotModel
 from nldob.robots import load_robot
-from nldob.streaming import estimate_chunks, open_stream, stream_estimate
+from nldob.streaming import open_stream, stream_estimate
 from nldob.streaming.estimate import WrenchWarnings
 from nldob.streaming.writers import EstimateWriter, open_writer
 from nldob.typing import Discretization, ObserverName

@@ -21,14 +21,13 @@ from nldob.estimation.pipeline import (
     make_observer,
     nominal_step,
 )
-from nldob.estimation.source import GAP_FACTOR, LogSource
+from nldob.estimation.source import GAP_FACTOR
 
 __all__ = [
     "GAINLESS",
     "GAP_FACTOR",
     "OBSERVERS",
     "Estimate",
-    "LogSource",
     "ObserverOptions",
     "Progress",
     "Settings",

@@ -6,18 +6,12 @@ NPZ or Parquet (Parquet needs ``pyarrow``: ``pip install "nldob[batch]"``,
 imported only when a ``.parquet`` is written).
 """
 
-from nldob.estimation.pipeline import EstimatedChunk, Stream, estimate_chunks
-from nldob.estimation.source import LogSource
 from nldob.streaming.estimate import StreamedEstimate, open_stream, scan_log, stream_estimate
 from nldob.streaming.writers import STREAM_FORMATS, stream_format
 
 __all__ = [
     "STREAM_FORMATS",
-    "EstimatedChunk",
-    "LogSource",
-    "Stream",
     "StreamedEstimate",
-    "estimate_chunks",
     "open_stream",
     "scan_log",
     "stream_estimate",
