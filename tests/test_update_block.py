@@ -249,3 +249,37 @@ def _rows(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The first n rows of the UR5's test log."""
     Q, V, TAU = _log(robot("ur5"))
     return Q[:n], V[:n], TAU[:n]
+
+
+@pytest.mark.parametrize(("kind", "discretization"), KINDS)
+def test_float_stamps_of_a_uniform_clock_take_the_nominal_step(kind, discretization, monkeypatch):
+    """Stamps t = 1000 + k dt in float seconds: their steps differ from dt in the last bits, and are dt.
+
+    So such a log runs the kernels' fast path (the NDOB's folded ABA, the momentum observer's cached gain)
+    and equals the run at the nominal step bit for bit, in a block and update by update. Against the steps
+    taken as they are (the rule switched off), the estimate moves by less than 1e-9 of its size: the rule
+    replaces a step by one at most 1 ns away (SAME_STEP), far below any stamp's accuracy.
+    """
+    from nldob.observers import samples
+
+    model = robot("ur5")
+    Q, V, TAU = _log(model)
+    t = 1000.0 + DT * np.arange(SAMPLES)
+    steps = np.concatenate(([DT], np.diff(t)))
+    assert not (steps[1:] == DT).all()  # the stamps' steps are not all dt to the bit
+    nominal, stamped, stepped = (make(kind, discretization, model) for _ in range(3))
+    expected = nominal.update_block(Q, V, TAU)
+    np.testing.assert_array_equal(stamped.update_block(Q, V, TAU, steps), expected)
+    np.testing.assert_array_equal(_updates(stepped, Q, V, TAU, steps), expected)
+    monkeypatch.setattr(samples, "SAME_STEP", 0.0)
+    exact = make(kind, discretization, model).update_block(Q, V, TAU, steps)
+    np.testing.assert_allclose(expected, exact, rtol=0, atol=1e-9 * float(np.abs(exact).max()))
+
+
+def test_a_step_beyond_the_tolerance_is_its_own():
+    """A step 2e-6 away from dt (2 ns on 1 ms) is taken as it is: the result differs from the nominal run."""
+    model = robot("ur5")
+    Q, V, TAU = _log(model)
+    steps = np.full(SAMPLES, DT * (1 + 2e-6))
+    nominal, off = (make("ndob", "backward_euler", model) for _ in range(2))
+    assert not np.array_equal(nominal.update_block(Q, V, TAU), off.update_block(Q, V, TAU, steps))

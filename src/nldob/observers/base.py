@@ -239,7 +239,7 @@ class Observer(ABC):
             config = self.robot.configuration(q)
             velocity = self.robot.velocity(v)
             torque = self.robot.velocity(tau, name="tau")
-        return self._take(config, velocity, torque, self._dt if dt is None else _checks.positive("dt", dt))
+        return self._take(config, velocity, torque, self._dt if dt is None else samples.nominal(dt, self._dt))
 
     def _update_derived(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike, dt: float | None) -> Vector:
         r"""``update`` for derived velocities: the step to sample k takes the matched torque of sample k-1.
@@ -376,6 +376,7 @@ class Observer(ABC):
         """
         n, nv = V.shape
         out = np.empty((n, nv))
+        steps = samples.nominal_steps(steps, self._dt)
         for a in range(0, n, BLOCK):
             b = min(a + BLOCK, n)
             previous = self._previous

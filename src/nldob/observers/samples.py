@@ -4,8 +4,9 @@
 shapes, the configurations normalized (joint angles become Pinocchio configurations row by row,
 as ``update`` converts them, so a batch rounds as the updates do); :func:`block_steps` and
 :func:`time_steps` give the step length of every row, from a ``dt`` argument or from sample
-times. :func:`overflow` names the largest input of a step whose estimate is not finite. Every
-error names the offending entry (:mod:`nldob._checks`).
+times, and :func:`nominal` / :func:`nominal_steps` take a step within :data:`SAME_STEP` (relative)
+of the observer's nominal ``dt`` as that step. :func:`overflow` names the largest input of a step
+whose estimate is not finite. Every error names the offending entry (:mod:`nldob._checks`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,32 @@ from nldob import _checks
 from nldob.exceptions import DimensionError, InvalidParameterError
 from nldob.model import RobotModel
 from nldob.typing import ArrayLike, Matrix, Vector
+
+#: Steps closer than this to the nominal step, relative to it, are the nominal step: 1 ns on a 1 ms step.
+#: Float stamps of a uniform clock (``t = k * dt``) differ from ``dt`` in their last bits (a relative 1e-13
+#: near t = 0, 1e-8 after a day), so without it such a log would miss the kernels' fast path at most of its
+#: steps (the NDOB's folded ABA, the momentum observer's cached filter gain). The step it replaces is off by
+#: at most 1 ns, far below any logger's stamp accuracy, and every path (``update``, ``update_block``,
+#: ``estimate``) applies the same rule, so they stay equal bit for bit.
+SAME_STEP = 1e-6
+
+
+def nominal(dt: float, default: float) -> float:
+    """``dt`` checked positive, or ``default`` when within :data:`SAME_STEP` of it."""
+    step = _checks.positive("dt", dt)
+    return default if abs(step - default) <= SAME_STEP * default else step
+
+
+def nominal_steps(steps: Vector, default: float) -> Vector:
+    """``steps`` with those within :data:`SAME_STEP` of ``default`` replaced by ``default`` exactly."""
+    if steps.ndim == 0 or steps.strides == (0,):  # one step for all (a broadcast view)
+        return (
+            steps
+            if steps.size == 0 or abs(float(steps.flat[0]) - default) > SAME_STEP * default
+            else np.broadcast_to(default, steps.shape)
+        )
+    close = np.abs(steps - default) <= SAME_STEP * default
+    return np.where(close, default, steps) if close.any() else steps
 
 
 def checked(robot: RobotModel, Q: ArrayLike, V: ArrayLike, TAU: ArrayLike) -> tuple[Matrix, Matrix, Matrix]:
