@@ -5,7 +5,8 @@
 One smooth random log of ``--samples`` states of the robot on a uniform 1 kHz clock
 (:func:`nldob.apps.bench.timing.sample_log`), and the same log with its stamps jittered
 by up to +-20 us. In this one process, each figure the minimum over ``--repeat`` runs
-(the least disturbed on a shared machine) divided by the number of samples:
+(the least disturbed on a shared machine; the runs taken in turn, round-robin) divided by the
+number of samples:
 
 - the floor: one ``pinocchio.aba`` per sample at the log's states;
 - the block kernels alone: ``update_block`` over the whole log (default NDOB, momentum);
@@ -21,6 +22,7 @@ and after. Nothing here is a test: a shared machine's times are not asserted any
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import tempfile
 import time
@@ -42,14 +44,15 @@ MOMENTUM_GAIN = 2 * np.pi * 10.0
 JITTER = 20e-6
 
 
-def best(run: Callable[[], object], repeat: int) -> float:
-    """The shortest of ``repeat`` runs, in seconds."""
-    times = []
+def round_robin(runs: dict[str, Callable[[], object]], repeat: int) -> dict[str, float]:
+    """The shortest of ``repeat`` runs of each, in seconds; the runs taken in turn, so drifting load hits all alike."""
+    times: dict[str, list[float]] = {name: [] for name in runs}
     for _ in range(repeat):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for name, run in runs.items():
+            start = time.perf_counter()
+            run()
+            times[name].append(time.perf_counter() - start)
+    return {name: min(spent) for name, spent in times.items()}
 
 
 def main() -> None:
@@ -92,19 +95,19 @@ def main() -> None:
         return run
 
     steps = np.diff(jittered, prepend=jittered[0] - 1e-3)
-    figures: dict[str, float] = {}
-    figures["pinocchio.aba (floor)"] = best(floor, args.repeat)
+    runs: dict[str, Callable[[], object]] = {"pinocchio.aba (floor)": floor}
     if hasattr(ndob, "update_block"):  # absent before the block kernels served the pipeline
-        figures["NDOB update_block, uniform"] = best(block(ndob), args.repeat)
-        figures["NDOB update_block, jittered"] = best(block(ndob, steps), args.repeat)
-        figures["momentum update_block, uniform"] = best(block(momentum), args.repeat)
-        figures["momentum update_block, jittered"] = best(block(momentum, steps), args.repeat)
+        runs["NDOB update_block, uniform"] = block(ndob)
+        runs["NDOB update_block, jittered"] = block(ndob, steps)
+        runs["momentum update_block, uniform"] = block(momentum)
+        runs["momentum update_block, jittered"] = block(momentum, steps)
     else:
-        figures["NDOB estimate (batch), uniform"] = best(lambda: ndob.estimate(Q, V, TAU), args.repeat)
-        figures["momentum estimate (batch), uniform"] = best(lambda: momentum.estimate(Q, V, TAU), args.repeat)
-    figures["estimate_log, uniform"] = best(lambda: nldob.estimate_log(log, robot, gain), args.repeat)
-    figures["estimate_log, jittered"] = best(lambda: nldob.estimate_log(jittered_log, robot, gain), args.repeat)
-    with tempfile.TemporaryDirectory(prefix="nldob-bench-pipeline-") as folder:
+        runs["NDOB estimate (batch), uniform"] = lambda: ndob.estimate(Q, V, TAU)
+        runs["momentum estimate (batch), uniform"] = lambda: momentum.estimate(Q, V, TAU)
+    runs["estimate_log, uniform"] = lambda: nldob.estimate_log(log, robot, gain)
+    runs["estimate_log, jittered"] = lambda: nldob.estimate_log(jittered_log, robot, gain)
+    with contextlib.ExitStack() as stack:
+        folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="nldob-bench-pipeline-"))
         source = Path(folder, "log.npz")
         nldob.write_log(source, log)
         out = Path(folder, "estimate.parquet")
@@ -113,21 +116,25 @@ def main() -> None:
             out.unlink(missing_ok=True)
             stream_estimate(source, out, robot, gain)
 
-        figures["stream_estimate NPZ -> Parquet"] = best(streamed, args.repeat)
+        runs["stream_estimate NPZ -> Parquet"] = streamed
+        started = 0.0
         if not args.no_batch:
             from distributed import Client, LocalCluster
 
             start = time.perf_counter()
-            with LocalCluster(n_workers=1, threads_per_worker=1, processes=True) as cluster, Client(cluster) as client:
-                started = time.perf_counter() - start
-                counter = iter(range(10**6))
+            cluster = stack.enter_context(LocalCluster(n_workers=1, threads_per_worker=1, processes=True))
+            client = stack.enter_context(Client(cluster))
+            started = time.perf_counter() - start
+            counter = iter(range(10**6))
 
-                def batch() -> None:
-                    nldob.estimate_many(
-                        [source], args.robot, gain, out=Path(folder, f"batch{next(counter)}"), client=client
-                    )
+            def batch() -> None:
+                nldob.estimate_many(
+                    [source], args.robot, gain, out=Path(folder, f"batch{next(counter)}"), client=client
+                )
 
-                figures["nldob batch, 1 worker (cluster running)"] = best(batch, args.repeat)
+            runs["nldob batch, 1 worker (cluster running)"] = batch
+        figures = round_robin(runs, args.repeat)
+        if not args.no_batch:
             figures["nldob batch, 1 worker, with cluster start-up"] = (
                 figures["nldob batch, 1 worker (cluster running)"] + started
             )
