@@ -157,8 +157,8 @@ def test_an_error_while_writing_leaves_no_file(tmp_path, monkeypatch):
 def test_a_killed_run_leaves_no_half_file(tmp_path):
     """SIGKILL of a running ``nldob batch`` leaves no file under an output's name.
 
-    The whole process group is killed, workers included; the rerun deletes
-    the leftover temporary and writes the complete output.
+    The whole process group is killed, workers included; the cut temporary is in
+    the run's staging folder, which the rerun deletes before writing the complete output.
     """
     trajectory = pushed_ur5()
     ur5 = robot("ur5")
@@ -178,7 +178,7 @@ def test_a_killed_run_leaves_no_half_file(tmp_path):
     process = subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not any((out / "estimates").glob(".long.csv.parquet.*")):
+        while time.monotonic() < deadline and not any((out / "estimates").glob(".nldob-run-*/.long.csv.parquet.*")):
             time.sleep(0.02)
         time.sleep(0.3)  # a few chunks into the file
     finally:
@@ -186,7 +186,7 @@ def test_a_killed_run_leaves_no_half_file(tmp_path):
         process.wait()
     estimates = out / "estimates"
     assert not (estimates / "long.csv.parquet").exists()
-    assert any(p.name.startswith(".long.csv.parquet.") for p in estimates.iterdir())  # the cut temporary
+    assert any(p.name.startswith(".long.csv.parquet.") for p in estimates.glob(".nldob-run-*/*"))  # the cut temporary
     rerun = subprocess.run(command, capture_output=True, text=True, check=False)
     assert rerun.returncode == 0, rerun.stderr
     assert [p.name for p in estimates.iterdir()] == ["long.csv.parquet"]

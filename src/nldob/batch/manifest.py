@@ -7,11 +7,17 @@ summary row. A line cut by an interruption is ignored when the manifest is
 read; the last line of a log wins.
 
 A log is skipped when its last record has the same parameters and both files
-are unchanged. A file is unchanged when its size and modification time
-(nanoseconds) are the recorded ones (the quick check of ``rsync`` and
-``make``), or, if only the time differs (a copy, a ``touch``), when its
-SHA-256 is the recorded one. A ROS 2 bag directory's fingerprint covers every
-file in it (names and contents; the size is their sum, the time the latest).
+are unchanged. The parameters name every file by its content (the URDF's and
+the friction YAML's SHA-256, not their paths), and a file is unchanged when its
+SHA-256 is the recorded one: a URDF edited in place, or a different log with
+the same name, size and modification time (``cp -p``, ``rsync``, ``tar``),
+reruns; a moved, copied or touched one does not. (The size is compared first,
+only to reject quickly.) A ROS 2 bag directory's fingerprint covers every file
+in it (names and contents; the size is their sum, the time the latest).
+
+The manifest is opened for appending without following a symlink, after
+:func:`nldob.io.writers.check_output` has compared it with every input; a line
+that is not UTF-8 or not a record (a cut line, a line not nldob's) is ignored.
 """
 
 from __future__ import annotations
@@ -23,6 +29,9 @@ from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+from nldob.exceptions import OutputFileError
+from nldob.io.writers import Inputs, check_output
 
 #: File name of the manifest in the output directory.
 MANIFEST = "manifest.jsonl"
@@ -63,10 +72,8 @@ class Fingerprint:
         """Whether ``path`` is unchanged since this fingerprint (see the module docstring)."""
         if not path.exists():
             return False
-        size, mtime = _size_and_time(path)
-        if size != self.size:
-            return False
-        return mtime == self.mtime_ns or Fingerprint.of(path).sha256 == self.sha256
+        size, _ = _size_and_time(path)
+        return size == self.size and Fingerprint.of(path).sha256 == self.sha256
 
 
 @dataclass(frozen=True)
@@ -93,11 +100,13 @@ class Manifest:
 
     Args:
         directory: The batch's output directory.
+        inputs: The batch's input files, which the manifest must not be.
     """
 
-    def __init__(self, directory: Path) -> None:
+    def __init__(self, directory: Path, inputs: Inputs = ()) -> None:
         """Read the existing records (a cut last line is ignored)."""
         self.path = directory / MANIFEST
+        self.inputs = tuple(inputs)
         self.records: dict[str, Record] = {}
         for record in self._read():
             self.records[record.name] = record
@@ -113,8 +122,16 @@ class Manifest:
 
     def add(self, record: Record) -> None:
         """Append a record and flush it to disk."""
-        line = json.dumps(asdict(record), sort_keys=True, allow_nan=True)
-        with self.path.open("a", encoding="utf-8") as handle:
+        line = json.dumps(asdict(record), sort_keys=True, allow_nan=False)
+        check_output(self.path, self.inputs)
+        flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            descriptor = os.open(self.path, flags, 0o666)
+        except OSError as error:
+            raise OutputFileError(
+                f"cannot append to {self.path}: {error.strerror} (a symlink is never followed)"
+            ) from error
+        with os.fdopen(descriptor, "a", encoding="utf-8") as handle:
             handle.write(line + "\n")
             handle.flush()
             os.fsync(handle.fileno())
@@ -123,8 +140,9 @@ class Manifest:
     def _read(self) -> Iterator[Record]:
         if not self.path.exists():
             return
-        for line in self.path.read_text(encoding="utf-8").splitlines():
+        for raw in self.path.read_bytes().splitlines():
             try:
+                line = raw.decode("utf-8")
                 data = json.loads(line)
                 yield Record(
                     data["name"],

@@ -108,20 +108,21 @@ def estimate_many(
         count("workers", workers, minimum=1)
     friction_path = None if friction is None else str(Path(friction).resolve())
     parameters: dict[str, Any] = {
-        "robot": source,
+        "robot": _content(model.source),
         "gain": chosen,
         "observer": observer,
         "discretization": discretization,
-        "friction": None if friction_path is None else Fingerprint.of(Path(friction_path)).sha256,
+        "friction": None if friction_path is None else _content(Path(friction_path)),
         "frame": frame,
         "topic": topic,
         "segments": segments,
         "tolerance": float(tolerance) if segments > 1 else None,
         "nldob": installed_version(),
     }
+    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
+    protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
     with OutputDirectory(out) as directory:
-        logs = discover(inputs, exclude=directory.root)
-        manifest = Manifest(directory.root)
+        manifest = Manifest(directory.root, protected)
         rows_out: list[LogSummary | None] = [None] * len(logs)
         jobs: list[Job] = []
         places: list[int] = []
@@ -147,6 +148,8 @@ def estimate_many(
                     topic,
                     rows,
                     parameters,
+                    str(directory.staging.resolve()),
+                    protected,
                 )
             )
             places.append(index)
@@ -171,7 +174,7 @@ def estimate_many(
         summary = BatchSummary(
             tuple(row for row in rows_out if row is not None), tuple(model.dof_names), directory.root / SUMMARY
         )
-        write_summary(summary, segmented=segments > 1)
+        write_summary(summary, segmented=segments > 1, inputs=protected)
     return summary
 
 
@@ -184,6 +187,14 @@ def _robot(robot: str | os.PathLike[str] | RobotModel) -> tuple[RobotModel, str]
     model = load_robot(robot)
     text = os.fspath(robot)
     return model, str(Path(text).resolve()) if Path(text).is_file() else text
+
+
+def _content(path: Path) -> str:
+    """What a parameter file is, for the manifest: the SHA-256 of its content (not its name or time)."""
+    try:
+        return Fingerprint.of(path).sha256
+    except OSError as error:
+        raise InvalidParameterError(f"cannot read {path}: {error.strerror or error}") from error
 
 
 def _gain(robot: RobotModel, observer: str, gain: float | None, bandwidth: float | None) -> float:

@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from nldob.io.writers import atomic_path
+from nldob.io.writers import Inputs, atomic_path
 
 #: File name of the summary in the output directory.
 SUMMARY = "summary.csv"
@@ -107,10 +107,10 @@ def columns(joint_names: Sequence[str], segmented: bool) -> list[str]:
     return header + (["bound"] if segmented else [])
 
 
-def write_summary(summary: BatchSummary, segmented: bool) -> Path:
-    """Write ``summary.csv`` atomically (numbers as ``repr``, so they read back exactly)."""
+def write_summary(summary: BatchSummary, segmented: bool, inputs: Inputs = ()) -> Path:
+    """Write ``summary.csv`` atomically (numbers as ``repr``, so they read back exactly), never over an input."""
     n = len(summary.joint_names)
-    with atomic_path(summary.path) as temporary, temporary.open("w", newline="", encoding="utf-8") as handle:
+    with atomic_path(summary.path, inputs) as temporary, temporary.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
         writer.writerow(columns(summary.joint_names, segmented))
         for row in summary.rows:

@@ -6,15 +6,19 @@ output directory must be at the same paths on every worker: a shared file
 system), and loads the robot once per worker thread. A log's own errors (a
 bad file, a robot that does not fit) do not raise: :func:`estimate_file` and
 :func:`stitch_segments` return a ``failed`` row with the one-line reason, so
-the other logs go on. Outputs are written under a temporary name and renamed
-(:func:`nldob.io.writers.atomic_path`); a killed worker leaves only a hidden
-temporary, which the next run deletes (:mod:`nldob.batch.outdir`).
+the other logs go on. Outputs are written in the run's staging folder and
+renamed over their final name once complete, after
+:func:`nldob.io.writers.check_output` has compared that name with every input
+of the batch (every log, the URDF, the friction YAML); a killed worker leaves
+only files in the staging folder, which the next run deletes
+(:mod:`nldob.batch.outdir`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import os
 import threading
 import warnings
 from collections.abc import Iterator
@@ -28,11 +32,12 @@ import pyarrow.parquet as pq
 from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
+from nldob.estimation.peaks import accumulate_squares, combine_squares, root_mean_square
 from nldob.estimation.pipeline import EstimatedChunk, Settings
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import JointLog
 from nldob.io.timeline import Timeline
-from nldob.io.writers import atomic_path
+from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
 from nldob.robots import load_robot
 from nldob.streaming import estimate_chunks, open_stream, stream_estimate
@@ -61,6 +66,8 @@ class Job:
         topic: The JointState topic of bags.
         rows: Samples per chunk.
         parameters: What the manifest compares to skip the log (all of the above that shapes the output).
+        staging: The run's staging folder (:mod:`nldob.batch.outdir`), where unfinished files are written.
+        inputs: Every file the batch reads, which no output may replace.
     """
 
     log: str
@@ -76,6 +83,19 @@ class Job:
     topic: str = "/joint_states"
     rows: int = CHUNK_ROWS
     parameters: dict[str, Any] = field(default_factory=dict)
+    staging: str = ""
+    inputs: tuple[str, ...] = ()
+
+    def staged(self, suffix: str = "") -> Path:
+        """A file of this log in the staging folder (the output's name, then ``suffix``)."""
+        folder = Path(self.staging) if self.staging else Path(self.output).parent
+        return folder / f"{Path(self.output).name}{suffix}"
+
+    def publish(self, staged: Path) -> Path:
+        """Rename the finished ``staged`` file over the output, never over one of the inputs."""
+        check_output(self.output, self.inputs)
+        os.replace(staged, self.output)
+        return Path(self.output)
 
     def settings(self) -> Settings:
         """How the log is estimated (:class:`nldob.estimation.pipeline.Settings`)."""
@@ -144,7 +164,7 @@ class SegmentPart:
         path: The part file.
         factor: B_i, the contraction over the segment's warm-up (1 for a segment started at row 0).
         peak: largest absolute estimate per joint over the segment's rows.
-        squares: Sum of d̂^2 per joint over them.
+        squares: Sum of (d̂ / peak)^2 per joint over them (:func:`nldob.estimation.peaks.accumulate_squares`).
         warnings: Warnings raised by the segment.
     """
 
@@ -172,8 +192,12 @@ def estimate_file(job: Job) -> Outcome:
         try:
             source = Fingerprint.of(Path(job.log))
             robot = robot_for(job.robot)
-            result = stream_estimate(job.log, job.output, robot, metadata=job.metadata(), **job.stream_options())
-            output = Fingerprint.of(Path(job.output))
+            staged = job.staged()
+            check_output(job.output, job.inputs)  # before the long part
+            result = stream_estimate(
+                job.log, staged, robot, metadata=job.metadata(), inputs=job.inputs, **job.stream_options()
+            )
+            output = Fingerprint.of(job.publish(staged))
         except Exception as caught:  # any error of one log is that log's failure
             error = caught
     if error is not None:
@@ -209,7 +233,7 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
         return None
     segment = segment_plan.segments[index]
     robot = robot_for(job.robot)
-    part = Path(job.output).with_name(f".{Path(job.output).name}.part-{index}.parquet")
+    part = job.staged(f".part-{index}.parquet")
     nv = robot.nv
     peak, squares, factor = np.zeros(nv), np.zeros(nv), 1.0
     with _warnings_as_lines(job) as lines:
@@ -239,8 +263,7 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
                     kept = chunk if keep.all() else _rows(chunk, keep)
                     wrench = None if wrenches is None else wrenches(kept)
                     writer.write(kept.log.t, kept.external_effort, wrench)
-                    peak = np.maximum(peak, abs(kept.external_effort).max(axis=0))
-                    squares += (kept.external_effort**2).sum(axis=0)
+                    peak, squares = accumulate_squares(peak, squares, kept.external_effort)
             if wrenches is not None:
                 wrenches.warn()
     return SegmentPart(str(part), factor, tuple(peak.tolist()), tuple(squares.tolist()), tuple(lines))
@@ -263,7 +286,8 @@ def stitch_segments(job: Job, segment_plan: SegmentPlan | Outcome, results: list
             "nldob.warmup": json.dumps(vars(segment_plan.warmup)),
             "nldob.start_ns": str(segment_plan.start_ns),
         }
-        with atomic_path(job.output) as temporary:
+        staged = job.staged()
+        with atomic_path(staged, job.inputs) as temporary:
             writer: pq.ParquetWriter | None = None
             for part in parts:
                 source = pq.ParquetFile(part.path)
@@ -273,15 +297,15 @@ def stitch_segments(job: Job, segment_plan: SegmentPlan | Outcome, results: list
                     writer.write_batch(batch)
             if writer is not None:
                 writer.close()
-        output = Fingerprint.of(Path(job.output))
+        output = Fingerprint.of(job.publish(staged))
     except Exception as error:  # a failure of this log only
         return failure(job, error, [])
     finally:
         for part in parts:
             Path(part.path).unlink(missing_ok=True)
     timeline = segment_plan.timeline
-    peak = np.max([part.peak for part in parts], axis=0)
-    rms = np.sqrt(np.sum([part.squares for part in parts], axis=0) / timeline.samples)
+    peak, squares = combine_squares(np.array([part.peak for part in parts]), np.array([part.squares for part in parts]))
+    rms = root_mean_square(peak, squares, timeline.samples)
     row = _ok(job, timeline.samples, timeline.end - timeline.start, peak, rms, max(beta))
     lines = [*segment_plan.warnings, *(line for part in parts for line in part.warnings)]
     record = Record(job.name, job.parameters, segment_plan.source, output, row.as_dict())

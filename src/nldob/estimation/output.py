@@ -69,14 +69,18 @@ def write_estimate(
         path: ``.csv``, ``.npz``, ``.mcap``, ``.bag`` or a new directory name (a ROS 2 bag).
         estimate: The estimate.
         storage: The storage of a ROS 2 bag directory (``"sqlite3"`` or ``"mcap"``).
-        inputs: Files the output must never replace (:func:`nldob.io.writers.check_output`).
+        inputs: More files the output must never replace (:func:`nldob.io.writers.check_output`), besides
+            the estimate's own :attr:`~nldob.estimation.pipeline.Estimate.sources` (its log, URDF and friction
+            YAML), which are always protected.
 
     Returns:
         ``path``.
 
     Raises:
         InvalidParameterError: A target that is neither (see :func:`estimate_target`).
+        OutputFileError: ``path`` is one of the estimate's sources or of ``inputs``.
     """
+    inputs = (*estimate.sources, *inputs)
     if estimate_target(path) == "ros":
         return write_ros_estimate(
             path,

@@ -5,7 +5,8 @@ pieces (the whole :class:`~nldob.estimation.pipeline.Estimate` at once, or the
 chunks of :func:`nldob.streaming.stream_estimate`) and keeps what
 :func:`describe` reports (:func:`nldob.estimation.output.summary` of either):
 per joint the largest :math:`|\hat d_j|` and
-:math:`\sum_k \hat d_{j,k}^2`, and at the frame the sample of the largest
+:math:`\sum_k \hat d_{j,k}^2` (kept divided by the square of the peak, so that the RMS of any
+finite estimate is finite), and at the frame the sample of the largest
 force component :math:`\max_i |f_i|`, overall and over the samples whose
 wrench was not damped. A tie keeps the earliest sample, as ``numpy.argmax``
 does, so the pieces give the whole log's answer.
@@ -49,7 +50,8 @@ class Peaks:
         start: First sample time (NaN before any row).
         end: Last sample time (NaN before any row).
         peak: Largest absolute estimate per joint.
-        squares: Sum of the squared estimates per joint.
+        squares: Sum of the squared estimates per joint, each divided by the square of ``peak``
+            (so that it never overflows: :func:`accumulate_squares`).
         force: The largest force component and its sample (``None`` without a frame or rows).
         undamped: The same over the samples not damped (``None`` if none yet, or not known).
         damped: Samples whose wrench was damped.
@@ -76,8 +78,8 @@ class Peaks:
 
     @property
     def rms(self) -> Vector:
-        """Root mean square of the estimate per joint."""
-        return np.sqrt(self.squares / self.samples)
+        """Root mean square of the estimate per joint (finite whenever the estimate is)."""
+        return root_mean_square(self.peak, self.squares, self.samples)
 
     def add(
         self,
@@ -94,8 +96,7 @@ class Peaks:
             self.start = float(t[0])
         self.end = float(t[-1])
         self.samples += len(t)
-        self.peak = np.maximum(self.peak, np.abs(external_effort).max(axis=0))
-        self.squares = self.squares + (external_effort**2).sum(axis=0)
+        self.peak, self.squares = accumulate_squares(self.peak, self.squares, external_effort)
         if wrench is None:
             return
         force = np.abs(wrench[:, :3]).max(axis=1)
@@ -113,6 +114,30 @@ class Peaks:
             undamped = np.flatnonzero(~flags[0])
             if undamped.size:
                 self.undamped = _larger(self.undamped, at(int(undamped[np.argmax(force[undamped])])))
+
+
+def accumulate_squares(peak: Vector, scaled: Vector, values: Matrix) -> tuple[Vector, Vector]:
+    r"""The running peak and scaled sum of squares per column after the rows ``values``.
+
+    With :math:`P` the largest absolute value so far, ``scaled`` is :math:`\sum_k (d_k / P)^2` (0 where
+    :math:`P = 0`); every term is at most 1, so it is finite for any finite values, where the plain sum of
+    squares of a 1e200 estimate overflows (the scaling of LAPACK's ``dnrm2``).
+    """
+    new = np.maximum(peak, np.abs(values).max(axis=0))
+    safe = np.where(new > 0.0, new, 1.0)
+    return new, scaled * (peak / safe) ** 2 + ((values / safe) ** 2).sum(axis=0)
+
+
+def root_mean_square(peak: Vector, scaled: Vector, samples: int) -> Vector:
+    r"""The RMS per column from :func:`accumulate_squares`' figures: :math:`P \sqrt{\text{scaled} / N}`."""
+    return np.asarray(peak * np.sqrt(scaled / samples), dtype=np.float64)
+
+
+def combine_squares(peaks: Matrix, scaled: Matrix) -> tuple[Vector, Vector]:
+    """One peak and scaled sum of squares per column from those of parts (one row per part)."""
+    peak = np.max(peaks, axis=0)
+    safe = np.where(peak > 0.0, peak, 1.0)
+    return peak, np.sum(scaled * (peaks / safe) ** 2, axis=0)
 
 
 def _larger(before: ForceAt | None, new: ForceAt) -> ForceAt:

@@ -74,6 +74,8 @@ class Estimate:
         sigma_min: With a wrench, the smallest singular value of the frame's Jacobian (N,).
         effort_units: The unit of each column of ``external_effort`` (``"N m"`` or ``"N"``),
             or ``()`` when not known.
+        sources: The files the estimate was made from (the log's file, the URDF, a friction YAML), as
+            :func:`estimate_log` records them: :func:`nldob.write_estimate` never writes over one of them.
     """
 
     t: Vector
@@ -86,6 +88,7 @@ class Estimate:
     singular: Mask | None = None
     sigma_min: Vector | None = None
     effort_units: tuple[str, ...] = ()
+    sources: tuple[str, ...] = ()
 
 
 def make_observer(
@@ -289,6 +292,14 @@ def nominal_step(log: JointLog) -> float:
     return float(np.median(steps)) if len(steps) else ONE_SAMPLE_STEP
 
 
+def _sources(log: JointLog, robot: RobotModel, friction: object) -> tuple[str, ...]:
+    """The files an estimate of ``log`` is made from (see :attr:`Estimate.sources`)."""
+    files = [log.path, os.fspath(robot.source)]
+    if isinstance(friction, str | os.PathLike):
+        files.append(os.fspath(friction))
+    return tuple(file for file in files if file is not None)
+
+
 def estimate_log(
     log: JointLog,
     robot: RobotModel,
@@ -356,6 +367,7 @@ def estimate_log(
         notes=tuple(notes),
         start_ns=log.start_ns,
         effort_units=effort_units(robot),
+        sources=_sources(log, robot, friction),
     )
     if frame is None:
         return estimate

@@ -205,6 +205,7 @@ class LogChunks(ABC):
             notes=self.notes,
             start_ns=self.start_ns,
             velocity_scheme=derived_scheme(len(self.differentiated), len(self.joint_names)),
+            path=os.fspath(self.path),
         )
 
     def _scan(self) -> TimeScale:

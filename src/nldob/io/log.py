@@ -57,6 +57,8 @@ class JointLog:
             each step with the torque that matches it).
         start_ns: The epoch of ``t = 0`` in integer nanoseconds: a bag's first stamp (so that
             outputs stamped ``start_ns + round(1e9 t)`` line up with the recording), 0 for CSV and NPZ.
+        path: The file (or bag directory) the log was read from, ``None`` for a log made in memory;
+            writers never replace it (:func:`nldob.write_estimate`).
     """
 
     t: Vector
@@ -68,6 +70,7 @@ class JointLog:
     notes: tuple[str, ...] = field(default=())
     start_ns: int = 0
     velocity_scheme: VelocityScheme = "sampled"
+    path: str | None = None
 
     def __post_init__(self) -> None:
         """Check that every array has N rows and n columns."""
