@@ -26,7 +26,7 @@ from nldob._checks import count
 from nldob._version import installed_version
 from nldob.bandwidth import observer_gain
 from nldob.batch.discovery import discover
-from nldob.batch.manifest import Fingerprint, Manifest
+from nldob.batch.manifest import MANIFEST, Fingerprint, Manifest
 from nldob.batch.outdir import OutputDirectory
 from nldob.batch.runner import connect, run_jobs
 from nldob.batch.summary import SUMMARY, BatchSummary, LogSummary, write_summary
@@ -35,6 +35,7 @@ from nldob.estimation import OBSERVERS
 from nldob.exceptions import InvalidParameterError
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
+from nldob.io.writers import check_output
 from nldob.model import RobotModel
 from nldob.robots import load_robot
 from nldob.typing import Discretization, ObserverName
@@ -94,6 +95,8 @@ def estimate_many(
 
     Raises:
         InvalidParameterError: Bad arguments or inputs (no log found, two logs with one output name, ...).
+        OutputFileError: A file the run would write (``summary.csv``, ``manifest.jsonl``, an estimate) is
+            one of its inputs (a log, the URDF, the friction YAML), before anything is written.
         UnknownRobotError, RobotFileError: The robot cannot be loaded.
     """
     model, source = _robot(robot)
@@ -121,7 +124,11 @@ def estimate_many(
     }
     logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
-    with OutputDirectory(out) as directory:
+    planned = OutputDirectory(out)
+    for target in (planned.root / SUMMARY, planned.root / MANIFEST, *(planned.output(log.name) for log in logs)):
+        if target.parent.is_dir():  # before anything is made: no file the run writes may be one of its inputs
+            check_output(target, protected)
+    with planned as directory:
         manifest = Manifest(directory.root, protected)
         rows_out: list[LogSummary | None] = [None] * len(logs)
         jobs: list[Job] = []
