@@ -211,3 +211,59 @@ def test_malformed_xml_is_one_line(tmp_path):
     with pytest.raises(RobotFileError, match=r"cannot read URDF .*cut\.urdf: .*line \d+") as caught:
         nldob.load_robot(path)
     assert "\n" not in str(caught.value)
+
+
+def _slider_with(tmp_path: Path, old: str, new: str, prefix: str = "") -> Path:
+    text = Path(nldob.load_robot("slider").source).read_text()
+    assert old in text
+    text = text.replace(old, new)
+    if prefix:
+        text = text.replace('<?xml version="1.0"?>', '<?xml version="1.0"?>\n' + prefix)
+    path = tmp_path / "slider_edited.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_a_doctype_entity_is_refused_not_expanded_one_way_and_dropped_the_other(tmp_path):
+    """``<mass value="&m;"/>`` with an internal DTD is refused: Python would read 5.2 kg, urdfdom 0 kg."""
+    path = _slider_with(
+        tmp_path, '<mass value="0.416"/>', '<mass value="&m;"/>', '<!DOCTYPE robot [<!ENTITY m "5.2">]>'
+    )
+    with pytest.raises(RobotFileError, match="DOCTYPE or entities is refused") as caught:
+        nldob.load_robot(path)
+    assert "\n" not in str(caught.value)
+
+
+def test_two_numbers_where_one_is_taken_are_refused(tmp_path):
+    """``value="1 2"`` (urdfdom drops it, leaving the body without mass) and a 2-vector xyz are refused."""
+    path = _slider_with(tmp_path, '<mass value="0.416"/>', '<mass value="1 2"/>')
+    with pytest.raises(RobotFileError, match=r"link 'handle': inertial mass value='1 2' is not a finite number"):
+        nldob.load_robot(path)
+    path = _slider_with(tmp_path, '<axis xyz="1 0 0"/>', '<axis xyz="1 0"/>')
+    with pytest.raises(RobotFileError, match=r"joint 'slider': axis xyz='1 0' is not 3 finite numbers"):
+        nldob.load_robot(path)
+
+
+@given(st.floats(1e-3, 1e3))
+@FAST
+def test_the_mass_checked_is_the_mass_loaded(tmp_path_factory, mass):
+    """The one text parsed is the one loaded: the body's mass is the URDF's number, exactly."""
+    path = _slider_with(tmp_path_factory.mktemp("urdf"), '<mass value="0.416"/>', f'<mass value="{mass!r}"/>')
+    assert nldob.load_robot(path).model.inertias[1].mass == mass
+
+
+def test_urdfdoms_stderr_does_not_precede_the_one_line_error(tmp_path, capfd):
+    """A URDF urdfdom refuses (a joint whose child link is missing) is one line; nothing is printed before it."""
+    path = _slider_with(tmp_path, '<child link="handle"/>', '<child link="nowhere"/>')
+    capfd.readouterr()
+    with pytest.raises(RobotFileError, match=r"cannot read URDF .*slider_edited\.urdf") as caught:
+        nldob.load_robot(path)
+    assert "\n" not in str(caught.value)
+    assert capfd.readouterr().err == ""
+
+
+def test_a_mimic_joint_is_not_silent(tmp_path):
+    """A ``<mimic>`` joint is loaded as an independent joint with a RobotWarning naming it."""
+    path = _slider_with(tmp_path, '<dynamics damping="1.272" friction="0.24"/>', '<mimic joint="slider"/>')
+    with pytest.warns(nldob.exceptions.RobotWarning, match=r"joint 'slider': its <mimic> is not honoured"):
+        nldob.load_robot(path)

@@ -62,3 +62,7 @@ class SingularityWarning(UserWarning):
 
 class LogWarning(UserWarning):
     """A joint log is usable but suspect: a gap in time, positions outside the limits, a joint too still to fit."""
+
+
+class RobotWarning(UserWarning):
+    """A URDF loaded with something it says not honoured (a ``<mimic>`` joint loaded as independent)."""

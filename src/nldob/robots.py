@@ -2,12 +2,29 @@
 
 :func:`load_robot` turns any of them into a :class:`~nldob.model.RobotModel`
 (only the kinematic tree and inertias are read; meshes are not loaded).
+
+One parse: the URDF is read once, as text; that text is checked
+(:func:`check_urdf_text`) and the same text is handed to Pinocchio
+(``buildModelFromXML``), so the numbers checked are the numbers loaded. The
+check refuses, in one line naming the link or joint: a DOCTYPE (its entities
+would be expanded by one parser and dropped by the other), a number that is
+not one finite float, or not as many as the attribute takes (``value="1 2"``,
+which urdfdom drops, leaving the body massless). A ``<mimic>`` joint is
+loaded as an independent joint (as urdfdom does) with a
+:class:`~nldob.exceptions.RobotWarning` naming it, never silently. What urdfdom
+writes on standard error while parsing is caught: folded into the one-line
+error when it fails, passed on when it succeeds.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import sys
+import tempfile
+import warnings
+from collections.abc import Callable, Iterator
 from importlib import resources
 from pathlib import Path
 from xml.etree import ElementTree
@@ -15,7 +32,13 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
-from nldob.exceptions import InvalidParameterError, RobotFileError, RobotFileNotFoundError, UnknownRobotError
+from nldob.exceptions import (
+    InvalidParameterError,
+    RobotFileError,
+    RobotFileNotFoundError,
+    RobotWarning,
+    UnknownRobotError,
+)
 from nldob.model import RobotModel
 
 #: Robots shipped with nldob, by name, with the file under ``robots/``.
@@ -70,50 +93,135 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         examples = example_robot_names()
         extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
         raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
-    check_inertial_numbers(path)  # before Pinocchio: urdfdom drops an unparsable <inertial> with a note on stderr
+    text = read_urdf(path)
+    check_urdf_text(text, path)  # before Pinocchio: urdfdom drops an unparsable number with a note on stderr
     root = pin.JointModelFreeFlyer() if bool(floating_base) else None
-    try:
-        model = pin.buildModelFromUrdf(str(path), root) if root is not None else pin.buildModelFromUrdf(str(path))
-    except (ValueError, RuntimeError, OSError) as error:
-        raise RobotFileError(f"cannot read URDF {path}: {error}") from error
+    with _stderr_caught() as said:
+        try:
+            model = pin.buildModelFromXML(text, root) if root is not None else pin.buildModelFromXML(text)
+        except (ValueError, RuntimeError, OSError) as error:
+            failed: Exception | None = error
+        else:
+            failed = None
+    if failed is not None:
+        first = next((line.strip() for line in said() if line.strip()), "")
+        reason = " ".join(str(failed).split()) or type(failed).__name__
+        raise RobotFileError(f"cannot read URDF {path}: {reason}" + (f" (urdfdom: {first})" if first else ""))
+    if said():
+        sys.stderr.write("".join(said()))
     check_bodies(model, path)
     return RobotModel(model, path, name=name, floating_base=bool(floating_base))
 
 
-#: The numbers of a link's ``<inertial>``, by element.
-_INERTIAL = (("mass", ("value",)), ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")), ("origin", ("xyz", "rpy")))
+#: Largest URDF read, in bytes (a robot's kinematics and inertias fit in far less).
+MAX_URDF_BYTES = 64 << 20
+#: The numbers of a link's ``<inertial>``: element, attributes, how many numbers each takes.
+_INERTIAL = (
+    ("mass", ("value",), 1),
+    ("inertia", ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), 1),
+    ("origin", ("xyz", "rpy"), 3),
+)
+#: The numbers of a ``<joint>`` the dynamics use, likewise.
+_JOINT = (
+    ("origin", ("xyz", "rpy"), 3),
+    ("axis", ("xyz",), 3),
+    ("limit", ("lower", "upper", "effort", "velocity"), 1),
+    ("dynamics", ("damping", "friction"), 1),
+)
 
 
-def check_inertial_numbers(path: str | os.PathLike[str]) -> None:
-    """Refuse a URDF whose ``<inertial>`` numbers do not parse as finite floats, naming the link and attribute.
-
-    urdfdom (which Pinocchio uses) reports such an element on standard error
-    and goes on with a zero mass or inertia in its place: a silently different robot.
+def read_urdf(path: str | os.PathLike[str]) -> str:
+    """The text of a URDF file (UTF-8, at most :data:`MAX_URDF_BYTES`), read once.
 
     Raises:
-        RobotFileError: Malformed XML, or the first bad number.
+        RobotFileError: Unreadable, too large, or not UTF-8.
     """
     try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError) as error:
-        raise RobotFileError(f"cannot read URDF {os.fspath(path)}: {error}") from error
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_URDF_BYTES + 1)
+    except OSError as error:
+        raise RobotFileError(f"cannot read URDF {os.fspath(path)}: {error.strerror or error}") from error
+    if len(data) > MAX_URDF_BYTES:
+        raise RobotFileError(f"cannot read URDF {os.fspath(path)}: larger than {MAX_URDF_BYTES >> 20} MiB")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise RobotFileError(f"cannot read URDF {os.fspath(path)}: not UTF-8 (byte {error.start})") from error
+
+
+def check_urdf_text(text: str, path: str | os.PathLike[str]) -> None:
+    """Refuse a URDF text Pinocchio would load differently from what it says (see the module docstring).
+
+    Raises:
+        RobotFileError: A DOCTYPE or entity, malformed XML, or the first bad number
+            (not a finite float, or not as many as its attribute takes), naming the link or joint.
+    """
+    where = os.fspath(path)
+    if "<!DOCTYPE" in text.upper() or "<!ENTITY" in text.upper():
+        raise RobotFileError(
+            f"{where}: a URDF with a DOCTYPE or entities is refused (urdfdom does not expand them as "
+            "Python's parser does); write the values out"
+        )
+    try:
+        root = ElementTree.fromstring(text)
+    except ElementTree.ParseError as error:
+        raise RobotFileError(f"cannot read URDF {where}: {error}") from error
     for link in root.iter("link"):
         inertial = link.find("inertial")
-        for tag, keys in _INERTIAL:
-            element = None if inertial is None else inertial.find(tag)
-            for key in keys:
-                text = None if element is None else element.get(key)
-                if text is None:
-                    continue
-                try:
-                    finite = all(math.isfinite(float(word)) for word in text.split())
-                except ValueError:
-                    finite = False
-                if not finite:
-                    raise RobotFileError(
-                        f"{os.fspath(path)}: link {link.get('name')!r}: inertial {tag} {key}={text!r} "
-                        "is not a finite number"
-                    )
+        if inertial is not None:
+            _check_numbers(inertial, _INERTIAL, f"{where}: link {link.get('name')!r}: inertial")
+    for joint in root.iter("joint"):
+        name = f"{where}: joint {joint.get('name')!r}:"
+        if joint.find("mimic") is not None:
+            warnings.warn(
+                f"{name} its <mimic> is not honoured: the joint is loaded as an independent joint, "
+                "estimated from its own column of the log",
+                RobotWarning,
+                stacklevel=3,
+            )
+        _check_numbers(joint, _JOINT, name)
+
+
+def _check_numbers(
+    parent: ElementTree.Element, layout: tuple[tuple[str, tuple[str, ...], int], ...], what: str
+) -> None:
+    """Each attribute of ``layout`` under ``parent`` is exactly its count of finite floats."""
+    for tag, keys, size in layout:
+        element = parent.find(tag)
+        for key in keys:
+            value = None if element is None else element.get(key)
+            if value is None:
+                continue
+            words = value.split()
+            try:
+                good = len(words) == size and all(math.isfinite(float(word)) for word in words)
+            except ValueError:
+                good = False
+            if not good:
+                expected = "a finite number" if size == 1 else f"{size} finite numbers"
+                raise RobotFileError(f"{what} {tag} {key}={value!r:.80} is not {expected}")
+
+
+@contextlib.contextmanager
+def _stderr_caught() -> Iterator[Callable[[], list[str]]]:
+    """Catch what C++ code writes on file descriptor 2 inside; yield a function giving its lines."""
+    lines: list[str] = []
+    try:
+        saved = os.dup(2)
+    except OSError:  # no standard error to catch
+        yield lambda: lines
+        return
+    with tempfile.TemporaryFile() as spool:
+        sys.stderr.flush()
+        os.dup2(spool.fileno(), 2)
+        try:
+            yield lambda: lines
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            spool.seek(0)
+            lines.extend(spool.read(1 << 16).decode("utf-8", "replace").splitlines(keepends=True))
 
 
 def check_bodies(model: pin.Model, source: str | os.PathLike[str]) -> None:
