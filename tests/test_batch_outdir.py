@@ -244,3 +244,38 @@ def test_a_huge_finite_estimate_gives_a_finite_summary(tmp_path, dask_client):
         row = next(csv.DictReader(handle))
     figures = [float(value) for key, value in row.items() if key.startswith(("peak.", "rms.", "duration"))]
     assert all(math.isfinite(x) for x in figures) and max(figures) > 1e150
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "bound"),
+    [("segments", 1000, "from 1 to 256"), ("workers", 100000, "from 1 to"), ("segments", 0, "from 1 to 256")],
+)
+def test_sizes_are_bounded_in_one_line(tmp_path, option, value, bound):
+    """--segments 1000 and --workers 100000 are refused before any cluster starts, stating the bound."""
+    log = _log(tmp_path / "a.csv")
+    with pytest.raises(InvalidParameterError, match=f"{option} must be an integer {bound}") as caught:
+        estimate_many([log], "ur5", 300.0, out=tmp_path / "out", **{option: value})
+    assert "\n" not in str(caught.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scheduler_that_never_answers_times_out(tmp_path, monkeypatch):
+    """A --scheduler address that accepts and never answers is refused after the stated timeout, in one line."""
+    import socket
+    import time
+
+    from nldob.batch import runner
+
+    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT", 2.0)
+    log = _log(tmp_path / "a.csv")
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(8)
+        port = server.getsockname()[1]
+        start = time.monotonic()
+        with pytest.raises(
+            InvalidParameterError, match=r"cannot connect to the Dask scheduler .* within 2 s"
+        ) as caught:
+            estimate_many([log], "ur5", 300.0, out=tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}")
+        assert time.monotonic() - start < 30.0
+    assert "\n" not in str(caught.value)

@@ -37,11 +37,13 @@ def scalar(name: str, value: ArrayLike) -> float:
     return float(array)
 
 
-def count(name: str, value: object, minimum: int = 0) -> int:
-    """Return ``value`` as an int >= ``minimum`` (bools and floats refused)."""
-    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer) or value < minimum:
-        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def count(name: str, value: object, minimum: int = 0, maximum: int | None = None) -> int:
+    """Return ``value`` as an int >= ``minimum`` (and <= ``maximum`` if given; bools and floats refused)."""
+    number = None if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer) else int(value)
+    if number is None or number < minimum or (maximum is not None and number > maximum):
+        bound = f">= {minimum}" if maximum is None else f"from {minimum} to {maximum}"
+        raise InvalidParameterError(f"{name} must be an integer {bound}, got {value!r:.40}")
+    return number
 
 
 def vector(name: str, value: ArrayLike, size: int) -> Vector:

@@ -43,6 +43,10 @@ from nldob.wrench import frame_id
 
 #: Relative tolerance of the time-parallel warm-up by default.
 TOLERANCE = 1e-6
+#: Most time-parallel segments per log (each re-runs a warm-up and is a task of its own).
+MAX_SEGMENTS = 256
+#: Most local worker processes per core of the machine.
+WORKERS_PER_CORE = 4
 
 
 def estimate_many(
@@ -83,8 +87,10 @@ def estimate_many(
         topic: The JointState topic of bags.
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
-        workers: Processes of the local cluster (default: the machine's cores).
-        segments: Time-parallel segments per log (1: sequential, bit for bit ``nldob estimate``).
+        workers: Processes of the local cluster (default: the machine's cores; at most
+            :data:`WORKERS_PER_CORE` per core).
+        segments: Time-parallel segments per log (1: sequential, bit for bit ``nldob estimate``;
+            at most :data:`MAX_SEGMENTS`).
         tolerance: The segments' warm-up makes the initial error decay below this fraction.
         rows: Samples per chunk.
         progress: Called with (logs done, logs in all) as logs complete (skipped ones first).
@@ -103,12 +109,12 @@ def estimate_many(
     chosen = _gain(model, observer, gain, bandwidth)
     if frame is not None:
         frame_id(model, frame)
-    segments = count("segments", segments, minimum=1)
+    segments = count("segments", segments, minimum=1, maximum=MAX_SEGMENTS)
     rows = count("rows", rows, minimum=1)
     if not 0.0 < float(tolerance) < 1.0:
         raise InvalidParameterError(f"tolerance must be in (0, 1), got {tolerance!r}")
     if workers is not None:
-        count("workers", workers, minimum=1)
+        count("workers", workers, minimum=1, maximum=WORKERS_PER_CORE * (os.cpu_count() or 1))
     friction_path = None if friction is None else str(Path(friction).resolve())
     parameters: dict[str, Any] = {
         "robot": _content(model.source),

@@ -1,8 +1,10 @@
 """Running a batch's jobs on Dask: a ``LocalCluster`` by default, or an existing cluster by its address.
 
 :func:`connect` gives a ``distributed.Client``: the one passed in (left open),
-one connected to ``--scheduler tcp://HOST:PORT`` (closed at the end; the
-cluster itself is never shut down), or a ``LocalCluster`` of ``workers``
+one connected to ``--scheduler tcp://HOST:PORT`` within
+:data:`SCHEDULER_TIMEOUT` seconds (an address that refuses, never answers or
+is not a scheduler is refused in one line after at most that; closed at the
+end; the cluster itself is never shut down), or a ``LocalCluster`` of ``workers``
 processes with one thread each, on the loopback interface, without a
 dashboard (:func:`local_cluster`; closed at the end). Worker processes are used because the
 observers run Python per sample, which holds the interpreter lock.
@@ -17,6 +19,7 @@ planned) becomes that log's ``failed`` outcome; the other logs go on.
 from __future__ import annotations
 
 import contextlib
+import threading
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 
@@ -24,6 +27,9 @@ from distributed import Client, Future, LocalCluster, as_completed
 
 from nldob.batch.tasks import Job, Outcome, estimate_file, estimate_segment, failure, plan_segments, stitch_segments
 from nldob.exceptions import InvalidParameterError
+
+#: Seconds to wait for a ``--scheduler`` to connect and answer.
+SCHEDULER_TIMEOUT = 20.0
 
 
 @contextlib.contextmanager
@@ -33,10 +39,7 @@ def connect(client: Client | None = None, scheduler: str | None = None, workers:
         yield client
         return
     if scheduler is not None:
-        try:
-            remote = Client(scheduler)  # type: ignore[no-untyped-call]  # distributed is not annotated
-        except (OSError, ValueError) as error:  # refused, timed out, or not an address
-            raise InvalidParameterError(f"cannot connect to the Dask scheduler at {scheduler}: {error}") from error
+        remote = _connected(scheduler)
         try:
             yield remote
         finally:
@@ -44,6 +47,35 @@ def connect(client: Client | None = None, scheduler: str | None = None, workers:
         return
     with local_cluster(workers) as cluster, Client(cluster) as local:  # type: ignore[no-untyped-call]
         yield local
+
+
+def _connected(scheduler: str) -> Client:
+    """A client of ``scheduler``, or a one-line refusal after at most :data:`SCHEDULER_TIMEOUT` seconds.
+
+    distributed's own ``timeout`` does not bound the handshake with a peer that accepts and never
+    answers, so the client is made in a daemon thread that is waited for no longer than that.
+    """
+    made: list[Client] = []
+    errors: list[BaseException] = []
+
+    def attempt() -> None:
+        try:
+            made.append(Client(scheduler, timeout=SCHEDULER_TIMEOUT))  # type: ignore[no-untyped-call]
+        except BaseException as error:  # handed to the waiting thread
+            errors.append(error)
+
+    thread = threading.Thread(target=attempt, name="nldob-connect", daemon=True)
+    thread.start()
+    thread.join(SCHEDULER_TIMEOUT + 1.0)
+    if made:
+        return made[0]
+    error = errors[0] if errors else None
+    if error is not None and not isinstance(error, OSError | ValueError | TypeError):
+        raise error
+    reason = "no answer" if error is None else (" ".join(str(error).split())[:200] or type(error).__name__)
+    raise InvalidParameterError(
+        f"cannot connect to the Dask scheduler at {scheduler} within {SCHEDULER_TIMEOUT:g} s: {reason}"
+    ) from error
 
 
 def local_cluster(workers: int, processes: bool = True) -> LocalCluster:
