@@ -41,7 +41,10 @@ def test_failures_are_printed_and_exit_1_then_0_when_fixed(tmp_path, dask_client
         (["--robot", "ur5", "--gain", "3", "--bandwidth", "1", "--out", "OUT"], "not allowed with argument"),
         (["--robot", "nobot", "--gain", "3", "--out", "OUT"], "unknown robot 'nobot'"),
         (["--robot", "ur5", "--gain", "-3", "--out", "OUT"], "gain must be a positive"),
-        (["--robot", "ur5", "--gain", "3", "--out", "OUT", "--segments", "0"], "segments must be an integer from 1 to 256"),
+        (
+            ["--robot", "ur5", "--gain", "3", "--out", "OUT", "--segments", "0"],
+            "segments must be an integer from 1 to 256",
+        ),
         (["--robot", "ur5", "--gain", "3", "--out", "OUT", "--frame", "nowhere"], "has no frame 'nowhere'"),
     ],
 )
