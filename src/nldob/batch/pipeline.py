@@ -26,7 +26,7 @@ from nldob._checks import count
 from nldob._version import installed_version
 from nldob.bandwidth import observer_gain
 from nldob.batch.discovery import discover
-from nldob.batch.manifest import Fingerprint, Manifest
+from nldob.batch.manifest import MANIFEST, Fingerprint, Manifest
 from nldob.batch.outdir import OutputDirectory
 from nldob.batch.runner import connect, run_jobs
 from nldob.batch.summary import SUMMARY, BatchSummary, LogSummary, write_summary
@@ -35,6 +35,7 @@ from nldob.estimation import OBSERVERS
 from nldob.exceptions import InvalidParameterError
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
+from nldob.io.writers import check_output
 from nldob.model import RobotModel
 from nldob.robots import load_robot
 from nldob.typing import Discretization, ObserverName
@@ -42,6 +43,10 @@ from nldob.wrench import frame_id
 
 #: Relative tolerance of the time-parallel warm-up by default.
 TOLERANCE = 1e-6
+#: Most time-parallel segments per log (each re-runs a warm-up and is a task of its own).
+MAX_SEGMENTS = 256
+#: Most local worker processes per core of the machine.
+WORKERS_PER_CORE = 4
 
 
 def estimate_many(
@@ -82,8 +87,10 @@ def estimate_many(
         topic: The JointState topic of bags.
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
-        workers: Processes of the local cluster (default: the machine's cores).
-        segments: Time-parallel segments per log (1: sequential, bit for bit ``nldob estimate``).
+        workers: Processes of the local cluster (default: the machine's cores; at most
+            :data:`WORKERS_PER_CORE` per core).
+        segments: Time-parallel segments per log (1: sequential, bit for bit ``nldob estimate``;
+            at most :data:`MAX_SEGMENTS`).
         tolerance: The segments' warm-up makes the initial error decay below this fraction.
         rows: Samples per chunk.
         progress: Called with (logs done, logs in all) as logs complete (skipped ones first).
@@ -94,34 +101,41 @@ def estimate_many(
 
     Raises:
         InvalidParameterError: Bad arguments or inputs (no log found, two logs with one output name, ...).
+        OutputFileError: A file the run would write (``summary.csv``, ``manifest.jsonl``, an estimate) is
+            one of its inputs (a log, the URDF, the friction YAML), before anything is written.
         UnknownRobotError, RobotFileError: The robot cannot be loaded.
     """
     model, source = _robot(robot)
     chosen = _gain(model, observer, gain, bandwidth)
     if frame is not None:
         frame_id(model, frame)
-    segments = count("segments", segments, minimum=1)
+    segments = count("segments", segments, minimum=1, maximum=MAX_SEGMENTS)
     rows = count("rows", rows, minimum=1)
     if not 0.0 < float(tolerance) < 1.0:
         raise InvalidParameterError(f"tolerance must be in (0, 1), got {tolerance!r}")
     if workers is not None:
-        count("workers", workers, minimum=1)
+        count("workers", workers, minimum=1, maximum=WORKERS_PER_CORE * (os.cpu_count() or 1))
     friction_path = None if friction is None else str(Path(friction).resolve())
     parameters: dict[str, Any] = {
-        "robot": source,
+        "robot": _content(model.source),
         "gain": chosen,
         "observer": observer,
         "discretization": discretization,
-        "friction": None if friction_path is None else Fingerprint.of(Path(friction_path)).sha256,
+        "friction": None if friction_path is None else _content(Path(friction_path)),
         "frame": frame,
         "topic": topic,
         "segments": segments,
         "tolerance": float(tolerance) if segments > 1 else None,
         "nldob": installed_version(),
     }
-    with OutputDirectory(out) as directory:
-        logs = discover(inputs, exclude=directory.root)
-        manifest = Manifest(directory.root)
+    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
+    protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
+    planned = OutputDirectory(out)
+    for target in (planned.root / SUMMARY, planned.root / MANIFEST, *(planned.output(log.name) for log in logs)):
+        if target.parent.is_dir():  # before anything is made: no file the run writes may be one of its inputs
+            check_output(target, protected)
+    with planned as directory:
+        manifest = Manifest(directory.root, protected)
         rows_out: list[LogSummary | None] = [None] * len(logs)
         jobs: list[Job] = []
         places: list[int] = []
@@ -147,6 +161,8 @@ def estimate_many(
                     topic,
                     rows,
                     parameters,
+                    str(directory.staging.resolve()),
+                    protected,
                 )
             )
             places.append(index)
@@ -171,7 +187,7 @@ def estimate_many(
         summary = BatchSummary(
             tuple(row for row in rows_out if row is not None), tuple(model.dof_names), directory.root / SUMMARY
         )
-        write_summary(summary, segmented=segments > 1)
+        write_summary(summary, segmented=segments > 1, inputs=protected)
     return summary
 
 
@@ -184,6 +200,14 @@ def _robot(robot: str | os.PathLike[str] | RobotModel) -> tuple[RobotModel, str]
     model = load_robot(robot)
     text = os.fspath(robot)
     return model, str(Path(text).resolve()) if Path(text).is_file() else text
+
+
+def _content(path: Path) -> str:
+    """What a parameter file is, for the manifest: the SHA-256 of its content (not its name or time)."""
+    try:
+        return Fingerprint.of(path).sha256
+    except OSError as error:
+        raise InvalidParameterError(f"cannot read {path}: {error.strerror or error}") from error
 
 
 def _gain(robot: RobotModel, observer: str, gain: float | None, bandwidth: float | None) -> float:
