@@ -50,7 +50,7 @@ def test_loop_observer_equals_the_library_observer_fed_the_aligned_log(timing):
     p = Parameters().replace(**{"control.torque_timing": timing})
     robot = nldob.load_robot("slider")
     ctl = ObserverBased(VirtualWall(2000.0), 1.0, robot, 40.0, 1e-3, limit=4.0, timing=timing)
-    log = loop.run(p, ctl, ExcitingOperator(p.hands.light_grasp, 2.0, 1e-3), np.random.default_rng(0))
+    log = loop.run(p, ctl, ExcitingOperator(p.hands.fu_cavusoglu_x, 2.0, 1e-3), np.random.default_rng(0))
     previous = np.concatenate([[0.0], log.command[:-1]])
     fed = timing * log.command + (1.0 - timing) * previous
     offline = nldob.NonlinearDisturbanceObserver(robot, gain=40.0, dt=1e-3, limit=4.0)

@@ -57,7 +57,7 @@ def test_hand_damping_adds_to_device_damping():
 
 def test_amplifier_lag_lowers_every_limit():
     """A current-loop lag adds phase lag: all three limits fall when it grows from 0 to 0.1 ms."""
-    hand = Parameters().hands.light_grasp
+    hand = Parameters().hands.fu_cavusoglu_x
     for kind in CONTROLLERS:
         fast = linear.stability_limit(ideal(), kind, hand, 20.0)
         slow = linear.stability_limit(Parameters(), kind, hand, 20.0)
@@ -106,3 +106,53 @@ def test_force_feedback_is_unstable_at_every_k_beyond_m_over_kf_minus_one():
     threshold = 0.416 / (p.control.closed_loop_force_gain - 1.0)
     assert linear.stability_limit(p, "closed_loop", Hand(0.95 * threshold, 0.0, 0.0)) > 100.0
     assert linear.stability_limit(p, "closed_loop", Hand(1.05 * threshold, 0.0, 0.0)) == 0.0
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS)
+def test_a_stiff_well_damped_grip_tends_to_the_rigid_hand(kind):
+    """As k1 grows (critically damped grip mode, b1 = 2 sqrt(k1 mu)) the compliant hand's limit tends to the rigid one.
+
+    At k1 = 1e8 N/m (a 3 kHz grip mode, aliased far above the loop's dynamics) within 0.1 %; the rigid arm's force
+    loop is unstable at every K and so is its stiff-grip version.
+    """
+    p = Parameters()
+    arm = p.hands.arm
+    mu = p.device.mass * arm.mass / (p.device.mass + arm.mass)
+    grip = arm.with_grip(1e8, 2.0 * np.sqrt(1e8 * mu))
+    rigid = linear.stability_limit(p, kind, arm, 14.9)
+    stiff = linear.stability_limit(p, kind, grip, 14.9)
+    assert stiff == pytest.approx(rigid, rel=1e-3)
+
+
+def test_compliant_grip_is_a_fourth_order_hand_with_the_two_body_modes():
+    """Device and compliant hand, no lag: the plant's eigenvalues are the 2-body chain's.
+
+    The chain's first-order form is built independently from its mass, damping and stiffness matrices.
+    """
+    p = ideal()
+    hand = p.hands.fu_cavusoglu_y
+    plant = linear.continuous_plant(p, hand)
+    m, b = p.device.mass, p.device.viscous
+    M = np.diag([m, hand.mass])
+    C = np.array([[b + hand.grip_damping, -hand.grip_damping], [-hand.grip_damping, hand.grip_damping + hand.damping]])
+    k1, k2 = hand.grip_stiffness, hand.stiffness
+    K = np.array([[k1, -k1], [-k1, k1 + k2]])
+    inv = np.linalg.inv(M)
+    first = np.block([[np.zeros((2, 2)), np.eye(2)], [-inv @ K, -inv @ C]])
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(plant.A)), np.sort_complex(np.linalg.eigvals(first)), rtol=1e-10
+    )
+    assert plant.force_input == 0.0
+
+
+def test_fu_cavusoglu_hands_reproduce_the_independent_review():
+    """Fu & Cavusoglu's three grasps at c = 14.9 give the limits an independent re-derivation found, within 0.1 %.
+
+    Issue 24's review: OL/CL/DO = 6047/3890/2380 (X), 9255/6817/4058 (Y), 5653/2525/1738 N/m (Z).
+    """
+    p = Parameters()
+    expected = {"x": (6047, 3890, 2380), "y": (9255, 6817, 4058), "z": (5653, 2525, 1738)}
+    for axis, values in expected.items():
+        hand = p.hands.named()[f"fu_cavusoglu_{axis}"]
+        got = [linear.stability_limit(p, kind, hand, 14.9) for kind in CONTROLLERS]
+        np.testing.assert_allclose(got, values, rtol=1e-3)

@@ -20,16 +20,17 @@ def test_random_intent_has_the_requested_rms_and_band():
 
 
 def test_exciting_script_pushes_taps_and_lets_go():
-    """The light grasp pushes (target behind the wall), taps three times and releases once, then is quiet."""
-    op = ExcitingOperator(Parameters().hands.light_grasp, 5.0, 1e-3)
-    assert op.target[-1] > 0.0 and op.start < 0.0
+    """A pen grasp pushes (target behind the wall by push (1/k2 + 1/k1)), taps three times, releases once, is quiet."""
+    hand = Parameters().hands.fu_cavusoglu_x
+    op = ExcitingOperator(hand, 5.0, 1e-3)
+    assert op.target[-1] == pytest.approx(1.0 / hand.stiffness + 1.0 / hand.grip_stiffness) and op.start < 0.0
     taps = np.flatnonzero(np.diff((op.tap > 0).astype(int)) == 1)
     assert len(taps) == 3
     assert (~op.attached).sum() == 30
     quiet = np.arange(len(op)) * 1e-3 >= op.quiet_from
     assert not op.tap[quiet].any() and op.attached[quiet].all()
     with pytest.raises(InvalidParameterError):
-        ExcitingOperator(Parameters().hands.light_grasp, 1.0, 1e-3)
+        ExcitingOperator(Parameters().hands.fu_cavusoglu_x, 1.0, 1e-3)
 
 
 def test_without_a_hand_the_script_pushes_with_a_force():
@@ -42,9 +43,8 @@ def test_without_a_hand_the_script_pushes_with_a_force():
 
 def test_random_force_intent_has_the_requested_rms_whatever_the_hand():
     """With random_force the random part (N RMS) goes to the hand's force and the intended position holds still."""
-    op = RandomIntentOperator(
-        Parameters().hands.palm_grip, 30.0, 1e-3, (0.5, 20.0), 0.35, 0.02, np.random.default_rng(1), random_force=True
-    )
+    hand = Parameters().hands.kuchenbecker_joystick
+    op = RandomIntentOperator(hand, 30.0, 1e-3, (0.5, 20.0), 0.35, 0.02, np.random.default_rng(1), random_force=True)
     after = slice(1000, None)
     assert np.std(op.tap[after]) == pytest.approx(0.35, rel=0.05)
     assert np.allclose(op.target[after], 0.02)

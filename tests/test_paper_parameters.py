@@ -4,7 +4,7 @@ import dataclasses
 
 import pytest
 
-from nldob.apps.paper.parameters import NO_HAND, SOURCES, Parameters, table
+from nldob.apps.paper.parameters import NO_HAND, SOURCES, Parameters, fu_cavusoglu, table
 from nldob.exceptions import InvalidParameterError
 
 
@@ -48,14 +48,51 @@ def test_replace_changes_one_dotted_field_and_rejects_unknown_ones():
         p.replace(**{"hands.arm.mass.x": 1.0})
 
 
-def test_hands_are_named_lightest_first_with_the_measured_arm():
-    """The hand set is no hand, light grasp, palm grip and van Beek et al.'s arm (0.554 kg, 6.45 N s/m, 135 N/m)."""
+def test_hands_are_the_sourced_ones_with_the_rigid_arm_as_the_limiting_case():
+    """The hand set holds the literature's values as transcribed (ledger rows HAP-25 and HAP-26, van Beek Fig. 3).
+
+    Kuchenbecker's joystick user: k = 40 N/m, b = 23 N s/m, 14 g; Fu & Cavusoglu's Table II per axis:
+    (M, k1, k2, b1, b2); van Beek's arm behind Fu & Cavusoglu's X grip, and bolted on (rigid, the limit).
+    """
     hands = Parameters().hands.named()
-    assert list(hands) == ["none", "light_grasp", "palm_grip", "arm"]
+    assert list(hands) == [
+        "none",
+        "kuchenbecker_joystick",
+        "fu_cavusoglu_x",
+        "fu_cavusoglu_y",
+        "fu_cavusoglu_z",
+        "van_beek_arm_compliant",
+        "arm",
+    ]
     assert hands["none"] == NO_HAND
-    assert [h.mass for h in hands.values()] == sorted(h.mass for h in hands.values())
-    arm = hands["arm"]
-    assert (arm.mass, arm.damping, arm.stiffness) == (0.554, 6.45, 135.0)
+    joystick = hands["kuchenbecker_joystick"]
+    assert (joystick.mass, joystick.damping, joystick.stiffness, joystick.compliant) == (0.014, 23.0, 40.0, False)
+    table = {
+        "x": (0.218, 379.5, 78.75, 1.839, 4.645),
+        "y": (0.269, 552.4, 105.3, 3.609, 6.430),
+        "z": (0.204, 769.9, 271.7, 0.776, 18.06),
+    }
+    for axis, (mass, k1, k2, b1, b2) in table.items():
+        hand = hands[f"fu_cavusoglu_{axis}"]
+        got = (hand.mass, hand.grip_stiffness, hand.stiffness, hand.grip_damping, hand.damping)
+        assert got == (mass, k1, k2, b1, b2)
+        assert hand.compliance == pytest.approx(1.0 / k1 + 1.0 / k2)
+    arm, behind = hands["arm"], hands["van_beek_arm_compliant"]
+    assert (arm.mass, arm.damping, arm.stiffness, arm.compliant) == (0.554, 6.45, 135.0, False)
+    assert (behind.mass, behind.damping, behind.stiffness) == (0.554, 6.45, 135.0)
+    assert (behind.grip_stiffness, behind.grip_damping) == (379.5, 1.839)
+    with pytest.raises(InvalidParameterError, match="'w'"):
+        fu_cavusoglu("w")
+
+
+def test_every_hand_field_has_a_source():
+    """SOURCES documents every field of every hand, and no hand's source says it is an assumption."""
+    for name, hand in Parameters().hands.named().items():
+        if name == "none":
+            continue
+        for f in dataclasses.fields(hand):
+            _unit, source = SOURCES[f"hands.{name}.{f.name}"]
+            assert "assumption" not in source
 
 
 def test_velocity_noise_formula():

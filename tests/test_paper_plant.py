@@ -117,3 +117,73 @@ def test_dahl_friction_is_elastic_below_breakaway_and_coulomb_beyond():
     assert sliding.v == pytest.approx((1.0 - dev.coulomb) / dev.viscous, rel=1e-3)
     with pytest.raises(InvalidParameterError, match="Dahl"):
         Plant(Device(friction="dahl", two_mass=True), 0.0, 1e-3, 10)
+
+
+def test_compliant_grip_exchanges_momentum_at_the_two_body_frequency():
+    """Handle m and hand mass M on a grip spring k1 alone (no arm, no friction) oscillate at sqrt(k1 (m+M)/(m M)).
+
+    Momentum m v + M v_h is conserved (no external force): to RK4 round-off over 2 s, 1e-12 of its swing.
+    """
+    hand = Hand(mass=0.2, damping=0.0, stiffness=0.0, grip_stiffness=400.0, grip_damping=0.0)
+    dev = Device(viscous=0.0, coulomb=0.0)
+    plant = Plant(dev, 0.0, 1e-3, 10)
+    plant.xh = 1e-3  # the hand mass starts 1 mm ahead of the handle
+    arm = Arm(hand=hand)
+    xs, momenta = [], []
+    for _ in range(2000):
+        plant.step(0.0, arm)
+        xs.append(plant.x - plant.xh)
+        momenta.append(dev.mass * plant.v + hand.mass * plant.vh)
+    crossings = np.flatnonzero(np.diff(np.sign(xs)) != 0)
+    period = 2 * np.mean(np.diff(crossings)) * 1e-3
+    expected = 2 * math.pi / math.sqrt(400.0 * (dev.mass + hand.mass) / (dev.mass * hand.mass))
+    assert period == pytest.approx(expected, rel=5e-3)  # one sample of crossing timing over ~50 half periods
+    assert np.ptp(momenta) < 1e-12
+
+
+def test_compliant_grip_sensor_reads_the_grip_force_and_settles_on_the_series_spring():
+    """Pushed through the grip against a held actuator force F, the handle settles on the series spring.
+
+    There k2 k1/(k1 + k2) (x_i - x) = F, and the sensor reads F (the grip force balances the actuator).
+    """
+    hand = Hand(mass=0.2, damping=5.0, stiffness=100.0, grip_stiffness=500.0, grip_damping=2.0)
+    dev = Device(coulomb=0.0)
+    plant = Plant(dev, 1e-4, 1e-3, 10)
+    arm = Arm(hand=hand, target=0.02)
+    for _ in range(20000):
+        plant.step(-1.0, arm)
+    assert plant.hand_force(arm) == pytest.approx(1.0, rel=1e-6)
+    assert 0.02 - plant.x == pytest.approx(1.0 * hand.compliance, rel=1e-6)
+
+
+def test_compliant_grip_needs_a_hand_mass_and_the_rigid_slider():
+    """A massless compliant hand, or one on the two-mass model, is refused with the offending value."""
+    grip = Hand(mass=0.0, damping=1.0, stiffness=100.0, grip_stiffness=500.0)
+    with pytest.raises(InvalidParameterError, match=r"0\.0"):
+        Plant(Device(), 0.0, 1e-3, 10).step(0.0, Arm(hand=grip))
+    heavy = Hand(mass=0.2, damping=1.0, stiffness=100.0, grip_stiffness=500.0)
+    with pytest.raises(InvalidParameterError, match="two_mass"):
+        Plant(Device(two_mass=True), 0.0, 1e-3, 10).step(0.0, Arm(hand=heavy))
+
+
+@pytest.mark.parametrize("friction", ["karnopp", "dahl"])
+def test_a_stiff_grip_moves_the_handle_as_the_rigid_hand_does(friction):
+    """With k1 = 1e6 N/m, critically damped, the handle follows the rigid-grip hand's motion to within 1 % of it.
+
+    The grip then stretches by F/k1 ~ 1 um against millimetres of motion; both friction models (Karnopp's stick-slip
+    and Dahl's pre-sliding) act on the handle in either hand model.
+    """
+    rigid = Hand(mass=0.2, damping=2.0, stiffness=100.0)
+    mu = 0.416 * 0.2 / 0.616
+    stiff = rigid.with_grip(1e6, 2.0 * math.sqrt(1e6 * mu))
+    dev = Device(friction=friction)
+    paths = []
+    for hand in (rigid, stiff):
+        plant = Plant(dev, 1e-4, 1e-3, 10)
+        arm = Arm(hand=hand, target=0.01)
+        xs = []
+        for k in range(1500):
+            plant.step(0.5 * math.sin(2 * math.pi * 3.0 * k * 1e-3), arm)
+            xs.append(plant.x)
+        paths.append(np.array(xs))
+    assert np.max(np.abs(paths[1] - paths[0])) < 0.01 * np.max(np.abs(paths[0]))

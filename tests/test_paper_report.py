@@ -73,7 +73,7 @@ def test_json_has_exactly_its_keys(base):
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
     assert set(data["estimation"]) == {"free_space_rms_n", "wall_rms_n", "lag_ms"}
-    assert set(data["stability_by_hand_n_per_m"]) == {"none", "light_grasp", "palm_grip", "arm"}
+    assert set(data["stability_by_hand_n_per_m"]) == set(Parameters().hands.named())
     assert all(set(v) == CONTROLLER_KEYS for v in data["stability_by_hand_n_per_m"].values())
     assert set(data["friction_sweep"]) == {"coulomb_n", *(f"{k}_n_per_m" for k in CONTROLLER_KEYS)}
     assert all(len(v) == 1 for v in data["friction_sweep"].values())

@@ -26,6 +26,6 @@ def test_hand_grid_counts_the_hand_models_with_the_papers_ordering():
 def test_gain_sweep_covers_every_hand_and_the_device_alone():
     """One observer-based limit per gain for every hand and for the device alone, which stays at 2b/((1+Kf)T)."""
     sweep = sensitivity.gain_sweep(Parameters(), 3)
-    assert set(sweep.by_hand) == {"none", "light_grasp", "palm_grip", "arm", "device alone, ideal amplifier"}
+    assert set(sweep.by_hand) == {*Parameters().hands.named(), "device alone, ideal amplifier"}
     assert all(len(values) == 3 for values in sweep.by_hand.values())
     assert all(abs(v / 1272.0 - 1.0) < 3e-3 for v in sweep.by_hand["device alone, ideal amplifier"])

@@ -6,7 +6,7 @@ import pytest
 
 from nldob.apps.paper import linear
 from nldob.apps.paper.experiments import stability
-from nldob.apps.paper.parameters import Parameters
+from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.resolution import Resolution
 
 #: Three grid points over 500-5000 N/m, one bisection, 2 s runs.
@@ -41,7 +41,7 @@ def test_frictionless_nonlinear_limit_lies_just_below_the_linear_one():
     search's bracket holds the linearised limit, within that bias.
     """
     p = Parameters().replace(**{"device.coulomb": 0.0})
-    hand = p.hands.light_grasp
+    hand = Hand(mass=0.02, damping=0.2, stiffness=50.0)  # a light test hand, rigid grip
     search = stability.nonlinear_limit(p, "open_loop", 15.0, COARSE, hand)
     lin = linear.stability_limit(p, "open_loop", hand)
     stable_below = max(K for K, found in search.tried if not found)

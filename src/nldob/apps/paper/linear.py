@@ -77,12 +77,19 @@ class ContinuousPlant:
 
 
 def continuous_plant(params: Parameters, hand: Hand | None) -> ContinuousPlant:
-    """The linear device (+ hand, + amplifier lag), states [(x_m, v_m,) x, v, (f_a)]."""
+    """The linear device (+ hand, + amplifier lag), states [(x_m, v_m,) x, v, (x_h, v_h,) (f_a)].
+
+    A rigid grip adds the hand mass to the handle's, outside the sensor (F_s = F_arm - m_h a); a compliant one
+    gives the hand mass its own states, x_h and v_h, and the sensor reads the grip force.
+    """
     dev, lag = params.device, params.sensors.amplifier_lag
     mh, bh, kh = (hand.mass, hand.damping, hand.stiffness) if hand is not None else (0.0, 0.0, 0.0)
+    compliant = hand is not None and hand.compliant
+    if compliant and not mh > 0.0:
+        raise InvalidParameterError(f"a compliant grip needs a hand mass > 0, got {mh!r}")
     b = dev.viscous
     two = dev.two_mass
-    n = (4 if two else 2) + (1 if lag > 0 else 0)
+    n = (4 if two else 2) + (2 if compliant else 0) + (1 if lag > 0 else 0)
     A, B = np.zeros((n, n)), np.zeros((n, 1))
     pos, force = np.zeros(n), np.zeros(n)
     ix, iv = (2, 3) if two else (0, 1)
@@ -107,15 +114,28 @@ def continuous_plant(params: Parameters, hand: Hand | None) -> ContinuousPlant:
     else:
         drive_input = 1.0
     handle = dev.handle_mass
+    pos[ix] = 1.0
+    A[ix, iv] = 1.0
+    if compliant and hand is not None:
+        jx, jv = iv + 1, iv + 2
+        grip = np.zeros(n)  # force of the hand on the handle, k1 (x_h - x) + b1 (v_h - v)
+        grip[[ix, iv, jx, jv]] = (-hand.grip_stiffness, -hand.grip_damping, hand.grip_stiffness, hand.grip_damping)
+        net = drive + grip
+        net[iv] -= b
+        A[iv] += net / handle
+        B[iv, 0] += drive_input / handle
+        A[jx, jv] = 1.0
+        A[jv, jx] -= kh / mh
+        A[jv, jv] -= bh / mh
+        A[jv] -= grip / mh
+        return ContinuousPlant(A=A, B=B, position=pos, force=grip, force_input=0.0)
     total = handle + mh
     arm = np.zeros(n)
     arm[[ix, iv]] = (-kh, -bh)
     net = drive + arm
     net[iv] -= b
-    A[ix, iv] = 1.0
     A[iv] += net / total
     B[iv, 0] += drive_input / total
-    pos[ix] = 1.0
     # F_s = F_arm - m_h a = (m_d/M) F_arm - (m_h/M)(drive - b v)
     force = (handle / total) * arm - (mh / total) * drive
     force[iv] += mh / total * b

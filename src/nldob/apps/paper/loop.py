@@ -76,6 +76,8 @@ def run(params: Parameters, controller: Controller, operator: Operator, rng: np.
     sensor = ForceSensor(params.sensors, rng)
     limit = params.sensors.saturation
     n = len(operator)
+    if n:
+        plant.rest_hand(operator.arm(0))
     rows = np.empty((n, 9))
     for k in range(n):
         arm = operator.arm(k)

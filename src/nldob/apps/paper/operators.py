@@ -68,8 +68,9 @@ class Operator:
 class ExcitingOperator(Operator):
     """Push into the wall, tap three times, let go briefly, grasp again and hold.
 
-    A hand with stiffness pushes through it (its intended position moves
-    ``push / k_h`` behind the wall over 0.3 s); one without (no hand) pushes
+    A hand with stiffness pushes through it (its intended position moves its
+    static compliance times ``push``, ``push / k_h`` (+ ``push / k1`` behind a
+    compliant grip), behind the wall over 0.3 s); one without (no hand) pushes
     with the force ``push``, reached over the same 0.3 s.
 
     Args:
@@ -89,7 +90,7 @@ class ExcitingOperator(Operator):
         start = -2.0e-3
         ramp = np.clip(t / 0.3, 0.0, 1.0)
         springy = hand.stiffness > 0.0
-        target = start + (push / hand.stiffness - start) * ramp if springy else np.full(n, start)
+        target = start + (push * hand.compliance - start) * ramp if springy else np.full(n, start)
         super().__init__(hand, target, period, start=start)
         if not springy:
             self.tap += push * ramp

@@ -104,44 +104,106 @@ class Sensors:
 
 @dataclass(frozen=True)
 class Hand:
-    r"""A hand as a mass-spring-damper attached to the handle.
+    r"""A hand: a mass on the arm's spring and damper, held to the handle rigidly or through a compliant grip.
 
-    The hand mass moves with the handle (outside the force sensor); the arm
-    pulls it towards the operator's intended position through the spring and
-    damper: :math:`F_{arm} = k_h (x_i - x) + b_h (\dot x_i - \dot x)`.
+    The arm pulls the hand mass towards the operator's intended position,
+    :math:`F_{arm} = k_h (x_i - x_h) + b_h (\dot x_i - \dot x_h)`. With a rigid
+    grip (``grip_stiffness`` infinite, the limiting case) the hand mass moves with the
+    handle, :math:`x_h = x`, outside the force sensor. With a compliant grip the hand
+    mass is a body of its own, coupled to the handle through the grip spring and damper
+    (the two-stage model of Fu & Cavusoglu 2012: handle -grip k1||b1- M -arm k2||b2- ground),
+    :math:`F_{grip} = k_1 (x_h - x) + b_1 (\dot x_h - \dot x)`, which the force sensor reads.
 
     Attributes:
-        mass: Hand mass m_h [kg].
-        damping: Hand damping b_h [N s/m].
-        stiffness: Hand stiffness k_h [N/m].
+        mass: Hand mass m_h (M) [kg].
+        damping: Arm damping b_h (b2) [N s/m].
+        stiffness: Arm stiffness k_h (k2) [N/m].
+        grip_stiffness: Grip stiffness k1 [N/m]; ``inf`` for a rigid grip.
+        grip_damping: Grip damping b1 [N s/m] (unused with a rigid grip).
     """
 
     mass: float
     damping: float
     stiffness: float
+    grip_stiffness: float = math.inf
+    grip_damping: float = 0.0
+
+    @property
+    def compliant(self) -> bool:
+        """Whether the grip is compliant (the hand mass a body of its own)."""
+        return math.isfinite(self.grip_stiffness)
+
+    @property
+    def compliance(self) -> float:
+        """Static compliance of the hand from the handle to the arm's ground, 1/k_h (+ 1/k1) [m/N]."""
+        arm = 1.0 / self.stiffness if self.stiffness > 0.0 else math.inf
+        return arm + (1.0 / self.grip_stiffness if self.compliant and self.grip_stiffness > 0.0 else 0.0)
+
+    def with_grip(self, stiffness: float, damping: float) -> Hand:
+        """This hand behind a grip of ``stiffness`` [N/m] and ``damping`` [N s/m]."""
+        return dataclasses.replace(self, grip_stiffness=stiffness, grip_damping=damping)
 
 
 #: No hand: the device alone (the operator, if any, is a pure force).
 NO_HAND = Hand(mass=0.0, damping=0.0, stiffness=0.0)
 
+#: Fu & Cavusoglu (2012), Table II, nominal two-stage models of a pen grasp on a stylus at 1-3 N of grip,
+#: per axis: (M [kg], k1 [N/m], k2 [N/m], b1 [N s/m], b2 [N s/m]), as transcribed in the public repository
+#: adambickerdike/Stabilisation_Pen, docs/research/ledger/HAP_guidance_impedance.csv, row HAP-26.
+FU_CAVUSOGLU_TABLE_II: dict[str, tuple[float, float, float, float, float]] = {
+    "x": (0.218, 379.5, 78.75, 1.839, 4.645),
+    "y": (0.269, 552.4, 105.3, 3.609, 6.430),
+    "z": (0.204, 769.9, 271.7, 0.776, 18.06),
+}
+#: Fu & Cavusoglu (2012), Table III, 95 % interval of the grip stiffness k1 across subjects and grips, over the
+#: X and Z axes (the ledger's row HAP-26 gives X 228-651 and Z 679-1043 N/m) [N/m].
+FU_CAVUSOGLU_GRIP_RANGE = (228.0, 1043.0)
+
+
+def fu_cavusoglu(axis: str) -> Hand:
+    """Fu & Cavusoglu's nominal two-stage pen grasp along ``axis`` (``"x"``, ``"y"`` or ``"z"``).
+
+    Raises:
+        InvalidParameterError: for another axis.
+    """
+    if axis not in FU_CAVUSOGLU_TABLE_II:
+        raise InvalidParameterError(f"axis must be one of {sorted(FU_CAVUSOGLU_TABLE_II)}, got {axis!r}")
+    mass, k1, k2, b1, b2 = FU_CAVUSOGLU_TABLE_II[axis]
+    return Hand(mass=mass, damping=b2, stiffness=k2, grip_stiffness=k1, grip_damping=b1)
+
+
+#: van Beek et al. 2015's arm (Sci. Rep. 5:18004, Fig. 3), a mass bolted to the handle: the rigid limiting case.
+VAN_BEEK_ARM = Hand(mass=0.554, damping=6.45, stiffness=135.0)
+
 
 @dataclass(frozen=True)
 class Hands:
-    """The operators' hands of the stability study (plus :data:`NO_HAND`), lightest first.
+    """The operators' hands of the stability study (plus :data:`NO_HAND`), each from the literature.
 
     Attributes:
-        light_grasp: A fingertip pinch at low force.
-        palm_grip: The hand closed around the handle, the arm relaxed.
-        arm: van Beek et al.'s arm holding a handle.
+        kuchenbecker_joystick: Kuchenbecker's (2006) user model of a joystick grasp: k = 40 N/m,
+            b = 23 N s/m, her handle's 14 g as the mass moving with the grasp, a rigid grip.
+        fu_cavusoglu_x: Fu & Cavusoglu's (2012) two-stage pen grasp, X axis (left-right).
+        fu_cavusoglu_y: The same, Y axis (up-down).
+        fu_cavusoglu_z: The same, Z axis (fore-aft).
+        van_beek_arm_compliant: van Beek et al.'s (2015) arm behind a compliant grip; no source gives the grip
+            of that arm, so it is Fu & Cavusoglu's X grip (k1, b1), and the stiffness is swept over
+            :data:`FU_CAVUSOGLU_GRIP_RANGE` in the report.
+        arm: van Beek et al.'s arm bolted to the handle (a rigid grip): the limiting case k1 -> inf.
     """
 
-    light_grasp: Hand = field(default_factory=lambda: Hand(mass=0.02, damping=0.2, stiffness=50.0))
-    palm_grip: Hand = field(default_factory=lambda: Hand(mass=0.2, damping=2.0, stiffness=100.0))
-    arm: Hand = field(default_factory=lambda: Hand(mass=0.554, damping=6.45, stiffness=135.0))
+    kuchenbecker_joystick: Hand = field(default_factory=lambda: Hand(mass=0.014, damping=23.0, stiffness=40.0))
+    fu_cavusoglu_x: Hand = field(default_factory=lambda: fu_cavusoglu("x"))
+    fu_cavusoglu_y: Hand = field(default_factory=lambda: fu_cavusoglu("y"))
+    fu_cavusoglu_z: Hand = field(default_factory=lambda: fu_cavusoglu("z"))
+    van_beek_arm_compliant: Hand = field(
+        default_factory=lambda: VAN_BEEK_ARM.with_grip(FU_CAVUSOGLU_TABLE_II["x"][1], FU_CAVUSOGLU_TABLE_II["x"][3])
+    )
+    arm: Hand = field(default_factory=lambda: VAN_BEEK_ARM)
 
     def named(self) -> dict[str, Hand]:
         """Every hand by name, ``"none"`` first."""
-        return {"none": NO_HAND, "light_grasp": self.light_grasp, "palm_grip": self.palm_grip, "arm": self.arm}
+        return {"none": NO_HAND, **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)}}
 
 
 #: Weight of the latest applied torque in the torque the observer is fed (see :attr:`Control.torque_timing`).
@@ -230,6 +292,10 @@ def _replaced(record: Any, path: list[str], value: Any, dotted: str) -> Any:
 
 _PAPER = "Gupta & O'Malley 2011, Sec. 3"
 _DOCS = "docs/paper-reproduction.md"
+_LEDGER = "as transcribed in adambickerdike/Stabilisation_Pen, docs/research/ledger/HAP_guidance_impedance.csv"
+_KUCHENBECKER = f"Kuchenbecker 2006, PhD thesis, Stanford, Sec. 3.5.2 and Table 3.1, {_LEDGER}, row HAP-25"
+_FU = f"Fu & Cavusoglu 2012, IEEE TSMC-B 42(6):1633, Table II (nominal), {_LEDGER}, row HAP-26"
+_VAN_BEEK = "van Beek et al. 2015, Sci. Rep. 5:18004, Fig. 3 (one trial, HapticMaster fit)"
 #: Unit and source of every field, by dotted name.
 SOURCES: dict[str, tuple[str, str]] = {
     "device.mass": ("kg", f"{_PAPER}.2 (identified)"),
@@ -249,15 +315,42 @@ SOURCES: dict[str, tuple[str, str]] = {
     "sensors.dac_delay": ("s", "assumption: DAC written at the sample instant; swept in the timing study"),
     "sensors.amplifier_lag": ("s", "assumption: PWM current loop of 1-3 kHz bandwidth (0.05-0.15 ms); mid-range"),
     "sensors.saturation": ("N", f"{_PAPER}.1: maximum continuous force 4 N"),
-    "hands.light_grasp.mass": ("kg", f"assumption: fingertip pinch at low force ({_DOCS})"),
-    "hands.light_grasp.damping": ("N s/m", f"assumption: fingertip pinch at low force ({_DOCS})"),
-    "hands.light_grasp.stiffness": ("N/m", f"assumption: fingertip pinch at low force ({_DOCS})"),
-    "hands.palm_grip.mass": ("kg", f"assumption: part of the hand's mass, coupled through the palm ({_DOCS})"),
-    "hands.palm_grip.damping": ("N s/m", f"assumption: between the light grasp and the arm ({_DOCS})"),
-    "hands.palm_grip.stiffness": ("N/m", f"assumption: between the light grasp and the arm ({_DOCS})"),
-    "hands.arm.mass": ("kg", "van Beek et al. 2015, Sci. Rep. 5:18004, Fig. 3 (one trial, HapticMaster fit)"),
-    "hands.arm.damping": ("N s/m", "van Beek et al. 2015, Sci. Rep. 5:18004, Fig. 3 (one trial, HapticMaster fit)"),
-    "hands.arm.stiffness": ("N/m", "van Beek et al. 2015, Sci. Rep. 5:18004, Fig. 3 (one trial, HapticMaster fit)"),
+    **{
+        f"hands.kuchenbecker_joystick.{name}": (unit, f"{_KUCHENBECKER}: {what}")
+        for name, unit, what in (
+            ("mass", "kg", "the handle mass of her fit (Table 3.1), taken as the mass moving with the grasp"),
+            ("damping", "N s/m", "user damping b_u (Table 3.1)"),
+            ("stiffness", "N/m", "user stiffness k_u (Table 3.1)"),
+            ("grip_stiffness", "N/m", "none: a rigid grip (her user model is one spring and damper)"),
+            ("grip_damping", "N s/m", "none: a rigid grip"),
+        )
+    },
+    **{
+        f"hands.fu_cavusoglu_{axis}.{name}": (unit, f"{_FU}, {axis.upper()} axis: {what}")
+        for axis in ("x", "y", "z")
+        for name, unit, what in (
+            ("mass", "kg", "M"),
+            ("damping", "N s/m", "arm damping b2"),
+            ("stiffness", "N/m", "arm stiffness k2"),
+            ("grip_stiffness", "N/m", "grip stiffness k1"),
+            ("grip_damping", "N s/m", "grip damping b1"),
+        )
+    },
+    **{
+        f"hands.van_beek_arm_compliant.{name}": (unit, source)
+        for name, unit, source in (
+            ("mass", "kg", _VAN_BEEK),
+            ("damping", "N s/m", _VAN_BEEK),
+            ("stiffness", "N/m", _VAN_BEEK),
+            ("grip_stiffness", "N/m", f"no source for this arm: {_FU}, X axis k1; swept over Table III's range"),
+            ("grip_damping", "N s/m", f"no source for this arm: {_FU}, X axis b1"),
+        )
+    },
+    "hands.arm.mass": ("kg", f"{_VAN_BEEK}; bolted to the handle, the rigid limiting case"),
+    "hands.arm.damping": ("N s/m", _VAN_BEEK),
+    "hands.arm.stiffness": ("N/m", _VAN_BEEK),
+    "hands.arm.grip_stiffness": ("N/m", "inf: a rigid grip, the limiting case of a compliant one"),
+    "hands.arm.grip_damping": ("N s/m", "unused with a rigid grip"),
     "control.period": ("s", f"{_PAPER}.1: 1000 Hz update rate"),
     "control.substeps": ("-", "numerical: RK4 at 10 kHz inside the 1 kHz zero-order hold"),
     "control.closed_loop_force_gain": ("-", "paper Sec. 4: force gain 2 for the closed-loop controller"),

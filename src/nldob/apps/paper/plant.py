@@ -33,6 +33,19 @@ and :math:`|F_{net}| \le f_c`; otherwise :math:`F_f = f_c \operatorname{sgn}(\do
 (:math:`\operatorname{sgn}(F_{net})` inside the band). No ``tanh``: it would
 add a fictitious damping :math:`f_c/\delta_v` near zero velocity.
 
+Compliant grip (rigid slider, either friction model): the hand mass :math:`m_h` is
+a body of its own, :math:`x_h`, held through the grip (Fu & Cavusoglu 2012's
+two-stage model),
+
+.. math::
+
+    m\,\ddot x = f_a - b\dot x - F_f + F_{grip} + F_{tap}, \qquad
+    m_h \ddot x_h = -F_{grip} + k_h (x_i - x_h) + b_h (\dot x_i - \dot x_h), \qquad
+    F_{grip} = k_1 (x_h - x) + b_1 (\dot x_h - \dot x),
+
+and the force sensor reads :math:`F_s = F_{grip} + F_{tap}`. Released, the
+hand mass moves on the arm alone and the grip takes hold again wherever it is.
+
 Pre-sliding variant (rigid model, ``friction="dahl"``): Dahl's model
 :math:`dF_f/dx = \sigma\,(1 - F_f \operatorname{sgn}(\dot x)/f_c)`,
 :math:`\sigma = f_c/z_p`, is elastic (stiffness :math:`\sigma`) for motions
@@ -55,6 +68,20 @@ from dataclasses import dataclass
 
 from nldob.apps.paper.parameters import Device, Hand
 from nldob.exceptions import InvalidParameterError
+
+
+def karnopp(v: float, other: float, coulomb: float, band: float) -> tuple[bool, float]:
+    """Karnopp's friction on a handle at velocity ``v`` with ``other`` the sum of the other forces on it.
+
+    Returns:
+        ``(stuck, friction)``: stuck (friction balances everything else, 0 returned) inside the zero-velocity band
+        while ``|other| <= coulomb``; else the Coulomb force opposing the motion (or ``other`` inside the band).
+    """
+    if abs(v) < band:
+        if abs(other) <= coulomb:
+            return True, 0.0
+        return False, coulomb if other > 0 else -coulomb
+    return False, coulomb if v > 0 else -coulomb
 
 
 @dataclass
@@ -91,12 +118,15 @@ class Plant:
         x: Handle position [m].
         v: Handle velocity [m/s].
         xm: Motor-side position (two-mass model) [m].
+        xh: Hand-mass position (compliant grip) [m].
+        vh: Hand-mass velocity (compliant grip) [m/s].
         vm: Motor-side velocity [m/s].
         force: Actuator force f_a [N].
         friction_force: Dahl friction force F_f [N] (pre-sliding variant).
 
     Raises:
-        InvalidParameterError: A DAC delay outside [0, period), or Dahl friction on the two-mass model.
+        InvalidParameterError: A DAC delay outside [0, period), or Dahl friction on the two-mass model (a
+            compliant grip on the two-mass model is refused at :meth:`step`).
     """
 
     def __init__(
@@ -118,8 +148,8 @@ class Plant:
         self.substeps = substeps
         self.h = period / substeps
         self.lag = amplifier_lag
-        self.x = self.xm = x0
-        self.v = self.vm = 0.0
+        self.x = self.xm = self.xh = x0
+        self.v = self.vm = self.vh = 0.0
         self.force = 0.0
         self.friction_force = 0.0
         self._dac_steps = round(dac_delay / self.h)
@@ -128,12 +158,27 @@ class Plant:
         self._half = math.exp(-0.5 * self.h / amplifier_lag) if amplifier_lag > 0 else 0.0
         self._acceleration = 0.0
 
+    def rest_hand(self, arm: Arm) -> None:
+        """Put a compliant hand's mass at rest where grip and arm balance with the handle where it is.
+
+        ``x_h = (k1 x + k2 x_i) / (k1 + k2)``: the hand holds the handle still, its grip stretched by the arm's pull.
+        A rigid hand moves with the handle already.
+        """
+        hand = arm.hand
+        if hand.compliant and arm.attached:
+            k1, k2 = hand.grip_stiffness, hand.stiffness
+            self.xh = (k1 * self.x + k2 * arm.target) / (k1 + k2) if k1 + k2 > 0.0 else self.x
+            self.vh = 0.0
+
     # ------------------------------------------------------------------ sensing
     def hand_force(self, arm: Arm) -> float:
         """Force of the hand on the handle now, F_arm - m_h a (what the force sensor sees)."""
         if not arm.attached:
             return 0.0
-        return self._arm_force(arm, self.x, self.v) - arm.hand.mass * self._acceleration
+        hand = arm.hand
+        if hand.compliant:
+            return hand.grip_stiffness * (self.xh - self.x) + hand.grip_damping * (self.vh - self.v) + arm.tap
+        return self._arm_force(arm, self.x, self.v) - hand.mass * self._acceleration
 
     @staticmethod
     def _arm_force(arm: Arm, x: float, v: float) -> float:
@@ -143,10 +188,18 @@ class Plant:
     # -------------------------------------------------------------- integration
     def step(self, command: float, arm: Arm) -> None:
         """Advance one sample: the previous command until the DAC delay, then ``command`` (zero-order hold)."""
-        if self.device.two_mass:
+        if arm.hand.compliant:
+            if self.device.two_mass:
+                raise InvalidParameterError("a compliant grip is simulated on the rigid slider (two_mass=False)")
+            if not arm.hand.mass > 0.0:
+                raise InvalidParameterError(f"a compliant grip needs a hand mass > 0, got {arm.hand.mass!r}")
+            self._step_compliant(command, arm)
+        elif self.device.two_mass:
             self._step_two_mass(command, arm)
         else:
             self._step_rigid(command, arm)
+        if not arm.hand.compliant:
+            self.xh, self.vh = self.x, self.v
         self._held = command
 
     def _command(self, step: int, u: float) -> float:
@@ -202,6 +255,51 @@ class Plant:
         if dahl:
             self.friction_force = fric
 
+    def _step_compliant(self, u: float, arm: Arm) -> None:
+        """RK4 of the slider and the hand mass behind its grip, friction as in :meth:`_step_rigid`."""
+        dev, h, hand = self.device, self.h, arm.hand
+        grip = arm.attached
+        k1, b1 = (hand.grip_stiffness, hand.grip_damping) if grip else (0.0, 0.0)
+        k2, b2, xi, vi = hand.stiffness, hand.damping, arm.target, arm.target_velocity
+        tap = arm.tap if grip else 0.0
+        inv_m, inv_h = 1.0 / dev.mass, 1.0 / hand.mass
+        b, fc, band, zp = dev.viscous, dev.coulomb, dev.karnopp_band, dev.presliding
+        dahl = dev.friction == "dahl"
+        x, v, xh, vh, f, fric = self.x, self.v, self.xh, self.vh, self.force, self.friction_force
+        a = 0.0
+
+        def rates(fa: float, x: float, v: float, xh: float, vh: float, fric: float, stuck: bool) -> tuple[float, float]:
+            held = k1 * (xh - x) + b1 * (vh - v)
+            ah = (k2 * (xi - xh) + b2 * (vi - vh) - held) * inv_h
+            return (0.0 if stuck else (fa + held + tap - b * v - fric) * inv_m), ah
+
+        for step in range(self.substeps):
+            f1, f2, f3 = self._actuator(f, self._command(step, u))
+            stuck = False
+            if not dahl:
+                stuck, fric = karnopp(v, f1 + k1 * (xh - x) + b1 * (vh - v) + tap - b * v, fc, band)
+                v = 0.0 if stuck else v
+            a1, ah1 = rates(f1, x, v, xh, vh, fric, stuck)
+            v2, vh2 = v + 0.5 * h * a1, vh + 0.5 * h * ah1
+            a2, ah2 = rates(f2, x + 0.5 * h * v, v2, xh + 0.5 * h * vh, vh2, fric, stuck)
+            v3, vh3 = v + 0.5 * h * a2, vh + 0.5 * h * ah2
+            a3, ah3 = rates(f2, x + 0.5 * h * v2, v3, xh + 0.5 * h * vh2, vh3, fric, stuck)
+            v4, vh4 = v + h * a3, vh + h * ah3
+            a4, ah4 = rates(f3, x + h * v3, v4, xh + h * vh3, vh4, fric, stuck)
+            dx = h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
+            x += dx
+            xh += h / 6.0 * (vh + 2.0 * vh2 + 2.0 * vh3 + vh4)
+            v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            vh += h / 6.0 * (ah1 + 2.0 * ah2 + 2.0 * ah3 + ah4)
+            f = f3
+            if dahl and dx != 0.0 and fc > 0.0:
+                sliding = fc if dx > 0.0 else -fc
+                fric = sliding + (fric - sliding) * math.exp(-abs(dx) / zp)
+            a = rates(f3, x, v, xh, vh, fric, stuck)[0]
+        self.x, self.v, self.xh, self.vh, self.force, self._acceleration = x, v, xh, vh, f, a
+        if dahl:
+            self.friction_force = fric
+
     def _step_two_mass(self, u: float, arm: Arm) -> None:
         dev, h = self.device, self.h
         attached = arm.attached
@@ -223,14 +321,8 @@ class Plant:
         for step in range(self.substeps):
             f1, f2, f3 = self._actuator(f, self._command(step, u))
             other = kc * (xm - x) + cc * (vm - v) + kh * (xi - x) + bh * (vi - v) + tap - b * v
-            stuck = False
-            fric = 0.0
-            if abs(v) < band and abs(other) <= fc:
-                stuck, v = True, 0.0
-            elif abs(v) < band:
-                fric = fc if other > 0 else -fc
-            else:
-                fric = fc if v > 0 else -fc
+            stuck, fric = karnopp(v, other, fc, band)
+            v = 0.0 if stuck else v
             am1, a1 = rates(f1, x, v, xm, vm, fric, stuck)
             am2, a2 = rates(f2, x + 0.5 * h * v, v + 0.5 * h * a1, xm + 0.5 * h * vm, vm + 0.5 * h * am1, fric, stuck)
             v2, vm2 = v + 0.5 * h * a1, vm + 0.5 * h * am1

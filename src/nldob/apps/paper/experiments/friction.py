@@ -35,7 +35,8 @@ def needed_amplitude(params: Parameters, hand: Hand, stiffness: float, ideal_amp
     net = stiffness * (0.5 * T + lag) - params.device.viscous - hand.damping
     if net <= 0.0:
         return math.inf
-    omega = math.sqrt((stiffness + hand.stiffness) / (params.device.mass + hand.mass))
+    spring = 1.0 / hand.compliance  # the hand's static stiffness (the grip in series with the arm)
+    omega = math.sqrt((stiffness + spring) / (params.device.mass + hand.mass))
     return 4.0 * params.device.coulomb / (math.pi * omega * net)
 
 

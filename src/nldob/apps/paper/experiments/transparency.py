@@ -107,7 +107,7 @@ def transparency_runs(
         results = []
         for level, r in itertools.product(excitations, range(repeats)):
             seed = params.seed + 10 * (r + 1)
-            offset = PRELOAD * (1.0 / K + 1.0 / hand.stiffness)
+            offset = PRELOAD * (1.0 / K + hand.compliance)
             rng = np.random.default_rng(seed)
             operator = RandomIntentOperator(hand, duration, T, INTENT_BAND, level, offset, rng, random_force=True)
             controller = make_controller(kind, K, params, gain, force_gain=force_gain)

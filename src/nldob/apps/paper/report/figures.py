@@ -28,7 +28,15 @@ from nldob.apps.paper.transparency import rigid_open_loop
 from nldob.plots import save_figure
 
 LABELS = {"open_loop": "open loop (OL)", "closed_loop": "closed loop (CL)", "observer": "observer-based (DO)"}
-HAND_LABELS = {"none": "no hand", "light_grasp": "light grasp", "palm_grip": "palm grip", "arm": "arm"}
+HAND_LABELS = {
+    "none": "no hand",
+    "kuchenbecker_joystick": "joystick grasp (Kuchenbecker)",
+    "fu_cavusoglu_x": "pen grasp X (Fu & Cavusoglu)",
+    "fu_cavusoglu_y": "pen grasp Y (Fu & Cavusoglu)",
+    "fu_cavusoglu_z": "pen grasp Z (Fu & Cavusoglu)",
+    "van_beek_arm_compliant": "arm behind a grip (van Beek)",
+    "arm": "arm bolted on (rigid limit)",
+}
 COLORS = {"open_loop": "C0", "closed_loop": "C1", "observer": "C2"}
 #: Time window of Figs. 2-3 [s].
 WINDOW_S = (2.0, 8.0)
