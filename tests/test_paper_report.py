@@ -69,6 +69,7 @@ def test_json_has_exactly_its_keys(base):
         "paper_grid_interval_n_per_m",
         "friction_sweep",
         "transparency_closed_loop_kf",
+        "linear_stability_by_hand_n_per_m",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
@@ -78,7 +79,11 @@ def test_json_has_exactly_its_keys(base):
     assert set(data["friction_sweep"]) == {"coulomb_n", *(f"{k}_n_per_m" for k in CONTROLLER_KEYS)}
     assert all(len(v) == 1 for v in data["friction_sweep"].values())
     assert len(data["linear_device_alone_observer_by_gain_n_per_m"]) >= 3
-    assert data["passivity_bound_n_per_m"] == pytest.approx(2544.0)
+    assert set(data["passivity_bound_n_per_m"]) == CONTROLLER_KEYS
+    assert set(data["linear_stability_by_hand_n_per_m"]) == set(Parameters().hands.named())
+    for hand, limits in data["linear_stability_by_hand_n_per_m"].items():
+        for kind, bound in data["passivity_bound_n_per_m"].items():
+            assert limits[kind] is None or (bound is not None and limits[kind] >= bound), (hand, kind)
     assert data["analytic_open_loop_transparency_hz"] == pytest.approx(3.777, abs=1e-3)
     assert data["transparency_closed_loop_kf"] == 2.0
 
@@ -106,10 +111,15 @@ def test_the_report_reads_every_number_from_the_results(base):
     """
     results, files = base
     checks = dataclasses.replace(results.stability.checks, passivity_bound=1234.5)
-    stab = dataclasses.replace(results.stability, checks=checks, linear_device_alone=PerController(111.0, 222.0, 333.0))
+    stab = dataclasses.replace(
+        results.stability,
+        checks=checks,
+        linear_device_alone=PerController(111.0, 222.0, 333.0),
+        passivity=PerController(1.5, 2.5, 3.5),
+    )
     changed = dataclasses.replace(results, stability=stab, observer_gain=42.0)
     data = summary.summary(changed)
-    assert data["passivity_bound_n_per_m"] == 1234.5
+    assert data["passivity_bound_n_per_m"] == {"open_loop": 1.5, "closed_loop": 2.5, "observer": 3.5}
     assert data["linear_device_alone_n_per_m"] == {"open_loop": 111.0, "closed_loop": 222.0, "observer": 333.0}
     text = markdown.markdown(changed, "test", 0.0)
     assert "1,234" in text and "| 111, ≤ 800 |" in text and "c = 42 N s/m" in text

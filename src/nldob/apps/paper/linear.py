@@ -204,7 +204,6 @@ def loop_matrix(
     delay = params.sensors.force_delay
     if delay not in (0, 1) or position_delay not in (0, 1):
         raise InvalidParameterError(f"delays of 0 or 1 sample are supported, got {delay!r} and {position_delay!r}")
-    T = params.control.period
     plant = continuous_plant(params, hand)
     step = discretize(params, plant) if discrete is None else discrete
     n = step.A.shape[0]
@@ -224,25 +223,56 @@ def loop_matrix(
     y = unit(XD) if position_delay else true_position
     force_now = padded(plant.force) + plant.force_input * unit(U1)
     reading = unit(FD) if delay else force_now
-    v_now = (y - unit(X1)) / T
-    v_before = (unit(X1) - unit(X2)) / T
-    m, b = params.device.mass, params.device.viscous
-    torque = aligned_torque(unit(U1), unit(U2), params.control.torque_timing)
-    residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - torque
-    alpha = observer_gain * T
-    d_hat = unit(DH) + alpha / (m + alpha) * (residual - unit(DH))
-    desired = -stiffness * y
-    if controller == "open_loop":
-        u = desired
-    else:
-        kf = (
-            params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
-        )
-        u = (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat)
+    state = ControllerRows(X1=unit(X1), X2=unit(X2), DH=unit(DH), U1=unit(U1), U2=unit(U2))
+    u, d_hat = control_law(params, controller, stiffness, observer_gain, y, reading, state)
     M = np.zeros((size, size))
     M[:n] = np.hstack([step.A, np.zeros((n, 7))]) + step.B_latest @ u[None, :] + step.B_previous @ unit(U1)[None, :]
     M[X1], M[X2], M[DH], M[U1], M[U2], M[FD], M[XD] = y, unit(X1), d_hat, u, unit(U1), force_now, true_position
     return M
+
+
+@dataclass(frozen=True)
+class ControllerRows:
+    """Rows (linear forms over a loop's state) of the controller's stored samples.
+
+    Attributes:
+        X1: Encoder reading one sample ago.
+        X2: Encoder reading two samples ago.
+        DH: Observer estimate one sample ago.
+        U1: Command one sample ago.
+        U2: Command two samples ago.
+    """
+
+    X1: Vector
+    X2: Vector
+    DH: Vector
+    U1: Vector
+    U2: Vector
+
+
+def control_law(
+    params: Parameters,
+    controller: ControllerKind,
+    stiffness: float,
+    observer_gain: float,
+    y: Vector,
+    reading: Vector,
+    state: ControllerRows,
+) -> tuple[Vector, Vector]:
+    """The command u_k and the observer estimate d_hat_k as rows, from the encoder row ``y`` and force ``reading``."""
+    T = params.control.period
+    v_now = (y - state.X1) / T
+    v_before = (state.X1 - state.X2) / T
+    m, b = params.device.mass, params.device.viscous
+    torque = aligned_torque(state.U1, state.U2, params.control.torque_timing)
+    residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - torque
+    alpha = observer_gain * T
+    d_hat = state.DH + alpha / (m + alpha) * (residual - state.DH)
+    desired = -stiffness * y
+    if controller == "open_loop":
+        return desired, d_hat
+    kf = params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
+    return (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat), d_hat
 
 
 def spectral_radius(M: Matrix) -> float:

@@ -173,6 +173,8 @@ class Stability:
         linear_device_alone: Linearised limits of the device alone with an ideal amplifier, the paper's Kf.
         observer_device_alone_by_gain: The same for the observer-based controller, by observer gain.
         checks: The closed forms.
+        passivity: The passivity bound of each controller at the headline conditions, a stiffness below which
+            the loop is stable with any passive hand (:mod:`nldob.apps.paper.passivity`) [N/m].
     """
 
     nonlinear: dict[str, PerController[NonlinearSearch]]
@@ -180,6 +182,7 @@ class Stability:
     linear_device_alone: PerController[float]
     observer_device_alone_by_gain: dict[float, float]
     checks: Checks
+    passivity: PerController[float]
 
     @property
     def lowest(self) -> PerController[float]:

@@ -5,7 +5,9 @@ a sustained vibration, searched on a log grid and refined by bisection in
 :math:`\ln K`, for each hand; the lowest across hands is what a person
 trying to provoke vibration finds. Linearised: the smallest stiffness at
 which the sampled-data loop's spectral radius reaches 1
-(:mod:`nldob.apps.paper.linear`), per hand and for the device alone, checked
+(:mod:`nldob.apps.paper.linear`), per hand and for the device alone, and the
+passivity bound below which every passive hand is stable
+(:mod:`nldob.apps.paper.passivity`), checked
 against the closed forms of the device alone: :math:`2b/T` (Colgate &
 Schenkel 1997), :math:`b/(T/2 + t_d)` with one sample of delay (Diolaiti et
 al. 2006), :math:`2b/((1+K_f)T)` for force feedback, the hand-mass limit
@@ -24,7 +26,7 @@ import math
 import numpy as np
 from scipy import signal
 
-from nldob.apps.paper import linear, loop
+from nldob.apps.paper import linear, loop, passivity
 from nldob.apps.paper.controllers import ControllerKind, make_controller
 from nldob.apps.paper.operators import ExcitingOperator
 from nldob.apps.paper.parameters import NO_HAND, Hand, Parameters
@@ -202,4 +204,5 @@ def stability(
         linear_device_alone=PerController.build(lambda kind: linear.stability_limit(alone, kind, NO_HAND, gain)),
         observer_device_alone_by_gain={c: linear.stability_limit(alone, "observer", NO_HAND, c) for c in gains},
         checks=checks(params, gain),
+        passivity=PerController.build(lambda kind: passivity.passivity_bound(params, kind, gain)),
     )

@@ -13,8 +13,11 @@ above it), ``linear_device_alone_n_per_m`` (no hand, ideal amplifier, the
 paper's Kf), ``linear_device_alone_observer_by_gain_n_per_m``,
 ``friction_sweep`` (nonlinear, lowest across hands, per Coulomb level),
 ``torque_alignment_rms_n``, ``transparency_hz``,
-``transparency_closed_loop_kf``, ``estimation``, ``passivity_bound_n_per_m``,
-``analytic_open_loop_transparency_hz``.
+``transparency_closed_loop_kf``, ``estimation``, ``passivity_bound_n_per_m``
+(per controller, at the headline conditions: below it every passive hand is
+stable; 0 where the port is passive at no stiffness),
+``linear_stability_by_hand_n_per_m`` (the same hands linearised at the
+headline conditions), ``analytic_open_loop_transparency_hz``.
 """
 
 from __future__ import annotations
@@ -77,7 +80,8 @@ def summary(results: Results) -> dict[str, Any]:
             "wall_rms_n": est.wall.rms_n,
             "lag_ms": est.free.lag_ms,
         },
-        "passivity_bound_n_per_m": stab.checks.passivity_bound,
+        "passivity_bound_n_per_m": per_controller(stab.passivity),
+        "linear_stability_by_hand_n_per_m": {hand: per_controller(limits) for hand, limits in stab.linear.items()},
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
     }
 
