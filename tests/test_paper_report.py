@@ -30,6 +30,10 @@ TINY = Resolution(
     excitations=(0.35,),
     coulomb_levels=(0.24,),
     hand_grid=(2, 1, 1),
+    protocol_points=2,
+    protocol_pushes=(1.0,),
+    protocol_taps=(1.0,),
+    protocol_seeds=(0,),
     grid_gains=(15.0, 83.0),
 )
 FIGURES = (
@@ -70,6 +74,10 @@ def test_json_has_exactly_its_keys(base):
         "friction_sweep",
         "transparency_closed_loop_kf",
         "linear_stability_by_hand_n_per_m",
+        "vibration_fraction_by_stiffness",
+        "vibration_first_n_per_m",
+        "vibration_protocol_hand",
+        "transparency_by_observer_gain_hz",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
@@ -84,6 +92,13 @@ def test_json_has_exactly_its_keys(base):
     for hand, limits in data["linear_stability_by_hand_n_per_m"].items():
         for kind, bound in data["passivity_bound_n_per_m"].items():
             assert limits[kind] is None or (bound is not None and limits[kind] >= bound), (hand, kind)
+    assert set(data["vibration_fraction_by_stiffness"]) == CONTROLLER_KEYS
+    for fractions in data["vibration_fraction_by_stiffness"].values():
+        assert all(0.0 <= f <= 1.0 for f in fractions.values())
+    assert data["vibration_protocol_hand"] in data["stability_by_hand_n_per_m"]
+    assert data["transparency_by_observer_gain_hz"]
+    for spread in data["transparency_by_observer_gain_hz"].values():
+        assert spread["low"] <= spread["median"] <= spread["high"]
     assert data["analytic_open_loop_transparency_hz"] == pytest.approx(3.777, abs=1e-3)
     assert data["transparency_closed_loop_kf"] == 2.0
 

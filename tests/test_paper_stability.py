@@ -67,3 +67,38 @@ def test_checks_are_the_closed_forms():
     assert checks.hand_mass_limit == pytest.approx(0.416)
     assert checks.linear_open_loop == pytest.approx(2544.0, rel=2e-3)
     assert checks.linear_one_sample_delay == pytest.approx(848.0, rel=2e-3)
+
+
+def test_vibration_map_without_friction_flips_around_the_linearised_limit():
+    """Frictionless, unquantized, noiseless: no run vibrates at 0.7x the linearised limit and every run at 2x.
+
+    Without friction the loop in contact is the linearised one, so below its limit nothing vibrates whatever the
+    push, tap or seed, and well above it everything does; in between, the unilateral wall (contact lost on the
+    way out) lets low pushes escape within a 5 s run (at 1.1x and 1.5x, 0.5 N does not vibrate, 2 N does), which
+    is why the protocol reports fractions. The lowest vibrating stiffness is the first with a nonzero fraction.
+    """
+    changes = {
+        "device.coulomb": 0.0,
+        "sensors.encoder_resolution": 0.0,
+        "sensors.force_noise": 0.0,
+        "sensors.force_resolution": 0.0,
+    }
+    p = Parameters().replace(**changes)
+    hand = p.hands.fu_cavusoglu_x
+    lin = linear.stability_limit(p, "open_loop", hand, 15.0)
+    res = Resolution(
+        name="tiny",
+        stability_s=5.0,
+        stability_range=(0.7 * lin, 2.0 * lin),
+        protocol_points=2,
+        protocol_pushes=(0.5, 2.0),
+        protocol_taps=(1.0,),
+        protocol_seeds=(0, 1),
+    )
+    found = stability.vibration_map(p, 15.0, res)
+    assert found.hand == "fu_cavusoglu_x" and found.runs == 4
+    assert found.fraction.open_loop == (0.0, 1.0)
+    assert found.first.open_loop == pytest.approx(2.0 * lin)
+    for kind in ("closed_loop", "observer"):
+        assert all(0.0 <= f <= 1.0 for f in found.fraction[kind])
+        assert (found.first[kind] == math.inf) == (max(found.fraction[kind]) == 0.0)

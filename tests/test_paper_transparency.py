@@ -126,3 +126,32 @@ def test_transparency_hand_is_the_heaviest_stable_under_the_papers_force_gain():
     for other, hand in hands.items():
         if hand.mass > hands[name].mass:
             assert experiment.closed_loop_gain_for(p, hand, K, 15.0)[0] <= kf, other
+
+
+def test_observer_bandwidth_by_gain_falls_with_c_as_the_low_pass_model_does():
+    """The observer-based bandwidth at c = 15 exceeds that at c = 500, as in the low-pass observer model.
+
+    Ideal device (no friction, quantization, noise or lag), the same two intents at both gains: the spread is
+    ordered (low <= median <= high) and the slow observer's wider |T| band (the magnitude-only metric shaped by
+    the estimate's lag) is reproduced in the direction the model gives (6.76 vs 5.34 Hz).
+    """
+    changes = {
+        "device.coulomb": 0.0,
+        "sensors.encoder_resolution": 0.0,
+        "sensors.force_noise": 0.0,
+        "sensors.force_resolution": 0.0,
+        "sensors.amplifier_lag": 0.0,
+    }
+    p = Parameters().replace(**changes)
+    found = experiment.by_observer_gain(p, "fu_cavusoglu_x", (15.0, 500.0), 20.0, repeats=2)
+    grid = np.linspace(0.05, 50.0, 20000)
+    model = {
+        c: transparency.first_exit(
+            grid, 20 * np.log10(np.abs(transparency.observer_based(grid, 0.416, 1.272, 800.0, 1.0, c))), 1.0
+        )
+        for c in found
+    }
+    for spread in found.values():
+        assert spread.low <= spread.median <= spread.high
+    assert model[15.0] > model[500.0]
+    assert found[15.0].median > found[500.0].high

@@ -29,6 +29,10 @@ class Resolution:
         coulomb_levels: Coulomb friction levels of the friction sweep [N].
         hand_grid: Masses, dampings and stiffnesses of the hand-model grid (counts).
         grid_gains: Observer gains at which the hand grid's ordering is counted [N s/m].
+        protocol_points: Stiffnesses of the vibration protocol, log-spaced over the search range.
+        protocol_pushes: Push forces of the vibration protocol [N].
+        protocol_taps: Tap sizes of the vibration protocol [N].
+        protocol_seeds: Seeds (force-sensor noise) of the vibration protocol, offsets to the parameters' seed.
     """
 
     name: str = "full"
@@ -46,6 +50,10 @@ class Resolution:
     coulomb_levels: tuple[float, ...] = (0.0, 0.003, 0.01, 0.03, 0.1, 0.24)
     hand_grid: tuple[int, int, int] = (7, 6, 3)
     grid_gains: tuple[float, ...] = (5.0, 15.0, 50.0, 83.0, 150.0, 500.0)
+    protocol_points: int = 13
+    protocol_pushes: tuple[float, ...] = (0.5, 1.0, 2.0)
+    protocol_taps: tuple[float, ...] = (0.5, 1.0, 2.0)
+    protocol_seeds: tuple[int, ...] = (0, 1)
 
 
 FULL = Resolution()
@@ -64,4 +72,8 @@ QUICK = Resolution(
     coulomb_levels=(0.0, 0.24),
     hand_grid=(3, 3, 2),
     grid_gains=(15.0, 83.0),
+    protocol_points=5,
+    protocol_pushes=(1.0, 2.0),
+    protocol_taps=(1.0,),
+    protocol_seeds=(0,),
 )

@@ -164,6 +164,34 @@ class Checks:
 
 
 @dataclass(frozen=True)
+class VibrationMap:
+    """The robust nonlinear protocol: the fraction of exciting runs that vibrate, against the wall stiffness.
+
+    Attributes:
+        hand: Name of the hand of every run.
+        stiffnesses: Wall stiffnesses [N/m].
+        pushes: Push forces [N].
+        taps: Tap sizes [N].
+        seeds: Seeds of the force-sensor noise.
+        fraction: Per controller, the fraction of the pushes x taps x seeds runs that vibrate, per stiffness.
+        first: Per controller, the lowest stiffness at which any run vibrates (``inf``: none) [N/m].
+    """
+
+    hand: str
+    stiffnesses: tuple[float, ...]
+    pushes: tuple[float, ...]
+    taps: tuple[float, ...]
+    seeds: tuple[int, ...]
+    fraction: PerController[tuple[float, ...]]
+    first: PerController[float]
+
+    @property
+    def runs(self) -> int:
+        """Runs per stiffness and controller."""
+        return len(self.pushes) * len(self.taps) * len(self.seeds)
+
+
+@dataclass(frozen=True)
 class Stability:
     """Stability limits per hand, their lowest, and the closed-form checks.
 
@@ -175,6 +203,7 @@ class Stability:
         checks: The closed forms.
         passivity: The passivity bound of each controller at the headline conditions, a stiffness below which
             the loop is stable with any passive hand (:mod:`nldob.apps.paper.passivity`) [N/m].
+        vibration: The robust protocol's vibration fractions with the headline hand.
     """
 
     nonlinear: dict[str, PerController[NonlinearSearch]]
@@ -183,6 +212,7 @@ class Stability:
     observer_device_alone_by_gain: dict[float, float]
     checks: Checks
     passivity: PerController[float]
+    vibration: VibrationMap
 
     @property
     def lowest(self) -> PerController[float]:
@@ -309,6 +339,21 @@ class TransparencyRun:
 
 
 @dataclass(frozen=True)
+class Spread:
+    """A median and the range over runs.
+
+    Attributes:
+        median: Median over the runs.
+        low: Lowest run.
+        high: Highest run.
+    """
+
+    median: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
 class Transparency:
     """Fig. 4 and its references.
 
@@ -320,6 +365,7 @@ class Transparency:
         observer_model_hz: Bandwidth of the continuous-time low-pass observer model [Hz].
         analytic_hz: √((1 − 1/√2) K/m)/2π [Hz].
         analytic_damped_hz: The same with the device's damping [Hz].
+        observer_by_gain: The observer-based bandwidth's median and range over the runs, by observer gain [Hz].
     """
 
     runs: PerController[TransparencyRun]
@@ -329,6 +375,7 @@ class Transparency:
     observer_model_hz: float
     analytic_hz: float
     analytic_damped_hz: float
+    observer_by_gain: dict[float, Spread] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ experiment 4

@@ -51,7 +51,7 @@ def run_all(params: Parameters, resolution: Resolution = FULL, progress: Progres
     trans = timed(
         "transparency",
         lambda: transparency.transparency_runs(
-            params, gain, resolution.transparency_s, say, resolution.repeats, resolution.excitations
+            params, gain, resolution.transparency_s, say, resolution.repeats, resolution.excitations, gains
         ),
     )
     sens = timed("sensitivity", lambda: sensitivity.sensitivity(params, gain, resolution, say))

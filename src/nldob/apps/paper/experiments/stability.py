@@ -21,6 +21,7 @@ stiffness at or above :math:`K^*` (:func:`grid_interval`).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -31,7 +32,7 @@ from nldob.apps.paper.controllers import ControllerKind, make_controller
 from nldob.apps.paper.operators import ExcitingOperator
 from nldob.apps.paper.parameters import NO_HAND, Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
-from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability
+from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability, VibrationMap
 
 #: A vibration is sustained if, in the operator's final quiet second, the part of the handle's motion or of the
 #: command above this corner [Hz] keeps, over the last half second, this fraction of its RMS over the half
@@ -44,6 +45,9 @@ SUSTAINED_RATIO = 0.95
 #: range. The command catches the force loop's buzz at the sampling frequency, far below one count of motion.
 SUSTAINED_COUNTS = 2.0
 SUSTAINED_COMMAND_N = 1.0
+#: The hand of the headline: Fu & Cavusoglu's pen grasp along X (left-right), a grasp of a small handle moved in the
+#: frontal plane, as on the paper's slider. Every hand's numbers are reported beside it, never mixed into it.
+HEADLINE_HAND = "fu_cavusoglu_x"
 #: The stiffnesses the paper tested [N/m].
 PAPER_GRID: tuple[float, ...] = (800.0, 1600.0, 2400.0, 3200.0)
 
@@ -69,9 +73,19 @@ def _halves(signal_: np.ndarray, t: np.ndarray) -> tuple[float, float]:
 
 
 def vibrates(
-    params: Parameters, kind: ControllerKind, stiffness: float, gain: float, duration: float, hand: Hand
+    params: Parameters,
+    kind: ControllerKind,
+    stiffness: float,
+    gain: float,
+    duration: float,
+    hand: Hand,
+    push: float = 1.0,
+    tap: float = 1.0,
+    seed: int = 0,
 ) -> bool:
-    """Whether an exciting-operator run with ``hand`` ends in a sustained vibration.
+    """Whether an exciting-operator run with ``hand`` (``push``, ``tap`` [N]) ends in a sustained vibration.
+
+    ``seed`` is added to the parameters' seed for the force-sensor noise.
 
     The parts of the handle position and of the command above :data:`VIBRATION_CORNER_HZ` (2nd-order
     Butterworth high-pass, ``sosfiltfilt``) are compared over the two halves of the operator's final quiet
@@ -79,9 +93,9 @@ def vibrates(
     command :data:`SUSTAINED_COMMAND_N` RMS, and keeps at least :data:`SUSTAINED_RATIO` of its first half's RMS.
     """
     T = params.control.period
-    operator = ExcitingOperator(hand, duration, T)
+    operator = ExcitingOperator(hand, duration, T, push=push, tap=tap)
     controller = make_controller(kind, stiffness, params, gain)
-    log = loop.run(params, controller, operator, np.random.default_rng(params.seed))
+    log = loop.run(params, controller, operator, np.random.default_rng(params.seed + seed))
     sos = signal.butter(2, VIBRATION_CORNER_HZ, btype="highpass", fs=1.0 / T, output="sos")
     thresholds = (SUSTAINED_COUNTS * params.sensors.encoder_resolution, SUSTAINED_COMMAND_N)
     for record, threshold in zip((log.x, log.command), thresholds, strict=True):
@@ -170,6 +184,35 @@ def linear_by_hand(params: Parameters, gain: float) -> dict[str, PerController[f
     return {name: limits(hand) for name, hand in params.hands.named().items()}
 
 
+def vibration_map(params: Parameters, gain: float, resolution: Resolution, hand: str = HEADLINE_HAND) -> VibrationMap:
+    """Every controller at each protocol stiffness, with every push force, tap size and seed: which vibrate.
+
+    Instead of one bisected number, which the on/off pattern of the vibration against K lets land anywhere in
+    the range where it flips, the fraction of runs that vibrate and the lowest stiffness at which any does.
+    """
+    stiffnesses = tuple(float(K) for K in np.geomspace(*resolution.stability_range, resolution.protocol_points))
+    cases = list(itertools.product(resolution.protocol_pushes, resolution.protocol_taps, resolution.protocol_seeds))
+    chosen = params.hands.named()[hand]
+
+    def fractions(kind: ControllerKind) -> tuple[float, ...]:
+        counts = [
+            sum(vibrates(params, kind, K, gain, resolution.stability_s, chosen, p, t, s) for p, t, s in cases)
+            for K in stiffnesses
+        ]
+        return tuple(count / len(cases) for count in counts)
+
+    fraction = PerController.build(fractions)
+    return VibrationMap(
+        hand=hand,
+        stiffnesses=stiffnesses,
+        pushes=resolution.protocol_pushes,
+        taps=resolution.protocol_taps,
+        seeds=resolution.protocol_seeds,
+        fraction=fraction,
+        first=fraction.map(lambda row: next((K for K, f in zip(stiffnesses, row, strict=True) if f > 0), math.inf)),
+    )
+
+
 def device_alone(params: Parameters) -> Parameters:
     """``params`` with an ideal amplifier, for the closed forms of the device alone."""
     return params.replace(**{"sensors.amplifier_lag": 0.0})
@@ -205,4 +248,5 @@ def stability(
         observer_device_alone_by_gain={c: linear.stability_limit(alone, "observer", NO_HAND, c) for c in gains},
         checks=checks(params, gain),
         passivity=PerController.build(lambda kind: passivity.passivity_bound(params, kind, gain)),
+        vibration=vibration_map(params, gain, resolution),
     )

@@ -29,11 +29,11 @@ import math
 import numpy as np
 
 from nldob.apps.paper import linear, loop, transparency
-from nldob.apps.paper.controllers import CONTROLLERS, make_controller
+from nldob.apps.paper.controllers import CONTROLLERS, ControllerKind, make_controller
 from nldob.apps.paper.operators import RandomIntentOperator
 from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.resolution import Progress
-from nldob.apps.paper.results import PerController, Transparency, TransparencyRun
+from nldob.apps.paper.results import PerController, Spread, Transparency, TransparencyRun
 
 #: The preload [N]. The random force of the intent has an RMS of a few tenths of a newton: above the Coulomb
 #: friction (0.24 N) it must dominate, below a quarter of the preload so that contact does not break; the
@@ -83,6 +83,52 @@ def transparency_hand(params: Parameters, stiffness: float, gain: float) -> str:
     return candidates[-1][1]
 
 
+def _runs(
+    params: Parameters,
+    kind: ControllerKind,
+    hand: Hand,
+    gain: float,
+    duration: float,
+    repeats: int,
+    excitations: tuple[float, ...],
+    force_gain: float | None = None,
+) -> list[tuple[transparency.Transparency, loop.Log, np.ndarray]]:
+    """The Welch estimates of ``kind`` with ``hand`` over every excitation level and independent intent."""
+    T, K = params.control.period, params.control.wall_stiffness
+    results = []
+    for level, r in itertools.product(excitations, range(repeats)):
+        seed = params.seed + 10 * (r + 1)
+        offset = PRELOAD * (1.0 / K + hand.compliance)
+        rng = np.random.default_rng(seed)
+        operator = RandomIntentOperator(hand, duration, T, INTENT_BAND, level, offset, rng, random_force=True)
+        controller = make_controller(kind, K, params, gain, force_gain=force_gain)
+        log = loop.run(params, controller, operator, np.random.default_rng(seed + 1))
+        keep = log.t >= SETTLE_S
+        estimate = transparency.estimate(log.v_meas[keep], log.sensed[keep], K, 1.0 / T, f_min=F_MIN)
+        results.append((estimate, log, keep))
+    return results
+
+
+def by_observer_gain(
+    params: Parameters,
+    hand_name: str,
+    gains: tuple[float, ...],
+    duration: float,
+    repeats: int = 3,
+    excitations: tuple[float, ...] = (0.35,),
+) -> dict[float, Spread]:
+    """The observer-based controller's bandwidth at each of ``gains``: median, lowest and highest over the runs.
+
+    The same intents at every gain, so the spread is that of the runs and the change with c is the observer's.
+    """
+    hand = params.hands.named()[hand_name]
+    out = {}
+    for c in gains:
+        bandwidths = [e.bandwidth_hz for e, _, _ in _runs(params, "observer", hand, c, duration, repeats, excitations)]
+        out[c] = Spread(median=float(np.median(bandwidths)), low=min(bandwidths), high=max(bandwidths))
+    return out
+
+
 def transparency_runs(
     params: Parameters,
     gain: float,
@@ -90,13 +136,14 @@ def transparency_runs(
     progress: Progress,
     repeats: int = 3,
     excitations: tuple[float, ...] = (0.35,),
+    gains: tuple[float, ...] = (),
 ) -> Transparency:
     """Welch transparency of the three controllers at the wall stiffness, ``repeats`` intents per excitation.
 
     The bandwidth is the median over every excitation level [N RMS] and intent; the curve shown is the run
     giving it.
     """
-    T, K = params.control.period, params.control.wall_stiffness
+    K = params.control.wall_stiffness
     hand_name = transparency_hand(params, K, gain)
     hand = params.hands.named()[hand_name]
     largest, kf_cl = closed_loop_gain_for(params, hand, K, gain)
@@ -104,17 +151,7 @@ def transparency_runs(
     for kind in CONTROLLERS:
         progress(f"transparency: {kind} ({len(excitations)} excitations x {repeats} intents)")
         force_gain = kf_cl if kind == "closed_loop" else None
-        results = []
-        for level, r in itertools.product(excitations, range(repeats)):
-            seed = params.seed + 10 * (r + 1)
-            offset = PRELOAD * (1.0 / K + hand.compliance)
-            rng = np.random.default_rng(seed)
-            operator = RandomIntentOperator(hand, duration, T, INTENT_BAND, level, offset, rng, random_force=True)
-            controller = make_controller(kind, K, params, gain, force_gain=force_gain)
-            log = loop.run(params, controller, operator, np.random.default_rng(seed + 1))
-            keep = log.t >= SETTLE_S
-            estimate = transparency.estimate(log.v_meas[keep], log.sensed[keep], K, 1.0 / T, f_min=F_MIN)
-            results.append((estimate, log, keep))
+        results = _runs(params, kind, hand, gain, duration, repeats, excitations, force_gain)
         bandwidths = [estimate.bandwidth_hz for estimate, _, _ in results]
         estimate, log, keep = results[int(np.argsort(bandwidths)[len(results) // 2])]  # the run giving the median
         below = (estimate.frequency <= estimate.bandwidth_hz) & (estimate.frequency >= F_MIN)
@@ -131,6 +168,12 @@ def transparency_runs(
             contact_fraction=float(np.mean(log.x[keep] > 0)),
             saturated_fraction=float(np.mean(np.abs(log.command[keep]) >= params.sensors.saturation)),
         )
+    others = tuple(c for c in gains if c != gain)
+    if others:
+        progress(f"transparency: observer at {len(others)} more gains")
+    chosen = runs["observer"].bandwidths_hz
+    spread = Spread(median=float(np.median(chosen)), low=min(chosen), high=max(chosen))
+    by_gain = {gain: spread, **by_observer_gain(params, hand_name, others, duration, repeats, excitations)}
     m, b = params.device.mass, params.device.viscous
     grid = np.linspace(0.05, 50.0, 20000)
     model = transparency.observer_based(grid, m, b, K, params.control.observer_force_gain, gain)
@@ -142,4 +185,5 @@ def transparency_runs(
         observer_model_hz=transparency.first_exit(grid, 20 * np.log10(np.abs(model)), F_MIN),
         analytic_hz=transparency.analytic_bandwidth(m, K),
         analytic_damped_hz=transparency.analytic_bandwidth(m, K, b),
+        observer_by_gain=dict(sorted(by_gain.items())),
     )

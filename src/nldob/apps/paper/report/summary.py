@@ -17,7 +17,11 @@ paper's Kf), ``linear_device_alone_observer_by_gain_n_per_m``,
 (per controller, at the headline conditions: below it every passive hand is
 stable; 0 where the port is passive at no stiffness),
 ``linear_stability_by_hand_n_per_m`` (the same hands linearised at the
-headline conditions), ``analytic_open_loop_transparency_hz``.
+headline conditions), ``vibration_fraction_by_stiffness`` ({controller: {K:
+fraction of the protocol's runs that vibrate}}), ``vibration_first_n_per_m``
+(the lowest K at which any does), ``vibration_protocol_hand``, ``transparency_by_observer_gain_hz`` ({c:
+{median, low, high}} of the observer-based bandwidth over the runs),
+``analytic_open_loop_transparency_hz``.
 """
 
 from __future__ import annotations
@@ -82,6 +86,16 @@ def summary(results: Results) -> dict[str, Any]:
         },
         "passivity_bound_n_per_m": per_controller(stab.passivity),
         "linear_stability_by_hand_n_per_m": {hand: per_controller(limits) for hand, limits in stab.linear.items()},
+        "vibration_fraction_by_stiffness": {
+            kind: {f"{K:.0f}": f for K, f in zip(stab.vibration.stiffnesses, fractions, strict=True)}
+            for kind, fractions in stab.vibration.fraction.items()
+        },
+        "vibration_first_n_per_m": per_controller(stab.vibration.first),
+        "transparency_by_observer_gain_hz": {
+            gain_key(c): {"median": finite(s.median), "low": finite(s.low), "high": finite(s.high)}
+            for c, s in trans.observer_by_gain.items()
+        },
+        "vibration_protocol_hand": stab.vibration.hand,
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
     }
 
