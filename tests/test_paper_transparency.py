@@ -11,6 +11,18 @@ from nldob.apps.paper.operators import RandomIntentOperator
 from nldob.apps.paper.parameters import Parameters
 
 
+def ideal_device() -> Parameters:
+    """The paper's device without friction, quantization, noise or amplifier lag."""
+    changes = {
+        "device.coulomb": 0.0,
+        "sensors.encoder_resolution": 0.0,
+        "sensors.force_noise": 0.0,
+        "sensors.force_resolution": 0.0,
+        "sensors.amplifier_lag": 0.0,
+    }
+    return Parameters().replace(**changes)
+
+
 def test_analytic_bandwidth_is_3_78_hz_at_800():
     """sqrt((1 - 1/sqrt2) K/m)/2pi = 3.78 Hz for the paper's m at 800 N/m; damping b moves it < 0.1 %."""
     assert transparency.analytic_bandwidth(0.416, 800.0) == pytest.approx(3.777, abs=1e-3)
@@ -48,14 +60,7 @@ def test_simulated_rigid_open_loop_matches_the_analytic_curve():
     within 5 % over 1-5 Hz (the Welch windowing error of the noise-free test above, plus variance over 60 s) and
     the analytic 3.78 Hz bandwidth within 3 %.
     """
-    changes = {
-        "device.coulomb": 0.0,
-        "sensors.encoder_resolution": 0.0,
-        "sensors.force_noise": 0.0,
-        "sensors.force_resolution": 0.0,
-        "sensors.amplifier_lag": 0.0,
-    }
-    p = Parameters().replace(**changes)
+    p = ideal_device()
     K = 800.0
     arm = p.hands.arm
     offset = 2.0 * (1 / K + 1 / arm.stiffness)
@@ -135,14 +140,7 @@ def test_observer_bandwidth_by_gain_falls_with_c_as_the_low_pass_model_does():
     ordered (low <= median <= high) and the slow observer's wider |T| band (the magnitude-only metric shaped by
     the estimate's lag) is reproduced in the direction the model gives (6.76 vs 5.34 Hz).
     """
-    changes = {
-        "device.coulomb": 0.0,
-        "sensors.encoder_resolution": 0.0,
-        "sensors.force_noise": 0.0,
-        "sensors.force_resolution": 0.0,
-        "sensors.amplifier_lag": 0.0,
-    }
-    p = Parameters().replace(**changes)
+    p = ideal_device()
     found = experiment.by_observer_gain(p, "fu_cavusoglu_x", (15.0, 500.0), 20.0, repeats=2)
     grid = np.linspace(0.05, 50.0, 20000)
     model = {
