@@ -148,11 +148,29 @@ def test_compliant_grip_is_a_fourth_order_hand_with_the_two_body_modes():
 def test_fu_cavusoglu_hands_reproduce_the_independent_review():
     """Fu & Cavusoglu's three grasps at c = 14.9 give the limits an independent re-derivation found, within 0.1 %.
 
-    Issue 24's review: OL/CL/DO = 6047/3890/2380 (X), 9255/6817/4058 (Y), 5653/2525/1738 N/m (Z).
+    Issue 24's review: OL/CL/DO = 6047/3890/2380 (X), 9255/6817/4058 (Y), 5653/2525/1738 N/m (Z), with the
+    observer fed at w = 1/2 as the code then did.
     """
-    p = Parameters()
+    p = Parameters().replace(**{"control.torque_timing": 0.5})
     expected = {"x": (6047, 3890, 2380), "y": (9255, 6817, 4058), "z": (5653, 2525, 1738)}
     for axis, values in expected.items():
         hand = p.hands.named()[f"fu_cavusoglu_{axis}"]
         got = [linear.stability_limit(p, kind, hand, 14.9) for kind in CONTROLLERS]
         np.testing.assert_allclose(got, values, rtol=1e-3)
+
+
+def test_amplifier_consistent_timing_keeps_the_observer_limit_independent_of_c():
+    """With the 0.1 ms current loop, w = 1/2 - tau/T makes the no-hand DO limit the OL limit over (1 + Kf) at every c.
+
+    The observer then estimates nothing without a hand, so DO renders (1 + Kf) K: its limit is the lagged open
+    loop's 2121/2 = 1061 N/m, within 0.5 % for c from 5 to 500; held at w = 1/2 (ideal amplifier's timing), the
+    misaligned estimate moves the limit with c by more than 10 % (the review's 1059 -> 911 N/m).
+    """
+    p = Parameters()
+    assert p.torque_timing == pytest.approx(0.5 - 1e-4 / 1e-3)
+    expected = linear.stability_limit(p, "open_loop", NO_HAND) / (1.0 + p.control.observer_force_gain)
+    limits = [linear.stability_limit(p, "observer", NO_HAND, c) for c in (5.0, 15.0, 83.0, 500.0)]
+    np.testing.assert_allclose(limits, expected, rtol=5e-3)
+    half = p.replace(**{"control.torque_timing": 0.5})
+    fixed = [linear.stability_limit(half, "observer", NO_HAND, c) for c in (5.0, 500.0)]
+    assert fixed[0] / fixed[1] > 1.1

@@ -226,5 +226,5 @@ def make_controller(
         gain,
         params.control.period,
         limit=params.sensors.saturation,
-        timing=params.control.torque_timing,
+        timing=params.torque_timing,
     )

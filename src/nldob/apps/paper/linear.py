@@ -264,7 +264,7 @@ def control_law(
     v_now = (y - state.X1) / T
     v_before = (state.X1 - state.X2) / T
     m, b = params.device.mass, params.device.viscous
-    torque = aligned_torque(state.U1, state.U2, params.control.torque_timing)
+    torque = aligned_torque(state.U1, state.U2, params.torque_timing)
     residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - torque
     alpha = observer_gain * T
     d_hat = state.DH + alpha / (m + alpha) * (residual - state.DH)

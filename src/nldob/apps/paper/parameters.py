@@ -223,8 +223,10 @@ class Control:
             noise/bandwidth trade-off.
         torque_timing: Weight w of the torque u_k applied from sample k in the
             torque the observer's next step is fed, w u_k + (1 - w) u_{k-1}:
-            0.5 matches backward-difference velocity under a zero-order hold,
-            1 is the last interval's torque alone, 0 the one before.
+            0.5 matches backward-difference velocity under a zero-order hold with an
+            ideal amplifier, 1 is the last interval's torque alone, 0 the one before;
+            ``None``: consistent with the amplifier, 1/2 - τ_a/T
+            (:attr:`Parameters.torque_timing`).
         wall_stiffness: Wall of the estimation and transparency experiments [N/m].
         observer_limit: Output limit of the observer in Figs. 2-3 [N].
     """
@@ -234,7 +236,7 @@ class Control:
     closed_loop_force_gain: float = 2.0
     observer_force_gain: float = 1.0
     observer_gain: float | None = None
-    torque_timing: float = CONSISTENT_TIMING
+    torque_timing: float | None = None
     wall_stiffness: float = 800.0
     observer_limit: float = 4.0
 
@@ -267,6 +269,16 @@ class Parameters:
         for dotted, value in changes.items():
             result = _replaced(result, dotted.split("."), value, dotted)
         return result
+
+    @property
+    def torque_timing(self) -> float:
+        """The observer's torque timing w: :attr:`Control.torque_timing`, or 1/2 - τ_a/T if that is ``None``.
+
+        A first-order current loop delivers the command about τ_a late, so the force over a sample is the
+        zero-order hold's shifted by τ_a: weighting the latest command τ_a/T less keeps the observer aligned.
+        """
+        given = self.control.torque_timing
+        return given if given is not None else CONSISTENT_TIMING - self.sensors.amplifier_lag / self.control.period
 
     @property
     def passivity_bound(self) -> float:
@@ -356,7 +368,10 @@ SOURCES: dict[str, tuple[str, str]] = {
     "control.closed_loop_force_gain": ("-", "paper Sec. 4: force gain 2 for the closed-loop controller"),
     "control.observer_force_gain": ("-", "paper Sec. 4: force gain 1 for the observer-based controller"),
     "control.observer_gain": ("N s/m", "chosen from the noise/bandwidth trade-off (experiment 1)"),
-    "control.torque_timing": ("-", f"consistent with backward-difference velocity under a zero-order hold ({_DOCS})"),
+    "control.torque_timing": (
+        "-",
+        f"None: 1/2 - tau_a/T, consistent with backward-difference velocity under the lagged hold ({_DOCS})",
+    ),
     "control.wall_stiffness": ("N/m", "paper Sec. 4: virtual wall of 800 N/m"),
     "control.observer_limit": ("N", "paper Sec. 4: observer output limited to ±4 N"),
     "seed": ("-", "fixed seed of every random generator"),

@@ -57,7 +57,7 @@ def observe(params: Parameters, log: loop.Log, gain: float, ideal: bool = False,
     obs = NonlinearDisturbanceObserver(observer_model(params), gain=gain, dt=params.control.period, limit=limit)
     x = log.x if ideal else log.x_meas
     v = np.concatenate([[0.0], np.diff(log.x) / params.control.period]) if ideal else log.v_meas
-    torque = aligned_torque(log.command, np.concatenate([[0.0], log.command[:-1]]), params.control.torque_timing)
+    torque = aligned_torque(log.command, np.concatenate([[0.0], log.command[:-1]]), params.torque_timing)
     return obs.estimate(x[:, None], v[:, None], torque[:, None])[:, 0]
 
 
