@@ -77,6 +77,7 @@ def test_json_has_exactly_its_keys(base):
         "vibration_fraction_by_stiffness",
         "vibration_first_n_per_m",
         "vibration_protocol_hand",
+        "stability_headline_hand",
         "transparency_by_observer_gain_hz",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
@@ -103,14 +104,13 @@ def test_json_has_exactly_its_keys(base):
     assert data["transparency_closed_loop_kf"] == 2.0
 
 
-def test_headline_is_the_lowest_across_hands_and_its_interval(base):
-    """stability_n_per_m is the minimum of stability_by_hand_n_per_m (null = none found) and its grid interval."""
+def test_headline_is_one_hand_for_every_controller_and_its_interval(base):
+    """stability_n_per_m is the headline hand's row of stability_by_hand_n_per_m (never mixed), with its interval."""
     _, files = base
     data = json.loads(files["report.json"].read_text())
+    hand = data["stability_headline_hand"]
+    assert data["stability_n_per_m"] == data["stability_by_hand_n_per_m"][hand]
     for kind in CONTROLLER_KEYS:
-        values = [by[kind] for by in data["stability_by_hand_n_per_m"].values()]
-        finite = [v for v in values if v is not None]
-        assert data["stability_n_per_m"][kind] == (min(finite) if finite else None)
         low, high = data["paper_grid_interval_n_per_m"][kind]
         ours = data["stability_n_per_m"][kind]
         if ours is None:
@@ -130,14 +130,14 @@ def test_the_report_reads_every_number_from_the_results(base):
         results.stability,
         checks=checks,
         linear_device_alone=PerController(111.0, 222.0, 333.0),
-        passivity=PerController(1.5, 2.5, 3.5),
+        passivity=PerController(1111.0, 2222.0, 3333.0),
     )
     changed = dataclasses.replace(results, stability=stab, observer_gain=42.0)
     data = summary.summary(changed)
-    assert data["passivity_bound_n_per_m"] == {"open_loop": 1.5, "closed_loop": 2.5, "observer": 3.5}
+    assert data["passivity_bound_n_per_m"] == {"open_loop": 1111.0, "closed_loop": 2222.0, "observer": 3333.0}
     assert data["linear_device_alone_n_per_m"] == {"open_loop": 111.0, "closed_loop": 222.0, "observer": 333.0}
     text = markdown.markdown(changed, "test", 0.0)
-    assert "1,234" in text and "| 111, ≤ 800 |" in text and "c = 42 N s/m" in text
+    assert "1,234" in text and "| 3,333 |" in text and "open loop 111 N/m" in text and "c = 42 N s/m" in text
     assert "1,234" not in files["report.md"].read_text()
 
 

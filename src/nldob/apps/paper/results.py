@@ -215,6 +215,16 @@ class Stability:
     vibration: VibrationMap
 
     @property
+    def headline(self) -> PerController[float]:
+        """The nonlinear limits of the headline hand (one hand for all three controllers, never mixed)."""
+        return self.nonlinear[self.vibration.hand].map(lambda search: search.limit)
+
+    @property
+    def headline_linear(self) -> PerController[float]:
+        """The linearised limits of the headline hand."""
+        return self.linear[self.vibration.hand]
+
+    @property
     def lowest(self) -> PerController[float]:
         """The lowest nonlinear limit across hands: what a person trying to provoke vibration finds."""
         return lowest({hand: searches.map(lambda search: search.limit) for hand, searches in self.nonlinear.items()})

@@ -17,7 +17,7 @@ from nldob.apps.paper.parameters import CONSISTENT_TIMING
 from nldob.apps.paper.report import stability_text
 from nldob.apps.paper.report.summary import PAPER
 from nldob.apps.paper.report.text import HAND_LABELS, LABELS, interval, limit, linear_limit, number, row
-from nldob.apps.paper.results import Results, lowest_hand
+from nldob.apps.paper.results import Results
 
 
 def quick_warning(results: Results) -> list[str]:
@@ -42,34 +42,70 @@ def quick_warning(results: Results) -> list[str]:
 
 
 def summary_section(results: Results) -> list[str]:
-    """The headline table."""
+    """The headline table (one hand), every hand's limits, the bounds and the robust protocol."""
     stab, trans, est, align = results.stability, results.transparency, results.estimation, results.alignment
     low, high = results.resolution.stability_range
-    nonlinear = {hand: per.map(lambda search: search.limit) for hand, per in stab.nonlinear.items()}
-    who, who_linear = lowest_hand(nonlinear), lowest_hand(stab.linear)
+    headline, hand = stab.headline, stab.vibration.hand
+    vib, checks = stab.vibration, stab.checks
     lines = [
         "## Summary",
         "",
-        "Stability limits are the smallest wall stiffness with a sustained vibration, the lowest across the four "
-        "hands (what a person trying to provoke vibration finds), with the hand giving it; on the paper's grid "
-        "(800, 1600, 2400, 3200 N/m) a limit reads as the interval of tested stiffnesses holding it.",
+        f"Stability limits are the smallest wall stiffness with a sustained vibration, for one hand at a time, "
+        f"never mixed: the headline is the {HAND_LABELS[hand]}. On the paper's grid (800, 1600, 2400, 3200 N/m) a "
+        "limit reads as the interval of tested stiffnesses holding it. The passivity bound is the stiffness below "
+        "which the loop is stable with any passive hand (0: no stiffness is); the robust protocol is the lowest "
+        f"stiffness at which any of {vib.runs} exciting runs (pushes "
+        f"{', '.join(f'{v:g}' for v in vib.pushes)} N, taps {', '.join(f'{v:g}' for v in vib.taps)} N, "
+        f"{len(vib.seeds)} seed(s)) vibrates with the {HAND_LABELS[hand]}.",
         "",
-        row("quantity", "paper", "ours, nonlinear (hand)", "ours, linearised (hand)", "linearised, device alone"),
-        "|---|---:|---:|---:|---:|",
+        row(
+            "quantity",
+            "paper",
+            f"ours, nonlinear ({HAND_LABELS[hand]})",
+            "ours, linearised",
+            "robust protocol, first vibration",
+            "passivity bound",
+        ),
+        "|---|---:|---:|---:|---:|---:|",
     ]
     for kind in CONTROLLERS:
         paper = PAPER["stability_n_per_m"][kind]
-        ours, linear_ours = stab.lowest[kind], stab.lowest_linear[kind]
+        ours = headline[kind]
         lines.append(
             row(
                 f"stability limit, {LABELS[kind]} [N/m]",
                 f"{paper:,.0f}, i.e. {interval(paper)}",
-                f"{limit(ours, low, high)}, {interval(ours)}"
-                + (f" ({HAND_LABELS[who[kind]]})" if math.isfinite(ours) else ""),
-                f"{linear_limit(linear_ours)}, {interval(linear_ours)} ({HAND_LABELS[who_linear[kind]]})",
-                f"{linear_limit(stab.linear_device_alone[kind])}, {interval(stab.linear_device_alone[kind])}",
+                f"{limit(ours, low, high)}, {interval(ours)}",
+                f"{linear_limit(stab.headline_linear[kind])}",
+                limit(vib.first[kind], low, high),
+                linear_limit(stab.passivity[kind]),
             )
         )
+    lines += [
+        "",
+        f"Quantization bound 2 f_c/Δ (Abbott & Okamura 2005), beside the observer-based limit: "
+        f"{checks.quantization_bound:,.0f} N/m against DO {limit(headline.observer, low, high)} "
+        f"(nonlinear, {HAND_LABELS[hand]}).",
+        "",
+        "Every hand (nonlinear limit; linearised in brackets):",
+        "",
+        row("hand", *(LABELS[k] for k in CONTROLLERS)),
+        "|---|---:|---:|---:|",
+    ]
+    for name, searches in stab.nonlinear.items():
+        cells = [f"{limit(searches[k].limit, low, high)} ({linear_limit(stab.linear[name][k])})" for k in CONTROLLERS]
+        lines.append(row(HAND_LABELS[name], *cells))
+    lines += [
+        "",
+        "Fraction of the protocol's runs that vibrate:",
+        "",
+        row("K [N/m]", *(f"{K:,.0f}" for K in vib.stiffnesses)),
+        "|---|" + "---:|" * len(vib.stiffnesses),
+        *(row(LABELS[k], *(f"{f:.2f}" for f in vib.fraction[k])) for k in CONTROLLERS),
+        "",
+        row("quantity", "paper", "ours", "", ""),
+        "|---|---:|---:|---:|---:|",
+    ]
     for kind in CONTROLLERS:
         bandwidths = trans.runs[kind].bandwidths_hz
         spread = f" (runs {min(bandwidths):.2f}-{max(bandwidths):.2f})" if len(bandwidths) > 1 else ""
@@ -79,6 +115,16 @@ def summary_section(results: Results) -> list[str]:
                 f"transparency bandwidth, {LABELS[kind]} [Hz]",
                 paper_bw,
                 f"{number(trans.runs[kind].bandwidth_hz, 2)}{spread}",
+                "",
+                "",
+            )
+        )
+    for c, by_gain in trans.observer_by_gain.items():
+        lines.append(
+            row(
+                f"transparency bandwidth, {LABELS['observer']} at c = {c:.3g} N s/m [Hz]",
+                "",
+                f"{number(by_gain.median, 2)} (runs {number(by_gain.low, 2)}-{number(by_gain.high, 2)})",
                 "",
                 "",
             )
@@ -100,12 +146,19 @@ def summary_section(results: Results) -> list[str]:
             "",
             "",
         ),
-        row("passivity bound 2b/T [N/m]", "(2544 from its m, b, T)", f"{stab.checks.passivity_bound:,.0f}", "", ""),
+        row(
+            "Colgate & Schenkel 2b/T, ideal amplifier [N/m]",
+            "(2544 from its m, b, T)",
+            f"{checks.passivity_bound:,.0f}",
+            "",
+            "",
+        ),
         "",
         f"Observer gain c = {results.observer_gain:.3g} N s/m (noise/bandwidth trade-off, never fitted to the "
-        f"paper); transparency with the {HAND_LABELS[trans.hand]} at Kf = {trans.closed_loop_force_gain:g}. "
-        "`report.json` holds the headline numbers (`stability_n_per_m`: the nonlinear limits above, `null` = "
-        "none in the searched range, `0` = a vibration already at its lowest stiffness).",
+        f"paper), fed the amplifier-consistent torque timing w = {results.params.torque_timing:.2f}; transparency "
+        f"with the {HAND_LABELS[trans.hand]} at Kf = {trans.closed_loop_force_gain:g}. `report.json` holds the "
+        "headline numbers (`stability_n_per_m`: the nonlinear limits above, `null` = none in the searched range, "
+        "`0` = a vibration already at its lowest stiffness).",
     ]
     return lines
 

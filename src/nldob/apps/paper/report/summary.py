@@ -6,7 +6,8 @@ comparison. Non-finite values become ``null``: a stability limit of ``null``
 means no sustained vibration up to the searched maximum, ``0`` a vibration
 already at the lowest stiffness searched.
 
-Keys: ``stability_n_per_m`` (nonlinear loop, the lowest across hands),
+Keys: ``stability_n_per_m`` (nonlinear loop, the headline hand
+``stability_headline_hand``, the same for all three controllers),
 ``stability_by_hand_n_per_m``, ``paper_grid_interval_n_per_m`` (the headline
 on the paper's grid of tested stiffnesses, ``[low, high]``, ``high`` null
 above it), ``linear_device_alone_n_per_m`` (no hand, ideal amplifier, the
@@ -63,9 +64,10 @@ def summary(results: Results) -> dict[str, Any]:
     """The content of ``report.json``."""
     stab, trans, est, friction = results.stability, results.transparency, results.estimation, results.friction
     nonlinear = {hand: per.map(lambda search: search.limit) for hand, per in stab.nonlinear.items()}
-    headline = stab.lowest
+    headline = stab.headline
     return {
         "stability_n_per_m": per_controller(headline),
+        "stability_headline_hand": stab.vibration.hand,
         "stability_by_hand_n_per_m": {hand: per_controller(limits) for hand, limits in nonlinear.items()},
         "paper_grid_interval_n_per_m": {kind: list(grid_interval(headline[kind])) for kind in CONTROLLERS},
         "linear_device_alone_n_per_m": per_controller(stab.linear_device_alone),
