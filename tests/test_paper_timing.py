@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from nldob.apps.paper import linear
 from nldob.apps.paper.experiments import timing
 from nldob.apps.paper.parameters import Parameters
 from nldob.apps.paper.sensors import saturate
@@ -40,12 +41,18 @@ def test_consistent_torque_gives_no_estimate_without_external_force(gain):
 
 
 def test_timing_sweep_is_consistent_with_the_closed_form_at_one_half():
-    """At w = 1/2 the device alone (ideal amplifier) gives 2b/((1 + Kf) T); the DAC-delay row starts at no delay."""
+    """At w = 1/2 the device alone (ideal amplifier) gives 2b/((1 + Kf) T); the DAC-delay rows are per hand.
+
+    Each starts at no delay with the hand's own limit, not the lowest across hands.
+    """
     p = Parameters()
     sweep = timing.timing_sweep(p, 15.0, 5)
     assert sweep.timings == (0.0, 0.25, 0.5, 0.75, 1.0)
     assert sweep.observer_alone_by_timing[2] == pytest.approx(2 * 1.272 / (2 * 1e-3), rel=3e-3)
     assert sweep.dac_delays_ms[0] == 0.0
+    assert set(sweep.by_dac_delay) == set(p.hands.named()) == set(sweep.observer_by_timing)
     for kind in ("open_loop", "observer"):
-        values = sweep.by_dac_delay[kind]
+        values = sweep.by_dac_delay["none"][kind]
         assert all(later < earlier for earlier, later in itertools.pairwise(values))  # every delay lowers it
+    # each hand's own row: the lagged no-hand open loop at no delay is its linearised limit
+    assert sweep.by_dac_delay["none"].open_loop[0] == pytest.approx(linear.stability_limit(p, "open_loop", None))

@@ -250,6 +250,15 @@ def lowest(by_hand: dict[str, PerController[float]], stable_somewhere: bool = Fa
     return PerController.build(low)
 
 
+def series_by_hand(rows: list[dict[str, PerController[float]]]) -> dict[str, PerController[tuple[float, ...]]]:
+    """Per-hand limits at each point of a sweep, regrouped as each hand's series per controller."""
+
+    def series(hand: str) -> PerController[tuple[float, ...]]:
+        return PerController.build(lambda kind: tuple(row[hand][kind] for row in rows))
+
+    return {hand: series(hand) for hand in (rows[0] if rows else {})}
+
+
 def lowest_hand(by_hand: dict[str, PerController[float]]) -> PerController[str]:
     """Per controller, the hand giving the minimum (the first such hand)."""
     return PerController.build(lambda kind: min(by_hand, key=lambda hand: by_hand[hand][kind]))
@@ -277,17 +286,17 @@ class TimingSweep:
 
     Attributes:
         timings: Torque timings w of the observer.
-        observer_by_timing: Observer-based limit, lowest across hands stable somewhere, at each timing [N/m].
+        observer_by_timing: Observer-based limit per hand at each timing [N/m].
         observer_alone_by_timing: The same for the device alone, ideal amplifier [N/m].
         dac_delays_ms: DAC delays [ms].
-        by_dac_delay: Each controller's limit, lowest across hands stable somewhere, at each delay [N/m].
+        by_dac_delay: Each hand's limit per controller at each delay [N/m].
     """
 
     timings: tuple[float, ...]
-    observer_by_timing: tuple[float, ...]
+    observer_by_timing: dict[str, tuple[float, ...]]
     observer_alone_by_timing: tuple[float, ...]
     dac_delays_ms: tuple[float, ...]
-    by_dac_delay: PerController[tuple[float, ...]]
+    by_dac_delay: dict[str, PerController[tuple[float, ...]]]
 
 
 @dataclass(frozen=True)
@@ -434,15 +443,15 @@ class Sensitivity:
         gain_sweep: The observer gain.
         hand_grid: The ordering over hand models.
         lags_ms: Amplifier lags [ms].
-        by_lag: Each controller's limit, lowest across hands stable somewhere, per lag [N/m].
-        single: Limits, lowest across hands stable somewhere, under single changes, by label [N/m].
+        by_lag: Each hand's limit per controller, per lag [N/m].
+        single: Each hand's limits under single changes, by label, then hand [N/m].
     """
 
     gain_sweep: GainSweep
     hand_grid: HandGrid
     lags_ms: tuple[float, ...]
-    by_lag: PerController[tuple[float, ...]]
-    single: dict[str, PerController[float]]
+    by_lag: dict[str, PerController[tuple[float, ...]]]
+    single: dict[str, dict[str, PerController[float]]]
 
 
 # ------------------------------------------------------------------ everything

@@ -5,8 +5,8 @@
 - The hand: over a grid of hand models (mass × damping × stiffness), how many
   show the paper's ordering CL < OL < DO, at each of several gains.
 - The amplifier lag, and single changes (ideal amplifier, two-mass cable,
-  force sensor one sample late), each as the lowest limit across the hands
-  that have a stable range (the arm under force feedback has none).
+  force sensor one sample late), for each hand (the lowest across hands would
+  always be the hand without a force loop and hide every force-loop effect).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from nldob.apps.paper import linear
 from nldob.apps.paper.experiments.stability import device_alone, linear_by_hand
 from nldob.apps.paper.parameters import NO_HAND, Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
-from nldob.apps.paper.results import GainSweep, HandGrid, PerController, Sensitivity, is_ordered, lowest
+from nldob.apps.paper.results import GainSweep, HandGrid, PerController, Sensitivity, is_ordered, series_by_hand
 
 #: Range of the observer-gain sweep [N s/m].
 GAIN_RANGE = (5.0, 2000.0)
@@ -69,7 +69,7 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
     grid = hand_grid(params, resolution.hand_grid, resolution.grid_gains)
     progress("sensitivity: amplifier lag and single changes")
     lags = tuple(float(v) for v in np.linspace(*LAG_RANGE_MS, resolution.sweep_points))
-    rows = [lowest(linear_by_hand(params.replace(**{"sensors.amplifier_lag": 1e-3 * lag}), gain), True) for lag in lags]
+    rows = [linear_by_hand(params.replace(**{"sensors.amplifier_lag": 1e-3 * lag}), gain) for lag in lags]
     changes = {
         "baseline": params,
         "ideal amplifier (no lag)": params.replace(**{"sensors.amplifier_lag": 0.0}),
@@ -80,6 +80,6 @@ def sensitivity(params: Parameters, gain: float, resolution: Resolution, progres
         gain_sweep=gains,
         hand_grid=grid,
         lags_ms=lags,
-        by_lag=PerController.build(lambda kind: tuple(row[kind] for row in rows)),
-        single={label: lowest(linear_by_hand(p, gain), True) for label, p in changes.items()},
+        by_lag=series_by_hand(rows),
+        single={label: linear_by_hand(p, gain) for label, p in changes.items()},
     )

@@ -31,7 +31,7 @@ from nldob.apps.paper.controllers import aligned_torque, observer_model
 from nldob.apps.paper.experiments.stability import device_alone, linear_by_hand
 from nldob.apps.paper.parameters import CONSISTENT_TIMING, NO_HAND, Parameters
 from nldob.apps.paper.plant import Arm, Plant
-from nldob.apps.paper.results import PerController, TimingSweep, TorqueAlignment, lowest
+from nldob.apps.paper.results import TimingSweep, TorqueAlignment, series_by_hand
 from nldob.apps.paper.sensors import saturate
 from nldob.observers.nonlinear import NonlinearDisturbanceObserver
 
@@ -77,23 +77,24 @@ def alignment(params: Parameters, gain: float, duration: float) -> TorqueAlignme
 def timing_sweep(params: Parameters, gain: float, points: int) -> TimingSweep:
     """Linearised limits against the observer's torque timing and against the DAC delay.
 
-    Each is the lowest across the hands that have a stable range (:func:`nldob.apps.paper.results.lowest`).
+    Each hand's own, never the lowest across them (which hides every force-loop effect).
     """
     hands = params.hands.named()
     timings = tuple(float(w) for w in np.linspace(0.0, 1.0, 2 * (points // 2) + 1))
-    observer, alone = [], []
+    observer: dict[str, list[float]] = {name: [] for name in hands}
+    alone = []
     for w in timings:
         p = params.replace(**{"control.torque_timing": w})
-        limits = [linear.stability_limit(p, "observer", hand, gain) for hand in hands.values()]
-        observer.append(min([v for v in limits if v > 0.0] or limits))
+        for name, hand in hands.items():
+            observer[name].append(linear.stability_limit(p, "observer", hand, gain))
         alone.append(linear.stability_limit(device_alone(p), "observer", NO_HAND, gain))
     T = params.control.period
     delays = tuple(float(d) for d in np.linspace(0.0, 0.75 * T, max(2, points // 2 + 1)))
-    rows = [lowest(linear_by_hand(params.replace(**{"sensors.dac_delay": delay}), gain), True) for delay in delays]
+    rows = [linear_by_hand(params.replace(**{"sensors.dac_delay": delay}), gain) for delay in delays]
     return TimingSweep(
         timings=timings,
-        observer_by_timing=tuple(observer),
+        observer_by_timing={name: tuple(values) for name, values in observer.items()},
         observer_alone_by_timing=tuple(alone),
         dac_delays_ms=tuple(1e3 * d for d in delays),
-        by_dac_delay=PerController.build(lambda kind: tuple(row[kind] for row in rows)),
+        by_dac_delay=series_by_hand(rows),
     )

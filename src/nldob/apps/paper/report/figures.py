@@ -199,21 +199,25 @@ def friction_figure(results: Results, path: Path) -> None:
 
 
 def timing_figure(results: Results, path: Path) -> None:
-    """The observer-based limit against the torque timing, and every limit against the DAC delay."""
+    """Each hand's observer-based limit against the torque timing (linear axis), and against the DAC delay."""
     timing = results.timing
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    _limits(left, timing.timings, timing.observer_by_timing, color="C2", marker="o", label="lowest across hands")
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, (hand, values) in enumerate(timing.observer_by_timing.items()):
+        finite = [(w, v) for w, v in zip(timing.timings, values, strict=True) if math.isfinite(v)]
+        left.plot(*zip(*finite, strict=True), marker="o", ms=3, color=f"C{i}", label=HAND_LABELS[hand])
     alone = timing.observer_alone_by_timing
-    _limits(left, timing.timings, alone, color="k", marker=".", label="device alone, ideal amplifier")
-    left.axvline(0.5, color="0.5", ls=":", lw=1)
-    left.set_xlabel("torque timing w (fed w u_k + (1 - w) u_k-1; 0.5 consistent)")
-    left.set_ylabel("observer-based limit, linearised [N/m]")
-    for kind in CONTROLLERS:
-        values = timing.by_dac_delay[kind]
-        _limits(right, timing.dac_delays_ms, values, color=COLORS[kind], marker="o", label=LABELS[kind])
+    left.plot(timing.timings, alone, "k--", marker=".", label="device alone, ideal amplifier")
+    left.axvline(results.params.torque_timing, color="0.5", ls=":", lw=1)
+    left.set_xlabel("torque timing w (fed w u_k + (1 - w) u_k-1; dotted: 1/2 - tau/T)")
+    left.set_ylabel("observer-based limit, linearised [N/m] (linear axis)")
+    left.set_ylim(bottom=0.0)
+    left.grid(alpha=0.3)
+    left.legend(fontsize=7)
+    for i, (hand, per) in enumerate(timing.by_dac_delay.items()):
+        _limits(right, timing.dac_delays_ms, per.observer, color=f"C{i}", marker="o", label=HAND_LABELS[hand])
     right.set_xlabel("DAC delay after the sample instant [ms]")
-    right.set_ylabel("lowest limit across hands, linearised [N/m]")
-    _limit_axes(left, right)
+    right.set_ylabel("observer-based limit per hand, linearised [N/m]")
+    _limit_axes(right)
     _save(fig, path)
 
 
@@ -249,10 +253,27 @@ def sensitivity_figure(results: Results, path: Path) -> None:
     left.set_xscale("log")
     left.set_xlabel("observer gain c [N s/m] (dotted: chosen)")
     left.set_ylabel("observer-based limit, linearised [N/m]")
+    headline = results.stability.vibration.hand
     for kind in CONTROLLERS:
-        _limits(right, sens.lags_ms, sens.by_lag[kind], color=COLORS[kind], marker="o", label=LABELS[kind])
+        values = sens.by_lag[headline][kind]
+        _limits(
+            right,
+            sens.lags_ms,
+            values,
+            color=COLORS[kind],
+            marker="o",
+            label=f"{LABELS[kind]}, {HAND_LABELS[headline]}",
+        )
+        _limits(
+            right,
+            sens.lags_ms,
+            sens.by_lag["none"][kind],
+            color=COLORS[kind],
+            ls="--",
+            label=f"{LABELS[kind]}, no hand",
+        )
     right.set_xlabel("amplifier lag [ms]")
-    right.set_ylabel("lowest limit across hands, linearised [N/m]")
+    right.set_ylabel("limit, linearised [N/m]")
     _limit_axes(left, right)
     _save(fig, path)
 

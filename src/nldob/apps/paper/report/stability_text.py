@@ -8,7 +8,7 @@ from nldob.apps.paper.controllers import CONTROLLERS, ControllerKind
 from nldob.apps.paper.parameters import CONSISTENT_TIMING
 from nldob.apps.paper.report.summary import PAPER
 from nldob.apps.paper.report.text import HAND_LABELS, LABELS, interval, limit, linear_limit, percent, row
-from nldob.apps.paper.results import Results, is_ordered
+from nldob.apps.paper.results import PerController, Results, is_ordered
 
 
 def _hands(names: list[str]) -> str:
@@ -134,7 +134,9 @@ def timing_section(results: Results) -> list[str]:
         "The observer's step to sample k+1 uses the backward-difference velocities v_k+1 and v_k, so "
         "m(v_k+1 − v_k)/T is the force averaged over a triangle centred on t_k, which under a zero-order hold is "
         "(u_k + u_k-1)/2 for a pure mass. The controllers and the linearised loop feed the observer "
-        "w u_k + (1 − w) u_k-1 with w = 1/2. Test: the device with viscous friction only, an ideal encoder and "
+        "w u_k + (1 − w) u_k-1 with w = 1/2 for an ideal amplifier, and w = 1/2 − τ_a/T (here "
+        f"{results.params.torque_timing:.2f}) with the current loop's lag τ_a, which delivers the command about τ_a "
+        "late. Test: the device with viscous friction only, an ideal encoder and "
         f"amplifier, a random torque ({align.torque_rms_n:.2f} N RMS, held per sample), no external force, "
         f"c = {results.observer_gain:.3g} N s/m:",
         "",
@@ -146,21 +148,19 @@ def timing_section(results: Results) -> list[str]:
         row("bound bT RMS(Δu)/(12m) at w = 1/2 (viscous friction's trapezoid error)", f"{align.bound_n:.2g}"),
         "",
         "The real DAC timing is unknown, so the linearised limits are also computed against the timing w the "
-        "observer assumes, and against a DAC that updates δ after the sample instant (observer at w = 1/2):",
+        "observer assumes, and against a DAC that updates δ after the sample instant, each hand on its own:",
         "",
-        row("w", *(f"{w:.2g}" for w in timing.timings)),
+        row("DO at w =", *(f"{w:.2g}" for w in timing.timings)),
         "|---|" + "---:|" * len(timing.timings),
-        row("DO, lowest across hands [N/m]", *(linear_limit(v) for v in timing.observer_by_timing)),
-        row("DO, device alone, ideal amplifier [N/m]", *(linear_limit(v) for v in timing.observer_alone_by_timing)),
+        *(
+            row(f"{HAND_LABELS[hand]} [N/m]", *(linear_limit(v) for v in values))
+            for hand, values in timing.observer_by_timing.items()
+        ),
+        row("device alone, ideal amplifier [N/m]", *(linear_limit(v) for v in timing.observer_alone_by_timing)),
         "",
-        row("DAC delay δ [ms]", *(f"{d:g}" for d in timing.dac_delays_ms)),
-        "|---|" + "---:|" * len(timing.dac_delays_ms),
+        *per_hand_table("DAC delay δ [ms]", [f"{d:g}" for d in timing.dac_delays_ms], timing.by_dac_delay),
     ]
-    lines += [
-        row(f"{LABELS[k]}, lowest across hands [N/m]", *(linear_limit(v) for v in timing.by_dac_delay[k]))
-        for k in CONTROLLERS
-    ]
-    ol = timing.by_dac_delay.open_loop
+    ol = timing.by_dac_delay["none"].open_loop
     lines += [
         "",
         f"A DAC delay adds to Diolaiti et al.'s t_d: the open loop falls as b/(T/2 + τ_a + δ) ({linear_limit(ol[0])} "
@@ -322,22 +322,30 @@ def sensitivity_section(results: Results) -> list[str]:
         + ", ".join(f"{n} at c = {c:g}" for c, n in zip(grid.gains, grid.ordered, strict=True))
         + ".",
         "",
-        row("amplifier lag [ms]", *(f"{lag:g}" for lag in sens.lags_ms)),
-        "|---|" + "---:|" * len(sens.lags_ms),
+        *per_hand_table("amplifier lag [ms]", [f"{lag:g}" for lag in sens.lags_ms], sens.by_lag),
     ]
-    lines += [row(f"{LABELS[k]} [N/m]", *(linear_limit(v) for v in sens.by_lag[k])) for k in CONTROLLERS]
     base = sens.single["baseline"]
     lines += [
         "",
-        "Single changes (linearised, lowest across the hands with a stable range):",
+        "Single changes (linearised), each hand on its own:",
         "",
-        row("change", *(LABELS[k] for k in CONTROLLERS)),
-        "|---|---:|---:|---:|",
+        row("change", "hand", *(LABELS[k] for k in CONTROLLERS)),
+        "|---|---|---:|---:|---:|",
     ]
-    for label, limits in sens.single.items():
-        cells = []
-        for k in CONTROLLERS:
-            change = percent(limits[k], base[k]) if label != "baseline" and limits[k] != base[k] else "-"
-            cells.append(linear_limit(limits[k]) + ("" if change == "-" else f" ({change})"))
-        lines.append(row(label, *cells))
+    for label, by_hand in sens.single.items():
+        for hand, limits in by_hand.items():
+            cells = []
+            for k in CONTROLLERS:
+                before = base[hand][k]
+                change = percent(limits[k], before) if label != "baseline" and limits[k] != before else "-"
+                cells.append(linear_limit(limits[k]) + ("" if change == "-" else f" ({change})"))
+            lines.append(row(label, HAND_LABELS[hand], *cells))
+    return lines
+
+
+def per_hand_table(heading: str, columns: list[str], series: dict[str, PerController[tuple[float, ...]]]) -> list[str]:
+    """A table of each hand's limits per controller (rows) along a sweep (columns)."""
+    lines = [row(heading, "controller", *columns), "|---|---|" + "---:|" * len(columns)]
+    for hand, per in series.items():
+        lines += [row(HAND_LABELS[hand], LABELS[k], *(linear_limit(v) for v in per[k])) for k in CONTROLLERS]
     return lines
