@@ -1,7 +1,9 @@
 """Tests of nldob.apps.paper.results: the per-controller record."""
 
+import math
+
 from nldob.apps.paper.controllers import CONTROLLERS
-from nldob.apps.paper.results import PerController, is_ordered, lowest, lowest_hand
+from nldob.apps.paper.results import NonlinearSearch, PerController, is_ordered, lowest, lowest_hand, series_by_hand
 
 
 def test_per_controller_indexes_maps_and_keeps_the_report_order():
@@ -27,3 +29,19 @@ def test_lowest_across_hands_and_the_hand_giving_it():
     assert lowest(by_hand) == PerController(2000.0, 0.0, 1000.0)
     assert lowest(by_hand, stable_somewhere=True) == PerController(2000.0, 700.0, 1000.0)
     assert lowest_hand(by_hand) == PerController("none", "arm", "none")
+
+
+def test_quiet_above_is_the_top_of_the_on_off_range():
+    """A search that vibrated at 2000 but not at 2500 (the map flips back off) has its on/off range up to 2500."""
+    search = NonlinearSearch(limit=2000.0, tried=((1000.0, False), (2000.0, True), (2500.0, False), (3000.0, True)))
+    assert search.quiet_above == 2500.0
+    assert math.isnan(NonlinearSearch(limit=2000.0, tried=((1000.0, False), (2000.0, True))).quiet_above)
+
+
+def test_series_by_hand_regroups_a_sweep_per_hand():
+    """Rows of per-hand limits along a sweep become, per hand, one series per controller in sweep order."""
+    first = {"a": PerController(1.0, 2.0, 3.0), "b": PerController(4.0, 5.0, 6.0)}
+    rows = [first, {"a": PerController(7.0, 8.0, 9.0), "b": PerController(0.0, 0.0, 0.0)}]
+    series = series_by_hand(rows)
+    assert series["a"] == PerController((1.0, 7.0), (2.0, 8.0), (3.0, 9.0))
+    assert series["b"].observer == (6.0, 0.0)

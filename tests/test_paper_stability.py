@@ -53,7 +53,8 @@ def test_lowest_search_prunes_without_missing_the_minimum():
     p = Parameters().replace(**{"device.coulomb": 0.0})
     hands = p.hands.named()
     full = {name: stability.nonlinear_limit(p, "open_loop", 15.0, COARSE, hand).limit for name, hand in hands.items()}
-    limit, hand = stability.lowest_search(p, "open_loop", 15.0, COARSE)
+    search, hand = stability.lowest_search(p, "open_loop", 15.0, COARSE)
+    limit = search.limit
     assert limit == pytest.approx(min(full.values())) and full[hand] == pytest.approx(limit)
 
 

@@ -8,6 +8,7 @@ stiffnesses in N/m: ``inf`` means no instability up to the searched maximum,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
@@ -136,6 +137,16 @@ class NonlinearSearch:
 
     limit: float
     tried: tuple[tuple[float, bool], ...]
+
+    @property
+    def quiet_above(self) -> float:
+        """The highest stiffness tried above the limit that did not vibrate (NaN if none): the on/off range's top.
+
+        The vibration flips on and off with K, so a limit found by grid and bisection can land anywhere between
+        the limit and this value.
+        """
+        above = [K for K, found in self.tried if not found and K > self.limit]
+        return max(above) if above else math.nan
 
 
 @dataclass(frozen=True)
@@ -307,6 +318,8 @@ class FrictionStudy:
         coulomb_n: Coulomb friction levels f_c [N].
         by_coulomb: Each controller's nonlinear limit, lowest across hands, per level [N/m].
         hands_by_coulomb: The hand giving each of them.
+        quiet_above_by_coulomb: The highest stiffness above each limit whose run did not vibrate (NaN: none),
+            the top of the range in which the vibration flips on and off [N/m].
         presliding_m: Pre-sliding distance of the Dahl variant [m].
         dahl: Nonlinear limits with Dahl friction (the identified f_c), lowest across hands [N/m].
         dahl_hands: The hand giving each of them.
@@ -319,6 +332,7 @@ class FrictionStudy:
     coulomb_n: tuple[float, ...]
     by_coulomb: PerController[tuple[float, ...]]
     hands_by_coulomb: PerController[tuple[str, ...]]
+    quiet_above_by_coulomb: PerController[tuple[float, ...]]
     presliding_m: float
     dahl: PerController[float]
     dahl_hands: PerController[str]

@@ -25,7 +25,7 @@ from nldob.apps.paper.controllers import CONTROLLERS
 from nldob.apps.paper.experiments.stability import PAPER_GRID, lowest_search
 from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
-from nldob.apps.paper.results import FrictionStudy, NonlinearSearch, PerController, lowest, lowest_hand
+from nldob.apps.paper.results import FrictionStudy, NonlinearSearch, PerController, lowest_hand
 
 
 def needed_amplitude(params: Parameters, hand: Hand, stiffness: float, ideal_amplifier: bool = False) -> float:
@@ -40,17 +40,20 @@ def needed_amplitude(params: Parameters, hand: Hand, stiffness: float, ideal_amp
     return 4.0 * params.device.coulomb / (math.pi * omega * net)
 
 
-def limits(searches: dict[str, PerController[NonlinearSearch]]) -> dict[str, PerController[float]]:
-    """The limits of a set of searches, by hand."""
-    return {hand: per.map(lambda search: search.limit) for hand, per in searches.items()}
-
-
 def lowest_all(
     params: Parameters, gain: float, resolution: Resolution
-) -> tuple[PerController[float], PerController[str]]:
-    """The lowest nonlinear limit across hands of each controller, and the hands giving them."""
+) -> tuple[PerController[NonlinearSearch], PerController[str]]:
+    """The search with the lowest nonlinear limit across hands of each controller, and the hands giving them."""
     found = {kind: lowest_search(params, kind, gain, resolution) for kind in CONTROLLERS}
     return PerController.build(lambda kind: found[kind][0]), PerController.build(lambda kind: found[kind][1])
+
+
+def lowest_of(
+    searches: dict[str, PerController[NonlinearSearch]],
+) -> tuple[PerController[NonlinearSearch], PerController[str]]:
+    """The same from searches already made for every hand."""
+    hands = lowest_hand({hand: per.map(lambda search: search.limit) for hand, per in searches.items()})
+    return PerController.build(lambda kind: searches[hands[kind]][kind]), hands
 
 
 def friction_study(
@@ -68,8 +71,7 @@ def friction_study(
     lows, who = [], []
     for level in resolution.coulomb_levels:
         if level == params.device.coulomb and params.device.friction == "karnopp":
-            by_hand = limits(identified)
-            low, hand = lowest(by_hand), lowest_hand(by_hand)
+            low, hand = lowest_of(identified)
         else:
             progress(f"friction: nonlinear searches with f_c = {level:g} N")
             changed = params.replace(**{"device.coulomb": level, "device.friction": "karnopp"})
@@ -81,10 +83,11 @@ def friction_study(
     stiffness = PAPER_GRID[-1]
     return FrictionStudy(
         coulomb_n=tuple(resolution.coulomb_levels),
-        by_coulomb=PerController.build(lambda kind: tuple(low[kind] for low in lows)),
+        by_coulomb=PerController.build(lambda kind: tuple(low[kind].limit for low in lows)),
         hands_by_coulomb=PerController.build(lambda kind: tuple(hand[kind] for hand in who)),
+        quiet_above_by_coulomb=PerController.build(lambda kind: tuple(low[kind].quiet_above for low in lows)),
         presliding_m=params.device.presliding,
-        dahl=dahl,
+        dahl=dahl.map(lambda search: search.limit),
         dahl_hands=dahl_hands,
         needed_amplitude_m={
             name: needed_amplitude(params, hand, stiffness) for name, hand in params.hands.named().items()

@@ -160,18 +160,20 @@ def nonlinear_by_hand(
     return out
 
 
-def lowest_search(params: Parameters, kind: ControllerKind, gain: float, resolution: Resolution) -> tuple[float, str]:
-    """The lowest nonlinear limit across the hands of ``params`` and the hand giving it.
+def lowest_search(
+    params: Parameters, kind: ControllerKind, gain: float, resolution: Resolution
+) -> tuple[NonlinearSearch, str]:
+    """The search giving the lowest nonlinear limit across the hands of ``params``, and the hand giving it.
 
     Hands are searched in the order of their linearised limits, each only below the lowest limit found so far.
     """
     hands = params.hands.named()
     order = sorted(hands, key=lambda name: linear.stability_limit(params, kind, hands[name], gain))
-    best, who = math.inf, order[0]
+    best, who = NonlinearSearch(limit=math.inf, tried=()), order[0]
     for name in order:
-        limit = nonlinear_limit(params, kind, gain, resolution, hands[name], below=best).limit
-        if limit < best:
-            best, who = limit, name
+        search = nonlinear_limit(params, kind, gain, resolution, hands[name], below=best.limit)
+        if search.limit < best.limit:
+            best, who = search, name
     return best, who
 
 
