@@ -106,6 +106,15 @@ def transparency_figure(results: Results, path: Path) -> None:
             ax.semilogx(f[keep], 20 * np.log10(np.abs(analytic)), "k:", label="analytic rigid device")
         ax.axhspan(-3, 3, color="0.9", zorder=0, label="±3 dB")
         ax.axvline(run.bandwidth_hz, color="C3", lw=1, label=f"bandwidth {run.bandwidth_hz:.2f} Hz (median)")
+        if len(run.bandwidths_hz) > 1:
+            low, high = min(run.bandwidths_hz), max(run.bandwidths_hz)
+            ax.axvspan(low, high, color="C3", alpha=0.12, label=f"runs {low:.2f}-{high:.2f} Hz")
+        if kind == "closed_loop":
+            ideal = trans.analytic_hz * math.sqrt(1.0 + trans.closed_loop_force_gain)
+            ax.axvline(ideal, color="k", ls=":", lw=1, label=f"ideal force loop {ideal:.2f} Hz")
+        elif kind == "observer":
+            model = trans.observer_model_hz
+            ax.axvline(model, color="k", ls=":", lw=1, label=f"low-pass observer model {model:.2f} Hz")
         paper = PAPER["transparency_hz"][kind]
         ax.axvline(paper, color="C2", lw=1, ls="--", label=f"paper {paper} Hz")
         gain = ""
@@ -175,24 +184,42 @@ def stability_figure(results: Results, path: Path) -> None:
 
 
 def friction_figure(results: Results, path: Path) -> None:
-    """Nonlinear limits (lowest across hands) against Coulomb friction, with the linearised limits."""
-    friction, stab = results.friction, results.stability
+    """Nonlinear limits (lowest across hands, each point labelled with its hand) against Coulomb friction.
+
+    A vertical bar runs from each limit to the highest stiffness above it whose run did not vibrate: the range in
+    which the vibration flips on and off with K, where a grid-and-bisection limit can land anywhere.
+    """
+    friction = results.friction
     x = [max(c, 1e-3) for c in friction.coulomb_n]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for kind in CONTROLLERS:
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    for offset, kind in zip((0.9, 1.0, 1.1), CONTROLLERS, strict=True):
         color = COLORS[kind]
-        _limits(ax, x, friction.by_coulomb[kind], color=color, marker="o", label=f"{LABELS[kind]}, nonlinear")
-        linear_low = stab.lowest_linear[kind]
-        if math.isfinite(linear_low) and linear_low > 0:
-            ax.axhline(linear_low, color=color, ls="--", lw=1, label=f"{LABELS[kind]}, linearised")
+        xs = [offset * xi for xi in x]
+        values = friction.by_coulomb[kind]
+        _limits(ax, xs, values, color=color, marker="o", label=f"{LABELS[kind]}, nonlinear")
+        for xi, v, top, hand in zip(
+            xs, values, friction.quiet_above_by_coulomb[kind], friction.hands_by_coulomb[kind], strict=True
+        ):
+            if math.isfinite(v) and v > 0:
+                if math.isfinite(top):
+                    ax.plot([xi, xi], [v, top], color=color, lw=3, alpha=0.35)
+                ax.annotate(
+                    HAND_LABELS[hand].split(" (")[0],
+                    (xi, v),
+                    fontsize=6,
+                    color=color,
+                    xytext=(3, -8),
+                    textcoords="offset points",
+                )
         ax.axhline(PAPER["stability_n_per_m"][kind], color=color, ls=":", lw=1.5, label=f"{LABELS[kind]}, paper")
+    ax.plot([], [], color="0.5", lw=3, alpha=0.35, label="on/off range (quiet again up to the bar's top)")
     ax.set_xscale("log")
     ax.set_xlim(min(x) / 2.0, max(x) * 2.0)
     ax.set_yscale("log")
     ax.set_ylim(*LIMIT_AXIS)
     ax.set_xlabel("Coulomb friction f_c [N] (0 drawn at 1 mN)")
     ax.set_ylabel("lowest K with sustained vibration [N/m]")
-    ax.set_title("Friction at micro-motion: lowest limit across hands")
+    ax.set_title("Friction at micro-motion: lowest limit across hands, the hand giving each point")
     ax.legend(fontsize=7, loc="upper left", ncols=2)
     ax.grid(alpha=0.3, which="both")
     _save(fig, path)
