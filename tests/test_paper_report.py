@@ -78,6 +78,7 @@ def test_json_has_exactly_its_keys(base):
         "vibration_first_n_per_m",
         "vibration_protocol_hand",
         "stability_headline_hand",
+        "van_beek_grip_sweep_n_per_m",
         "transparency_by_observer_gain_hz",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):

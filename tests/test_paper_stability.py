@@ -103,3 +103,19 @@ def test_vibration_map_without_friction_flips_around_the_linearised_limit():
     for kind in ("closed_loop", "observer"):
         assert all(0.0 <= f <= 1.0 for f in found.fraction[kind])
         assert (found.first[kind] == math.inf) == (max(found.fraction[kind]) == 0.0)
+
+
+def test_grip_sweep_spans_the_range_with_the_arm_and_its_grip_damping():
+    """The sweep runs over Fu & Cavusoglu's 95 % grip range (228-1043 N/m), van Beek's arm behind each k1.
+
+    Each keeps the compliant arm's own grip damping; the arm behind the stiffest grip is nearer the rigid arm.
+    """
+    p = Parameters()
+    arm = p.hands.van_beek_arm_compliant
+    sweep = stability.grip_sweep(p, 14.9, points=3)
+    grips = list(sweep)
+    assert grips[0] == pytest.approx(228.0) and grips[-1] == pytest.approx(1043.0)
+    soft = linear.stability_limit(p, "open_loop", arm.with_grip(228.0, arm.grip_damping), 14.9)
+    assert sweep[grips[0]].open_loop == pytest.approx(soft)
+    rigid = linear.stability_limit(p, "open_loop", p.hands.arm, 14.9)
+    assert abs(sweep[grips[-1]].open_loop - rigid) < abs(sweep[grips[0]].open_loop - rigid)

@@ -215,6 +215,7 @@ class Stability:
         passivity: The passivity bound of each controller at the headline conditions, a stiffness below which
             the loop is stable with any passive hand (:mod:`nldob.apps.paper.passivity`) [N/m].
         vibration: The robust protocol's vibration fractions with the headline hand.
+        grip_sweep: Linearised limits of van Beek's arm behind a grip of stiffness k1, by k1 [N/m].
     """
 
     nonlinear: dict[str, PerController[NonlinearSearch]]
@@ -224,6 +225,7 @@ class Stability:
     checks: Checks
     passivity: PerController[float]
     vibration: VibrationMap
+    grip_sweep: dict[float, PerController[float]] = field(default_factory=dict)
 
     @property
     def headline(self) -> PerController[float]:

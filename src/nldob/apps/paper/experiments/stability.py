@@ -30,7 +30,7 @@ from scipy import signal
 from nldob.apps.paper import linear, loop, passivity
 from nldob.apps.paper.controllers import ControllerKind, make_controller
 from nldob.apps.paper.operators import ExcitingOperator
-from nldob.apps.paper.parameters import NO_HAND, Hand, Parameters
+from nldob.apps.paper.parameters import FU_CAVUSOGLU_GRIP_RANGE, NO_HAND, Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
 from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability, VibrationMap
 
@@ -215,6 +215,21 @@ def vibration_map(params: Parameters, gain: float, resolution: Resolution, hand:
     )
 
 
+def grip_sweep(params: Parameters, gain: float, points: int = 7) -> dict[float, PerController[float]]:
+    """The linearised limits of van Beek's arm behind grips of stiffness k1 over Fu & Cavusoglu's 95 % range.
+
+    No source gives the grip of that arm, so it is reported as a sweep (``points`` log-spaced stiffnesses,
+    the grip damping kept at the hand's own).
+    """
+    arm = params.hands.van_beek_arm_compliant
+
+    def limits(k1: float) -> PerController[float]:
+        hand = arm.with_grip(k1, arm.grip_damping)
+        return PerController.build(lambda kind: linear.stability_limit(params, kind, hand, gain))
+
+    return {float(k1): limits(float(k1)) for k1 in np.geomspace(*FU_CAVUSOGLU_GRIP_RANGE, points)}
+
+
 def device_alone(params: Parameters) -> Parameters:
     """``params`` with an ideal amplifier, for the closed forms of the device alone."""
     return params.replace(**{"sensors.amplifier_lag": 0.0})
@@ -251,4 +266,5 @@ def stability(
         checks=checks(params, gain),
         passivity=PerController.build(lambda kind: passivity.passivity_bound(params, kind, gain)),
         vibration=vibration_map(params, gain, resolution),
+        grip_sweep=grip_sweep(params, gain),
     )

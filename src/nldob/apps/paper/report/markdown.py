@@ -97,6 +97,12 @@ def summary_section(results: Results) -> list[str]:
         lines.append(row(HAND_LABELS[name], *cells))
     lines += [
         "",
+        "van Beek's arm behind a grip of stiffness k1 (no source gives it; Fu & Cavusoglu's 95 % range, linearised):",
+        "",
+        row("k1 [N/m]", *(f"{k1:,.0f}" for k1 in stab.grip_sweep)),
+        "|---|" + "---:|" * len(stab.grip_sweep),
+        *(row(LABELS[k], *(linear_limit(v[k]) for v in stab.grip_sweep.values())) for k in CONTROLLERS),
+        "",
         "Fraction of the protocol's runs that vibrate:",
         "",
         row("K [N/m]", *(f"{K:,.0f}" for K in vib.stiffnesses)),

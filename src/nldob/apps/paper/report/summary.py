@@ -20,7 +20,8 @@ stable; 0 where the port is passive at no stiffness),
 ``linear_stability_by_hand_n_per_m`` (the same hands linearised at the
 headline conditions), ``vibration_fraction_by_stiffness`` ({controller: {K:
 fraction of the protocol's runs that vibrate}}), ``vibration_first_n_per_m``
-(the lowest K at which any does), ``vibration_protocol_hand``, ``transparency_by_observer_gain_hz`` ({c:
+(the lowest K at which any does), ``vibration_protocol_hand``, ``van_beek_grip_sweep_n_per_m`` ({k1:
+{controller: linearised limit}} of van Beek's arm behind a grip k1), ``transparency_by_observer_gain_hz`` ({c:
 {median, low, high}} of the observer-based bandwidth over the runs),
 ``analytic_open_loop_transparency_hz``.
 """
@@ -98,6 +99,7 @@ def summary(results: Results) -> dict[str, Any]:
             for c, s in trans.observer_by_gain.items()
         },
         "vibration_protocol_hand": stab.vibration.hand,
+        "van_beek_grip_sweep_n_per_m": {f"{k1:.0f}": per_controller(v) for k1, v in stab.grip_sweep.items()},
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
     }
 
