@@ -78,7 +78,7 @@ def summary_section(results: Results) -> list[str]:
                 f"{limit(ours, low, high)}, {interval(ours)}",
                 f"{linear_limit(stab.headline_linear[kind])}",
                 limit(vib.first[kind], low, high),
-                linear_limit(stab.passivity[kind]),
+                linear_limit(stab.passivity[kind]) if stab.passivity[kind] > 0 else "0 (passive at no K)",
             )
         )
     lines += [
