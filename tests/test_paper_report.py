@@ -30,6 +30,10 @@ TINY = Resolution(
     excitations=(0.35,),
     coulomb_levels=(0.24,),
     hand_grid=(2, 1, 1),
+    protocol_points=2,
+    protocol_pushes=(1.0,),
+    protocol_taps=(1.0,),
+    protocol_seeds=(0,),
     grid_gains=(15.0, 83.0),
 )
 FIGURES = (
@@ -69,28 +73,45 @@ def test_json_has_exactly_its_keys(base):
         "paper_grid_interval_n_per_m",
         "friction_sweep",
         "transparency_closed_loop_kf",
+        "linear_stability_by_hand_n_per_m",
+        "vibration_fraction_by_stiffness",
+        "vibration_first_n_per_m",
+        "vibration_protocol_hand",
+        "stability_headline_hand",
+        "van_beek_grip_sweep_n_per_m",
+        "transparency_by_observer_gain_hz",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
     assert set(data["estimation"]) == {"free_space_rms_n", "wall_rms_n", "lag_ms"}
-    assert set(data["stability_by_hand_n_per_m"]) == {"none", "light_grasp", "palm_grip", "arm"}
+    assert set(data["stability_by_hand_n_per_m"]) == set(Parameters().hands.named())
     assert all(set(v) == CONTROLLER_KEYS for v in data["stability_by_hand_n_per_m"].values())
     assert set(data["friction_sweep"]) == {"coulomb_n", *(f"{k}_n_per_m" for k in CONTROLLER_KEYS)}
     assert all(len(v) == 1 for v in data["friction_sweep"].values())
     assert len(data["linear_device_alone_observer_by_gain_n_per_m"]) >= 3
-    assert data["passivity_bound_n_per_m"] == pytest.approx(2544.0)
+    assert set(data["passivity_bound_n_per_m"]) == CONTROLLER_KEYS
+    assert set(data["linear_stability_by_hand_n_per_m"]) == set(Parameters().hands.named())
+    for hand, limits in data["linear_stability_by_hand_n_per_m"].items():
+        for kind, bound in data["passivity_bound_n_per_m"].items():
+            assert limits[kind] is None or (bound is not None and limits[kind] >= bound), (hand, kind)
+    assert set(data["vibration_fraction_by_stiffness"]) == CONTROLLER_KEYS
+    for fractions in data["vibration_fraction_by_stiffness"].values():
+        assert all(0.0 <= f <= 1.0 for f in fractions.values())
+    assert data["vibration_protocol_hand"] in data["stability_by_hand_n_per_m"]
+    assert data["transparency_by_observer_gain_hz"]
+    for spread in data["transparency_by_observer_gain_hz"].values():
+        assert spread["low"] <= spread["median"] <= spread["high"]
     assert data["analytic_open_loop_transparency_hz"] == pytest.approx(3.777, abs=1e-3)
     assert data["transparency_closed_loop_kf"] == 2.0
 
 
-def test_headline_is_the_lowest_across_hands_and_its_interval(base):
-    """stability_n_per_m is the minimum of stability_by_hand_n_per_m (null = none found) and its grid interval."""
+def test_headline_is_one_hand_for_every_controller_and_its_interval(base):
+    """stability_n_per_m is the headline hand's row of stability_by_hand_n_per_m (never mixed), with its interval."""
     _, files = base
     data = json.loads(files["report.json"].read_text())
+    hand = data["stability_headline_hand"]
+    assert data["stability_n_per_m"] == data["stability_by_hand_n_per_m"][hand]
     for kind in CONTROLLER_KEYS:
-        values = [by[kind] for by in data["stability_by_hand_n_per_m"].values()]
-        finite = [v for v in values if v is not None]
-        assert data["stability_n_per_m"][kind] == (min(finite) if finite else None)
         low, high = data["paper_grid_interval_n_per_m"][kind]
         ours = data["stability_n_per_m"][kind]
         if ours is None:
@@ -106,13 +127,18 @@ def test_the_report_reads_every_number_from_the_results(base):
     """
     results, files = base
     checks = dataclasses.replace(results.stability.checks, passivity_bound=1234.5)
-    stab = dataclasses.replace(results.stability, checks=checks, linear_device_alone=PerController(111.0, 222.0, 333.0))
+    stab = dataclasses.replace(
+        results.stability,
+        checks=checks,
+        linear_device_alone=PerController(111.0, 222.0, 333.0),
+        passivity=PerController(1111.0, 2222.0, 3333.0),
+    )
     changed = dataclasses.replace(results, stability=stab, observer_gain=42.0)
     data = summary.summary(changed)
-    assert data["passivity_bound_n_per_m"] == 1234.5
+    assert data["passivity_bound_n_per_m"] == {"open_loop": 1111.0, "closed_loop": 2222.0, "observer": 3333.0}
     assert data["linear_device_alone_n_per_m"] == {"open_loop": 111.0, "closed_loop": 222.0, "observer": 333.0}
     text = markdown.markdown(changed, "test", 0.0)
-    assert "1,234" in text and "| 111, ≤ 800 |" in text and "c = 42 N s/m" in text
+    assert "1,234" in text and "| 3,333 |" in text and "open loop 111 N/m" in text and "c = 42 N s/m" in text
     assert "1,234" not in files["report.md"].read_text()
 
 

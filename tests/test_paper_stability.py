@@ -6,7 +6,7 @@ import pytest
 
 from nldob.apps.paper import linear
 from nldob.apps.paper.experiments import stability
-from nldob.apps.paper.parameters import Parameters
+from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.resolution import Resolution
 
 #: Three grid points over 500-5000 N/m, one bisection, 2 s runs.
@@ -41,7 +41,7 @@ def test_frictionless_nonlinear_limit_lies_just_below_the_linear_one():
     search's bracket holds the linearised limit, within that bias.
     """
     p = Parameters().replace(**{"device.coulomb": 0.0})
-    hand = p.hands.light_grasp
+    hand = Hand(mass=0.02, damping=0.2, stiffness=50.0)  # a light test hand, rigid grip
     search = stability.nonlinear_limit(p, "open_loop", 15.0, COARSE, hand)
     lin = linear.stability_limit(p, "open_loop", hand)
     stable_below = max(K for K, found in search.tried if not found)
@@ -53,7 +53,8 @@ def test_lowest_search_prunes_without_missing_the_minimum():
     p = Parameters().replace(**{"device.coulomb": 0.0})
     hands = p.hands.named()
     full = {name: stability.nonlinear_limit(p, "open_loop", 15.0, COARSE, hand).limit for name, hand in hands.items()}
-    limit, hand = stability.lowest_search(p, "open_loop", 15.0, COARSE)
+    search, hand = stability.lowest_search(p, "open_loop", 15.0, COARSE)
+    limit = search.limit
     assert limit == pytest.approx(min(full.values())) and full[hand] == pytest.approx(limit)
 
 
@@ -67,3 +68,54 @@ def test_checks_are_the_closed_forms():
     assert checks.hand_mass_limit == pytest.approx(0.416)
     assert checks.linear_open_loop == pytest.approx(2544.0, rel=2e-3)
     assert checks.linear_one_sample_delay == pytest.approx(848.0, rel=2e-3)
+
+
+def test_vibration_map_without_friction_flips_around_the_linearised_limit():
+    """Frictionless, unquantized, noiseless: no run vibrates at 0.7x the linearised limit and every run at 2x.
+
+    Without friction the loop in contact is the linearised one, so below its limit nothing vibrates whatever the
+    push, tap or seed, and well above it everything does; in between, the unilateral wall (contact lost on the
+    way out) lets low pushes escape within a 5 s run (at 1.1x and 1.5x, 0.5 N does not vibrate, 2 N does), which
+    is why the protocol reports fractions. The lowest vibrating stiffness is the first with a nonzero fraction.
+    """
+    changes = {
+        "device.coulomb": 0.0,
+        "sensors.encoder_resolution": 0.0,
+        "sensors.force_noise": 0.0,
+        "sensors.force_resolution": 0.0,
+    }
+    p = Parameters().replace(**changes)
+    hand = p.hands.fu_cavusoglu_x
+    lin = linear.stability_limit(p, "open_loop", hand, 15.0)
+    res = Resolution(
+        name="tiny",
+        stability_s=5.0,
+        stability_range=(0.7 * lin, 2.0 * lin),
+        protocol_points=2,
+        protocol_pushes=(0.5, 2.0),
+        protocol_taps=(1.0,),
+        protocol_seeds=(0, 1),
+    )
+    found = stability.vibration_map(p, 15.0, res)
+    assert found.hand == "fu_cavusoglu_x" and found.runs == 4
+    assert found.fraction.open_loop == (0.0, 1.0)
+    assert found.first.open_loop == pytest.approx(2.0 * lin)
+    for kind in ("closed_loop", "observer"):
+        assert all(0.0 <= f <= 1.0 for f in found.fraction[kind])
+        assert (found.first[kind] == math.inf) == (max(found.fraction[kind]) == 0.0)
+
+
+def test_grip_sweep_spans_the_range_with_the_arm_and_its_grip_damping():
+    """The sweep runs over Fu & Cavusoglu's 95 % grip range (228-1043 N/m), van Beek's arm behind each k1.
+
+    Each keeps the compliant arm's own grip damping; the arm behind the stiffest grip is nearer the rigid arm.
+    """
+    p = Parameters()
+    arm = p.hands.van_beek_arm_compliant
+    sweep = stability.grip_sweep(p, 14.9, points=3)
+    grips = list(sweep)
+    assert grips[0] == pytest.approx(228.0) and grips[-1] == pytest.approx(1043.0)
+    soft = linear.stability_limit(p, "open_loop", arm.with_grip(228.0, arm.grip_damping), 14.9)
+    assert sweep[grips[0]].open_loop == pytest.approx(soft)
+    rigid = linear.stability_limit(p, "open_loop", p.hands.arm, 14.9)
+    assert abs(sweep[grips[-1]].open_loop - rigid) < abs(sweep[grips[0]].open_loop - rigid)

@@ -77,12 +77,19 @@ class ContinuousPlant:
 
 
 def continuous_plant(params: Parameters, hand: Hand | None) -> ContinuousPlant:
-    """The linear device (+ hand, + amplifier lag), states [(x_m, v_m,) x, v, (f_a)]."""
+    """The linear device (+ hand, + amplifier lag), states [(x_m, v_m,) x, v, (x_h, v_h,) (f_a)].
+
+    A rigid grip adds the hand mass to the handle's, outside the sensor (F_s = F_arm - m_h a); a compliant one
+    gives the hand mass its own states, x_h and v_h, and the sensor reads the grip force.
+    """
     dev, lag = params.device, params.sensors.amplifier_lag
     mh, bh, kh = (hand.mass, hand.damping, hand.stiffness) if hand is not None else (0.0, 0.0, 0.0)
+    compliant = hand is not None and hand.compliant
+    if compliant and not mh > 0.0:
+        raise InvalidParameterError(f"a compliant grip needs a hand mass > 0, got {mh!r}")
     b = dev.viscous
     two = dev.two_mass
-    n = (4 if two else 2) + (1 if lag > 0 else 0)
+    n = (4 if two else 2) + (2 if compliant else 0) + (1 if lag > 0 else 0)
     A, B = np.zeros((n, n)), np.zeros((n, 1))
     pos, force = np.zeros(n), np.zeros(n)
     ix, iv = (2, 3) if two else (0, 1)
@@ -107,15 +114,28 @@ def continuous_plant(params: Parameters, hand: Hand | None) -> ContinuousPlant:
     else:
         drive_input = 1.0
     handle = dev.handle_mass
+    pos[ix] = 1.0
+    A[ix, iv] = 1.0
+    if compliant and hand is not None:
+        jx, jv = iv + 1, iv + 2
+        grip = np.zeros(n)  # force of the hand on the handle, k1 (x_h - x) + b1 (v_h - v)
+        grip[[ix, iv, jx, jv]] = (-hand.grip_stiffness, -hand.grip_damping, hand.grip_stiffness, hand.grip_damping)
+        net = drive + grip
+        net[iv] -= b
+        A[iv] += net / handle
+        B[iv, 0] += drive_input / handle
+        A[jx, jv] = 1.0
+        A[jv, jx] -= kh / mh
+        A[jv, jv] -= bh / mh
+        A[jv] -= grip / mh
+        return ContinuousPlant(A=A, B=B, position=pos, force=grip, force_input=0.0)
     total = handle + mh
     arm = np.zeros(n)
     arm[[ix, iv]] = (-kh, -bh)
     net = drive + arm
     net[iv] -= b
-    A[ix, iv] = 1.0
     A[iv] += net / total
     B[iv, 0] += drive_input / total
-    pos[ix] = 1.0
     # F_s = F_arm - m_h a = (m_d/M) F_arm - (m_h/M)(drive - b v)
     force = (handle / total) * arm - (mh / total) * drive
     force[iv] += mh / total * b
@@ -184,7 +204,6 @@ def loop_matrix(
     delay = params.sensors.force_delay
     if delay not in (0, 1) or position_delay not in (0, 1):
         raise InvalidParameterError(f"delays of 0 or 1 sample are supported, got {delay!r} and {position_delay!r}")
-    T = params.control.period
     plant = continuous_plant(params, hand)
     step = discretize(params, plant) if discrete is None else discrete
     n = step.A.shape[0]
@@ -204,25 +223,56 @@ def loop_matrix(
     y = unit(XD) if position_delay else true_position
     force_now = padded(plant.force) + plant.force_input * unit(U1)
     reading = unit(FD) if delay else force_now
-    v_now = (y - unit(X1)) / T
-    v_before = (unit(X1) - unit(X2)) / T
-    m, b = params.device.mass, params.device.viscous
-    torque = aligned_torque(unit(U1), unit(U2), params.control.torque_timing)
-    residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - torque
-    alpha = observer_gain * T
-    d_hat = unit(DH) + alpha / (m + alpha) * (residual - unit(DH))
-    desired = -stiffness * y
-    if controller == "open_loop":
-        u = desired
-    else:
-        kf = (
-            params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
-        )
-        u = (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat)
+    state = ControllerRows(X1=unit(X1), X2=unit(X2), DH=unit(DH), U1=unit(U1), U2=unit(U2))
+    u, d_hat = control_law(params, controller, stiffness, observer_gain, y, reading, state)
     M = np.zeros((size, size))
     M[:n] = np.hstack([step.A, np.zeros((n, 7))]) + step.B_latest @ u[None, :] + step.B_previous @ unit(U1)[None, :]
     M[X1], M[X2], M[DH], M[U1], M[U2], M[FD], M[XD] = y, unit(X1), d_hat, u, unit(U1), force_now, true_position
     return M
+
+
+@dataclass(frozen=True)
+class ControllerRows:
+    """Rows (linear forms over a loop's state) of the controller's stored samples.
+
+    Attributes:
+        X1: Encoder reading one sample ago.
+        X2: Encoder reading two samples ago.
+        DH: Observer estimate one sample ago.
+        U1: Command one sample ago.
+        U2: Command two samples ago.
+    """
+
+    X1: Vector
+    X2: Vector
+    DH: Vector
+    U1: Vector
+    U2: Vector
+
+
+def control_law(
+    params: Parameters,
+    controller: ControllerKind,
+    stiffness: float,
+    observer_gain: float,
+    y: Vector,
+    reading: Vector,
+    state: ControllerRows,
+) -> tuple[Vector, Vector]:
+    """The command u_k and the observer estimate d_hat_k as rows, from the encoder row ``y`` and force ``reading``."""
+    T = params.control.period
+    v_now = (y - state.X1) / T
+    v_before = (state.X1 - state.X2) / T
+    m, b = params.device.mass, params.device.viscous
+    torque = aligned_torque(state.U1, state.U2, params.torque_timing)
+    residual = m * (v_now - v_before) / T + b * (0.5 * (v_before + v_now)) - torque
+    alpha = observer_gain * T
+    d_hat = state.DH + alpha / (m + alpha) * (residual - state.DH)
+    desired = -stiffness * y
+    if controller == "open_loop":
+        return desired, d_hat
+    kf = params.control.closed_loop_force_gain if controller == "closed_loop" else params.control.observer_force_gain
+    return (1.0 + kf) * desired + kf * (reading if controller == "closed_loop" else d_hat), d_hat
 
 
 def spectral_radius(M: Matrix) -> float:

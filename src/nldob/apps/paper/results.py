@@ -8,6 +8,7 @@ stiffnesses in N/m: ``inf`` means no instability up to the searched maximum,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Generic, TypeVar
@@ -137,6 +138,16 @@ class NonlinearSearch:
     limit: float
     tried: tuple[tuple[float, bool], ...]
 
+    @property
+    def quiet_above(self) -> float:
+        """The highest stiffness tried above the limit that did not vibrate (NaN if none): the on/off range's top.
+
+        The vibration flips on and off with K, so a limit found by grid and bisection can land anywhere between
+        the limit and this value.
+        """
+        above = [K for K, found in self.tried if not found and K > self.limit]
+        return max(above) if above else math.nan
+
 
 @dataclass(frozen=True)
 class Checks:
@@ -164,6 +175,34 @@ class Checks:
 
 
 @dataclass(frozen=True)
+class VibrationMap:
+    """The robust nonlinear protocol: the fraction of exciting runs that vibrate, against the wall stiffness.
+
+    Attributes:
+        hand: Name of the hand of every run.
+        stiffnesses: Wall stiffnesses [N/m].
+        pushes: Push forces [N].
+        taps: Tap sizes [N].
+        seeds: Seeds of the force-sensor noise.
+        fraction: Per controller, the fraction of the pushes x taps x seeds runs that vibrate, per stiffness.
+        first: Per controller, the lowest stiffness at which any run vibrates (``inf``: none) [N/m].
+    """
+
+    hand: str
+    stiffnesses: tuple[float, ...]
+    pushes: tuple[float, ...]
+    taps: tuple[float, ...]
+    seeds: tuple[int, ...]
+    fraction: PerController[tuple[float, ...]]
+    first: PerController[float]
+
+    @property
+    def runs(self) -> int:
+        """Runs per stiffness and controller."""
+        return len(self.pushes) * len(self.taps) * len(self.seeds)
+
+
+@dataclass(frozen=True)
 class Stability:
     """Stability limits per hand, their lowest, and the closed-form checks.
 
@@ -173,6 +212,10 @@ class Stability:
         linear_device_alone: Linearised limits of the device alone with an ideal amplifier, the paper's Kf.
         observer_device_alone_by_gain: The same for the observer-based controller, by observer gain.
         checks: The closed forms.
+        passivity: The passivity bound of each controller at the headline conditions, a stiffness below which
+            the loop is stable with any passive hand (:mod:`nldob.apps.paper.passivity`) [N/m].
+        vibration: The robust protocol's vibration fractions with the headline hand.
+        grip_sweep: Linearised limits of van Beek's arm behind a grip of stiffness k1, by k1 [N/m].
     """
 
     nonlinear: dict[str, PerController[NonlinearSearch]]
@@ -180,6 +223,19 @@ class Stability:
     linear_device_alone: PerController[float]
     observer_device_alone_by_gain: dict[float, float]
     checks: Checks
+    passivity: PerController[float]
+    vibration: VibrationMap
+    grip_sweep: dict[float, PerController[float]] = field(default_factory=dict)
+
+    @property
+    def headline(self) -> PerController[float]:
+        """The nonlinear limits of the headline hand (one hand for all three controllers, never mixed)."""
+        return self.nonlinear[self.vibration.hand].map(lambda search: search.limit)
+
+    @property
+    def headline_linear(self) -> PerController[float]:
+        """The linearised limits of the headline hand."""
+        return self.linear[self.vibration.hand]
 
     @property
     def lowest(self) -> PerController[float]:
@@ -205,6 +261,15 @@ def lowest(by_hand: dict[str, PerController[float]], stable_somewhere: bool = Fa
         return min(positive) if stable_somewhere and positive else min(values)
 
     return PerController.build(low)
+
+
+def series_by_hand(rows: list[dict[str, PerController[float]]]) -> dict[str, PerController[tuple[float, ...]]]:
+    """Per-hand limits at each point of a sweep, regrouped as each hand's series per controller."""
+
+    def series(hand: str) -> PerController[tuple[float, ...]]:
+        return PerController.build(lambda kind: tuple(row[hand][kind] for row in rows))
+
+    return {hand: series(hand) for hand in (rows[0] if rows else {})}
 
 
 def lowest_hand(by_hand: dict[str, PerController[float]]) -> PerController[str]:
@@ -234,17 +299,17 @@ class TimingSweep:
 
     Attributes:
         timings: Torque timings w of the observer.
-        observer_by_timing: Observer-based limit, lowest across hands stable somewhere, at each timing [N/m].
+        observer_by_timing: Observer-based limit per hand at each timing [N/m].
         observer_alone_by_timing: The same for the device alone, ideal amplifier [N/m].
         dac_delays_ms: DAC delays [ms].
-        by_dac_delay: Each controller's limit, lowest across hands stable somewhere, at each delay [N/m].
+        by_dac_delay: Each hand's limit per controller at each delay [N/m].
     """
 
     timings: tuple[float, ...]
-    observer_by_timing: tuple[float, ...]
+    observer_by_timing: dict[str, tuple[float, ...]]
     observer_alone_by_timing: tuple[float, ...]
     dac_delays_ms: tuple[float, ...]
-    by_dac_delay: PerController[tuple[float, ...]]
+    by_dac_delay: dict[str, PerController[tuple[float, ...]]]
 
 
 @dataclass(frozen=True)
@@ -255,6 +320,8 @@ class FrictionStudy:
         coulomb_n: Coulomb friction levels f_c [N].
         by_coulomb: Each controller's nonlinear limit, lowest across hands, per level [N/m].
         hands_by_coulomb: The hand giving each of them.
+        quiet_above_by_coulomb: The highest stiffness above each limit whose run did not vibrate (NaN: none),
+            the top of the range in which the vibration flips on and off [N/m].
         presliding_m: Pre-sliding distance of the Dahl variant [m].
         dahl: Nonlinear limits with Dahl friction (the identified f_c), lowest across hands [N/m].
         dahl_hands: The hand giving each of them.
@@ -267,6 +334,7 @@ class FrictionStudy:
     coulomb_n: tuple[float, ...]
     by_coulomb: PerController[tuple[float, ...]]
     hands_by_coulomb: PerController[tuple[str, ...]]
+    quiet_above_by_coulomb: PerController[tuple[float, ...]]
     presliding_m: float
     dahl: PerController[float]
     dahl_hands: PerController[str]
@@ -306,6 +374,21 @@ class TransparencyRun:
 
 
 @dataclass(frozen=True)
+class Spread:
+    """A median and the range over runs.
+
+    Attributes:
+        median: Median over the runs.
+        low: Lowest run.
+        high: Highest run.
+    """
+
+    median: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
 class Transparency:
     """Fig. 4 and its references.
 
@@ -317,6 +400,7 @@ class Transparency:
         observer_model_hz: Bandwidth of the continuous-time low-pass observer model [Hz].
         analytic_hz: √((1 − 1/√2) K/m)/2π [Hz].
         analytic_damped_hz: The same with the device's damping [Hz].
+        observer_by_gain: The observer-based bandwidth's median and range over the runs, by observer gain [Hz].
     """
 
     runs: PerController[TransparencyRun]
@@ -326,6 +410,7 @@ class Transparency:
     observer_model_hz: float
     analytic_hz: float
     analytic_damped_hz: float
+    observer_by_gain: dict[float, Spread] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ experiment 4
@@ -374,15 +459,15 @@ class Sensitivity:
         gain_sweep: The observer gain.
         hand_grid: The ordering over hand models.
         lags_ms: Amplifier lags [ms].
-        by_lag: Each controller's limit, lowest across hands stable somewhere, per lag [N/m].
-        single: Limits, lowest across hands stable somewhere, under single changes, by label [N/m].
+        by_lag: Each hand's limit per controller, per lag [N/m].
+        single: Each hand's limits under single changes, by label, then hand [N/m].
     """
 
     gain_sweep: GainSweep
     hand_grid: HandGrid
     lags_ms: tuple[float, ...]
-    by_lag: PerController[tuple[float, ...]]
-    single: dict[str, PerController[float]]
+    by_lag: dict[str, PerController[tuple[float, ...]]]
+    single: dict[str, dict[str, PerController[float]]]
 
 
 # ------------------------------------------------------------------ everything

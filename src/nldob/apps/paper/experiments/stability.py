@@ -5,7 +5,9 @@ a sustained vibration, searched on a log grid and refined by bisection in
 :math:`\ln K`, for each hand; the lowest across hands is what a person
 trying to provoke vibration finds. Linearised: the smallest stiffness at
 which the sampled-data loop's spectral radius reaches 1
-(:mod:`nldob.apps.paper.linear`), per hand and for the device alone, checked
+(:mod:`nldob.apps.paper.linear`), per hand and for the device alone, and the
+passivity bound below which every passive hand is stable
+(:mod:`nldob.apps.paper.passivity`), checked
 against the closed forms of the device alone: :math:`2b/T` (Colgate &
 Schenkel 1997), :math:`b/(T/2 + t_d)` with one sample of delay (Diolaiti et
 al. 2006), :math:`2b/((1+K_f)T)` for force feedback, the hand-mass limit
@@ -19,17 +21,18 @@ stiffness at or above :math:`K^*` (:func:`grid_interval`).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 from scipy import signal
 
-from nldob.apps.paper import linear, loop
+from nldob.apps.paper import linear, loop, passivity
 from nldob.apps.paper.controllers import ControllerKind, make_controller
 from nldob.apps.paper.operators import ExcitingOperator
-from nldob.apps.paper.parameters import NO_HAND, Hand, Parameters
+from nldob.apps.paper.parameters import FU_CAVUSOGLU_GRIP_RANGE, NO_HAND, Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
-from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability
+from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability, VibrationMap
 
 #: A vibration is sustained if, in the operator's final quiet second, the part of the handle's motion or of the
 #: command above this corner [Hz] keeps, over the last half second, this fraction of its RMS over the half
@@ -42,6 +45,9 @@ SUSTAINED_RATIO = 0.95
 #: range. The command catches the force loop's buzz at the sampling frequency, far below one count of motion.
 SUSTAINED_COUNTS = 2.0
 SUSTAINED_COMMAND_N = 1.0
+#: The hand of the headline: Fu & Cavusoglu's pen grasp along X (left-right), a grasp of a small handle moved in the
+#: frontal plane, as on the paper's slider. Every hand's numbers are reported beside it, never mixed into it.
+HEADLINE_HAND = "fu_cavusoglu_x"
 #: The stiffnesses the paper tested [N/m].
 PAPER_GRID: tuple[float, ...] = (800.0, 1600.0, 2400.0, 3200.0)
 
@@ -67,9 +73,19 @@ def _halves(signal_: np.ndarray, t: np.ndarray) -> tuple[float, float]:
 
 
 def vibrates(
-    params: Parameters, kind: ControllerKind, stiffness: float, gain: float, duration: float, hand: Hand
+    params: Parameters,
+    kind: ControllerKind,
+    stiffness: float,
+    gain: float,
+    duration: float,
+    hand: Hand,
+    push: float = 1.0,
+    tap: float = 1.0,
+    seed: int = 0,
 ) -> bool:
-    """Whether an exciting-operator run with ``hand`` ends in a sustained vibration.
+    """Whether an exciting-operator run with ``hand`` (``push``, ``tap`` [N]) ends in a sustained vibration.
+
+    ``seed`` is added to the parameters' seed for the force-sensor noise.
 
     The parts of the handle position and of the command above :data:`VIBRATION_CORNER_HZ` (2nd-order
     Butterworth high-pass, ``sosfiltfilt``) are compared over the two halves of the operator's final quiet
@@ -77,9 +93,9 @@ def vibrates(
     command :data:`SUSTAINED_COMMAND_N` RMS, and keeps at least :data:`SUSTAINED_RATIO` of its first half's RMS.
     """
     T = params.control.period
-    operator = ExcitingOperator(hand, duration, T)
+    operator = ExcitingOperator(hand, duration, T, push=push, tap=tap)
     controller = make_controller(kind, stiffness, params, gain)
-    log = loop.run(params, controller, operator, np.random.default_rng(params.seed))
+    log = loop.run(params, controller, operator, np.random.default_rng(params.seed + seed))
     sos = signal.butter(2, VIBRATION_CORNER_HZ, btype="highpass", fs=1.0 / T, output="sos")
     thresholds = (SUSTAINED_COUNTS * params.sensors.encoder_resolution, SUSTAINED_COMMAND_N)
     for record, threshold in zip((log.x, log.command), thresholds, strict=True):
@@ -144,18 +160,20 @@ def nonlinear_by_hand(
     return out
 
 
-def lowest_search(params: Parameters, kind: ControllerKind, gain: float, resolution: Resolution) -> tuple[float, str]:
-    """The lowest nonlinear limit across the hands of ``params`` and the hand giving it.
+def lowest_search(
+    params: Parameters, kind: ControllerKind, gain: float, resolution: Resolution
+) -> tuple[NonlinearSearch, str]:
+    """The search giving the lowest nonlinear limit across the hands of ``params``, and the hand giving it.
 
     Hands are searched in the order of their linearised limits, each only below the lowest limit found so far.
     """
     hands = params.hands.named()
     order = sorted(hands, key=lambda name: linear.stability_limit(params, kind, hands[name], gain))
-    best, who = math.inf, order[0]
+    best, who = NonlinearSearch(limit=math.inf, tried=()), order[0]
     for name in order:
-        limit = nonlinear_limit(params, kind, gain, resolution, hands[name], below=best).limit
-        if limit < best:
-            best, who = limit, name
+        search = nonlinear_limit(params, kind, gain, resolution, hands[name], below=best.limit)
+        if search.limit < best.limit:
+            best, who = search, name
     return best, who
 
 
@@ -166,6 +184,50 @@ def linear_by_hand(params: Parameters, gain: float) -> dict[str, PerController[f
         return PerController.build(lambda kind: linear.stability_limit(params, kind, hand, gain))
 
     return {name: limits(hand) for name, hand in params.hands.named().items()}
+
+
+def vibration_map(params: Parameters, gain: float, resolution: Resolution, hand: str = HEADLINE_HAND) -> VibrationMap:
+    """Every controller at each protocol stiffness, with every push force, tap size and seed: which vibrate.
+
+    Instead of one bisected number, which the on/off pattern of the vibration against K lets land anywhere in
+    the range where it flips, the fraction of runs that vibrate and the lowest stiffness at which any does.
+    """
+    stiffnesses = tuple(float(K) for K in np.geomspace(*resolution.stability_range, resolution.protocol_points))
+    cases = list(itertools.product(resolution.protocol_pushes, resolution.protocol_taps, resolution.protocol_seeds))
+    chosen = params.hands.named()[hand]
+
+    def fractions(kind: ControllerKind) -> tuple[float, ...]:
+        counts = [
+            sum(vibrates(params, kind, K, gain, resolution.stability_s, chosen, p, t, s) for p, t, s in cases)
+            for K in stiffnesses
+        ]
+        return tuple(count / len(cases) for count in counts)
+
+    fraction = PerController.build(fractions)
+    return VibrationMap(
+        hand=hand,
+        stiffnesses=stiffnesses,
+        pushes=resolution.protocol_pushes,
+        taps=resolution.protocol_taps,
+        seeds=resolution.protocol_seeds,
+        fraction=fraction,
+        first=fraction.map(lambda row: next((K for K, f in zip(stiffnesses, row, strict=True) if f > 0), math.inf)),
+    )
+
+
+def grip_sweep(params: Parameters, gain: float, points: int = 7) -> dict[float, PerController[float]]:
+    """The linearised limits of van Beek's arm behind grips of stiffness k1 over Fu & Cavusoglu's 95 % range.
+
+    No source gives the grip of that arm, so it is reported as a sweep (``points`` log-spaced stiffnesses,
+    the grip damping kept at the hand's own).
+    """
+    arm = params.hands.van_beek_arm_compliant
+
+    def limits(k1: float) -> PerController[float]:
+        hand = arm.with_grip(k1, arm.grip_damping)
+        return PerController.build(lambda kind: linear.stability_limit(params, kind, hand, gain))
+
+    return {float(k1): limits(float(k1)) for k1 in np.geomspace(*FU_CAVUSOGLU_GRIP_RANGE, points)}
 
 
 def device_alone(params: Parameters) -> Parameters:
@@ -202,4 +264,7 @@ def stability(
         linear_device_alone=PerController.build(lambda kind: linear.stability_limit(alone, kind, NO_HAND, gain)),
         observer_device_alone_by_gain={c: linear.stability_limit(alone, "observer", NO_HAND, c) for c in gains},
         checks=checks(params, gain),
+        passivity=PerController.build(lambda kind: passivity.passivity_bound(params, kind, gain)),
+        vibration=vibration_map(params, gain, resolution),
+        grip_sweep=grip_sweep(params, gain),
     )

@@ -28,7 +28,15 @@ from nldob.apps.paper.transparency import rigid_open_loop
 from nldob.plots import save_figure
 
 LABELS = {"open_loop": "open loop (OL)", "closed_loop": "closed loop (CL)", "observer": "observer-based (DO)"}
-HAND_LABELS = {"none": "no hand", "light_grasp": "light grasp", "palm_grip": "palm grip", "arm": "arm"}
+HAND_LABELS = {
+    "none": "no hand",
+    "kuchenbecker_joystick": "joystick grasp (Kuchenbecker)",
+    "fu_cavusoglu_x": "pen grasp X (Fu & Cavusoglu)",
+    "fu_cavusoglu_y": "pen grasp Y (Fu & Cavusoglu)",
+    "fu_cavusoglu_z": "pen grasp Z (Fu & Cavusoglu)",
+    "van_beek_arm_compliant": "arm behind a grip (van Beek)",
+    "arm": "arm bolted on (rigid limit)",
+}
 COLORS = {"open_loop": "C0", "closed_loop": "C1", "observer": "C2"}
 #: Time window of Figs. 2-3 [s].
 WINDOW_S = (2.0, 8.0)
@@ -98,6 +106,15 @@ def transparency_figure(results: Results, path: Path) -> None:
             ax.semilogx(f[keep], 20 * np.log10(np.abs(analytic)), "k:", label="analytic rigid device")
         ax.axhspan(-3, 3, color="0.9", zorder=0, label="±3 dB")
         ax.axvline(run.bandwidth_hz, color="C3", lw=1, label=f"bandwidth {run.bandwidth_hz:.2f} Hz (median)")
+        if len(run.bandwidths_hz) > 1:
+            low, high = min(run.bandwidths_hz), max(run.bandwidths_hz)
+            ax.axvspan(low, high, color="C3", alpha=0.12, label=f"runs {low:.2f}-{high:.2f} Hz")
+        if kind == "closed_loop":
+            ideal = trans.analytic_hz * math.sqrt(1.0 + trans.closed_loop_force_gain)
+            ax.axvline(ideal, color="k", ls=":", lw=1, label=f"ideal force loop {ideal:.2f} Hz")
+        elif kind == "observer":
+            model = trans.observer_model_hz
+            ax.axvline(model, color="k", ls=":", lw=1, label=f"low-pass observer model {model:.2f} Hz")
         paper = PAPER["transparency_hz"][kind]
         ax.axvline(paper, color="C2", lw=1, ls="--", label=f"paper {paper} Hz")
         gain = ""
@@ -167,45 +184,67 @@ def stability_figure(results: Results, path: Path) -> None:
 
 
 def friction_figure(results: Results, path: Path) -> None:
-    """Nonlinear limits (lowest across hands) against Coulomb friction, with the linearised limits."""
-    friction, stab = results.friction, results.stability
+    """Nonlinear limits (lowest across hands, each point labelled with its hand) against Coulomb friction.
+
+    A vertical bar runs from each limit to the highest stiffness above it whose run did not vibrate: the range in
+    which the vibration flips on and off with K, where a grid-and-bisection limit can land anywhere.
+    """
+    friction = results.friction
     x = [max(c, 1e-3) for c in friction.coulomb_n]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for kind in CONTROLLERS:
+    fig, ax = plt.subplots(figsize=(8, 4.8))
+    for offset, kind in zip((0.9, 1.0, 1.1), CONTROLLERS, strict=True):
         color = COLORS[kind]
-        _limits(ax, x, friction.by_coulomb[kind], color=color, marker="o", label=f"{LABELS[kind]}, nonlinear")
-        linear_low = stab.lowest_linear[kind]
-        if math.isfinite(linear_low) and linear_low > 0:
-            ax.axhline(linear_low, color=color, ls="--", lw=1, label=f"{LABELS[kind]}, linearised")
+        xs = [offset * xi for xi in x]
+        values = friction.by_coulomb[kind]
+        _limits(ax, xs, values, color=color, marker="o", label=f"{LABELS[kind]}, nonlinear")
+        for xi, v, top, hand in zip(
+            xs, values, friction.quiet_above_by_coulomb[kind], friction.hands_by_coulomb[kind], strict=True
+        ):
+            if math.isfinite(v) and v > 0:
+                if math.isfinite(top):
+                    ax.plot([xi, xi], [v, top], color=color, lw=3, alpha=0.35)
+                ax.annotate(
+                    HAND_LABELS[hand].split(" (")[0],
+                    (xi, v),
+                    fontsize=6,
+                    color=color,
+                    xytext=(3, -8),
+                    textcoords="offset points",
+                )
         ax.axhline(PAPER["stability_n_per_m"][kind], color=color, ls=":", lw=1.5, label=f"{LABELS[kind]}, paper")
+    ax.plot([], [], color="0.5", lw=3, alpha=0.35, label="on/off range (quiet again up to the bar's top)")
     ax.set_xscale("log")
     ax.set_xlim(min(x) / 2.0, max(x) * 2.0)
     ax.set_yscale("log")
     ax.set_ylim(*LIMIT_AXIS)
     ax.set_xlabel("Coulomb friction f_c [N] (0 drawn at 1 mN)")
     ax.set_ylabel("lowest K with sustained vibration [N/m]")
-    ax.set_title("Friction at micro-motion: lowest limit across hands")
+    ax.set_title("Friction at micro-motion: lowest limit across hands, the hand giving each point")
     ax.legend(fontsize=7, loc="upper left", ncols=2)
     ax.grid(alpha=0.3, which="both")
     _save(fig, path)
 
 
 def timing_figure(results: Results, path: Path) -> None:
-    """The observer-based limit against the torque timing, and every limit against the DAC delay."""
+    """Each hand's observer-based limit against the torque timing (linear axis), and against the DAC delay."""
     timing = results.timing
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    _limits(left, timing.timings, timing.observer_by_timing, color="C2", marker="o", label="lowest across hands")
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, (hand, values) in enumerate(timing.observer_by_timing.items()):
+        finite = [(w, v) for w, v in zip(timing.timings, values, strict=True) if math.isfinite(v)]
+        left.plot(*zip(*finite, strict=True), marker="o", ms=3, color=f"C{i}", label=HAND_LABELS[hand])
     alone = timing.observer_alone_by_timing
-    _limits(left, timing.timings, alone, color="k", marker=".", label="device alone, ideal amplifier")
-    left.axvline(0.5, color="0.5", ls=":", lw=1)
-    left.set_xlabel("torque timing w (fed w u_k + (1 - w) u_k-1; 0.5 consistent)")
-    left.set_ylabel("observer-based limit, linearised [N/m]")
-    for kind in CONTROLLERS:
-        values = timing.by_dac_delay[kind]
-        _limits(right, timing.dac_delays_ms, values, color=COLORS[kind], marker="o", label=LABELS[kind])
+    left.plot(timing.timings, alone, "k--", marker=".", label="device alone, ideal amplifier")
+    left.axvline(results.params.torque_timing, color="0.5", ls=":", lw=1)
+    left.set_xlabel("torque timing w (fed w u_k + (1 - w) u_k-1; dotted: 1/2 - tau/T)")
+    left.set_ylabel("observer-based limit, linearised [N/m] (linear axis)")
+    left.set_ylim(bottom=0.0)
+    left.grid(alpha=0.3)
+    left.legend(fontsize=7)
+    for i, (hand, per) in enumerate(timing.by_dac_delay.items()):
+        _limits(right, timing.dac_delays_ms, per.observer, color=f"C{i}", marker="o", label=HAND_LABELS[hand])
     right.set_xlabel("DAC delay after the sample instant [ms]")
-    right.set_ylabel("lowest limit across hands, linearised [N/m]")
-    _limit_axes(left, right)
+    right.set_ylabel("observer-based limit per hand, linearised [N/m]")
+    _limit_axes(right)
     _save(fig, path)
 
 
@@ -241,10 +280,27 @@ def sensitivity_figure(results: Results, path: Path) -> None:
     left.set_xscale("log")
     left.set_xlabel("observer gain c [N s/m] (dotted: chosen)")
     left.set_ylabel("observer-based limit, linearised [N/m]")
+    headline = results.stability.vibration.hand
     for kind in CONTROLLERS:
-        _limits(right, sens.lags_ms, sens.by_lag[kind], color=COLORS[kind], marker="o", label=LABELS[kind])
+        values = sens.by_lag[headline][kind]
+        _limits(
+            right,
+            sens.lags_ms,
+            values,
+            color=COLORS[kind],
+            marker="o",
+            label=f"{LABELS[kind]}, {HAND_LABELS[headline]}",
+        )
+        _limits(
+            right,
+            sens.lags_ms,
+            sens.by_lag["none"][kind],
+            color=COLORS[kind],
+            ls="--",
+            label=f"{LABELS[kind]}, no hand",
+        )
     right.set_xlabel("amplifier lag [ms]")
-    right.set_ylabel("lowest limit across hands, linearised [N/m]")
+    right.set_ylabel("limit, linearised [N/m]")
     _limit_axes(left, right)
     _save(fig, path)
 

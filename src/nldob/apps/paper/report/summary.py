@@ -6,14 +6,23 @@ comparison. Non-finite values become ``null``: a stability limit of ``null``
 means no sustained vibration up to the searched maximum, ``0`` a vibration
 already at the lowest stiffness searched.
 
-Keys: ``stability_n_per_m`` (nonlinear loop, the lowest across hands),
+Keys: ``stability_n_per_m`` (nonlinear loop, the headline hand
+``stability_headline_hand``, the same for all three controllers),
 ``stability_by_hand_n_per_m``, ``paper_grid_interval_n_per_m`` (the headline
 on the paper's grid of tested stiffnesses, ``[low, high]``, ``high`` null
 above it), ``linear_device_alone_n_per_m`` (no hand, ideal amplifier, the
 paper's Kf), ``linear_device_alone_observer_by_gain_n_per_m``,
 ``friction_sweep`` (nonlinear, lowest across hands, per Coulomb level),
 ``torque_alignment_rms_n``, ``transparency_hz``,
-``transparency_closed_loop_kf``, ``estimation``, ``passivity_bound_n_per_m``,
+``transparency_closed_loop_kf``, ``estimation``, ``passivity_bound_n_per_m``
+(per controller, at the headline conditions: below it every passive hand is
+stable; 0 where the port is passive at no stiffness),
+``linear_stability_by_hand_n_per_m`` (the same hands linearised at the
+headline conditions), ``vibration_fraction_by_stiffness`` ({controller: {K:
+fraction of the protocol's runs that vibrate}}), ``vibration_first_n_per_m``
+(the lowest K at which any does), ``vibration_protocol_hand``, ``van_beek_grip_sweep_n_per_m`` ({k1:
+{controller: linearised limit}} of van Beek's arm behind a grip k1), ``transparency_by_observer_gain_hz`` ({c:
+{median, low, high}} of the observer-based bandwidth over the runs),
 ``analytic_open_loop_transparency_hz``.
 """
 
@@ -56,9 +65,10 @@ def summary(results: Results) -> dict[str, Any]:
     """The content of ``report.json``."""
     stab, trans, est, friction = results.stability, results.transparency, results.estimation, results.friction
     nonlinear = {hand: per.map(lambda search: search.limit) for hand, per in stab.nonlinear.items()}
-    headline = stab.lowest
+    headline = stab.headline
     return {
         "stability_n_per_m": per_controller(headline),
+        "stability_headline_hand": stab.vibration.hand,
         "stability_by_hand_n_per_m": {hand: per_controller(limits) for hand, limits in nonlinear.items()},
         "paper_grid_interval_n_per_m": {kind: list(grid_interval(headline[kind])) for kind in CONTROLLERS},
         "linear_device_alone_n_per_m": per_controller(stab.linear_device_alone),
@@ -77,7 +87,19 @@ def summary(results: Results) -> dict[str, Any]:
             "wall_rms_n": est.wall.rms_n,
             "lag_ms": est.free.lag_ms,
         },
-        "passivity_bound_n_per_m": stab.checks.passivity_bound,
+        "passivity_bound_n_per_m": per_controller(stab.passivity),
+        "linear_stability_by_hand_n_per_m": {hand: per_controller(limits) for hand, limits in stab.linear.items()},
+        "vibration_fraction_by_stiffness": {
+            kind: {f"{K:.0f}": f for K, f in zip(stab.vibration.stiffnesses, fractions, strict=True)}
+            for kind, fractions in stab.vibration.fraction.items()
+        },
+        "vibration_first_n_per_m": per_controller(stab.vibration.first),
+        "transparency_by_observer_gain_hz": {
+            gain_key(c): {"median": finite(s.median), "low": finite(s.low), "high": finite(s.high)}
+            for c, s in trans.observer_by_gain.items()
+        },
+        "vibration_protocol_hand": stab.vibration.hand,
+        "van_beek_grip_sweep_n_per_m": {f"{k1:.0f}": per_controller(v) for k1, v in stab.grip_sweep.items()},
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
     }
 
