@@ -18,6 +18,7 @@ from typing import Any
 
 from nldob.apps.gain_options import add_gain_arguments
 from nldob.apps.progress_bar import ProgressBar
+from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_robot
 from nldob.io.chunks import CHUNK_ROWS
 
 
@@ -29,16 +30,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "inputs", nargs="+", metavar="INPUT", help="log files, directories (searched recursively) or glob patterns"
     )
-    parser.add_argument("--robot", required=True, help="URDF path, 'slider' or an example-robot-data name")
+    add_robot(parser)
     add_gain_arguments(parser)
-    parser.add_argument("--out", required=True, metavar="DIR", help="output directory (estimates/, summary.csv)")
-    parser.add_argument(
-        "--discretization",
-        choices=["backward_euler", "exact", "euler"],
-        default=None,
-        help="(default: backward_euler for ndob, exact for momentum)",
-    )
-    parser.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
+    add_out_dir(parser, "output directory (estimates/, summary.csv)")
+    add_discretization(parser)
+    add_friction(parser)
     parser.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
     parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")

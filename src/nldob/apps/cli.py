@@ -19,7 +19,7 @@ import contextlib
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 import nldob
 from nldob._version import UNKNOWN
@@ -32,6 +32,18 @@ from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_problem, observer_options
 from nldob.apps.progress_bar import ProgressBar
 from nldob.apps.validation import report as validation_report
+from nldob.apps.vocabulary import (
+    LOG_HELP,
+    ROBOT_HELP,
+    add_discretization,
+    add_friction,
+    add_log_reading,
+    add_out_dir,
+    add_output,
+    add_robot,
+    add_velocity,
+    missing_output,
+)
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
 from nldob.exceptions import InvalidParameterError, NldobError
@@ -46,10 +58,8 @@ from nldob.plots import plot_estimate, plot_format
 from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
 from nldob.streaming import STREAM_FORMATS, scan_log, stream_estimate
 from nldob.tare import TareInterval, parse_interval
-from nldob.timing import VELOCITY_SCHEMES, VelocityScheme
-from nldob.typing import Discretization
+from nldob.timing import VelocityScheme
 
-ROBOT_HELP = "URDF path, 'slider' or an example-robot-data name"
 #: What ``nldob paper --quick`` numbers are not good for; the report's first lines give the detail
 #: (``nldob.apps.paper.report.markdown.quick_warning``, from the run's own resolution).
 PAPER_QUICK_CAVEAT = (
@@ -220,7 +230,7 @@ def _stream_estimate(args: argparse.Namespace) -> int:
 
 def _estimate_options(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments ``estimate_log`` and ``stream_estimate`` share, from ``nldob estimate``'s options."""
-    velocity: VelocityScheme | None = None if args.velocity is None else args.velocity.replace("-", "_")
+    velocity: VelocityScheme | None = None if args.velocity in (None, "auto") else args.velocity.replace("-", "_")
     return {
         "observer": args.observer,
         "discretization": args.discretization,
@@ -312,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="simulate the paper's slider pushed by a known force and estimate it")
-    demo.add_argument("--out", default="nldob-demo.png", help="where to save the PNG plot (default: %(default)s)")
+    add_output(demo, "where to save the PNG plot", required=False, default="nldob-demo.png")
     demo.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default: %(default)s)")
     demo.set_defaults(func=cmd_demo)
 
@@ -322,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     gain = sub.add_parser("gain", help="observer gain for a wanted bandwidth, with its unit and range of cut-offs")
     robot = gain.add_mutually_exclusive_group(required=True)
     robot.add_argument("robot", nargs="?", metavar="ROBOT", help="the robot, positionally (the same as --robot)")
-    robot.add_argument("--robot", dest="robot_option", metavar="ROBOT", help=ROBOT_HELP)
+    robot.add_argument("--robot", dest="robot_option", metavar="SOURCE", help=ROBOT_HELP)
     gain.add_argument(
         "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's slowest direction)"
     )
@@ -347,24 +357,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _log_arguments(estimate)
     add_gain_arguments(estimate)
-    estimate.add_argument(
-        "--discretization",
-        choices=get_args(Discretization),
-        default=None,
-        help="(default: "
-        + ", ".join(f"{spec.default_discretization} for {spec.name}" for spec in OBSERVERS.values())
-        + ")",
-    )
-    estimate.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
+    add_discretization(estimate)
+    add_friction(estimate)
     estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
     estimate.add_argument("--plot", default=None, help="save a PNG of the estimates against time")
-    estimate.add_argument(
-        "--velocity",
-        choices=[scheme.replace("_", "-") for scheme in VELOCITY_SCHEMES],
-        default=None,
-        help="how the log's velocities were obtained, which sets the torque each step is paired with (default: "
-        "central-difference where the reader differentiated positions, else sampled)",
-    )
+    add_velocity(estimate)
     estimate.add_argument(
         "--tare",
         type=_tare_interval,
@@ -373,11 +370,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="subtract the mean estimate over a still, untouched interval (auto: the first of 0.5 s); "
         "removes a constant bias, not a pose-dependent one (that needs 'nldob identify')",
     )
-    estimate.add_argument(
-        "-o",
-        "--out",
-        required=True,
-        help="output .csv, .npz or .parquet (bounded memory unless --plot or --tare; .parquet needs pyarrow), "
+    add_output(
+        estimate,
+        "output .csv, .npz or .parquet (bounded memory unless --plot or --tare; .parquet needs pyarrow), "
         "or for ROS tools .mcap, .bag (ROS 1) or a new directory name (a ROS 2 bag)",
     )
     estimate.set_defaults(func=cmd_estimate)
@@ -386,17 +381,17 @@ def build_parser() -> argparse.ArgumentParser:
     _log_arguments(identify)
     identify.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off [Hz] (default: %(default)s)")
     identify.add_argument("--min-speed", type=float, default=0.05, help="slowest sample used (default: %(default)s)")
-    identify.add_argument("-o", "--out", required=True, help="output friction .yaml")
+    add_output(identify, "output friction .yaml")
     identify.set_defaults(func=cmd_identify_friction)
     identify_commands.add_parsers(sub)
     validate = sub.add_parser(
         "validate", help="MuJoCo cross-check and noise / model-error / gain studies: md + PNG + JSON"
     )
-    validate.add_argument("--out", required=True, help="directory for validation.md, validation.json and the figures")
+    add_out_dir(validate, "directory for validation.md, validation.json and the figures")
     validate.add_argument("--quick", action="store_true", help="shorter runs (under a minute)")
     validate.set_defaults(func=cmd_validate)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
-    paper.add_argument("--out", required=True, help="directory for report.md, report.json and the PNG figures")
+    add_out_dir(paper, "directory for report.md, report.json and the PNG figures")
     paper.add_argument(
         "--quick", action="store_true", help="shorter runs, coarser searches; the report says what not to trust"
     )
@@ -412,23 +407,26 @@ def build_parser() -> argparse.ArgumentParser:
     batch_command.add_parser(sub)
     compare_command.add_parser(sub)
     events_command.add_parser(sub)
+    for command in sub.choices.values():  # usage errors found after parsing are the command's (main)
+        command.set_defaults(command_parser=command)
     return parser
 
 
 def _log_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", help="joint log: .csv, .npz, .bag, .db3, .mcap or a ROS 2 bag directory")
-    parser.add_argument("--robot", required=True, help=ROBOT_HELP)
-    parser.add_argument("--topic", default="/joint_states", help="JointState topic of a bag (default: %(default)s)")
-    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    """The log to read, ``--robot`` and how the log is read."""
+    parser.add_argument("log", help=LOG_HELP)
+    add_robot(parser)
+    add_log_reading(parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nldob`` command; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    problem = gain_problem(args)
+    args, unknown = parser.parse_known_args(argv)
+    problem = f"unrecognized arguments: {' '.join(unknown)}" if unknown else None
+    problem = problem or missing_output(args) or gain_problem(args)
     if problem is not None:
-        parser.error(problem)  # a usage error: exit 2
+        args.command_parser.error(problem)  # a usage error: "nldob COMMAND: error: ..." after its usage, exit 2
     try:
         return int(args.func(args))
     except NldobError as error:

@@ -39,6 +39,7 @@ import pinocchio as pin
 
 from nldob.apps.bench.timing import per_sample
 from nldob.apps.validation.studies import ENCODER_BITS, POSTURE, TORQUE_NOISE_NM, plant, run_plant, sensor_cases
+from nldob.apps.vocabulary import add_out_dir
 from nldob.bandwidth import gain_for_bandwidth
 from nldob.io.writers import write_text
 from nldob.model import RobotModel
@@ -289,7 +290,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser: argparse.ArgumentParser = subparsers.add_parser(
         "compare", help="the observer family on simulated UR5 steps, ramps and sines: lag, noise, cost"
     )
-    parser.add_argument("--out", required=True, help="directory for compare.md, compare.json and compare.png")
+    add_out_dir(parser, "directory for compare.md, compare.json and compare.png")
     parser.add_argument("--bandwidth", type=float, default=5.0, help="common bandwidth [Hz] (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="shorter logs, fewer timing repeats")
     parser.set_defaults(func=run)

@@ -12,11 +12,14 @@ the outputs are checked before the long part and written atomically.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from nldob.apps.console import one_line_warnings
+from nldob.apps.gain_options import add_gain_arguments
+from nldob.apps.vocabulary import add_discretization, add_friction, add_log_reading, add_output, add_robot
 from nldob.exceptions import NldobError
 
 if TYPE_CHECKING:
@@ -27,28 +30,19 @@ COMMAND = "events"
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``nldob events`` on the ``nldob`` command's subparsers."""
-    from nldob.observers.registry import CONTACT_OBSERVERS, OBSERVERS
+    from nldob.observers.registry import CONTACT_OBSERVERS
 
     parser: argparse.ArgumentParser = subparsers.add_parser(
         COMMAND, help="contact/collision events (start, end, link, force, point) with calibrated thresholds"
     )
     parser.add_argument("log", help="joint log to search: .csv, .npz, .bag, .db3, .mcap or a ROS 2 bag directory")
-    parser.add_argument("--robot", required=True, help="URDF path, 'slider' or an example-robot-data name")
+    add_robot(parser)
     parser.add_argument(
         "--calibrate", nargs="+", required=True, metavar="FREE_LOG", help="contact-free logs of the same kind of motion"
     )
-    level = parser.add_mutually_exclusive_group(required=True)
-    level.add_argument("--gain", type=float, help="observer gain (NDOB c, or momentum K in 1/s)")
-    level.add_argument("--bandwidth", type=float, help="observer bandwidth [Hz] (the gain is derived)")
-    parser.add_argument("--observer", choices=CONTACT_OBSERVERS, default="ndob", help="(default: %(default)s)")
-    parser.add_argument(
-        "--discretization",
-        choices=["backward_euler", "exact", "euler"],
-        default=None,
-        help="(default: "
-        + ", ".join(f"{OBSERVERS[name].default_discretization} for {name}" for name in CONTACT_OBSERVERS)
-        + ")",
-    )
+    add_gain_arguments(parser, CONTACT_OBSERVERS)
+    add_discretization(parser, CONTACT_OBSERVERS)
+    add_friction(parser)
     parser.add_argument(
         "--false-alarm-rate",
         type=float,
@@ -65,10 +59,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.add_argument("--collision-force", type=float, default=None, help="collision level as a force [N] instead")
     parser.add_argument("--no-geometry", action="store_true", help="localize on lines of action only (no meshes)")
-    parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
-    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    add_log_reading(parser)
     parser.add_argument("--plot", default=None, help="save a PNG of the torque traces with the events shaded")
-    parser.add_argument("-o", "--out", required=True, help="output .csv or .json")
+    add_output(parser, "output .csv or .json")
     parser.set_defaults(func=run)
     return parser
 
@@ -81,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     """Calibrate, find the events, print a table, write the events (and the plot)."""
     from nldob.contact import ContactDetector, write_events
     from nldob.contact.event import event_format
+    from nldob.friction import load_friction
     from nldob.io import read_log
     from nldob.plots import plot_format
     from nldob.robots import load_robot
@@ -94,6 +88,12 @@ def run(args: argparse.Namespace) -> int:
             robot = load_robot(args.robot)
             free = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.calibrate]
             log = read_log(args.log, robot, topic=args.topic, extra_joints=extra)
+            if args.friction is not None:  # as nldob estimate: the model's friction, its offsets off the effort
+                friction = load_friction(args.friction)
+                friction.apply(robot)
+                offsets = friction.offsets(robot)
+                free = [dataclasses.replace(item, effort=item.effort - offsets) for item in free]
+                log = dataclasses.replace(log, effort=log.effort - offsets)
             for note in {note for item in (*free, log) for note in item.notes}:
                 print(f"note: {note}", file=sys.stderr)
             detector = ContactDetector.calibrate(

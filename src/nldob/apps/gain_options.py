@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections.abc import Sequence
 from typing import Any
 
 from nldob.bandwidth import ObserverGain, observer_gain
@@ -20,31 +21,38 @@ from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers import registry
 from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
+from nldob.observers.spec import Parameter
 
 
-def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
+def add_gain_arguments(parser: argparse.ArgumentParser, observers: Sequence[str] | None = None) -> None:
     """Add ``--observer``, ``--gain | --bandwidth`` and the observers' own parameters to ``parser``.
 
     The choices, the parameters' options and their help come from :data:`nldob.observers.registry.OBSERVERS`.
     One of ``--gain`` and ``--bandwidth`` is needed by the observers with a gain (ndob, momentum,
     higher_order); the Kalman observer takes its noise figures, the sliding-mode observer its rate bound.
+    The parameters' options default to ``None`` (:class:`~nldob.observers.registry.ObserverOptions`'
+    defaults then apply), so that :func:`gain_problem` can tell one given to an observer that does not take it.
+
+    Args:
+        parser: The command's parser.
+        observers: The ``--observer`` choices (default: every observer); only their parameters are added.
     """
-    parser.add_argument("--observer", choices=tuple(OBSERVERS), default="ndob", help="(default: %(default)s)")
+    names = tuple(OBSERVERS) if observers is None else tuple(observers)
+    parser.add_argument("--observer", choices=names, default="ndob", help="(default: %(default)s)")
     family = parser.add_argument_group("observer family")
     defaults = ObserverOptions()
-    for name, (parameter, owners) in registry.parameters().items():
-        if parameter.with_bandwidth:
-            continue  # --bandwidth chooses a gain here, not the figures of the observers without one
+    for name, (parameter, owners) in _parameters(names).items():
         default = getattr(defaults, name)
         declared = None if parameter.required else parameter.default
         shown = f" (default: {declared if default is None else default})" if (default or declared) is not None else ""
         family.add_argument(
-            "--" + name.replace("_", "-"),
+            _flag(name),
             type=parameter.kind,
-            default=default,
+            default=None,
             help=f"{', '.join(owners)}: {parameter.description} [{parameter.unit}]{shown}",
         )
-    gains = "; ".join(f"{spec.name} {spec.parameter('gain').unit}" for spec in OBSERVERS.values() if spec.needs_gain)
+    with_gain = [OBSERVERS[name] for name in names if OBSERVERS[name].needs_gain]
+    gains = "; ".join(f"{spec.name} {spec.parameter('gain').unit}" for spec in with_gain)
     choice = parser.add_mutually_exclusive_group()
     choice.add_argument("--gain", type=float, help=f"the gain itself: {gains} (N s/m on linear joints for ndob)")
     choice.add_argument(
@@ -56,21 +64,56 @@ def add_gain_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def gain_problem(args: argparse.Namespace) -> str | None:
-    """What is wrong with the gain options parsed by :func:`add_gain_arguments`, as a usage error, or ``None``."""
+    """What is wrong with the options parsed by :func:`add_gain_arguments`, as one line, or ``None``.
+
+    A gain given to an observer without one, none given to one with a gain, or a parameter of another
+    observer (``--rate-bound`` with ``--observer ndob``): each is refused, naming the observer.
+    """
     if not hasattr(args, "observer") or not hasattr(args, "gain"):
         return None  # a command without these options
     given = args.gain is not None or args.bandwidth is not None
     if args.observer in GAINLESS and given:
         return _no_gain(args.observer)
+    for name, (_, owners) in registry.parameters().items():
+        if args.observer not in owners and getattr(args, name, None) is not None:
+            return f"{_flag(name)} is a parameter of {' and '.join(owners)}, not of --observer {args.observer}"
     if args.observer not in GAINLESS and not given:
         return f"one of the arguments --gain --bandwidth is required with --observer {args.observer}"
     return None
 
 
 def observer_options(args: argparse.Namespace) -> ObserverOptions:
-    """The family's figures from the options of :func:`add_gain_arguments`."""
+    """The family's figures from the options of :func:`add_gain_arguments` (those not given: the defaults)."""
     given: dict[str, Any] = vars(args)
-    return ObserverOptions(**{f.name: given[f.name] for f in dataclasses.fields(ObserverOptions) if f.name in given})
+    return ObserverOptions(
+        **{f.name: given[f.name] for f in dataclasses.fields(ObserverOptions) if given.get(f.name) is not None}
+    )
+
+
+def parameter_line(observer: str, options: ObserverOptions) -> str | None:
+    """The observer's own figures with their units, one line (``None`` for an observer without any)."""
+    spec = OBSERVERS[observer]
+    figures = [
+        f"{name.replace('_', ' ')} {value:g} {spec.parameter(name).unit}".rstrip()
+        if isinstance(value, float)
+        else f"{name.replace('_', ' ')} {value}"
+        for name, value in options.for_observer(observer).items()
+    ]
+    return f"{observer} observer: " + ", ".join(figures) if figures else None
+
+
+def _parameters(observers: Sequence[str]) -> dict[str, tuple[Parameter, tuple[str, ...]]]:
+    """The parameters of :func:`registry.parameters` that one of ``observers`` takes (not the bandwidth's)."""
+    return {
+        name: (parameter, owners)
+        for name, (parameter, owners) in registry.parameters().items()
+        if not parameter.with_bandwidth and set(owners) & set(observers)
+    }
+
+
+def _flag(name: str) -> str:
+    """The command-line option of the parameter ``name``."""
+    return "--" + name.replace("_", "-")
 
 
 def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bool = True) -> ObserverGain | None:
@@ -82,22 +125,28 @@ def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bo
         args: Parsed options of :func:`add_gain_arguments`.
         robot: The robot the observer runs on.
         dt: The sample period (a log's :func:`nldob.estimation.nominal_step`), for the Euler bound.
-        show: Print the gain's line (:class:`~nldob.bandwidth.ObserverGain`) on standard output.
+        show: Print the gain's line (:class:`~nldob.bandwidth.ObserverGain`) and the observer's own figures
+            (:func:`parameter_line`) on standard output.
 
     Raises:
         InvalidParameterError: A gain or bandwidth that is not positive, or one given to an observer without one.
     """
+    line = parameter_line(args.observer, observer_options(args))
     if args.observer in GAINLESS:
         if args.gain is not None or args.bandwidth is not None:
             raise InvalidParameterError(_no_gain(args.observer))
+        if show and line is not None:
+            print(line)
         return None
     setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain)
     if show:
         print(setting)
+        if line is not None:
+            print(line)
     return setting
 
 
 def _no_gain(observer: str) -> str:
     """The usage error of ``--gain``/``--bandwidth`` given to an observer without a gain: its figures instead."""
-    figures = " and ".join("--" + p.name.replace("_", "-") for p in OBSERVERS[observer].parameters if p.required)
+    figures = " and ".join(_flag(p.name) for p in OBSERVERS[observer].parameters if p.required)
     return f"the {observer} observer has no gain: give {figures} instead of --gain/--bandwidth"

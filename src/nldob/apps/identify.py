@@ -14,13 +14,11 @@ import sys
 from typing import TYPE_CHECKING
 
 from nldob.apps.console import one_line_warnings
+from nldob.apps.vocabulary import add_log_reading, add_output, add_robot, add_velocity
 
 if TYPE_CHECKING:
     from nldob.io.log import ExtraJoints, JointLog
     from nldob.timing import VelocityScheme
-
-#: Command-line spelling of the velocity schemes of :mod:`nldob.timing`.
-VELOCITY_CHOICES = ("auto", "sampled", "backward-difference", "central-difference")
 
 
 def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -29,30 +27,23 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "identify", help="identify link inertias (or a payload) and joint friction from contact-free logs: a URDF"
     )
     identify.add_argument("logs", nargs="+", metavar="LOG", help="contact-free joint logs (.csv, .npz, bags)")
-    identify.add_argument("--robot", required=True, help="the nominal URDF, 'slider' or an example-robot-data name")
+    add_robot(identify, "the nominal URDF, 'slider' or an example-robot-data name")
     identify.add_argument("--payload-frame", default=None, help="identify a rigid payload attached at this frame")
     identify.add_argument("--only-payload", action="store_true", help="keep the URDF's links; identify the payload")
     identify.add_argument("--cutoff", type=float, default=10.0, help="zero-phase low-pass [Hz] (default: %(default)s)")
-    identify.add_argument(
-        "--velocity",
-        choices=VELOCITY_CHOICES,
-        default="auto",
-        help="how the logs' velocities were obtained; auto: central-difference where the reader differentiated "
-        "positions, else sampled (default: %(default)s)",
-    )
+    add_velocity(identify)
     identify.add_argument(
         "--prior-uncertainty", type=float, default=0.3, help="relative uncertainty of the URDF's inertias (0.3)"
     )
     identify.add_argument("--friction-out", default=None, help="also write friction and offsets as friction.yaml")
-    identify.add_argument("--topic", default="/joint_states", help="JointState topic of a bag (default: %(default)s)")
-    identify.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
-    identify.add_argument("-o", "--out", required=True, help="the identified .urdf")
+    add_log_reading(identify)
+    add_output(identify, "the identified .urdf")
     identify.set_defaults(func=run_identify)
 
     excitation = sub.add_parser(
         "excitation", help="a Fourier-series excitation trajectory within the limits, for identification: CSV"
     )
-    excitation.add_argument("--robot", required=True, help="URDF path or robot name")
+    add_robot(excitation)
     excitation.add_argument("--duration", type=float, required=True, help="length [s], whole periods")
     excitation.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default: %(default)s)")
     excitation.add_argument("--period", type=float, default=None, help="period [s] (default: <= 10 s)")
@@ -62,7 +53,7 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     excitation.add_argument("--iterations", type=int, default=60, help="optimizer iterations (default: %(default)s)")
     excitation.add_argument("--seed", type=int, default=0, help="seed of the random start (default: %(default)s)")
     excitation.add_argument("--rate", type=float, default=500.0, help="samples per second written (default: 500)")
-    excitation.add_argument("-o", "--out", required=True, help="output .csv: t, position.J, velocity.J, acceleration.J")
+    add_output(excitation, "output .csv: t, position.J, velocity.J, acceleration.J")
     excitation.set_defaults(func=run_excitation)
 
 

@@ -1,0 +1,147 @@
+"""The command line's shared vocabulary: one spelling per thing, on every command that has it.
+
+Every subcommand builds the options below from these functions, so that the
+same word means the same thing everywhere (the table is in the README and
+checked by ``tests/test_cli_vocabulary.py``):
+
+- ``-o/--output FILE``: the one file a command writes;
+- ``--out-dir DIR``: the folder a command writes its files into;
+- ``--robot``, ``--topic``, ``--ignore-extra-joints``, ``--friction``, ``--velocity``,
+  ``--discretization``: the robot, the log's reading and the model, worded once;
+- ``--quiet``: no progress bar (it is drawn on standard error only when that is a terminal).
+
+The spelling of 0.2, ``--out`` for either, stays for a release as a deprecated alias:
+it is accepted, marked so in ``--help`` and answered with a one-line note on standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import Any, get_args
+
+from nldob.observers.registry import OBSERVERS
+from nldob.timing import VELOCITY_SCHEMES
+from nldob.typing import Discretization
+
+#: The spelling of 0.2 that ``-o/--output`` and ``--out-dir`` replace (accepted until 0.4).
+DEPRECATED_OUT = "--out"
+ROBOT_HELP = "URDF path, 'slider' or an example-robot-data name"
+LOG_HELP = "joint log: .csv, .npz, .parquet, .bag, .db3, .mcap or a ROS 2 bag directory"
+#: ``--velocity``'s choices, as the command line spells them.
+VELOCITY_CHOICES: tuple[str, ...] = tuple(scheme.replace("_", "-") for scheme in VELOCITY_SCHEMES)
+
+
+class _Deprecated(argparse.Action):
+    """The deprecated spelling (``--out``): stores under the new option's ``dest`` and prints a one-line note."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, spelling: str = "", **kwargs: Any) -> None:
+        """Remember the spelling to recommend."""
+        super().__init__(option_strings, dest, **kwargs)
+        self.spelling = spelling
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        """Store ``values`` under ``dest``; note the new spelling on standard error."""
+        print(f"{parser.prog}: note: {option_string} is deprecated (until 0.4): use {self.spelling}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def add_output(
+    parser: argparse.ArgumentParser, help: str, *, required: bool = True, default: str | None = None
+) -> None:
+    """Add ``-o/--output FILE`` (stored as ``out``), with ``--out`` as its deprecated alias."""
+    shown = " (default: %(default)s)" if default is not None else ""
+    _add_out(parser, ("-o", "--output"), "FILE", f"{help}{shown}", required, default)
+
+
+def add_out_dir(parser: argparse.ArgumentParser, help: str, *, required: bool = True) -> None:
+    """Add ``--out-dir DIR`` (stored as ``out``), with ``--out`` as its deprecated alias."""
+    _add_out(parser, ("--out-dir",), "DIR", help, required, None)
+
+
+def missing_output(args: argparse.Namespace) -> str | None:
+    """The usage error of a required ``-o/--output`` or ``--out-dir`` given neither way, or ``None``.
+
+    The option and its alias are two actions (the alias hidden from the usage), so argparse cannot require
+    either one: :func:`nldob.apps.cli.main` asks this after parsing.
+    """
+    required: str | None = getattr(args, "required_output", None)
+    if required is None or getattr(args, "out", None) is not None:
+        return None
+    return f"the following arguments are required: {required}"
+
+
+def _add_out(
+    parser: argparse.ArgumentParser,
+    options: tuple[str, ...],
+    metavar: str,
+    help: str,
+    required: bool,
+    default: str | None,
+) -> None:
+    """The output option ``options`` and its deprecated alias ``--out``, both stored as ``out``."""
+    parser.add_argument(
+        *options, dest="out", default=default, metavar=metavar, help=f"{help} ({DEPRECATED_OUT}: a deprecated alias)"
+    )
+    spelling = "/".join(options)
+    parser.add_argument(
+        DEPRECATED_OUT,
+        dest="out",
+        action=_Deprecated,
+        spelling=spelling,
+        default=argparse.SUPPRESS,
+        metavar=metavar,
+        help=argparse.SUPPRESS,
+    )
+    if required:
+        parser.set_defaults(required_output=spelling)
+
+
+def add_robot(parser: argparse.ArgumentParser, help: str = ROBOT_HELP) -> None:
+    """Add the required ``--robot SOURCE``."""
+    parser.add_argument("--robot", required=True, metavar="SOURCE", help=help)
+
+
+def add_log_reading(parser: argparse.ArgumentParser) -> None:
+    """Add how logs are read: ``--topic`` (bags) and ``--ignore-extra-joints``."""
+    parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
+    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+
+
+def add_friction(parser: argparse.ArgumentParser) -> None:
+    """Add ``--friction YAML`` (an identified friction model instead of the URDF's)."""
+    parser.add_argument("--friction", default=None, metavar="YAML", help="friction YAML from 'nldob identify-friction'")
+
+
+def add_velocity(parser: argparse.ArgumentParser) -> None:
+    """Add ``--velocity auto|SCHEME``: how the log's velocities were obtained (``auto``: decided from the log)."""
+    parser.add_argument(
+        "--velocity",
+        choices=("auto", *VELOCITY_CHOICES),
+        default="auto",
+        help="how the log's velocities were obtained, which sets the torque each step is paired with; auto: "
+        "central-difference where the reader differentiated positions, else sampled (default: %(default)s)",
+    )
+
+
+def add_discretization(parser: argparse.ArgumentParser, observers: Sequence[str] | None = None) -> None:
+    """Add ``--discretization``, its default per observer from the registry (all observers, or ``observers``)."""
+    names = tuple(OBSERVERS) if observers is None else tuple(observers)
+    parser.add_argument(
+        "--discretization",
+        choices=get_args(Discretization),
+        default=None,
+        help="(default: " + ", ".join(f"{OBSERVERS[name].default_discretization} for {name}" for name in names) + ")",
+    )
+
+
+def add_quiet(parser: argparse.ArgumentParser) -> None:
+    """Add ``--quiet``: no progress on standard error (it is drawn only on a terminal anyway)."""
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar on standard error")
