@@ -203,3 +203,18 @@ def annotated_csv(
                 line += 1
                 numbers.append(line)
     return numbers
+
+
+def pushed_slider_log(path: Path, duration: float) -> Path:
+    """An NPZ log of the slider, unactuated, pushed by 0.1 sin(t) N, sampled at 1 kHz."""
+    slider = nldob.load_robot("slider")
+    run = nldob.simulate(
+        slider,
+        torque=lambda t, q, v: np.zeros(1),
+        external=lambda t: np.array([0.1 * np.sin(t)]),
+        q0=slider.neutral(),
+        v0=np.zeros(1),
+        duration=duration,
+    )
+    nldob.write_log(path, run.to_log(slider))
+    return path

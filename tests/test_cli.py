@@ -110,7 +110,7 @@ def test_quick_modes_say_what_they_cannot_be_trusted_for(tmp_path, monkeypatch, 
     from nldob.apps.validation import report as validation_report
 
     monkeypatch.setattr(bench, "run", lambda **kwargs: "tables")
-    monkeypatch.setattr(validation_report, "write_report", lambda out, quick: out / "validation.md")
+    monkeypatch.setattr(validation_report, "write_report", lambda out, quick, progress: out / "validation.md")
     monkeypatch.setattr(experiments, "run_all", lambda *args: None)
 
     def write(results, out, command, seconds):
@@ -130,8 +130,11 @@ def test_quick_modes_say_what_they_cannot_be_trusted_for(tmp_path, monkeypatch, 
         assert main([*argv, "--quick"]) == 0
         captured = capsys.readouterr()
         assert expected.lower() in (captured.out + captured.err).lower(), argv
-        if argv[0] == "paper":
-            assert captured.out == "{}\n"  # the caveat goes to standard error; standard output stays the JSON
+        if argv[0] == "paper":  # the JSON on standard output only with --json, the human lines then on stderr
+            assert "{}" not in captured.out
+            assert main([*argv, "--quick", "--json"]) == 0
+            captured = capsys.readouterr()
+            assert captured.out == "{}\n" and expected.lower() in captured.err.lower()
 
 
 def test_gain_options_for_any_command(capsys):

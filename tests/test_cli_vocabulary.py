@@ -4,10 +4,9 @@ import argparse
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
+from _logs import pushed_slider_log
 
-import nldob
 from nldob.apps.cli import build_parser, main
 from nldob.observers import registry
 from nldob.observers.registry import OBSERVERS
@@ -152,16 +151,7 @@ def test_events_refuses_what_it_does_not_run(tmp_path, capsys):
 )
 def test_every_observer_prints_its_parameter_line(tmp_path, capsys, argv, line):
     """The gainless observers (and those with figures beside the gain) print their figures with units."""
-    slider = nldob.load_robot("slider")
-    run = nldob.simulate(
-        slider,
-        torque=lambda t, q, v: np.zeros(1),
-        external=lambda t: np.array([0.1 * np.sin(t)]),
-        q0=slider.neutral(),
-        v0=np.zeros(1),
-        duration=0.2,
-    )
-    nldob.write_log(tmp_path / "log.npz", run.to_log(slider))
+    pushed_slider_log(tmp_path / "log.npz", 0.2)
     assert main(["estimate", str(tmp_path / "log.npz"), "--robot", "slider", "-o", str(tmp_path / "o.csv"), *argv]) == 0
     out = capsys.readouterr().out
     printed = [text for text in out.splitlines() if text.startswith(line)]

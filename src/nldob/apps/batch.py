@@ -18,7 +18,7 @@ from typing import Any
 
 from nldob.apps.gain_options import add_gain_arguments
 from nldob.apps.progress_bar import ProgressBar
-from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_robot
+from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_quiet, add_robot
 from nldob.io.chunks import CHUNK_ROWS
 
 
@@ -57,6 +57,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="ROWS",
         help="samples read at a time (default: %(default)s)",
     )
+    add_quiet(parser)
     parser.set_defaults(func=run)
     return parser
 
@@ -68,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as error:
         print(f'nldob batch: error: needs the batch extra (pip install "nldob[batch]"): {error}', file=sys.stderr)
         return 2
-    bar = ProgressBar("batch")
+    bar = ProgressBar("batch", unit="logs", quiet=args.quiet)
 
     def report(outcome: Any) -> None:
         lines = [f"warning: {line}" for line in outcome.warnings]

@@ -30,7 +30,7 @@ from nldob.apps import events as events_command
 from nldob.apps import identify as identify_commands
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_problem, observer_options
-from nldob.apps.progress_bar import ProgressBar
+from nldob.apps.progress_bar import ProgressBar, progress_rows
 from nldob.apps.validation import report as validation_report
 from nldob.apps.vocabulary import (
     LOG_HELP,
@@ -40,6 +40,7 @@ from nldob.apps.vocabulary import (
     add_log_reading,
     add_out_dir,
     add_output,
+    add_quiet,
     add_robot,
     add_velocity,
     missing_output,
@@ -105,7 +106,12 @@ def cmd_gain(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Time the observers against one pinocchio.aba call and a straightforward implementation."""
-    print(bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table))
+    bar = ProgressBar("bench", unit="stages", quiet=args.quiet)
+    try:
+        text = bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table, progress=bar.stage)
+    finally:
+        bar.close()
+    print(text)
     if args.quick:
         print(BENCH_QUICK_CAVEAT)
     return 0
@@ -172,7 +178,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
             robot, log = _read_log_for(args)
             setting = chosen_gain(args, robot, nominal_step(log))
             gain = None if setting is None else setting.gain
-            bar = ProgressBar("estimate")
+            bar = ProgressBar("estimate", quiet=args.quiet)
             try:
                 result = estimate_log(
                     log,
@@ -203,10 +209,13 @@ def _stream_estimate(args: argparse.Namespace) -> int:
         with one_line_warnings("estimate"):
             robot = load_robot(args.robot)
             scanned = scan_log(args.log, robot, args.topic, _extra_joints(args))
+            rows = progress_rows(scanned.timeline.samples)  # the bar moves in steps however short the log
+            if rows != scanned.rows:  # the same log, its timeline known: not read again
+                scanned = scan_log(args.log, robot, args.topic, _extra_joints(args), rows, scanned.timeline)
             for note in scanned.notes:
                 print(f"note: {note}", file=sys.stderr)
             setting = chosen_gain(args, robot, scanned.nominal_step)
-            bar = ProgressBar("estimate")
+            bar = ProgressBar("estimate", quiet=args.quiet)
             try:
                 result = stream_estimate(
                     args.log,
@@ -270,10 +279,13 @@ def cmd_identify_friction(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Cross-check against MuJoCo and run the noise, model-error and gain studies; write the report."""
+    bar = ProgressBar("validate", unit="stages", quiet=args.quiet)
     try:
-        path = validation_report.write_report(Path(args.out), quick=args.quick)
+        path = validation_report.write_report(Path(args.out), quick=args.quick, progress=bar.stage)
     except OSError as error:
         return _os_error("validate", error)
+    finally:
+        bar.close()
     print(f"validation report written to {path.resolve()}")
     if args.quick:
         print(validation_report.quick_caveat())
@@ -289,22 +301,32 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from nldob.apps.paper.resolution import FULL, QUICK
 
     start = time.perf_counter()
+    bar = ProgressBar("paper", unit="stages", quiet=args.quiet)
+    stages = iter(range(1 << 30))
 
     def progress(message: str) -> None:
-        print(f"[{time.perf_counter() - start:6.1f} s] {message}", file=sys.stderr, flush=True)
+        bar.stage(message, next(stages))  # the number of stages depends on the resolution: no total
 
     resolution = QUICK if args.quick else FULL
-    results = experiments.run_all(Parameters(), resolution, progress)
-    progress("writing the report and figures")
-    command = "nldob paper --out " + str(args.out) + (" --quick" if args.quick else "")
     try:
+        results = experiments.run_all(Parameters(), resolution, progress)
+        progress("writing the report and figures")
+        command = "nldob paper --out-dir " + str(args.out) + (" --quick" if args.quick else "")
         written = report.write(results, Path(args.out), command, time.perf_counter() - start)
     except OSError as error:
         return _os_error("paper", error)
-    progress(f"done: {len(written)} files in {Path(args.out).resolve()}")
+    finally:
+        bar.close()
+    human = sys.stderr if args.json else sys.stdout  # standard output is the JSON only when asked for
+    seconds = time.perf_counter() - start
+    print(
+        f"paper report written to {Path(args.out, 'report.md').resolve()} ({len(written)} files, {seconds:.0f} s)",
+        file=human,
+    )
     if args.quick:
-        print(f"nldob paper: {PAPER_QUICK_CAVEAT}", file=sys.stderr)  # standard output is the JSON
-    print(Path(args.out, "report.json").read_text(), end="")
+        print(f"nldob paper: {PAPER_QUICK_CAVEAT}", file=human)
+    if args.json:
+        print(Path(args.out, "report.json").read_text(), end="")
     return 0
 
 
@@ -375,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
         "output .csv, .npz or .parquet (bounded memory unless --plot or --tare; .parquet needs pyarrow), "
         "or for ROS tools .mcap, .bag (ROS 1) or a new directory name (a ROS 2 bag)",
     )
+    add_quiet(estimate)
     estimate.set_defaults(func=cmd_estimate)
 
     identify = sub.add_parser("identify-friction", help="fit joint friction on a contact-free log (YAML)")
@@ -388,13 +411,18 @@ def build_parser() -> argparse.ArgumentParser:
         "validate", help="MuJoCo cross-check and noise / model-error / gain studies: md + PNG + JSON"
     )
     add_out_dir(validate, "directory for validation.md, validation.json and the figures")
-    validate.add_argument("--quick", action="store_true", help="shorter runs (under a minute)")
+    validate.add_argument("--quick", action="store_true", help="shorter runs (a few minutes instead of many)")
+    add_quiet(validate)
     validate.set_defaults(func=cmd_validate)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
     add_out_dir(paper, "directory for report.md, report.json and the PNG figures")
     paper.add_argument(
         "--quick", action="store_true", help="shorter runs, coarser searches; the report says what not to trust"
     )
+    paper.add_argument(
+        "--json", action="store_true", help="print report.json on standard output (the human lines go to stderr)"
+    )
+    add_quiet(paper)
     paper.set_defaults(func=cmd_paper)
 
     bench = sub.add_parser("bench", help="time every observer per sample against one pinocchio.aba call")
@@ -403,6 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--robots", nargs="+", metavar="NAME", help="robots of the main table (default: slider ur5 panda talos)"
     )
     bench.add_argument("--no-dof-table", action="store_true", help="skip the cost-versus-DoF table")
+    add_quiet(bench)
     bench.set_defaults(func=cmd_bench)
     batch_command.add_parser(sub)
     compare_command.add_parser(sub)

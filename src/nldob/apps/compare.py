@@ -38,8 +38,9 @@ import numpy as np
 import pinocchio as pin
 
 from nldob.apps.bench.timing import per_sample
+from nldob.apps.progress_bar import ProgressBar, Stages
 from nldob.apps.validation.studies import ENCODER_BITS, POSTURE, TORQUE_NOISE_NM, plant, run_plant, sensor_cases
-from nldob.apps.vocabulary import add_out_dir
+from nldob.apps.vocabulary import add_out_dir, add_quiet
 from nldob.bandwidth import gain_for_bandwidth
 from nldob.io.writers import write_text
 from nldob.model import RobotModel
@@ -189,8 +190,15 @@ def costs(
     return {name: (timings[f"{name} update"] / unit, timings[f"{name} estimate"] / unit) for name in factories}
 
 
-def compare(bandwidth: float = 5.0, quick: bool = False, seed: int = 0) -> dict[str, Any]:
-    """Run every observer on every scenario and sensor case; the figures, the traces for the figure."""
+def compare(
+    bandwidth: float = 5.0, quick: bool = False, seed: int = 0, progress: Stages | None = None
+) -> dict[str, Any]:
+    """Run every observer on every scenario and sensor case; the figures, the traces for the figure.
+
+    ``progress`` is told as each stage starts: the simulated logs, the timings, then one per observer.
+    """
+    tell = progress or (lambda name, done, total: None)
+    tell("simulated logs", 0, None)
     duration = 1.2 if quick else 2.5
     robot = plant()
     logs = {name: run_plant(robot, duration, external) for name, external in scenarios().items()}
@@ -198,8 +206,11 @@ def compare(bandwidth: float = 5.0, quick: bool = False, seed: int = 0) -> dict[
     factories = observers(robot, bandwidth, dt)
     traces: dict[str, dict[str, list[float]]] = {name: {} for name in logs}
     rows = []
+    total = 2 + len(factories)
+    tell("timings", 1, total)
     cost = costs(robot, factories, logs["step"], 2 if quick else 5)
-    for name, make in factories.items():
+    for done, (name, make) in enumerate(factories.items(), start=2):
+        tell(name, done, total)
         exact: dict[str, Matrix] = {}
         noise = []
         for scenario, log in logs.items():
@@ -218,6 +229,7 @@ def compare(bandwidth: float = 5.0, quick: bool = False, seed: int = 0) -> dict[
                 *cost[name],
             )
         )
+    tell("done", total, total)
     for scenario, log in logs.items():
         traces[scenario]["truth"] = log.d[:, SHOWN].tolist()
     return {
@@ -293,6 +305,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_out_dir(parser, "directory for compare.md, compare.json and compare.png")
     parser.add_argument("--bandwidth", type=float, default=5.0, help="common bandwidth [Hz] (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="shorter logs, fewer timing repeats")
+    add_quiet(parser)
     parser.set_defaults(func=run)
     return parser
 
@@ -302,7 +315,11 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    result = compare(args.bandwidth, args.quick)
+    bar = ProgressBar("compare", unit="stages", quiet=args.quiet)
+    try:
+        result = compare(args.bandwidth, args.quick, progress=bar.stage)
+    finally:
+        bar.close()
     command = f"nldob compare --out {args.out} --bandwidth {args.bandwidth:g}" + (" --quick" if args.quick else "")
     text = table(result)
     write_text(

@@ -1,43 +1,92 @@
 """The command line's progress bar: ``tqdm``, drawn on standard error only when it is a terminal.
 
 :class:`ProgressBar` adapts ``tqdm`` to the ``progress(done, total)``
-callback of :func:`nldob.estimate_log`. ``tqdm(disable=None)`` turns itself
-off when the stream is not a terminal (a pipe, a file, CI), so logs and
-captured output stay free of carriage returns.
+callback of :func:`nldob.estimate_log` (and of the batch, counting logs), and
+to the stages of the long reports (:meth:`ProgressBar.stage`: the validation
+report, the paper reproduction, the benchmarks, the comparison). It counts in
+the unit of the work (samples, logs, cases, stages) and shows the time left
+when the total is known. ``tqdm(disable=None)`` turns itself off when the
+stream is not a terminal (a pipe, a file, CI), so logs and captured output
+stay free of carriage returns; ``quiet`` (the commands' ``--quiet``) turns it
+off on a terminal too.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from typing import TextIO
 
 from tqdm import tqdm
+
+from nldob.io.chunks import CHUNK_ROWS
+
+#: Fewest rows per chunk of a streamed estimate that :func:`progress_rows` asks for.
+MIN_PROGRESS_ROWS = 256
+#: Steps of the bar :func:`progress_rows` aims at over a log.
+PROGRESS_STEPS = 100
+
+
+def progress_rows(samples: int, largest: int = CHUNK_ROWS) -> int:
+    """Rows per chunk so that a log of ``samples`` advances the bar in about :data:`PROGRESS_STEPS` steps.
+
+    The estimate does not depend on how the log is cut (:func:`nldob.estimation.estimate_chunks`): this
+    only sets how often the bar moves, between :data:`MIN_PROGRESS_ROWS` and ``largest`` (the reader's
+    chunk, :data:`nldob.io.chunks.CHUNK_ROWS`) rows.
+    """
+    return int(min(largest, max(MIN_PROGRESS_ROWS, samples // PROGRESS_STEPS)))
+
+
+#: ``stages(name, done, total)``: stage ``name`` starts, ``done`` of ``total`` finished (:meth:`ProgressBar.stage`).
+Stages = Callable[[str, int, int | None], None]
 
 
 class ProgressBar:
     """``bar(done, total)`` advances the bar to ``done`` of ``total``; :meth:`close` ends its line.
 
     Args:
-        label: Text before the bar.
+        label: Text before the bar (the command).
         stream: Where to draw (default: standard error).
+        unit: What is counted: ``"samples"``, ``"logs"``, ``"cases"``, ``"stages"``.
+        quiet: Draw nothing, even on a terminal.
     """
 
-    def __init__(self, label: str, stream: TextIO | None = None) -> None:
+    def __init__(self, label: str, stream: TextIO | None = None, *, unit: str = "samples", quiet: bool = False) -> None:
         """Create the bar lazily, at the first call, when the total is known."""
         self.label = label
         self.stream = sys.stderr if stream is None else stream
+        self.unit = unit
+        self.quiet = quiet
         self._bar: tqdm[None] | None = None
 
-    def __call__(self, done: int, total: int) -> None:
-        """Show ``done`` of ``total`` samples."""
-        if total <= 0:
-            return
+    def _open(self, total: int | None) -> tqdm[None]:
         if self._bar is None:
             self._bar = tqdm(
-                total=total, desc=self.label, file=self.stream, disable=None, unit=" samples", unit_scale=True
+                total=total,
+                desc=self.label,
+                file=self.stream,
+                disable=True if self.quiet else None,
+                unit=" " + self.unit,
+                unit_scale=self.unit == "samples",
             )
-        self._bar.total = total
-        self._bar.update(done - self._bar.n)
+        return self._bar
+
+    def __call__(self, done: int, total: int) -> None:
+        """Show ``done`` of ``total`` (in :attr:`unit`)."""
+        if total <= 0:
+            return
+        bar = self._open(total)
+        bar.total = total
+        bar.update(done - bar.n)
+
+    def stage(self, name: str, done: int, total: int | None = None) -> None:
+        """Show that stage ``name`` runs, ``done`` stages being finished of ``total`` (``None``: not known)."""
+        bar = self._open(total)
+        if total is not None:
+            bar.total = total
+        bar.set_description_str(f"{self.label}: {name}", refresh=False)
+        bar.update(done - bar.n)
+        bar.refresh()
 
     def close(self) -> None:
         """End the bar's line (nothing if none was drawn)."""

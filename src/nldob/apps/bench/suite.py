@@ -24,6 +24,7 @@ from nldob.apps.bench.baseline import Straightforward
 from nldob.apps.bench.memory import MOMENTUM_GAIN, NDOB_GAIN, memory_report
 from nldob.apps.bench.tables import RobotBench, format_dof_table, format_robot_table
 from nldob.apps.bench.timing import jittered_steps, per_sample, sample_log
+from nldob.apps.progress_bar import Stages
 from nldob.exceptions import UnknownRobotError
 from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer, momentum_steps, nonlinear
@@ -131,22 +132,34 @@ def machine() -> str:
     )
 
 
-def run(robots: Sequence[str] | None = None, quick: bool = False, dof_table: bool = True) -> str:
+def run(
+    robots: Sequence[str] | None = None,
+    quick: bool = False,
+    dof_table: bool = True,
+    progress: Stages | None = None,
+) -> str:
     """The whole benchmark as text: per-robot tables, the DoF table and the memory checks.
 
     Args:
         robots: Labels from :data:`ROBOTS` (default: all of them).
         quick: Short loops and few repeats (seconds instead of minutes); noisier.
         dof_table: Also time the robots of :data:`DOF_ROBOTS`.
+        progress: Told as each stage starts (a robot's table, the DoF table, the contact detector, memory).
     """
+    tell = progress or (lambda name, done, total: None)
     samples, repeat = (100, 3) if quick else (500, 9)
     chosen = [entry for entry in ROBOTS if robots is None or entry[0] in robots]
     unknown = set(robots or ()) - {label for label, _, _ in ROBOTS} - {label for label, _, _ in DOF_ROBOTS}
     if unknown:
         raise UnknownRobotError(f"unknown benchmark robot(s) {sorted(unknown)}; choose from {[r[0] for r in ROBOTS]}")
     loaded = {label: load_robot(name, floating_base=floating) for label, name, floating in chosen}
-    results = [bench_robot(label, robot, samples, repeat) for label, robot in loaded.items()]
+    total = len(loaded) + 3
+    results: list[RobotBench] = []
+    for finished, (label, robot) in enumerate(loaded.items()):
+        tell(label, finished, total)
+        results.append(bench_robot(label, robot, samples, repeat))
     parts = [f"nldob bench ({'quick' if quick else 'full'}): {machine()}", "", format_robot_table(results)]
+    tell("cost against DoF", len(loaded), total)
     if dof_table:
         dof_results = []
         for label, name, floating in DOF_ROBOTS:
@@ -156,11 +169,14 @@ def run(robots: Sequence[str] | None = None, quick: bool = False, dof_table: boo
             robot = loaded.get(label) or load_robot(name, floating_base=floating)
             dof_results.append(done or bench_robot(label, robot, samples, repeat))
         parts += ["cost per sample against DoF (us; x = ratio to aba)", format_dof_table(dof_results), ""]
+    tell("contact detector", len(loaded) + 1, total)
     parts.append("contact detector, per sample (nldob.ContactDetector.update; x = ratio to aba in the same run)")
     for name in [name for label, name, floating in chosen if not floating and label in ("ur5", "panda")]:
         parts += [contact.table(name, contact.bench(name, *((300, 3) if quick else (2000, 9)))), ""]
+    tell("memory", len(loaded) + 2, total)
     parts.append("memory (tracemalloc)")
     for label, robot in loaded.items():
         lengths = (1500, 3000) if quick else (3000, 6000)  # beyond one 1024-sample block of estimate
         parts += [str(report) for report in memory_report(label, robot, lengths=lengths)]
+    tell("done", total, total)
     return "\n".join(parts)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from nldob.apps.progress_bar import Stages
 from nldob.apps.validation import crosscheck, mujoco_robot, studies
 from nldob.apps.validation.contact_report import contact_section, run_contact_study
 from nldob.io.writers import write_text
@@ -24,6 +25,16 @@ from nldob.plots import new_figure, save_figure, tick_labels_everywhere
 OBSERVER_LABELS = {"ndob": "NDOB", "momentum": "momentum"}
 #: Simulated seconds of each MuJoCo cross-check run, quick and full.
 MUJOCO_SECONDS = {True: 0.6, False: 1.2}
+#: The stages of :func:`write_report`, in order (its progress).
+VALIDATION_STAGES = (
+    "MuJoCo cross-check",
+    "observer family",
+    "noise study",
+    "model-error study",
+    "gain study",
+    "contact events",
+    "report and figures",
+)
 
 
 def quick_caveat(quick: studies.StudyConfig | None = None) -> str:
@@ -300,6 +311,7 @@ def write_report(
     config: studies.StudyConfig | None = None,
     mujoco_names: tuple[str, ...] | None = None,
     contact: bool = True,
+    progress: Stages | None = None,
 ) -> Path:
     """Run everything and write the report into ``out``; return the markdown's path.
 
@@ -309,33 +321,44 @@ def write_report(
         config: Study sizes, overriding ``quick``'s.
         mujoco_names: Cross-validation scenarios (default: all of them).
         contact: Run the contact-events study (:mod:`nldob.apps.validation.contact_report`).
+        progress: Told as each stage starts (:data:`VALIDATION_STAGES`), then once all are done.
     """
+
+    def stage(done: int) -> None:
+        if progress is not None:
+            name = VALIDATION_STAGES[done] if done < len(VALIDATION_STAGES) else "done"
+            progress(name, done, len(VALIDATION_STAGES))
+
     out.mkdir(parents=True, exist_ok=True)
     if config is None:
         config = studies.StudyConfig.quick() if quick else studies.StudyConfig.full()
     timings: dict[str, float] = {}
     start = time.perf_counter()
+    stage(0)
     mujoco_data, reason = run_cross_validation(quick, mujoco_names)
     timings["mujoco_s"] = time.perf_counter() - start
     results: dict[str, Any] = {"quick": quick, "mujoco": mujoco_data, "mujoco_skipped": reason or None}
     family_lines: list[str] = []
+    stage(1)
     if mujoco_data is not None:
         start = time.perf_counter()
         results["family"], family_lines = family_section(0.6 if quick else 1.2, mujoco_names)
         timings["family_s"] = time.perf_counter() - start
-    for name, study in (
-        ("noise", studies.noise_study),
-        ("model_error", studies.model_error_study),
-        ("gain", studies.gain_study),
+    for done, (name, study) in enumerate(
+        (("noise", studies.noise_study), ("model_error", studies.model_error_study), ("gain", studies.gain_study)),
+        start=2,
     ):
+        stage(done)
         start = time.perf_counter()
         results[name] = study(config)
         timings[f"{name}_s"] = time.perf_counter() - start
+    stage(5)
     start = time.perf_counter()  # contact events (nldob.apps.validation.contact_report)
     contact_data, contact_reason = run_contact_study(quick) if contact else (None, "not asked for")
     results["contact"], results["contact_skipped"] = contact_data, contact_reason or None
     timings["contact_s"] = time.perf_counter() - start
     results["timings"] = timings
+    stage(6)
     lines = [
         "# nldob validation report",
         "",
@@ -353,4 +376,5 @@ def write_report(
     write_text(out / "validation.json", json.dumps(_plain(results), indent=1))
     path = out / "validation.md"
     write_text(path, "\n".join(lines) + "\n")
+    stage(7)
     return path
