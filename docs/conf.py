@@ -3,12 +3,15 @@
 Build: ``pip install ".[docs]"`` then ``sphinx-build -W -b html docs docs/_build/html``
 (warnings are errors). The reference is generated from the Google-style
 docstrings (autodoc + napoleon); math is rendered in the browser by MathJax,
-so the build needs no network. The guides (``docs/*.md``) are copied next to
-the HTML pages as they are and linked from the index.
+so the build needs no network. The guides (``docs/*.md``) are rendered by
+MyST (``myst-parser``, in the ``docs`` extra) and listed in the index's toctree.
+The optional dependencies (the ``batch`` and ``validate`` extras) are mocked
+where they are not installed, so that the ``docs`` extra alone builds the reference.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import sys
 from pathlib import Path
 
@@ -23,11 +26,23 @@ copyright = "nldob developers, BSD-3-Clause"  # noqa: A001
 release = nldob.__version__
 version = release
 
-extensions = ["sphinx.ext.autodoc", "sphinx.ext.autosummary", "sphinx.ext.napoleon", "sphinx.ext.mathjax"]
-source_suffix = {".rst": "restructuredtext"}
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.napoleon",
+    "sphinx.ext.mathjax",
+    "myst_parser",
+]
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build"]
-# The markdown guides, copied to the output as files (Sphinx reads only .rst here: no MyST dependency).
-html_extra_path = sorted(path.name for path in DOCS.glob("*.md"))
+# The guides' links to a section (guide.md#a-heading) resolve to MyST's anchors of headings to this depth.
+myst_heading_anchors = 4
+myst_enable_extensions = ["dollarmath"]
+# The guides open with a level-2 heading (their title on GitHub, under the repository's name): that is fine.
+suppress_warnings = ["myst.header"]
+#: Imports of the optional extras (batch: Dask, pyarrow; validate: MuJoCo), mocked when not installed.
+OPTIONAL_IMPORTS = ("dask", "distributed", "pyarrow", "mujoco")
+autodoc_mock_imports = [name for name in OPTIONAL_IMPORTS if importlib.util.find_spec(name) is None]
 
 napoleon_google_docstring = True
 napoleon_numpy_docstring = False
@@ -43,6 +58,9 @@ autodoc_type_aliases = {
     "ArrayLike": "nldob.typing.ArrayLike",
     # imported only for type checking (matplotlib is imported when a figure is drawn): named here for autodoc
     "Figure": "matplotlib.figure.Figure",
+    # where dask is mocked (not installed) the batch's hints are evaluated with these names
+    "Client": "distributed.Client",
+    "BatchSummary": "nldob.batch.summary.BatchSummary",
 }
 
 html_theme = "alabaster"

@@ -81,6 +81,7 @@ def corrupted(draw: st.DrawFn) -> bytes:
     return text.encode()
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=40)
 @given(data=corrupted(), command=st.sampled_from(["estimate", "identify-friction"]))
 def test_a_corrupted_log_is_refused_in_one_line(data, command):
@@ -101,6 +102,7 @@ def test_a_corrupted_log_is_refused_in_one_line(data, command):
         assert log.read_bytes() == data
 
 
+@pytest.mark.slow
 def test_the_uncorrupted_log_is_accepted(tmp_path):
     """The log the corruptions start from is valid: both commands exit 0 on it (so each refusal is the corruption's)."""
     log = tmp_path / "log.csv"

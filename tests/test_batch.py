@@ -30,6 +30,7 @@ def _summary(path):
         return list(csv.DictReader(handle))
 
 
+@pytest.mark.slow
 def test_outputs_are_nldob_estimate_bit_for_bit(tmp_path, dask_client):
     """Each log's Parquet is estimate_log's, bit for bit: CSV, differentiated CSV, NPZ, ROS 2 bag, with a wrench."""
     logs = corpus(tmp_path / "logs")
@@ -45,6 +46,7 @@ def test_outputs_are_nldob_estimate_bit_for_bit(tmp_path, dask_client):
     assert dask_client.status == "running"  # a client passed in is left open
 
 
+@pytest.mark.slow
 def test_summary_columns_and_values(tmp_path, dask_client):
     """summary.csv: log, status, samples, duration, error, peak.J and rms.J per joint, a row per log, exact numbers."""
     logs = corpus(tmp_path / "logs")
@@ -66,6 +68,7 @@ def test_summary_columns_and_values(tmp_path, dask_client):
         np.testing.assert_allclose(rms, np.sqrt(np.mean(expected.external_effort**2, axis=0)), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_rerun_skips_what_is_done_and_redoes_what_changed(tmp_path, dask_client):
     """A rerun skips what is done and unchanged, and redoes what changed.
 
@@ -101,6 +104,7 @@ def test_rerun_skips_what_is_done_and_redoes_what_changed(tmp_path, dask_client)
     assert other_gain.count("ok") == 4
 
 
+@pytest.mark.slow
 def test_a_bad_log_fails_alone(tmp_path, dask_client):
     """A log of another robot and an unreadable one fail with their one-line reasons; the others are done."""
     corpus(tmp_path / "logs")
@@ -119,6 +123,7 @@ def test_a_bad_log_fails_alone(tmp_path, dask_client):
     assert (again.count("skipped"), again.count("failed")) == (4, 2)  # failures are tried again
 
 
+@pytest.mark.slow
 def test_an_error_while_writing_leaves_no_file(tmp_path, monkeypatch):
     """A writer raising after its first chunk leaves no output, no temporary, and a failed row.
 
@@ -154,6 +159,7 @@ def test_an_error_while_writing_leaves_no_file(tmp_path, monkeypatch):
     np.testing.assert_array_equal(effort, reference(path).external_effort)
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_no_half_file(tmp_path):
     """SIGKILL of a running ``nldob batch`` leaves no file under an output's name.
 
@@ -194,6 +200,7 @@ def test_a_killed_run_leaves_no_half_file(tmp_path):
     np.testing.assert_array_equal(effort, reference(path).external_effort)
 
 
+@pytest.mark.slow
 def test_an_existing_scheduler_is_used_and_left_running(tmp_path):
     """With scheduler=ADDRESS the batch runs on that cluster and leaves it running (a client can still use it)."""
     corpus(tmp_path / "logs")
@@ -220,6 +227,7 @@ def test_bad_arguments(tmp_path, dask_client):
         estimate_many([tmp_path / "logs"], "ur5", 300.0, out=tmp_path / "out", client=dask_client)
 
 
+@pytest.mark.slow
 def test_bandwidth_chooses_the_gain(tmp_path, dask_client):
     """--bandwidth F gives gain_for_bandwidth's gain (NDOB) or K = 2 pi F (momentum), recorded in the metadata."""
     logs = corpus(tmp_path / "logs")
@@ -235,6 +243,7 @@ def test_bandwidth_chooses_the_gain(tmp_path, dask_client):
     np.testing.assert_array_equal(effort, reference(path, gain=2 * np.pi * 10.0, observer="momentum").external_effort)
 
 
+@pytest.mark.slow
 def test_import_nldob_does_not_import_dask_or_pyarrow():
     """Importing nldob (and the CLI) stays light; nldob.estimate_many is nldob.batch.estimate_many, loaded on use."""
     code = (

@@ -136,6 +136,7 @@ def test_write_estimate_never_replaces_its_log(tmp_path):
     assert path.read_bytes() == text
 
 
+@pytest.mark.slow
 def test_the_summary_is_never_written_over_an_input(tmp_path, dask_client):
     """A log named summary.csv inside the output folder is refused before anything is written."""
     out = tmp_path / "out"
@@ -150,6 +151,7 @@ def test_the_summary_is_never_written_over_an_input(tmp_path, dask_client):
         log.unlink()
 
 
+@pytest.mark.slow
 def test_a_refused_batch_creates_nothing(tmp_path, dask_client):
     """No log found: the refusal leaves no output folder, estimates/ or lock behind."""
     with pytest.raises(InvalidParameterError):
@@ -168,6 +170,7 @@ def _doubled_masses(source, target):
     target.write_text("".join(out) + rest)
 
 
+@pytest.mark.slow
 def test_resumes_notice_every_change_and_nothing_else(tmp_path, dask_client):
     """A URDF edited in place, and a different log of equal name, size and mtime, rerun.
 
@@ -230,6 +233,7 @@ def test_rms_is_the_plain_rms_and_never_overflows(seed, exponent, cuts):
     np.testing.assert_allclose(joined, expected, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_a_huge_finite_estimate_gives_a_finite_summary(tmp_path, dask_client):
     """A log whose estimate reaches 1e200 (finite) gives finite rms in summary.csv, and no numpy warning leaks."""
     log = _log(tmp_path / "huge.csv", effort_scale=1e200)
@@ -259,6 +263,7 @@ def test_sizes_are_bounded_in_one_line(tmp_path, option, value, bound):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_a_scheduler_that_never_answers_times_out(tmp_path, monkeypatch):
     """A --scheduler address that accepts and never answers is refused after the stated timeout, in one line."""
     import socket

@@ -128,6 +128,7 @@ def test_bounds_chain_through_the_segment_holding_the_warm_up_start():
     assert beta == [0.0, pytest.approx(0.2), 0.0, pytest.approx(0.01 * (3.0 + 0.2))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("observer, tolerance", [("ndob", 1e-2), ("ndob", 1e-6), ("momentum", 1e-3)])
 def test_stitched_estimate_is_within_its_bound_of_the_sequential_one(tmp_path, dask_client, observer, tolerance):
     """Four segments on two workers: every row within its segment's reported bound of estimate_log's.
@@ -161,6 +162,7 @@ def test_stitched_estimate_is_within_its_bound_of_the_sequential_one(tmp_path, d
     assert max(s["bound"] for s in described) < 50 * tolerance * np.abs(expected).max()
 
 
+@pytest.mark.slow
 def test_stitched_estimate_keeps_the_bags_epoch(tmp_path, dask_client):
     """A bag cut into segments: the stitched Parquet carries nldob.start_ns, the bag's first stamp."""
     trajectory = pushed_ur5()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import nldob
 from nldob.apps import bench, cli
@@ -32,6 +33,7 @@ def test_bench_robot_reports_every_operation():
     assert "slider" in bench.format_dof_table([result])
 
 
+@pytest.mark.slow
 def test_updates_do_not_grow_memory():
     """Traced memory after 3000 more updates differs by less than a few arrays (no per-sample growth)."""
     robot = nldob.load_robot("panda")
@@ -41,6 +43,7 @@ def test_updates_do_not_grow_memory():
         assert abs(bench.update_growth(obs, rows, 3000)) < 4096  # a handful of state arrays, not 3000 samples
 
 
+@pytest.mark.slow
 def test_estimate_memory_is_linear_in_the_log_length():
     """The traced peak of estimate grows per sample by about the output row: nothing larger is kept per sample.
 
@@ -57,6 +60,7 @@ def test_estimate_memory_is_linear_in_the_log_length():
             assert 0.9 * 3000 * row <= large - small <= 1.25 * 3000 * row
 
 
+@pytest.mark.slow
 def test_cli_bench_quick(capsys):
     """`nldob bench --quick --robots slider --no-dof-table` prints the table and the memory lines."""
     assert cli.main(["bench", "--quick", "--robots", "slider", "--no-dof-table"]) == 0

@@ -13,6 +13,7 @@ from nldob.apps.cli import main
 from nldob.apps.validation.ideal import momentum_response
 
 
+@pytest.mark.slow
 def test_demo_prints_table_and_saves_plot(tmp_path, capsys):
     """`nldob demo` (the README's command) prints, per observer, errors that follow from a 30 Hz low-pass.
 

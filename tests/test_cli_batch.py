@@ -14,6 +14,7 @@ def _batch(*arguments):
     return main(["batch", *map(str, arguments)])
 
 
+@pytest.mark.slow
 def test_failures_are_printed_and_exit_1_then_0_when_fixed(tmp_path, dask_client, capsys):
     """A failed log: exit 1, its path and reason on stderr, the others done; without it, a rerun skips all: exit 0."""
     corpus(tmp_path / "logs")
@@ -60,6 +61,7 @@ def test_bad_arguments_exit_2(tmp_path, capsys, arguments, message):
     assert not (tmp_path / "out" / "summary.csv").exists()
 
 
+@pytest.mark.slow
 def test_missing_input_and_unreachable_scheduler_exit_2(tmp_path, capsys):
     """A missing input, and a scheduler address nobody listens on, are one-line errors with exit 2."""
     dask = pytest.importorskip("dask")

@@ -42,6 +42,7 @@ def _read_table(path):
     return header, np.loadtxt(path, delimiter=",", skiprows=1)
 
 
+@pytest.mark.slow
 def test_estimate_csv_with_frame_and_plot(tmp_path, capsys):
     """A CSV log gives a CSV with t, external_effort.J per joint and force/torque columns, and a PNG."""
     log = _ur5_csv(tmp_path / "log.csv")
@@ -70,6 +71,7 @@ def test_estimate_csv_with_frame_and_plot(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv", "est.png", "log.csv"]  # no temporary left
 
 
+@pytest.mark.slow
 def test_estimate_npz_from_ros1_and_ros2_bags(tmp_path):
     """ROS 1 and ROS 2 bags of /joint_states give the same NPZ estimate."""
     trajectory = pushed_ur5()
@@ -117,6 +119,7 @@ def _ros_messages(path):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["est.mcap", "est.bag", "est_ros2"])
 def test_estimate_to_ros_output_lines_up_with_the_bag(tmp_path, name):
     """-o .mcap / .bag / a directory writes the estimate for ROS tools, on the recording's clock.
@@ -301,6 +304,7 @@ def test_observer_options(tmp_path, flag, options):
     assert np.abs(default.external_effort - expected.external_effort).max() > 1e-6  # the option changes the numbers
 
 
+@pytest.mark.slow
 def test_three_joint_arm_near_its_singularity(tmp_path, capsys):
     """The issue's case: a few N m of joint torque read as hundreds of N at the tool, and nldob says so.
 

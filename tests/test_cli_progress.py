@@ -10,14 +10,16 @@ import re
 import sys
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
-from _logs import pushed_slider_log
 
+import nldob
 from nldob.apps import bench
 from nldob.apps import compare as compare_command
 from nldob.apps.cli import main
 from nldob.apps.progress_bar import ProgressBar, progress_rows
 from nldob.apps.validation import report as validation_report
+from nldob.io import JointLog
 
 
 class _Terminal(io.StringIO):
@@ -109,7 +111,9 @@ def test_paper_prints_json_only_when_asked(stand_ins, tmp_path, capsys):
 
 def test_estimate_bar_moves_through_the_log(tmp_path, monkeypatch, capsys):
     """A 4,000-sample log advances the estimate bar in steps (not 0 then 100 %), counted in samples."""
-    pushed_slider_log(tmp_path / "log.npz", 4.0)
+    t = 1e-3 * np.arange(4001)  # the samples matter here, not the motion: a sine, its speed, no effort
+    log = JointLog(t, 0.01 * np.sin(t)[:, None], 0.01 * np.cos(t)[:, None], np.zeros((len(t), 1)), ("slider",))
+    nldob.write_log(tmp_path / "log.npz", log)
     calls = []
     original = ProgressBar.__call__
 

@@ -34,6 +34,7 @@ def _no_whole_estimate(*args, **kwargs):
     raise AssertionError("the bounded-memory path must not build the whole estimate")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("velocity", [None, "backward-difference"])
 def test_streamed_output_and_summary_equal_the_whole_logs(tmp_path, capsys, monkeypatch, velocity):
     """Without --plot, the CSV is byte for byte, the NPZ array for array, the one --plot's in-memory path writes.

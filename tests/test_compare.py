@@ -21,6 +21,7 @@ def result(tmp_path_factory):
     return json.loads((out / "compare.json").read_text())
 
 
+@pytest.mark.slow
 def test_ramp_lags_follow_each_observers_model(result):
     """Ramp lag: 1/omega for the momentum observer (1 %), ~0 for higher order (< 0.1 ms), l1/wn^2 for Kalman.
 

@@ -39,6 +39,7 @@ def _events(files: dict[str, Path], out: Path, *options: str) -> int:
     return main([*arguments, "--bandwidth", "10", "--false-alarm-rate", "1", *options, "-o", str(out)])
 
 
+@pytest.mark.slow
 def test_events_csv_matches_the_library_and_plots(files: dict[str, Path], tmp_path: Path, capsys) -> None:
     """The CSV has one row per event of ContactDetector.events with the documented columns; the PNG is written.
 
@@ -65,6 +66,7 @@ def test_events_csv_matches_the_library_and_plots(files: dict[str, Path], tmp_pa
     assert "event(s) in" in printed and "events written to" in printed and "wrist_2_joint" in printed
 
 
+@pytest.mark.slow
 def test_events_json(files: dict[str, Path], tmp_path: Path) -> None:
     """With -o .json the events are a JSON list with force and point arrays."""
     import json
@@ -76,6 +78,7 @@ def test_events_json(files: dict[str, Path], tmp_path: Path) -> None:
     assert data[0]["localization"] in ("line", "none")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("options", "message"),
     [

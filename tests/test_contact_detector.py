@@ -26,6 +26,7 @@ def detector() -> ContactDetector:
     )
 
 
+@pytest.mark.slow
 def test_calibration_reports_positive_thresholds_and_how_it_scaled_them(detector: ContactDetector) -> None:
     """Every joint gets a positive offset; the rate fit says how the scale was chosen, for the rate asked."""
     assert (detector.thresholds.offset > 0).all()
@@ -35,6 +36,7 @@ def test_calibration_reports_positive_thresholds_and_how_it_scaled_them(detector
     assert "false events/min" in str(fit) and "shoulder_lift_joint" in detector.thresholds.table()
 
 
+@pytest.mark.slow
 def test_held_out_contact_free_log_stays_within_the_false_alarm_band(detector: ContactDetector) -> None:
     """A 10 s contact-free log of another motion has no more events than the Poisson 99.9 % bound at 1/min."""
     held_out, _ = logs.simulate(10.0, seed=7)
@@ -45,6 +47,7 @@ def test_held_out_contact_free_log_stays_within_the_false_alarm_band(detector: C
 PUSHES = [("wrist_3_link", 4), ("wrist_2_link", 1), ("wrist_1_link", 1), ("forearm_link", 0)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("link", "seed"), PUSHES)
 def test_push_on_a_link_is_detected_at_onset_and_isolated_to_it(
     detector: ContactDetector, link: str, seed: int
@@ -75,6 +78,7 @@ def _ramp(t: float) -> float:
     return float(0.5 - 0.5 * np.cos(np.pi * rise))
 
 
+@pytest.mark.slow
 def test_live_update_declares_the_same_events_at_the_same_samples(detector: ContactDetector) -> None:
     """update() sample by sample, given the log's time steps, is active exactly over each event's samples."""
     log, _, _ = logs.pushed_log("wrist_2_link", 1)
@@ -97,6 +101,7 @@ def test_live_update_declares_the_same_events_at_the_same_samples(detector: Cont
     assert states[0].flags.shape == (6,) and states[0].kind is None
 
 
+@pytest.mark.slow
 def test_events_written_as_csv_and_json(tmp_path: Path, detector: ContactDetector) -> None:
     """The CSV has the documented columns in order, empty point cells where not localized; JSON mirrors it."""
     event = ContactEvent(1.0, 1.5, "contact", "forearm_link", 1.2, 12.5, np.array([1.0, 2.0, 3.0]), None, 1.01)

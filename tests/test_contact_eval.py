@@ -16,6 +16,8 @@ pytest.importorskip("mujoco", reason="the MuJoCo evaluation needs the 'validate'
 
 from nldob.apps.validation import contact_eval, contact_report, contact_scores
 
+pytestmark = pytest.mark.slow  # module-scoped fixtures of several seconds (the whole module or none)
+
 
 @pytest.fixture(scope="module")
 def exact_logs() -> contact_eval.Logs:

@@ -97,6 +97,7 @@ def _on_surface(geometry, link, robot, q, point) -> float:
     return min(float(np.linalg.norm(s.points - local, axis=1).min()) for s in surfaces)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("name", "link"), [("ur5", "wrist_3_link"), ("panda", "panda_link7"), ("panda", "panda_hand")])
 def test_six_joint_links_give_the_first_entry_of_the_line_of_action(setups, name: str, link: str) -> None:
     """With six or more supporting joints the point is where the line of action first enters the link, within 1e-6 m.

@@ -85,6 +85,7 @@ RULES = Rules(min_samples=3, release=0.5, release_samples=10)
 SAMPLES_PER_MINUTE = 6000  # a 100 Hz "log": the rules count samples, the rate counts minutes
 
 
+@pytest.mark.slow
 def test_counted_rate_holds_on_held_out_data() -> None:
     """Calibrated on 10 min for 3 events/min, 60 independent minutes show a rate consistent with it.
 

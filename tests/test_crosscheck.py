@@ -29,6 +29,7 @@ def _gains(name: str, bandwidth: float) -> dict[str, float]:
     return scenario_gains(SCENARIOS[name].load(), bandwidth)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bandwidth", BANDWIDTHS_HZ)
 @pytest.mark.parametrize("observer", OBSERVERS)
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -47,6 +48,7 @@ def test_observer_matches_its_ideal_response(mujoco, name, observer, bandwidth):
     assert result.vs_ideal < tolerance, f"{result.vs_ideal:.3e} >= {tolerance:.3e}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("observer", OBSERVERS)
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_observer_error_to_truth_within_iss_bound(mujoco, name, observer):
@@ -64,6 +66,7 @@ def test_observer_error_to_truth_within_iss_bound(mujoco, name, observer):
     assert result.peak_vs_truth <= 1.02 * result.bound + discretization
 
 
+@pytest.mark.slow
 def test_convergence_order_in_dt(mujoco):
     """Halving dt halves the default NDOB's discrepancy and quarters the second-order steps' (NDOB exact, momentum).
 

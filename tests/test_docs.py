@@ -44,7 +44,8 @@ def test_every_public_name_has_a_documented_home():
 
 
 def test_index_links_every_guide():
-    """docs/index.rst links every Markdown guide in docs/ (they are copied next to the HTML pages)."""
+    """docs/index.rst's Guides toctree lists every Markdown guide in docs/ (rendered by MyST), and only those."""
     index = (DOCS / "index.rst").read_text()
-    linked = set(re.findall(r"<([\w.-]+\.md)>`_", index))
-    assert linked == {path.name for path in DOCS.glob("*.md")}
+    guides = index.split(":caption: Guides", 1)[1].split("\n\n", 2)[1]
+    listed = {line.strip() + ".md" for line in guides.splitlines() if line.strip()}
+    assert listed == {path.name for path in DOCS.glob("*.md")}

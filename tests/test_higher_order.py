@@ -132,6 +132,7 @@ def test_ramp_steady_state_error(order):
         assert np.all(np.abs(error) < slope * DT / 10.0), error / (slope * DT)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("order", [2, 3])
 def test_matches_the_continuous_transfer_function(order):
     """On a UR5 pushed by a ramp plus a 3 Hz sine, the estimate follows lsim of H(s) on the true d.

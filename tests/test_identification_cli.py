@@ -19,6 +19,7 @@ def _csv(path, log: nldob.JointLog, velocity: bool = True):
     return path
 
 
+@pytest.mark.slow
 def test_identify_payload_only(tmp_path, capsys):
     """--only-payload prints the payload, R^2 and RMS per joint, the condition number, the unexcited.
 
@@ -40,6 +41,7 @@ def test_identify_payload_only(tmp_path, capsys):
     assert nldob.load_friction(friction).joint_names == ur5.dof_names
 
 
+@pytest.mark.slow
 def test_identify_detects_differentiated_velocities(tmp_path, capsys):
     """A log without velocity columns: the reader differentiates, and auto pairs central differences."""
     log = _csv(tmp_path / "free.csv", free_log(links_exact=True), velocity=False)
@@ -87,6 +89,7 @@ def test_excitation_errors(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_identify_never_writes_over_its_inputs(tmp_path, capsys):
     """-o onto the --robot URDF (or a log), or --friction-out onto -o, is refused (exit 2); the inputs are untouched."""
     log = _csv(tmp_path / "free.csv", free_log(links_exact=True))
@@ -100,6 +103,7 @@ def test_identify_never_writes_over_its_inputs(tmp_path, capsys):
     assert (urdf.read_bytes(), log.read_bytes()) == before
 
 
+@pytest.mark.slow
 def test_identify_refused_friction_out_writes_nothing(tmp_path, capsys):
     """A --friction-out that cannot be written (missing folder, read-only, same as -o) is refused before the URDF.
 

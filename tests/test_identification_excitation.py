@@ -17,6 +17,7 @@ def ur5_trajectory():
     return optimize_excitation(nldob.load_robot("ur5"), 20.0, iterations=0)
 
 
+@pytest.mark.slow
 def test_limits_rest_and_periodicity(ur5_trajectory):
     """Within the limits on a grid 10x finer than the one they were checked on; at rest at 0, T, 2T; periodic.
 
@@ -47,6 +48,7 @@ def test_derivatives_are_consistent(ur5_trajectory):
     np.testing.assert_allclose((vp - vm) / (2 * h), a, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_optimization_lowers_the_condition_number():
     """Local optimization improves the best random draw; the reported number is numpy's cond of the regressor.
 

@@ -49,6 +49,7 @@ def test_payload_only_recovers_the_payload():
     assert "payload at tool0: mass 2.000" in result.report()
 
 
+@pytest.mark.slow
 def test_full_identification_predicts_the_true_dynamics():
     """Perturbed links and an unknown payload: the identified model's torques match the plant's on a new motion.
 
@@ -69,6 +70,7 @@ def test_full_identification_predicts_the_true_dynamics():
     np.testing.assert_allclose(result.friction.offsets(result.robot), result.fit.offset)
 
 
+@pytest.mark.slow
 def test_unexcited_parameters_are_reported_and_left_to_the_urdf():
     """With wrist 3 still, the terms only its own equation shows are reported unexcited and stay at the URDF's.
 

@@ -22,6 +22,8 @@ from nldob.apps.validation.mujoco_robot import MujocoRobot
 from nldob.apps.validation.mujoco_sim import Push, simulate_mujoco
 from nldob.timing import matched_torque
 
+pytestmark = pytest.mark.slow  # module-scoped fixtures of several seconds (the whole module or none)
+
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):

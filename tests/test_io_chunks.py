@@ -383,6 +383,7 @@ def _npz_logs(draw):
     return arrays, draw(st.booleans())
 
 
+@pytest.mark.slow
 @PROPERTY
 @given(log=_npz_logs(), rows=st.integers(1, 32), data=st.data())
 def test_any_chunk_size_gives_the_whole_npz_log(tmp_path, log, rows, data):

@@ -21,6 +21,7 @@ def _logs(rng):
     return {"jitter": jitter, "repeated": repeated, "gappy": gappy, "spread": spread, "even": jitter[:1000]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("small", [False, True], ids=["defaults", "tiny-bins"])
 @pytest.mark.parametrize("block", [1, 7, 100000])
 def test_median_is_numpy_median_bit_for_bit(monkeypatch, small, block):

@@ -92,6 +92,7 @@ def _nees_totals(model: nldob.RobotModel, rate: float, runs: int, checked: tuple
     return totals
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ur5", "panda"])
 def test_nees_is_in_its_chi_square_band(name):
     """Over 40 independent runs drawn from the model, the summed NEES at a sample lies in chi2(40 nv)'s 99.9 % band.
@@ -112,6 +113,7 @@ def test_nees_is_in_its_chi_square_band(name):
         assert np.all(_nees_totals(model, 3.0 * RATE, runs, (30, 150)) < low)
 
 
+@pytest.mark.slow
 def test_at_least_as_good_as_the_best_tuned_momentum_observer():
     """With the right noise figures, the filter's RMS error is below the best of 25 momentum-observer gains.
 

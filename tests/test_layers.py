@@ -176,6 +176,7 @@ def _python(*args: str) -> str:
     return done.stdout
 
 
+@pytest.mark.slow
 def test_each_core_module_loads_nothing_above_its_layer():
     """Imported alone (no nldob module loaded before it), each core module loads only its layer and below.
 

@@ -193,6 +193,7 @@ def continuous_runs(robots):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CONTINUOUS)
 def test_error_dynamics_and_lyapunov_derivative_match_eq10_and_eq14(continuous_runs, name):
     """Along the trajectory the z-observer's rates give ė = −c D⁻¹ e (Eq. 10) and V̇ = −c eᵀD⁻¹e < 0 (Eq. 14).
@@ -210,6 +211,7 @@ def test_error_dynamics_and_lyapunov_derivative_match_eq10_and_eq14(continuous_r
             assert ek @ ek_dot < 0  # V̇ = eᵀė
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CONTINUOUS)
 def test_error_under_exponential_envelope_and_v_decreasing(continuous_runs, name):
     """‖e(t)‖ ≤ ‖e(0)‖ exp(−c t/λmax) with λmax the largest eigenvalue met so far, and V never increases.
@@ -226,6 +228,7 @@ def test_error_under_exponential_envelope_and_v_decreasing(continuous_runs, name
     assert norms[-1] < 1e-3 * norms[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["slider", "ur5", "double_pendulum_continuous"])
 def test_time_varying_torque_stays_within_input_to_state_bound(robots, name):
     """For d(t) with bounded ḋ, after the transient ‖e‖ ≤ λmax sup‖ḋ‖ / c (input-to-state stability).
@@ -274,6 +277,7 @@ CONTRACTION = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("discretization", ["backward_euler", "exact", "euler"])
 @pytest.mark.parametrize("name", ["slider", "ur5", "panda", "double_pendulum_continuous", "solo12_floating"])
 def test_measured_decay_of_v_per_step_lies_within_the_contraction_bounds(
@@ -322,6 +326,7 @@ def test_measured_decay_of_v_per_step_lies_within_the_contraction_bounds(
     assert checked > 50  # the transient is long enough for the check to mean something
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("discretization", ["backward_euler", "exact"])
 @pytest.mark.parametrize("name", ["slider", "ur5", "panda", "double_pendulum_continuous", "solo12_floating"])
 def test_discrete_ndob_error_under_envelope(robots, closed_loop_logs, name, discretization):
@@ -449,6 +454,7 @@ def test_very_high_gain_tends_to_the_finite_difference_residual(robots, closed_l
 
 
 # --------------------------------------------------------- 4. the slider
+@pytest.mark.slow
 @pytest.mark.parametrize("frequency_hz", [2.0, 10.0, 30.0])
 @pytest.mark.parametrize("discretization", ["backward_euler", "exact"])
 def test_slider_estimate_is_first_order_low_pass_of_the_force(robots, frequency_hz, discretization):

@@ -91,6 +91,7 @@ def test_apply_errors(robots):
 
 
 # ------------------------------------------------------- checks stay in place
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["panda", "solo12_floating"])
 @pytest.mark.parametrize("argument", [0, 1, 2])
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -109,6 +110,7 @@ def test_non_finite_input_raises_and_changes_nothing(robots, logs, name, argumen
             np.testing.assert_array_equal(obs.update(log.q[k], log.v[k], log.tau[k]), expected[k])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["panda", "solo12_floating"])
 def test_bad_shapes_types_and_quaternions(robots, logs, name):
     """Wrong shapes raise DimensionError; lists, ints and float32 are accepted; a non-unit quaternion is refused."""

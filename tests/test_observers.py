@@ -26,6 +26,7 @@ def logs(robots):
     return simulated_logs(robots)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["slider", "ur5", "panda", "double_pendulum_continuous", "solo12_floating"])
 @pytest.mark.parametrize(("kind", "discretization"), OBSERVERS)
 def test_estimate_row_k_equals_kth_update(robots, logs, name, kind, discretization):
@@ -41,6 +42,7 @@ def test_estimate_row_k_equals_kth_update(robots, logs, name, kind, discretizati
     assert np.isfinite(batch).all()
 
 
+@pytest.mark.slow
 def test_torque_enters_the_next_update_only(robots, logs):
     """tau_k does not affect the estimate at sample k, and does affect the one at k+1."""
     robot, log = robots["ur5"], logs["ur5"]
@@ -83,6 +85,7 @@ def test_joint_angles_accepted_for_continuous_joints(robots, logs):
     assert observer.update(angles[0], log.v[0], log.tau[0]).shape == (2,)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["ndob", "momentum"])
 def test_output_limit_clips_without_wind_up(robots, kind):
     """With limit L the output is exactly clip(unlimited estimate, ±L) at every sample: no wind-up.
@@ -108,6 +111,7 @@ def test_output_limit_clips_without_wind_up(robots, kind):
     np.testing.assert_array_equal(limited, np.clip(free, -4.0, 4.0))
 
 
+@pytest.mark.slow
 def test_both_observers_agree_in_one_dof(robots):
     """On the slider, NDOB with c = K m and the momentum observer with cut-off K are the same low-pass."""
     slider = robots["slider"]
@@ -195,6 +199,7 @@ def gravity_and_damping(robot: nldob.RobotModel):
     return lambda t, q, v: robot.gravity(q) - 5.0 * v
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cls", [nldob.NonlinearDisturbanceObserver, nldob.MomentumObserver])
 def test_deterministic_bit_for_bit(cls):
     """Two runs (fresh observers, fresh simulations) give identical bits."""
@@ -239,6 +244,7 @@ def _slider_at_work(n: int, dt: float = DT):
     return robot, x[:, None], v[:, None], tau[:, None], mass, smooth
 
 
+@pytest.mark.slow
 def test_long_run_no_drift():
     """10^6 NDOB updates with nothing pushing stay finite, within the bound theory gives, and drift-free.
 

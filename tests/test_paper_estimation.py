@@ -1,11 +1,13 @@
 """Tests of nldob.apps.paper.experiments.estimation: the logs and the observer-gain trade-off."""
 
 import numpy as np
+import pytest
 
 from nldob.apps.paper.experiments import estimation
 from nldob.apps.paper.parameters import Parameters
 
 
+@pytest.mark.slow
 def test_gain_tradeoff_trades_noise_for_tracking_and_picks_the_minimum():
     """Quantization noise rises with c and tracking error falls; the chosen gain brackets the grid's minimum.
 

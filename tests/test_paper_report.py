@@ -12,6 +12,8 @@ from nldob.apps.paper.report import markdown, summary
 from nldob.apps.paper.resolution import FULL, Resolution
 from nldob.apps.paper.results import PerController
 
+pytestmark = pytest.mark.slow  # module-scoped fixtures of several seconds (the whole module or none)
+
 #: The smallest run that still fills every report key and figure: one 6 s intent per transparency run (the
 #: Welch segment is 4096 samples), one stiffness per stability search, three gains, two points per sweep, the
 #: identified friction level only (its searches are reused), a 2-hand grid.

@@ -1,11 +1,14 @@
 """Tests of nldob.apps.paper.experiments.sensitivity: the gain sweep and the hand grid."""
 
+import pytest
+
 from nldob.apps.paper import linear
 from nldob.apps.paper.experiments import sensitivity
 from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.results import PerController, is_ordered
 
 
+@pytest.mark.slow
 def test_hand_grid_counts_the_hand_models_with_the_papers_ordering():
     """The count per gain is the number of grid hands whose three linearised limits satisfy CL < OL < DO."""
     p = Parameters()

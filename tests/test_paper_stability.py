@@ -48,6 +48,7 @@ def test_frictionless_nonlinear_limit_lies_just_below_the_linear_one():
     assert stable_below < lin and 0.88 * lin < search.limit
 
 
+@pytest.mark.slow
 def test_lowest_search_prunes_without_missing_the_minimum():
     """The pruned search over hands returns the minimum of the full per-hand searches, and its hand."""
     p = Parameters().replace(**{"device.coulomb": 0.0})

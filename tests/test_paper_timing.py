@@ -39,6 +39,7 @@ def test_consistent_torque_gives_no_estimate_without_external_force(gain):
     assert min(result.rms_by_timing[1.0], result.rms_by_timing[0.0]) > 1000 * consistent
 
 
+@pytest.mark.slow
 def test_timing_sweep_is_consistent_with_the_closed_form_at_one_half():
     """At w = 1/2 the device alone (ideal amplifier) gives 2b/((1 + Kf) T); the DAC-delay row starts at no delay."""
     p = Parameters()

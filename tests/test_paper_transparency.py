@@ -40,6 +40,7 @@ def test_welch_recovers_a_known_impedance():
     np.testing.assert_allclose(np.abs(result.ratio[keep]), np.abs(expected), rtol=0.04)
 
 
+@pytest.mark.slow
 def test_simulated_rigid_open_loop_matches_the_analytic_curve():
     """The Welch transparency of the ideal rigid open-loop device follows the analytic curve.
 
@@ -78,6 +79,7 @@ def test_observer_model_tends_to_the_ideal_apparent_mass():
     np.testing.assert_allclose(model, ideal, rtol=1e-4)  # residual lag m/c = 4e-8 s
 
 
+@pytest.mark.slow
 def test_one_dof_observer_is_the_first_order_low_pass_c_over_m():
     """On the slider the transfer from the true external force to the estimate is c/m / (s + c/m).
 
@@ -116,6 +118,7 @@ def test_one_dof_observer_is_the_first_order_low_pass_c_over_m():
         assert np.angle(measured / discrete, deg=True) == pytest.approx(0.0, abs=1.0)
 
 
+@pytest.mark.slow
 def test_transparency_hand_is_the_heaviest_stable_under_the_papers_force_gain():
     """The chosen hand's force-feedback loop is stable beyond the paper's Kf; every heavier hand's is not."""
     p = Parameters()

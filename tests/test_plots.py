@@ -12,6 +12,7 @@ from nldob.exceptions import DimensionError, InvalidParameterError, OutputFileEr
 from nldob.plots import estimate_figure, new_figure, plot_estimate, sample_runs, save_figure
 
 
+@pytest.mark.slow
 def test_writes_a_png_with_and_without_wrench(tmp_path):
     """The PNG exists and is a PNG, for joint-only and joint + wrench estimates; no temporary file is left."""
     t = np.linspace(0, 1, 50)
@@ -45,6 +46,7 @@ def _panel(figure, label):
     return next(ax for ax in figure.axes if ax.get_visible() and ax.get_ylabel().startswith(label))
 
 
+@pytest.mark.slow
 def test_estimate_figure_is_readable():
     """The estimate figure can be read: names with units, tick labels, legend, known curves on top, shading.
 

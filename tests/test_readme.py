@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 import nldob
 from nldob.apps.cli import main
+from nldob.exceptions import LogWarning
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -47,6 +50,7 @@ def test_urdf_example_runs(tmp_path, monkeypatch):
         np.testing.assert_allclose(estimate["external_effort"], namespace["D_hat"], rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_simulated_run_to_log_example_runs(tmp_path, monkeypatch):
     """The README's simulate -> to_log -> write_log block writes a log that read_log gives back with its samples."""
     blocks = _blocks("## Use it on a URDF")
@@ -59,3 +63,15 @@ def test_simulated_run_to_log_example_runs(tmp_path, monkeypatch):
     run = namespace["run"]
     np.testing.assert_array_equal(log.position, run.q)  # revolute joints: the angles are the configuration
     np.testing.assert_array_equal(log.effort, run.tau)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_simulated_run_example_stays_within_the_joint_limits(tmp_path, monkeypatch, name):
+    """The same block on the Panda (whose zero pose is outside its limits) writes a log read_log accepts silently."""
+    robot = nldob.load_robot(name)
+    monkeypatch.chdir(tmp_path)
+    exec(_blocks("## Use it on a URDF")[1], {"np": np, "nldob": nldob, "robot": robot})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)  # a position outside the URDF's limits is a LogWarning
+        log = nldob.read_log(tmp_path / "run.npz", robot)
+    assert len(log.t) > 1000

@@ -29,6 +29,7 @@ def _saved_figures(monkeypatch) -> list[Figure]:
     return figures
 
 
+@pytest.mark.slow
 def test_report_files(tmp_path, monkeypatch):
     """validation.md, validation.json and the three study PNGs are written; the JSON holds the tables' numbers.
 
@@ -53,6 +54,7 @@ def test_report_files(tmp_path, monkeypatch):
     assert "a 0.5 s study run over 2 bandwidths" in report.quick_caveat(TINY)
 
 
+@pytest.mark.slow
 def test_report_without_mujoco(tmp_path, monkeypatch):
     """Without MuJoCo the report is still written, with the reason the cross-check was skipped."""
 
@@ -67,19 +69,20 @@ def test_report_without_mujoco(tmp_path, monkeypatch):
 
 
 def test_cli_validate(tmp_path, monkeypatch, capsys):
-    """`nldob validate --out DIR --quick` calls the report writer with those arguments and exits 0."""
+    """`nldob validate --out-dir DIR --quick` calls the report writer with those arguments and exits 0."""
     calls = []
 
-    def write_report(out, quick):
+    def write_report(out, quick, progress):
         calls.append((out, quick))
         return out / "validation.md"
 
     monkeypatch.setattr(report, "write_report", write_report)
-    assert cli.main(["validate", "--out", str(tmp_path), "--quick"]) == 0
+    assert cli.main(["validate", "--out-dir", str(tmp_path), "--quick"]) == 0
     assert calls == [(tmp_path, True)]
     assert "validation report written" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_mujoco_figure_shows_the_ideal_and_the_joint_names(tmp_path, monkeypatch):
     """The UR5 figure names the joints and shows the ideal responses, which coincide with the estimates.
 

@@ -6,12 +6,14 @@ import importlib
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import nldob
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
+@pytest.mark.slow
 def test_sample_bag_reads_back(tmp_path, monkeypatch):
     """read_log gives the simulated q, v, tau bit for bit, in the UR5's joint order, the gripper joint ignored."""
     monkeypatch.syspath_prepend(str(EXAMPLES))

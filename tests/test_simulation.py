@@ -14,6 +14,7 @@ import nldob
 from nldob.exceptions import DimensionError, InvalidParameterError, NldobError
 
 
+@pytest.mark.slow
 def test_slider_matches_the_analytic_first_order_response():
     """M v' + b v = F from rest: v(t) = F/b (1 − exp(−b t/m)), x = ∫ v; RK4 at 0.1 ms is exact to ~1e-12."""
     slider = nldob.load_robot("slider")

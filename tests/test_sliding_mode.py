@@ -81,6 +81,7 @@ def test_bounded_error_on_a_sine():
     assert np.all(error.max(axis=0) <= 1.01 * rates * DT / 2.0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", [1e-4, 1e-2, 1.0])
 def test_implicit_step_converges_in_finite_steps_at_every_step_length(dt):
     """The kernel alone on a constant residual: sigma reaches it exactly (e = 0) and stays, at every dt.

@@ -207,6 +207,7 @@ def _peak_memory(path, out, rows):
         tracemalloc.stop()
 
 
+@pytest.mark.slow
 def test_peak_memory_does_not_grow_with_the_log(tmp_path, monkeypatch):
     """Peak traced memory for a 6x longer log is the same within 10 %, while the log itself grows 6x.
 

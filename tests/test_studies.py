@@ -63,6 +63,7 @@ def model_error():
     return studies.model_error_study(QUICK)
 
 
+@pytest.mark.slow
 def test_bias_at_rest_is_the_gravity_error(model_error):
     """At rest both observers converge to G_model(q) - G(q).
 
@@ -74,6 +75,7 @@ def test_bias_at_rest_is_the_gravity_error(model_error):
             np.testing.assert_allclose(case[kind]["rest_nm"], case["gravity_error_nm"], atol=1e-12, err_msg=label)
 
 
+@pytest.mark.slow
 def test_exact_model_bias_in_motion_is_small(model_error):
     """With the exact model the in-motion bias is the discretization and Coulomb-reversal error only.
 
@@ -84,6 +86,7 @@ def test_exact_model_bias_in_motion_is_small(model_error):
         assert max(model_error["cases"]["exact model"][kind]["motion_rms_nm"]) < 0.06
 
 
+@pytest.mark.slow
 def test_gain_study_default_steps_sound_at_every_gain():
     """The default discretizations stay finite at every gain and tend to the one-step floor at 1 kHz.
 
@@ -98,6 +101,7 @@ def test_gain_study_default_steps_sound_at_every_gain():
     assert result["errors"]["ndob"]["euler"][-1] is None  # far beyond its bound: diverges
 
 
+@pytest.mark.slow
 def test_noise_study_tradeoff():
     """Exact samples improve with bandwidth; encoder noise makes the highest bandwidth the worst.
 

@@ -44,6 +44,7 @@ def _two_poses() -> tuple[nldob.RobotModel, nldob.Trajectory]:
     return plant, nldob.simulate(plant, torque, lambda t: zero, POSE_A, zero, STILL_A + MOVE + STILL_B, substeps=4)
 
 
+@pytest.mark.slow
 def test_tare_removes_a_constant_bias_not_a_pose_dependent_one():
     """A model without the 2 kg payload: the tare zeroes pose A; in pose B the gravity error's change remains.
 
@@ -74,6 +75,7 @@ def test_tare_removes_a_constant_bias_not_a_pose_dependent_one():
     assert "subtracted shoulder_pan_joint" in result.describe(nominal.dof_names)
 
 
+@pytest.mark.slow
 def test_tare_removes_a_torque_sensor_offset_everywhere():
     """An offset added to the logged effort (a sensor bias): tared over pose A, the estimate is right in B too.
 

@@ -93,6 +93,7 @@ def test_every_entry_estimates_converted_time_as_seconds(tmp_path, encoding, suf
     np.testing.assert_allclose(written[:, 1:], reference.external_effort, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("encoding", ["integer_ms", "integer_ns_epoch"])
 def test_the_commands_estimate_converted_time_as_seconds(tmp_path, encoding, capsys):
     """``nldob estimate`` (streamed to NPZ) and ``nldob batch`` (Parquet): the seconds log's estimate."""

@@ -26,6 +26,7 @@ def _relative(error, truth):
     return float(np.sqrt(np.mean(np.sum(error**2, axis=1)) / np.mean(np.sum(truth**2, axis=1))))
 
 
+@pytest.mark.slow
 def test_each_observer_follows_its_ideal_response(ramp_run):
     """Each family observer on MuJoCo's exact samples is close to its ideal response (relative to RMS truth).
 
