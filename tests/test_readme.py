@@ -75,3 +75,19 @@ def test_simulated_run_example_stays_within_the_joint_limits(tmp_path, monkeypat
         warnings.simplefilter("error", LogWarning)  # a position outside the URDF's limits is a LogWarning
         log = nldob.read_log(tmp_path / "run.npz", robot)
     assert len(log.t) > 1000
+
+
+def test_quickstart_commands_are_fresh_and_ci_runs_the_readmes():
+    """The two quickstart commands make different environments; CI's last line is the README's test command.
+
+    The README states the fast subset (pytest -m "not slow") in that environment, and the marker is registered.
+    """
+    section = README.read_text(encoding="utf-8").split("## Quickstart", 1)[1].split("\n## ", 1)[0]
+    commands = re.findall(r"```bash\n(.*?)\n```", section, re.S)
+    made = [re.match(r"python3 -m venv (\S+) && ", command) for command in commands[:2]]
+    assert all(made) and made[0][1] != made[1][1]  # type: ignore[index]
+    ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8").rstrip().splitlines()[-1]
+    assert ci == commands[1] and ci.endswith("-m pytest")  # the full suite
+    assert commands[2] == f'{made[1][1]}/bin/python -m pytest -m "not slow"'  # type: ignore[index]
+    pyproject = (README.parent / "pyproject.toml").read_text(encoding="utf-8")
+    assert re.search(r'^\s+"slow: ', pyproject, re.M)
