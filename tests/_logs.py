@@ -218,3 +218,9 @@ def pushed_slider_log(path: Path, duration: float) -> Path:
     )
     nldob.write_log(path, run.to_log(slider))
     return path
+
+
+def read_estimate_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """The header and the rows (N, columns) of an estimate CSV, its leading ``# units:`` comment skipped."""
+    lines = [line for line in Path(path).read_text().splitlines() if not line.startswith("#")]
+    return lines[0].split(","), np.loadtxt(lines[1:], delimiter=",", ndmin=2)

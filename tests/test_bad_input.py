@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _logs import joint_state_csv, ur5_with_friction
+from _logs import joint_state_csv, read_estimate_csv, ur5_with_friction
 from _robots import robot
 from _strategies import FAST
 from hypothesis import given, settings
@@ -110,7 +110,7 @@ def test_the_uncorrupted_log_is_accepted(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
         assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "o.csv")]) == 0
         assert main(["identify-friction", str(log), "--robot", "ur5", "-o", str(tmp_path / "f.yaml")]) == 0
-    assert np.isfinite(np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)).all()
+    assert np.isfinite(read_estimate_csv(tmp_path / "o.csv")[1]).all()
     assert ".nan" not in (tmp_path / "f.yaml").read_text()
 
 
@@ -180,5 +180,5 @@ def test_a_frame_of_the_one_dof_slider(tmp_path):
             ]
         )
     assert code == 0
-    header = (tmp_path / "o.csv").read_text().splitlines()[0].split(",")
+    header = read_estimate_csv(tmp_path / "o.csv")[0]
     assert header[:2] == ["t", "external_effort.slider"] and "force.x" in header

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from _logs import joint_state_csv, messages_from, pushed_ur5, ur5_with_friction, write_bag, write_csv
+from _logs import joint_state_csv, messages_from, pushed_ur5, read_estimate_csv, ur5_with_friction, write_bag, write_csv
 from _robots import robot
 from rosbags.highlevel import AnyReader
 
@@ -38,8 +38,7 @@ def _estimate(log, out, *options, gain="300"):
 
 
 def _read_table(path):
-    header = path.read_text().split("\n", 1)[0].split(",")
-    return header, np.loadtxt(path, delimiter=",", skiprows=1)
+    return read_estimate_csv(path)
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from _logs import read_estimate_csv
 from _robots import robot
 
 from nldob.estimation import Estimate, estimate_target, summary, write_estimate
@@ -27,7 +28,7 @@ def test_estimate_csv_columns(tmp_path):
     estimate = _estimate()
     assert estimate.wrench is not None and estimate.singular is not None and estimate.sigma_min is not None
     write_estimate(tmp_path / "e.csv", estimate)
-    header, *rows = (tmp_path / "e.csv").read_text().splitlines()
+    header, *rows = (tmp_path / "e.csv").read_text().splitlines()  # a hand-made estimate: no units known
     names = robot("ur5").dof_names
     assert header.split(",") == [
         "t",
@@ -78,8 +79,7 @@ def test_singular_flags_and_sigma_min_are_written(tmp_path):
     flags, sigma = np.array([False, True, True, False]), np.array([0.2, 0.004, 0.009, 0.05])
     estimate = dataclasses.replace(_estimate(), singular=flags, sigma_min=sigma, start_ns=7)
     write_estimate(tmp_path / "e.csv", estimate)
-    header = (tmp_path / "e.csv").read_text().split("\n", 1)[0].split(",")
-    table = np.loadtxt(tmp_path / "e.csv", delimiter=",", skiprows=1)
+    header, table = read_estimate_csv(tmp_path / "e.csv")
     assert header[-2:] == ["singular", "sigma_min"]
     np.testing.assert_array_equal(table[:, -2], flags.astype(float))
     np.testing.assert_allclose(table[:, -1], sigma, rtol=1e-9)

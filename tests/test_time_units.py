@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _logs import pushed_ur5, robot
+from _logs import pushed_ur5, read_estimate_csv, robot
 
 import nldob
 from nldob.apps.cli import main
@@ -88,7 +88,7 @@ def test_every_entry_estimates_converted_time_as_seconds(tmp_path, encoding, suf
     for j, name in enumerate(ur5.dof_names):
         column = table.column(f"external_effort.{name}").to_numpy()
         np.testing.assert_allclose(column, reference.external_effort[:, j], rtol=0, atol=1e-12)
-    written = np.loadtxt(tmp_path / "est.csv", delimiter=",", skiprows=1, ndmin=2, comments="#")
+    written = read_estimate_csv(tmp_path / "est.csv")[1]
     np.testing.assert_allclose(written[:, 0], reference.t, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(written[:, 1:], reference.external_effort, rtol=1e-9, atol=1e-9)
 

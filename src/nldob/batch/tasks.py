@@ -44,6 +44,7 @@ from nldob.streaming import open_stream, stream_estimate
 from nldob.streaming.estimate import WrenchWarnings
 from nldob.streaming.writers import EstimateWriter, open_writer
 from nldob.typing import Discretization, ObserverName
+from nldob.units import effort_units
 
 _local = threading.local()
 
@@ -245,7 +246,14 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
             with (
                 atomic_path(part) as temporary,
                 _closing(
-                    open_writer(temporary, ".parquet", robot.dof_names, job.frame, segment.stop - segment.start)
+                    open_writer(
+                        temporary,
+                        ".parquet",
+                        robot.dof_names,
+                        job.frame,
+                        segment.stop - segment.start,
+                        effort_units=effort_units(robot),
+                    )
                 ) as writer,
             ):
                 for chunk in estimate_chunks(stream, segment.first, segment.stop):

@@ -107,7 +107,16 @@ def write_estimate(
             )
         wrench = WrenchResult(estimate.wrench, estimate.singular, estimate.sigma_min)
     with atomic_path(path, inputs) as temporary:
-        writer = open_writer(temporary, suffix, estimate.joint_names, frame, len(estimate.t), None, estimate.start_ns)
+        writer = open_writer(
+            temporary,
+            suffix,
+            estimate.joint_names,
+            frame,
+            len(estimate.t),
+            None,
+            estimate.start_ns,
+            estimate.effort_units,
+        )
         try:
             writer.write(estimate.t, estimate.external_effort, wrench)
         except BaseException:

@@ -4,7 +4,8 @@ The columns may come in any order; the names are the fields of
 ``sensor_msgs/JointState``. Positions are joint angles as logged (one column
 per joint, continuous joints included). A joint without a ``velocity.J``
 column has its velocity differentiated. Lines that are empty once a ``#``
-comment is cut are skipped; every message names the file's own (physical)
+comment is cut are skipped, before the header too (the ``# units:`` line
+nldob's estimates open with); every message names the file's own (physical)
 line.
 
 :class:`CsvChunks` checks the header when it is opened and parses
@@ -170,10 +171,14 @@ class CsvChunks(LogChunks):
 
 
 def read_header(path: Path) -> list[str]:
-    """The stripped labels of a CSV log's first line; raise for a missing, unreadable or empty file."""
+    """The stripped labels of a CSV log's header, its first line that is not blank or a comment.
+
+    Raises for a missing, unreadable or empty file.
+    """
     try:
         with path.open(newline="", encoding="utf-8-sig") as handle:  # -sig: a byte-order mark (Excel) is dropped
-            first = next(csv.reader(handle), None)
+            lines = (line for line in handle if _cells(line))  # comments and blank lines before the header
+            first = next(csv.reader(lines), None)
     except FileNotFoundError as error:
         raise LogFileNotFoundError(f"log file not found: {path}") from error
     except UnicodeDecodeError:
@@ -187,14 +192,17 @@ def read_header(path: Path) -> list[str]:
 
 
 def _skip_rows(handle: TextIO, rows: int, source: str) -> int:
-    """Read past ``rows`` rows (the header, then data lines) without parsing them; return the lines read."""
+    """Read past ``rows`` rows (the header, then data lines) without parsing them; return the lines read.
+
+    Comments and blank lines (before the header too) are not rows.
+    """
     skipped = lines = 0
     while skipped < rows:
         text = handle.readline()
         if not text:
             raise LogFormatError(f"{source} has fewer than {rows - 1} samples")
         lines += 1
-        skipped += lines == 1 or bool(_cells(text))
+        skipped += bool(_cells(text))
     return lines
 
 

@@ -238,7 +238,9 @@ def stream_estimate(
         peaks = Peaks(tuple(robot.dof_names), effort_units(robot), frame)
         total = s.timeline.samples
         with atomic_path(out_path, inputs) as temporary:
-            writer = open_writer(temporary, suffix, robot.dof_names, frame, total, info, s.log.start_ns)
+            writer = open_writer(
+                temporary, suffix, robot.dof_names, frame, total, info, s.log.start_ns, effort_units(robot)
+            )
             try:
                 for chunk in estimate_chunks(s, progress=progress):
                     wrench = None if wrenches is None else wrenches(chunk)

@@ -34,8 +34,17 @@ class ParquetEstimateWriter(EstimateWriter):
         if len(set(names)) != len(names):
             raise InvalidParameterError(f"duplicate column names {names}")
         metadata = {f"nldob.{key}": value for key, value in {**self.metadata, "start_ns": str(self.start_ns)}.items()}
+        units: list[str | None] = [*self.units()] or [None] * len(names)  # each field's unit: metadata b"unit"
         self.schema = pa.schema(
-            [pa.field(name, pa.bool_() if name == "singular" else pa.float64()) for name in names], metadata=metadata
+            [
+                pa.field(
+                    name,
+                    pa.bool_() if name == "singular" else pa.float64(),
+                    metadata=None if unit is None else {"unit": unit},
+                )
+                for name, unit in zip(names, units, strict=True)
+            ],
+            metadata=metadata,
         )
         self._writer = pq.ParquetWriter(self.path, self.schema)
 

@@ -49,6 +49,9 @@ WRENCH_COLUMNS: tuple[str, ...] = (
     "sigma_min",
 )
 
+#: The units of :data:`WRENCH_COLUMNS`: the damped flag is a pure number (1 or 0), sigma_min maps N to N m.
+WRENCH_UNITS: tuple[str, ...] = ("N", "N", "N", "N m", "N m", "N m", "1", "m")
+
 #: The NPZ's arrays in ``write_estimate``'s order (the last five with a frame only).
 NPZ_ARRAYS: tuple[str, ...] = (
     "t",
@@ -60,6 +63,7 @@ NPZ_ARRAYS: tuple[str, ...] = (
     "frame",
     "singular",
     "sigma_min",
+    "units",
 )
 
 
@@ -73,6 +77,8 @@ class EstimateWriter(ABC):
         samples: Rows that will be written in all.
         metadata: Text about the run (kept where the format has room for it: Parquet).
         start_ns: The epoch of ``t = 0`` in integer nanoseconds (NPZ, Parquet), as :attr:`nldob.Estimate.start_ns`.
+        effort_units: The unit of each joint's effort (``"N m"`` or ``"N"``, :func:`nldob.units.effort_units`);
+            ``()``: not known, then no units are written.
     """
 
     def __init__(
@@ -83,6 +89,7 @@ class EstimateWriter(ABC):
         samples: int,
         metadata: dict[str, str] | None = None,
         start_ns: int = 0,
+        effort_units: Sequence[str] = (),
     ) -> None:
         """Remember the layout; subclasses open the file."""
         self.path = path
@@ -91,12 +98,30 @@ class EstimateWriter(ABC):
         self.samples = samples
         self.metadata = dict(metadata or {})
         self.start_ns = start_ns
+        self.effort_units = tuple(effort_units)
+        if self.effort_units and len(self.effort_units) != len(self.joint_names):
+            raise InvalidParameterError(
+                f"{len(self.effort_units)} effort units for {len(self.joint_names)} joints {self.joint_names}"
+            )
         self.written = 0
 
     def columns(self) -> list[str]:
         """The column names of the CSV and Parquet layouts."""
         efforts = [f"external_effort.{joint}" for joint in self.joint_names]
         return ["t", *efforts, *(WRENCH_COLUMNS if self.frame else ())]
+
+    def units(self) -> list[str]:
+        """The unit of each of :meth:`columns` (empty when the effort's units are not known)."""
+        if not self.effort_units:
+            return []
+        return ["s", *self.effort_units, *(WRENCH_UNITS if self.frame else ())]
+
+    def unit_line(self) -> str:
+        """The CSV's leading comment: ``# units: t [s], external_effort.J [N m], ...`` (empty without units)."""
+        units = self.units()
+        if not units:
+            return ""
+        return "# units: " + ", ".join(f"{name} [{unit}]" for name, unit in zip(self.columns(), units, strict=True))
 
     def write(self, t: Vector, external_effort: Matrix, wrench: WrenchResult | None = None) -> None:
         """Append rows: times (m,), estimates (m, nv) and, with a frame, the wrenches (m, 6) and their flags (m,)."""
@@ -131,7 +156,8 @@ class CsvEstimateWriter(EstimateWriter):
         """Write the header."""
         super().__init__(*args, **kwargs)
         self._handle: IO[str] = self.path.open("w", encoding="utf-8", newline="")
-        self._handle.write(",".join(self.columns()) + "\n")
+        units = self.unit_line()
+        self._handle.write((units + "\n" if units else "") + ",".join(self.columns()) + "\n")
 
     def _write(self, t: Vector, external_effort: Matrix, wrench: WrenchResult | None) -> None:
         parts = [t[:, None], external_effort]
@@ -184,6 +210,10 @@ class NpzEstimateWriter(EstimateWriter):
             "joint_names": np.array(self.joint_names, dtype=str),
             "start_ns": np.array(self.start_ns, dtype=np.int64),
         }
+        if self.effort_units:  # "name [unit]" per column of the CSV layout, as its comment line
+            small["units"] = np.array(
+                [f"{name} [{unit}]" for name, unit in zip(self.columns(), self.units(), strict=True)], dtype=str
+            )
         if self.frame is not None:
             small["frame"] = np.array(self.frame)
         for handle in self._files.values():
@@ -219,6 +249,7 @@ def open_writer(
     samples: int,
     metadata: dict[str, str] | None = None,
     start_ns: int = 0,
+    effort_units: Sequence[str] = (),
 ) -> EstimateWriter:
     """The writer of ``suffix`` (:func:`stream_format`) writing into ``path`` (arguments of :class:`EstimateWriter`).
 
@@ -227,7 +258,9 @@ def open_writer(
     """
     if suffix == ".parquet":
         parquet = importlib.import_module("nldob.streaming.parquet")
-        writer: EstimateWriter = parquet.ParquetEstimateWriter(path, joint_names, frame, samples, metadata, start_ns)
+        writer: EstimateWriter = parquet.ParquetEstimateWriter(
+            path, joint_names, frame, samples, metadata, start_ns, effort_units
+        )
         return writer
     kind = CsvEstimateWriter if suffix == ".csv" else NpzEstimateWriter
-    return kind(path, joint_names, frame, samples, metadata, start_ns)
+    return kind(path, joint_names, frame, samples, metadata, start_ns, effort_units)
