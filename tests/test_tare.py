@@ -136,3 +136,14 @@ def test_parse_and_bad_inputs():
         tare(t[::-1], values, v, (0.0, 0.05))
     with pytest.raises(InvalidParameterError, match="settle"):
         tare(t, values, v, "auto", settle=-1.0)
+
+
+def test_messages_carry_units():
+    """The tare's line gives the offsets in their units and the peak speed in rad/s; the refusal its speed limit."""
+    t = np.arange(2000) * DT
+    result = tare(t, np.ones((2000, 2)), np.zeros((2000, 2)), (0.1, 0.9))
+    line = result.describe(["shoulder", "slide"], ["N m", "N"])
+    assert "subtracted shoulder 1 N m, slide 1 N" in line and "rad/s (m/s on linear joints)" in line
+    moving = np.column_stack([np.ones(2000), np.ones(2000)])
+    with pytest.raises(LogFormatError, match=r"slower than 0\.01 rad/s \(m/s on linear joints\)"):
+        tare(t, np.ones((2000, 2)), moving, "auto")

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -40,6 +41,8 @@ from nldob.typing import Matrix, Vector
 MIN_STILL_SECONDS = 0.5
 #: Joint speeds below this are still (rad/s or m/s), after averaging.
 DEFAULT_STILL_SPEED = 0.01
+#: The unit of a joint speed in messages (revolute joints; prismatic ones in m/s).
+SPEED_UNIT = "rad/s (m/s on linear joints)"
 #: Length of the moving average of the velocities that decides stillness [s].
 SMOOTHING_SECONDS = 0.05
 #: A tare interval: ``"auto"`` or ``(t0, t1)`` in seconds.
@@ -71,13 +74,17 @@ class Tare:
         array = _checks.samples("values", values, self.offset.shape[0])
         return np.asarray(array - self.offset, dtype=np.float64)
 
-    def describe(self, names: tuple[str, ...] | list[str]) -> str:
-        """One line: the interval and the offset subtracted per coordinate."""
+    def describe(self, names: tuple[str, ...] | list[str], units: Sequence[str] = ()) -> str:
+        """One line: the interval and the offset subtracted per coordinate, in ``units`` (one per name) if given."""
         how = "found still" if self.automatic else "given"
-        values = ", ".join(f"{name} {value:.4g}" for name, value in zip(names, self.offset.tolist(), strict=True))
+        shown = units if units else [""] * len(names)
+        values = ", ".join(
+            f"{name} {value:.4g} {unit}".rstrip()
+            for name, value, unit in zip(names, self.offset.tolist(), shown, strict=True)
+        )
         return (
             f"tare over t = {self.start:.6g} to {self.stop:.6g} s ({how}, {self.samples} samples, "
-            f"peak speed {self.peak_speed:.2g}): subtracted {values}"
+            f"peak speed {self.peak_speed:.2g} {SPEED_UNIT}): subtracted {values}"
         )
 
 
@@ -134,7 +141,7 @@ def still_interval(
         k = end + 1
     found = f"the longest lasts {best[0]:.3g} s from t = {best[1]:.6g} s" if best[0] > 0 else "there is none"
     raise LogFormatError(
-        f"no still interval of {length:g} s (every joint slower than {limit:g} after t = {start:.6g} s): "
+        f"no still interval of {length:g} s (every joint slower than {limit:g} {SPEED_UNIT} after t = {start:.6g} s): "
         f"{found}; give the interval as T0:T1"
     )
 

@@ -359,7 +359,7 @@ def estimate_log(
         slowest_hz = math.inf if gain is None else observer_gain(robot, observer, gain=gain, dt=nominal).range_hz[0]
         measured = measure_tare(log.t, external, log.velocity, tare, settle=5.0 / (2.0 * math.pi * slowest_hz))
         external = measured.apply(external)
-        notes.append(measured.describe(robot.dof_names))
+        notes.append(measured.describe(robot.dof_names, effort_units(robot)))
     estimate = Estimate(
         log.t.copy(),
         external,
