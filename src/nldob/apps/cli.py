@@ -293,7 +293,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    """Reproduce the paper's haptic experiments in simulation and write the report into ``--out``."""
+    """Reproduce the paper's haptic experiments in simulation and write the report into ``--out-dir``."""
     import time
 
     from nldob.apps.paper import experiments, report

@@ -320,7 +320,7 @@ def run(args: argparse.Namespace) -> int:
         result = compare(args.bandwidth, args.quick, progress=bar.stage)
     finally:
         bar.close()
-    command = f"nldob compare --out {args.out} --bandwidth {args.bandwidth:g}" + (" --quick" if args.quick else "")
+    command = f"nldob compare --out-dir {args.out} --bandwidth {args.bandwidth:g}" + (" --quick" if args.quick else "")
     text = table(result)
     write_text(
         out / "compare.md", f"# Observer comparison\n\n`{command}` ({time.perf_counter() - start:.0f} s)\n\n{text}"
