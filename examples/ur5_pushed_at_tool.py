@@ -83,8 +83,9 @@ def run(directory: Path, duration: float = 4.0) -> dict[str, float]:
     code = nldob_main([*argv, "--plot", str(png), "-o", str(out)])
     if code != 0:
         raise SystemExit(code)
-    header = out.read_text().split("\n", 1)[0].split(",")
-    table = dict(zip(header, np.loadtxt(out, delimiter=",", skiprows=1).T, strict=True))
+    lines = [line for line in out.read_text().splitlines() if not line.startswith("#")]  # '# units: ...' first
+    header = lines[0].split(",")
+    table = dict(zip(header, np.loadtxt(lines[1:], delimiter=",").T, strict=True))
     estimate = np.column_stack([table[f"external_effort.{name}"] for name in robot.dof_names])
     force = np.column_stack([table[f"force.{axis}"] for axis in "xyz"])
     settled = trajectory.t > 0.2  # leave out the observer's start-up

@@ -15,7 +15,7 @@ from nldob.apps import compare
 def result(tmp_path_factory):
     """One quick run through the command's entry point; its JSON."""
     out = tmp_path_factory.mktemp("compare")
-    assert compare.run(argparse.Namespace(out=str(out), bandwidth=5.0, quick=True)) == 0
+    assert compare.run(argparse.Namespace(out=str(out), bandwidth=5.0, quick=True, quiet=True)) == 0
     for name in ("compare.md", "compare.json", "compare.png"):
         assert (out / name).stat().st_size > 0
     return json.loads((out / "compare.json").read_text())
