@@ -28,7 +28,7 @@ from nldob.typing import Discretization
 #: The spelling of 0.2 that ``-o/--output`` and ``--out-dir`` replace (accepted until 0.4).
 DEPRECATED_OUT = "--out"
 ROBOT_HELP = "URDF path, 'slider' or an example-robot-data name"
-LOG_HELP = "joint log: .csv, .npz, .parquet, .bag, .db3, .mcap or a ROS 2 bag directory"
+LOG_HELP = "joint log: .csv, .npz, .bag, .db3, .mcap or a ROS 2 bag directory"
 #: ``--velocity``'s choices, as the command line spells them.
 VELOCITY_CHOICES: tuple[str, ...] = tuple(scheme.replace("_", "-") for scheme in VELOCITY_SCHEMES)
 
