@@ -112,7 +112,8 @@ def test_paper_prints_json_only_when_asked(stand_ins, tmp_path, capsys):
 def test_estimate_bar_moves_through_the_log(tmp_path, monkeypatch, capsys):
     """A 4,000-sample log advances the estimate bar in steps (not 0 then 100 %), counted in samples."""
     t = 1e-3 * np.arange(4001)  # the samples matter here, not the motion: a sine, its speed, no effort
-    log = JointLog(t, 0.01 * np.sin(t)[:, None], 0.01 * np.cos(t)[:, None], np.zeros((len(t), 1)), ("slider",))
+    position, velocity = (0.01 * np.column_stack([f(t)]).astype(np.float64) for f in (np.sin, np.cos))
+    log = JointLog(t.astype(np.float64), position, velocity, np.zeros((len(t), 1)), ("slider",))
     nldob.write_log(tmp_path / "log.npz", log)
     calls = []
     original = ProgressBar.__call__
