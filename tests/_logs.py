@@ -203,3 +203,24 @@ def annotated_csv(
                 line += 1
                 numbers.append(line)
     return numbers
+
+
+def pushed_slider_log(path: Path, duration: float) -> Path:
+    """An NPZ log of the slider, unactuated, pushed by 0.1 sin(t) N, sampled at 1 kHz."""
+    slider = nldob.load_robot("slider")
+    run = nldob.simulate(
+        slider,
+        torque=lambda t, q, v: np.zeros(1),
+        external=lambda t: np.array([0.1 * np.sin(t)]),
+        q0=slider.neutral(),
+        v0=np.zeros(1),
+        duration=duration,
+    )
+    nldob.write_log(path, run.to_log(slider))
+    return path
+
+
+def read_estimate_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """The header and the rows (N, columns) of an estimate CSV, its leading ``# units:`` comment skipped."""
+    lines = [line for line in Path(path).read_text().splitlines() if not line.startswith("#")]
+    return lines[0].split(","), np.loadtxt(lines[1:], delimiter=",", ndmin=2)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _logs import joint_state_csv, ur5_with_friction
+from _logs import joint_state_csv, read_estimate_csv, ur5_with_friction
 from _robots import robot
 from _strategies import FAST
 from hypothesis import given, settings
@@ -81,6 +81,7 @@ def corrupted(draw: st.DrawFn) -> bytes:
     return text.encode()
 
 
+@pytest.mark.slow
 @settings(FAST, max_examples=40)
 @given(data=corrupted(), command=st.sampled_from(["estimate", "identify-friction"]))
 def test_a_corrupted_log_is_refused_in_one_line(data, command):
@@ -101,6 +102,7 @@ def test_a_corrupted_log_is_refused_in_one_line(data, command):
         assert log.read_bytes() == data
 
 
+@pytest.mark.slow
 def test_the_uncorrupted_log_is_accepted(tmp_path):
     """The log the corruptions start from is valid: both commands exit 0 on it (so each refusal is the corruption's)."""
     log = tmp_path / "log.csv"
@@ -108,7 +110,7 @@ def test_the_uncorrupted_log_is_accepted(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
         assert main(["estimate", str(log), "--robot", "ur5", "--gain", "300", "-o", str(tmp_path / "o.csv")]) == 0
         assert main(["identify-friction", str(log), "--robot", "ur5", "-o", str(tmp_path / "f.yaml")]) == 0
-    assert np.isfinite(np.loadtxt(tmp_path / "o.csv", delimiter=",", skiprows=1)).all()
+    assert np.isfinite(read_estimate_csv(tmp_path / "o.csv")[1]).all()
     assert ".nan" not in (tmp_path / "f.yaml").read_text()
 
 
@@ -178,5 +180,5 @@ def test_a_frame_of_the_one_dof_slider(tmp_path):
             ]
         )
     assert code == 0
-    header = (tmp_path / "o.csv").read_text().splitlines()[0].split(",")
+    header = read_estimate_csv(tmp_path / "o.csv")[0]
     assert header[:2] == ["t", "external_effort.slider"] and "force.x" in header

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 import nldob
 from nldob.apps.cli import main
+from nldob.exceptions import LogWarning
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -47,6 +50,7 @@ def test_urdf_example_runs(tmp_path, monkeypatch):
         np.testing.assert_allclose(estimate["external_effort"], namespace["D_hat"], rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_simulated_run_to_log_example_runs(tmp_path, monkeypatch):
     """The README's simulate -> to_log -> write_log block writes a log that read_log gives back with its samples."""
     blocks = _blocks("## Use it on a URDF")
@@ -59,3 +63,31 @@ def test_simulated_run_to_log_example_runs(tmp_path, monkeypatch):
     run = namespace["run"]
     np.testing.assert_array_equal(log.position, run.q)  # revolute joints: the angles are the configuration
     np.testing.assert_array_equal(log.effort, run.tau)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_simulated_run_example_stays_within_the_joint_limits(tmp_path, monkeypatch, name):
+    """The same block on the Panda (whose zero pose is outside its limits) writes a log read_log accepts silently."""
+    robot = nldob.load_robot(name)
+    monkeypatch.chdir(tmp_path)
+    exec(_blocks("## Use it on a URDF")[1], {"np": np, "nldob": nldob, "robot": robot})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)  # a position outside the URDF's limits is a LogWarning
+        log = nldob.read_log(tmp_path / "run.npz", robot)
+    assert len(log.t) > 1000
+
+
+def test_quickstart_commands_are_fresh_and_ci_runs_the_readmes():
+    """The two quickstart commands make different environments; CI's last line is the README's test command.
+
+    The README states the fast subset (pytest -m "not slow") in that environment, and the marker is registered.
+    """
+    section = README.read_text(encoding="utf-8").split("## Quickstart", 1)[1].split("\n## ", 1)[0]
+    commands = re.findall(r"```bash\n(.*?)\n```", section, re.S)
+    made = [re.match(r"python3 -m venv (\S+) && ", command) for command in commands[:2]]
+    assert all(made) and made[0][1] != made[1][1]  # type: ignore[index]
+    ci = (README.parent / ".ci" / "run").read_text(encoding="utf-8").rstrip().splitlines()[-1]
+    assert ci == commands[1] and ci.endswith("-m pytest")  # the full suite
+    assert commands[2] == f'{made[1][1]}/bin/python -m pytest -m "not slow"'  # type: ignore[index]
+    pyproject = (README.parent / "pyproject.toml").read_text(encoding="utf-8")
+    assert re.search(r'^\s+"slow: ', pyproject, re.M)

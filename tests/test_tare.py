@@ -44,6 +44,7 @@ def _two_poses() -> tuple[nldob.RobotModel, nldob.Trajectory]:
     return plant, nldob.simulate(plant, torque, lambda t: zero, POSE_A, zero, STILL_A + MOVE + STILL_B, substeps=4)
 
 
+@pytest.mark.slow
 def test_tare_removes_a_constant_bias_not_a_pose_dependent_one():
     """A model without the 2 kg payload: the tare zeroes pose A; in pose B the gravity error's change remains.
 
@@ -74,6 +75,7 @@ def test_tare_removes_a_constant_bias_not_a_pose_dependent_one():
     assert "subtracted shoulder_pan_joint" in result.describe(nominal.dof_names)
 
 
+@pytest.mark.slow
 def test_tare_removes_a_torque_sensor_offset_everywhere():
     """An offset added to the logged effort (a sensor bias): tared over pose A, the estimate is right in B too.
 
@@ -134,3 +136,14 @@ def test_parse_and_bad_inputs():
         tare(t[::-1], values, v, (0.0, 0.05))
     with pytest.raises(InvalidParameterError, match="settle"):
         tare(t, values, v, "auto", settle=-1.0)
+
+
+def test_messages_carry_units():
+    """The tare's line gives the offsets in their units and the peak speed in rad/s; the refusal its speed limit."""
+    t = np.arange(2000) * DT
+    result = tare(t, np.ones((2000, 2)), np.zeros((2000, 2)), (0.1, 0.9))
+    line = result.describe(["shoulder", "slide"], ["N m", "N"])
+    assert "subtracted shoulder 1 N m, slide 1 N" in line and "rad/s (m/s on linear joints)" in line
+    moving = np.column_stack([np.ones(2000), np.ones(2000)])
+    with pytest.raises(LogFormatError, match=r"slower than 0\.01 rad/s \(m/s on linear joints\)"):
+        tare(t, np.ones((2000, 2)), moving, "auto")

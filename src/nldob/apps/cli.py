@@ -19,7 +19,7 @@ import contextlib
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any
 
 import nldob
 from nldob._version import UNKNOWN
@@ -30,8 +30,21 @@ from nldob.apps import events as events_command
 from nldob.apps import identify as identify_commands
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_problem, observer_options
-from nldob.apps.progress_bar import ProgressBar
+from nldob.apps.progress_bar import ProgressBar, progress_rows
 from nldob.apps.validation import report as validation_report
+from nldob.apps.vocabulary import (
+    LOG_HELP,
+    ROBOT_HELP,
+    add_discretization,
+    add_friction,
+    add_log_reading,
+    add_out_dir,
+    add_output,
+    add_quiet,
+    add_robot,
+    add_velocity,
+    missing_output,
+)
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
 from nldob.exceptions import InvalidParameterError, NldobError
@@ -46,10 +59,8 @@ from nldob.plots import plot_estimate, plot_format
 from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
 from nldob.streaming import STREAM_FORMATS, scan_log, stream_estimate
 from nldob.tare import TareInterval, parse_interval
-from nldob.timing import VELOCITY_SCHEMES, VelocityScheme
-from nldob.typing import Discretization
+from nldob.timing import VelocityScheme
 
-ROBOT_HELP = "URDF path, 'slider' or an example-robot-data name"
 #: What ``nldob paper --quick`` numbers are not good for; the report's first lines give the detail
 #: (``nldob.apps.paper.report.markdown.quick_warning``, from the run's own resolution).
 PAPER_QUICK_CAVEAT = (
@@ -95,7 +106,12 @@ def cmd_gain(args: argparse.Namespace) -> int:
 
 def cmd_bench(args: argparse.Namespace) -> int:
     """Time the observers against one pinocchio.aba call and a straightforward implementation."""
-    print(bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table))
+    bar = ProgressBar("bench", unit="stages", quiet=args.quiet)
+    try:
+        text = bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table, progress=bar.stage)
+    finally:
+        bar.close()
+    print(text)
     if args.quick:
         print(BENCH_QUICK_CAVEAT)
     return 0
@@ -162,7 +178,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
             robot, log = _read_log_for(args)
             setting = chosen_gain(args, robot, nominal_step(log))
             gain = None if setting is None else setting.gain
-            bar = ProgressBar("estimate")
+            bar = ProgressBar("estimate", quiet=args.quiet)
             try:
                 result = estimate_log(
                     log,
@@ -193,10 +209,13 @@ def _stream_estimate(args: argparse.Namespace) -> int:
         with one_line_warnings("estimate"):
             robot = load_robot(args.robot)
             scanned = scan_log(args.log, robot, args.topic, _extra_joints(args))
+            rows = progress_rows(scanned.timeline.samples)  # the bar moves in steps however short the log
+            if rows != scanned.rows:  # the same log, its timeline known: not read again
+                scanned = scan_log(args.log, robot, args.topic, _extra_joints(args), rows, scanned.timeline)
             for note in scanned.notes:
                 print(f"note: {note}", file=sys.stderr)
             setting = chosen_gain(args, robot, scanned.nominal_step)
-            bar = ProgressBar("estimate")
+            bar = ProgressBar("estimate", quiet=args.quiet)
             try:
                 result = stream_estimate(
                     args.log,
@@ -220,7 +239,7 @@ def _stream_estimate(args: argparse.Namespace) -> int:
 
 def _estimate_options(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments ``estimate_log`` and ``stream_estimate`` share, from ``nldob estimate``'s options."""
-    velocity: VelocityScheme | None = None if args.velocity is None else args.velocity.replace("-", "_")
+    velocity: VelocityScheme | None = None if args.velocity in (None, "auto") else args.velocity.replace("-", "_")
     return {
         "observer": args.observer,
         "discretization": args.discretization,
@@ -260,10 +279,13 @@ def cmd_identify_friction(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Cross-check against MuJoCo and run the noise, model-error and gain studies; write the report."""
+    bar = ProgressBar("validate", unit="stages", quiet=args.quiet)
     try:
-        path = validation_report.write_report(Path(args.out), quick=args.quick)
+        path = validation_report.write_report(Path(args.out), quick=args.quick, progress=bar.stage)
     except OSError as error:
         return _os_error("validate", error)
+    finally:
+        bar.close()
     print(f"validation report written to {path.resolve()}")
     if args.quick:
         print(validation_report.quick_caveat())
@@ -271,7 +293,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    """Reproduce the paper's haptic experiments in simulation and write the report into ``--out``."""
+    """Reproduce the paper's haptic experiments in simulation and write the report into ``--out-dir``."""
     import time
 
     from nldob.apps.paper import experiments, report
@@ -279,22 +301,32 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from nldob.apps.paper.resolution import FULL, QUICK
 
     start = time.perf_counter()
+    bar = ProgressBar("paper", unit="stages", quiet=args.quiet)
+    stages = iter(range(1 << 30))
 
     def progress(message: str) -> None:
-        print(f"[{time.perf_counter() - start:6.1f} s] {message}", file=sys.stderr, flush=True)
+        bar.stage(message, next(stages))  # the number of stages depends on the resolution: no total
 
     resolution = QUICK if args.quick else FULL
-    results = experiments.run_all(Parameters(), resolution, progress)
-    progress("writing the report and figures")
-    command = "nldob paper --out " + str(args.out) + (" --quick" if args.quick else "")
     try:
+        results = experiments.run_all(Parameters(), resolution, progress)
+        progress("writing the report and figures")
+        command = "nldob paper --out-dir " + str(args.out) + (" --quick" if args.quick else "")
         written = report.write(results, Path(args.out), command, time.perf_counter() - start)
     except OSError as error:
         return _os_error("paper", error)
-    progress(f"done: {len(written)} files in {Path(args.out).resolve()}")
+    finally:
+        bar.close()
+    human = sys.stderr if args.json else sys.stdout  # standard output is the JSON only when asked for
+    seconds = time.perf_counter() - start
+    print(
+        f"paper report written to {Path(args.out, 'report.md').resolve()} ({len(written)} files, {seconds:.0f} s)",
+        file=human,
+    )
     if args.quick:
-        print(f"nldob paper: {PAPER_QUICK_CAVEAT}", file=sys.stderr)  # standard output is the JSON
-    print(Path(args.out, "report.json").read_text(), end="")
+        print(f"nldob paper: {PAPER_QUICK_CAVEAT}", file=human)
+    if args.json:
+        print(Path(args.out, "report.json").read_text(), end="")
     return 0
 
 
@@ -312,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="simulate the paper's slider pushed by a known force and estimate it")
-    demo.add_argument("--out", default="nldob-demo.png", help="where to save the PNG plot (default: %(default)s)")
+    add_output(demo, "where to save the PNG plot", required=False, default="nldob-demo.png")
     demo.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default: %(default)s)")
     demo.set_defaults(func=cmd_demo)
 
@@ -322,7 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
     gain = sub.add_parser("gain", help="observer gain for a wanted bandwidth, with its unit and range of cut-offs")
     robot = gain.add_mutually_exclusive_group(required=True)
     robot.add_argument("robot", nargs="?", metavar="ROBOT", help="the robot, positionally (the same as --robot)")
-    robot.add_argument("--robot", dest="robot_option", metavar="ROBOT", help=ROBOT_HELP)
+    robot.add_argument("--robot", dest="robot_option", metavar="SOURCE", help=ROBOT_HELP)
     gain.add_argument(
         "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's slowest direction)"
     )
@@ -347,24 +379,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _log_arguments(estimate)
     add_gain_arguments(estimate)
-    estimate.add_argument(
-        "--discretization",
-        choices=get_args(Discretization),
-        default=None,
-        help="(default: "
-        + ", ".join(f"{spec.default_discretization} for {spec.name}" for spec in OBSERVERS.values())
-        + ")",
-    )
-    estimate.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
+    add_discretization(estimate)
+    add_friction(estimate)
     estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
     estimate.add_argument("--plot", default=None, help="save a PNG of the estimates against time")
-    estimate.add_argument(
-        "--velocity",
-        choices=[scheme.replace("_", "-") for scheme in VELOCITY_SCHEMES],
-        default=None,
-        help="how the log's velocities were obtained, which sets the torque each step is paired with (default: "
-        "central-difference where the reader differentiated positions, else sampled)",
-    )
+    add_velocity(estimate)
     estimate.add_argument(
         "--tare",
         type=_tare_interval,
@@ -373,33 +392,37 @@ def build_parser() -> argparse.ArgumentParser:
         help="subtract the mean estimate over a still, untouched interval (auto: the first of 0.5 s); "
         "removes a constant bias, not a pose-dependent one (that needs 'nldob identify')",
     )
-    estimate.add_argument(
-        "-o",
-        "--out",
-        required=True,
-        help="output .csv, .npz or .parquet (bounded memory unless --plot or --tare; .parquet needs pyarrow), "
+    add_output(
+        estimate,
+        "output .csv, .npz or .parquet (bounded memory unless --plot or --tare; .parquet needs pyarrow), "
         "or for ROS tools .mcap, .bag (ROS 1) or a new directory name (a ROS 2 bag)",
     )
+    add_quiet(estimate)
     estimate.set_defaults(func=cmd_estimate)
 
     identify = sub.add_parser("identify-friction", help="fit joint friction on a contact-free log (YAML)")
     _log_arguments(identify)
     identify.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off [Hz] (default: %(default)s)")
     identify.add_argument("--min-speed", type=float, default=0.05, help="slowest sample used (default: %(default)s)")
-    identify.add_argument("-o", "--out", required=True, help="output friction .yaml")
+    add_output(identify, "output friction .yaml")
     identify.set_defaults(func=cmd_identify_friction)
     identify_commands.add_parsers(sub)
     validate = sub.add_parser(
         "validate", help="MuJoCo cross-check and noise / model-error / gain studies: md + PNG + JSON"
     )
-    validate.add_argument("--out", required=True, help="directory for validation.md, validation.json and the figures")
-    validate.add_argument("--quick", action="store_true", help="shorter runs (under a minute)")
+    add_out_dir(validate, "directory for validation.md, validation.json and the figures")
+    validate.add_argument("--quick", action="store_true", help="shorter runs (a few minutes instead of many)")
+    add_quiet(validate)
     validate.set_defaults(func=cmd_validate)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
-    paper.add_argument("--out", required=True, help="directory for report.md, report.json and the PNG figures")
+    add_out_dir(paper, "directory for report.md, report.json and the PNG figures")
     paper.add_argument(
         "--quick", action="store_true", help="shorter runs, coarser searches; the report says what not to trust"
     )
+    paper.add_argument(
+        "--json", action="store_true", help="print report.json on standard output (the human lines go to stderr)"
+    )
+    add_quiet(paper)
     paper.set_defaults(func=cmd_paper)
 
     bench = sub.add_parser("bench", help="time every observer per sample against one pinocchio.aba call")
@@ -408,27 +431,31 @@ def build_parser() -> argparse.ArgumentParser:
         "--robots", nargs="+", metavar="NAME", help="robots of the main table (default: slider ur5 panda talos)"
     )
     bench.add_argument("--no-dof-table", action="store_true", help="skip the cost-versus-DoF table")
+    add_quiet(bench)
     bench.set_defaults(func=cmd_bench)
     batch_command.add_parser(sub)
     compare_command.add_parser(sub)
     events_command.add_parser(sub)
+    for command in sub.choices.values():  # usage errors found after parsing are the command's (main)
+        command.set_defaults(command_parser=command)
     return parser
 
 
 def _log_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log", help="joint log: .csv, .npz, .bag, .db3, .mcap or a ROS 2 bag directory")
-    parser.add_argument("--robot", required=True, help=ROBOT_HELP)
-    parser.add_argument("--topic", default="/joint_states", help="JointState topic of a bag (default: %(default)s)")
-    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    """The log to read, ``--robot`` and how the log is read."""
+    parser.add_argument("log", help=LOG_HELP)
+    add_robot(parser)
+    add_log_reading(parser)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``nldob`` command; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    problem = gain_problem(args)
+    args, unknown = parser.parse_known_args(argv)
+    problem = f"unrecognized arguments: {' '.join(unknown)}" if unknown else None
+    problem = problem or missing_output(args) or gain_problem(args)
     if problem is not None:
-        parser.error(problem)  # a usage error: exit 2
+        args.command_parser.error(problem)  # a usage error: "nldob COMMAND: error: ..." after its usage, exit 2
     try:
         return int(args.func(args))
     except NldobError as error:
