@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -203,6 +204,13 @@ def _bad_inputs(tmp_path):
     np.savez(tmp_path / "foreign.npz", x=q)
     cases.append(("not a log", tmp_path / "foreign.npz", "is not a joint log: it has ['x']; an NPZ log has (named:"))
     np.savez(tmp_path / "no_time.npz", q=q, v=v, tau=tau)
+    np.savez(tmp_path / "whole.npz", t=t, position=q, velocity=v, effort=tau, joint_names=np.array(ur5.dof_names))
+    for label, compression in (("stored", zipfile.ZIP_STORED), ("compressed", zipfile.ZIP_DEFLATED)):
+        cut = tmp_path / f"cut_{label}.npz"
+        with zipfile.ZipFile(tmp_path / "whole.npz") as archive, zipfile.ZipFile(cut, "w", compression) as out:
+            for member in archive.namelist():  # effort.npy 8 bytes short of what its header promises
+                out.writestr(member, archive.read(member)[: -8 if member == "effort.npy" else None])
+        cases.append((f"cut {label}", cut, "effort.npy is truncated: its header promises"))
     cases.append(("no time", tmp_path / "no_time.npz", "has q and tau but no time"))
     cases.append(("missing file", tmp_path / "absent.csv", "log file not found"))
     text = tmp_path / "log.txt"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 from _logs import sines
@@ -215,3 +217,72 @@ def test_integer_times_are_converted_exactly(tmp_path, scale, dtype):
     log = read_npz(tmp_path / "log.npz", ur5.dof_names, "ur5")
     np.testing.assert_allclose(log.t, np.arange(100) * 1e-3, rtol=0, atol=1e-12)
     assert any("converted to seconds" in note and "1000 Hz" in note for note in log.notes)
+
+
+def _rezip(source, target, compression=zipfile.ZIP_STORED, rename=lambda name: [name], cut=None):
+    """Copy the members of ``source`` into ``target``: each under the names ``rename`` gives, ``cut`` bytes off one."""
+    with zipfile.ZipFile(source) as archive, zipfile.ZipFile(target, "w", compression=compression) as out:
+        for name in archive.namelist():
+            data = archive.read(name)
+            if cut is not None and name == cut[0]:
+                data = data[: -cut[1]]
+            for new in rename(name):
+                out.writestr(new, data)
+    return target
+
+
+def test_arrays_in_a_sub_folder_read_as_at_the_top(tmp_path):
+    """An archive zipped from a folder (``sub/t.npy``, with the folder's own entry) reads as the top-level one."""
+    ur5, arrays = _arrays()
+    np.savez(tmp_path / "top.npz", **arrays)
+    with zipfile.ZipFile(tmp_path / "sub.npz", "w") as out:
+        out.writestr("sub/", b"")
+    with zipfile.ZipFile(tmp_path / "top.npz") as archive, zipfile.ZipFile(tmp_path / "sub.npz", "a") as out:
+        for name in archive.namelist():
+            out.writestr(f"sub/{name}", archive.read(name))
+    top, sub = (read_npz(tmp_path / f"{name}.npz", ur5.dof_names, "ur5") for name in ("top", "sub"))
+    for key in ("t", "position", "velocity", "effort"):
+        np.testing.assert_array_equal(getattr(sub, key), getattr(top, key))
+
+
+def test_an_array_given_twice_is_refused(tmp_path):
+    """``t.npy`` and ``old/t.npy`` in one archive: refused naming both (taking either would be a guess)."""
+    ur5, arrays = _arrays()
+    np.savez(tmp_path / "top.npz", **arrays)
+    _rezip(tmp_path / "top.npz", tmp_path / "two.npz", rename=lambda name: [name, f"old/{name}"])
+    with pytest.raises(LogFormatError, match=r"holds the array 't' twice \(t\.npy and old/t\.npy\)") as caught:
+        read_npz(tmp_path / "two.npz", ur5.dof_names, "ur5")
+    assert "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("compression", [zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED])
+@pytest.mark.parametrize("member", ["t.npy", "position.npy", "effort.npy"])
+def test_a_member_shorter_than_its_header_is_refused(tmp_path, compression, member):
+    """A member cut inside its data (a consistent zip) is refused naming it and both sizes, stored or compressed.
+
+    A stored member used to be memory-mapped over the next member's bytes (a silently wrong log, or
+    ``mmap length is greater than file size`` at the archive's end), a compressed one ended in a ValueError.
+    """
+    ur5, arrays = _arrays()
+    np.savez(tmp_path / "full.npz", **arrays)
+    _rezip(tmp_path / "full.npz", tmp_path / "cut.npz", compression, cut=(member, 8))
+    rows = 100 * (1 if member == "t.npy" else 6)
+    expected = rf"{member} is truncated: .* \({rows * 8} bytes of data\), it holds"
+    with pytest.raises(LogFormatError, match=expected) as caught:
+        read_npz(tmp_path / "cut.npz", ur5.dof_names, "ur5")
+    assert "\n" not in str(caught.value)
+
+
+def test_a_corrupt_compressed_member_is_refused(tmp_path):
+    """Compressed data that fails its CRC (a flipped byte inside the stream) is one LogFormatError, not BadZipFile."""
+    ur5, arrays = _arrays(5000)
+    np.savez_compressed(tmp_path / "log.npz", **arrays)
+    data = bytearray((tmp_path / "log.npz").read_bytes())
+    with zipfile.ZipFile(tmp_path / "log.npz") as archive:
+        info = archive.getinfo("effort.npy")
+    middle = info.header_offset + 30 + len(info.filename) + info.compress_size // 2
+    data[middle] ^= 0xFF
+    (tmp_path / "log.npz").write_bytes(bytes(data))
+    with pytest.raises(LogFormatError, match="log\\.npz") as caught:
+        read_npz(tmp_path / "log.npz", ur5.dof_names, "ur5")
+    assert "\n" not in str(caught.value)

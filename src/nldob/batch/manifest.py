@@ -151,7 +151,7 @@ class Manifest:
                     Fingerprint(**data["output"]),
                     data["row"],
                 )
-            except (ValueError, KeyError, TypeError):
+            except (ValueError, KeyError, TypeError, RecursionError):  # RecursionError: [[[[... nested
                 continue  # a line cut by an interruption, or not ours
 
 

@@ -24,7 +24,11 @@ reads their rows a chunk at a time: an array stored uncompressed
 local header gives the offset of the ``.npy`` inside it, whose header gives
 the data's), a compressed one (``numpy.savez_compressed``) is decompressed as
 a stream. A compressed array in Fortran order cannot be read by rows and is
-loaded whole (a note says so). The checks, the time unit and the
+loaded whole (a note says so). An array is named by its member's file name
+without a folder (``sub/t.npy`` is ``t``, as an archive zipped from a folder
+has it); a name given twice is refused, and so is a member that holds fewer
+bytes than its ``.npy`` header promises (checked when opened: a stored one is
+never mapped past its end) or whose compressed stream is corrupt. The checks, the time unit and the
 differentiation are :mod:`nldob.io.chunks`'; :func:`read_npz` is the
 concatenation of the chunks.
 """
@@ -89,6 +93,16 @@ class _Member:
         self.stored = info.compress_type == zipfile.ZIP_STORED
         self._data_offset = _data_offset(path, info) + header_size if self.stored else -1
         self._whole: np.ndarray | None = None
+        held = info.file_size - header_size
+        if self.stored:  # the memory map reads the file itself: the member's bytes must be there
+            held = min(held, info.compress_size - header_size, path.stat().st_size - self._data_offset)
+        if held < self.nbytes:
+            raise _truncated(path, name, self.shape, self.dtype, self.nbytes, held)
+
+    @property
+    def nbytes(self) -> int:
+        """The bytes of data its header promises."""
+        return int(self.dtype.itemsize * int(np.prod(self.shape, dtype=np.int64)))
 
     @property
     def loaded_whole(self) -> bool:
@@ -121,7 +135,13 @@ class _Member:
             _discard(handle, start * self.row_bytes)
             for a in range(start, self.shape[0], rows):
                 count = min(rows, self.shape[0] - a)
-                raw = handle.read(count * self.row_bytes)
+                try:
+                    raw = handle.read(count * self.row_bytes)
+                except (OSError, EOFError, zlib.error, zipfile.BadZipFile) as error:  # a corrupt stream, a bad CRC
+                    raise LogFormatError(f"{self.path}: cannot decompress {self.name}: {error}") from error
+                if len(raw) < count * self.row_bytes:
+                    held = a * self.row_bytes + len(raw)
+                    raise _truncated(self.path, self.name, self.shape, self.dtype, self.nbytes, held)
                 yield np.frombuffer(raw, dtype=self.dtype).reshape((count, *self.shape[1:]))
 
 
@@ -147,12 +167,14 @@ class NpzChunks(LogChunks):
             )
         try:
             with zipfile.ZipFile(self.path) as archive:
-                members = {Path(name).stem: _Member(self.path, archive, name) for name in archive.namelist()}
+                members = _members(self.path, archive)
                 small = {
                     key: np.load(archive.open(members[key].name), allow_pickle=False)
                     for key in ("joint_names", "dt")
                     if key in members
                 }
+        except LogFormatError:
+            raise
         except (OSError, ValueError, EOFError, zlib.error, zipfile.BadZipFile) as error:
             raise LogFormatError(
                 f"cannot read {source} as .npz (string joint_names, no pickled objects): {error}"
@@ -292,6 +314,30 @@ class NpzChunks(LogChunks):
             return f"sample {offset + k}"
 
         return RawChunk(offset, t, fields["position"], fields["velocity"], fields["effort"], row_label)
+
+
+def _members(path: Path, archive: zipfile.ZipFile) -> dict[str, _Member]:
+    """The archive's ``.npy`` files by array name (a folder's entries skipped, a name given twice refused)."""
+    members: dict[str, _Member] = {}
+    for name in archive.namelist():
+        if name.endswith("/"):
+            continue  # a folder's own entry (zip -r), no array
+        key = Path(name).stem
+        if key in members:
+            raise LogFormatError(
+                f"{path} holds the array {key!r} twice ({members[key].name} and {name}); keep one of them"
+            )
+        members[key] = _Member(path, archive, name)
+    return members
+
+
+def _truncated(
+    path: Path, name: str, shape: tuple[int, ...], dtype: np.dtype[Any], promised: int, held: int
+) -> LogFormatError:
+    return LogFormatError(
+        f"{path}: {name} is truncated: its header promises {shape} {dtype} ({promised} bytes of data), "
+        f"it holds {max(held, 0)}"
+    )
 
 
 def _periods(dt: float, start: int, length: int, rows: int) -> Iterator[np.ndarray]:
