@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 
 import numpy as np
 import pytest
@@ -86,3 +87,25 @@ def test_parquet_output_and_what_needs_the_whole_estimate(tmp_path, capsys):
         np.testing.assert_array_equal(table.column("force.z").to_numpy(), npz["force"][:, 2])
         np.testing.assert_array_equal(table.column("singular").to_numpy(), npz["singular"])
         np.testing.assert_array_equal(table.column("sigma_min").to_numpy(), npz["sigma_min"])
+
+
+def test_parquet_without_pyarrow_names_the_extra(tmp_path, capsys, monkeypatch):
+    """``-o X.parquet`` where pyarrow cannot be imported: exit 2, one line naming ``pip install "nldob[batch]"``.
+
+    Refused before the log is estimated (no output, no temporary file); .csv still works without pyarrow.
+    """
+    log = _log(tmp_path)
+    for name in [name for name in sys.modules if name == "pyarrow" or name.startswith("pyarrow.")]:
+        monkeypatch.delitem(sys.modules, name)
+    for name in ("pyarrow", "pyarrow.parquet"):
+        monkeypatch.setitem(sys.modules, name, None)  # import pyarrow raises ModuleNotFoundError
+    monkeypatch.delitem(sys.modules, "nldob.streaming.parquet", raising=False)
+    monkeypatch.setattr(cli, "estimate_log", _no_whole_estimate)
+    out = tmp_path / "out"
+    out.mkdir()
+    assert _run(log, out / "e.parquet") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert 'needs pyarrow, not installed here: pip install "nldob[batch]"' in err
+    assert list(out.iterdir()) == []
+    assert _run(log, out / "e.csv") == 0

@@ -144,3 +144,28 @@ def test_bad_calibration_input_is_refused() -> None:
     panda = nldob.load_robot("panda")
     with pytest.raises(LogFormatError):
         ContactDetector.calibrate(panda, free, bandwidth=10.0, geometry=False)
+
+
+def test_an_event_peaking_below_every_threshold_is_isolated_on_the_nearest_joint(detector: ContactDetector) -> None:
+    """An event held on by its release rules whose largest residual falls where no ratio exceeds 1.
+
+    The residual's peak (in thresholds at rest) sits at a sample whose motion-dependent threshold is ten times
+    higher (ratio 0.6, above the release fraction, so the event goes on). That used to be an IndexError (no
+    candidate link, as ``nldob events --false-alarm-rate 30`` found); it is isolated on the joint of the largest
+    ratio (its ``joints``, those above their threshold at the peak, empty).
+    """
+    log = logs.free_logs(1)[0]
+    offset = detector.thresholds.offset
+    threshold = np.tile(offset, (len(log.t), 1))
+    residual = np.zeros_like(threshold)
+    start = detector.settle_samples + 100
+    run = detector.rules.min_samples + 5
+    residual[start : start + run, 1] = 1.5 * offset[1]
+    threshold[start + run, 1] = 10.0 * offset[1]
+    residual[start + run, 1] = 6.0 * offset[1]
+    events = detector.events(log, (residual, threshold))
+    assert len(events) == 1
+    assert events[0].peak_time == log.t[start + run]
+    assert np.isfinite(events[0].force).all() and np.isfinite(events[0].peak_force)
+    assert events[0].joints == ()  # none above its threshold at the peak
+    assert events[0].link in [detector.tree.links[j] for j in detector.tree.candidates(np.arange(6) == 1)]

@@ -48,6 +48,10 @@ class OutputFileError(NldobError, OSError):
     """An output cannot be written without losing data: it is an input, read-only, or its folder is missing."""
 
 
+class MissingExtraError(NldobError, ImportError):
+    """An optional dependency is not installed: the message names the extra to install (``nldob[batch]``)."""
+
+
 class StabilityError(NldobError, RuntimeError):
     """A discretization is used outside its stability bound."""
 

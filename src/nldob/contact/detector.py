@@ -358,8 +358,10 @@ class ContactDetector:
         k = self.peak(residual, episode)
         significant = ratio[k] > 1.0
         strong = ratio[k] > ISOLATION_FACTOR
+        # An event held on by its release rules may peak below every threshold: the joint nearest its own.
+        nearest = significant if significant.any() else ratio[k] == ratio[k].max()
         q = self.robot.configuration(log.position[k])
-        candidates = self.tree.candidates(strong if strong.any() else significant)
+        candidates = self.tree.candidates(strong if strong.any() else nearest)
         found = self._localizer.localize(q, residual[k], 1.0 / threshold[k], candidates)
         if found is None:
             link = self.tree.links[candidates[0]]

@@ -35,7 +35,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from nldob.exceptions import InvalidParameterError
+from nldob.exceptions import InvalidParameterError, MissingExtraError
 from nldob.io.writers import output_format
 from nldob.typing import Matrix, Vector
 from nldob.wrench import WrenchResult
@@ -207,8 +207,27 @@ class NpzEstimateWriter(EstimateWriter):
 
 
 def stream_format(path: str | os.PathLike[str]) -> str:
-    """The format of ``path`` by extension (``".csv"``, ``".npz"`` or ``".parquet"``), or raise."""
-    return output_format(path, STREAM_FORMATS)
+    """The format of ``path`` by extension (``".csv"``, ``".npz"`` or ``".parquet"``), or raise.
+
+    Raises:
+        InvalidParameterError: Another extension.
+        MissingExtraError: A ``.parquet`` without ``pyarrow`` (before anything is estimated).
+    """
+    suffix = output_format(path, STREAM_FORMATS)
+    if suffix == ".parquet":
+        _parquet(path)
+    return suffix
+
+
+def _parquet(path: str | os.PathLike[str]) -> Any:
+    """The Parquet writer's module, or a one-line error naming the extra that brings ``pyarrow``."""
+    try:
+        return importlib.import_module("nldob.streaming.parquet")
+    except ImportError as error:
+        raise MissingExtraError(
+            f"cannot write {os.fspath(path)}: a .parquet output needs pyarrow, not installed here: "
+            f'pip install "nldob[batch]" (or write .csv or .npz); {error}'
+        ) from error
 
 
 def open_writer(
@@ -226,7 +245,7 @@ def open_writer(
     ``pyarrow``, an optional dependency: the ``batch`` extra).
     """
     if suffix == ".parquet":
-        parquet = importlib.import_module("nldob.streaming.parquet")
+        parquet = _parquet(path)
         writer: EstimateWriter = parquet.ParquetEstimateWriter(path, joint_names, frame, samples, metadata, start_ns)
         return writer
     kind = CsvEstimateWriter if suffix == ".csv" else NpzEstimateWriter
