@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -147,3 +151,67 @@ def _written(tmp_path):
     path = tmp_path / "f.yaml"
     path.write_text("joints:\n  a: {viscous: 1, coulomb: 0.5}\n  b: {viscous: 2, coulomb: 0.1, offset: 0.2}\n")
     return path
+
+
+def _nested_aliases(levels, width=9):
+    """A friction YAML whose viscous is ``width ** levels`` numbers through ``levels`` nested aliases."""
+    lines = [f"a0: &a0 [{', '.join(['1'] * width)}]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * width)}]" for i in range(1, levels)]
+    return "\n".join([*lines, f"joints:\n  a: {{viscous: *a{levels - 1}, coulomb: 1}}\n"])
+
+
+def test_nested_aliases_are_refused_at_once(tmp_path):
+    """A 1 KB file of 20 nested aliases (9^20 numbers expanded) is refused in one short line, in well under 10 s.
+
+    It used to hang (over 2 minutes, then a 322 KB message at five levels): the check counts the values with
+    every alias expanded, on the node graph where an alias is shared, before anything is built. Run in a
+    subprocess with a timeout so that a hang fails the test instead of stalling the suite.
+    """
+    path = tmp_path / "bomb.yaml"
+    path.write_text(_nested_aliases(20))
+    assert path.stat().st_size < 1500
+    code = (
+        "import sys\nfrom nldob.friction import load_friction\n"
+        f"try:\n    load_friction({str(path)!r})\nexcept Exception as error:\n"
+        "    print(type(error).__name__, error)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(nldob.__file__).parents[1])}
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    out = done.stdout.strip()
+    assert out.startswith("LogFormatError friction file bomb.yaml expands to more than 100000 values"), done
+    assert "\n" not in out and len(out) < 200
+
+
+def test_a_large_value_is_named_in_a_short_line(tmp_path):
+    """A value of 12^4 numbers (within the bounds) is named by its first few items: one line under 200 characters."""
+    path = tmp_path / "big.yaml"
+    path.write_text(_nested_aliases(4, 12))
+    with pytest.raises(LogFormatError, match=r"joints\.a\.viscous is \[\[\[\[1, 1, 1, 1, 1, 1, \.\.\.\]") as info:
+        load_friction(path)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 200
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("joints: " + "[" * 50_000 + "]" * 50_000 + "\n", "nests deeper than 32 levels"),  # was a RecursionError
+        ("x: &x [" * 40 + "1" + "]" * 40 + "\njoints: {a: {viscous: 1, coulomb: 1}}\n", "nests deeper than 32"),
+        ("joints: &j {a: {viscous: 1, coulomb: 1, again: *j}}\n", "holds an alias inside its own anchor"),
+        ("joints:\n  a: {viscous: 1, coulomb: [1,\n" + "x" * 5000 + ": ]: }\n", "at line 3, column 5001"),
+    ],
+)
+def test_deep_recursive_or_long_yaml_is_one_short_line(tmp_path, text, expected):
+    """Nesting past the bound, an alias inside itself, a syntax error on a 5000-character line: one short line."""
+    path = tmp_path / "f.yaml"
+    path.write_text(text)
+    with pytest.raises(LogFormatError, match=expected) as info:
+        load_friction(path)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 200
+
+
+def test_a_file_larger_than_the_bound_is_refused_unread(tmp_path):
+    """A friction file over 1 MiB (a log given by mistake) is refused naming its size and the bound."""
+    path = tmp_path / "big.yaml"
+    path.write_text("joints:\n  a: {viscous: 1, coulomb: 1}\n" + "#" * (1 << 20) + "\n")
+    with pytest.raises(LogFormatError, match=r"is 1048615 bytes, more than a friction YAML needs \(at most 1048576\)"):
+        load_friction(path)

@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 import os
+import reprlib
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,6 +85,13 @@ MIN_SAMPLES_PER_DIRECTION = 20
 #: Cut-off periods left out at each end of the log (filter start-up).
 EDGE_PERIODS = 3.0
 MODEL_TEXT = "viscous * v + coulomb * sign(v) + offset"
+#: Largest friction YAML read [bytes] (a robot's file is a few hundred bytes per joint).
+MAX_YAML_BYTES = 1 << 20
+#: Most values a friction YAML may hold, every alias expanded (a few per joint).
+MAX_YAML_NODES = 100_000
+#: Deepest nesting of a friction YAML (it needs three levels: joints, a joint, its numbers).
+MAX_YAML_DEPTH = 32
+_REPR = reprlib.Repr()
 
 
 @dataclass(frozen=True)
@@ -335,10 +343,17 @@ def load_friction(path: str | os.PathLike[str]) -> FrictionModel:
     """
     file = Path(path)
     try:
-        document = yaml.safe_load(file.read_text(encoding="utf-8"))
+        size = file.stat().st_size
+        if size > MAX_YAML_BYTES:
+            raise LogFormatError(
+                f"friction file {file.name} is {size} bytes, more than a friction YAML needs "
+                f"(at most {MAX_YAML_BYTES}); is it the right file?"
+            )
+        with file.open("rb") as handle:
+            document = _bounded_yaml(file.name, handle.read(MAX_YAML_BYTES + 1).decode("utf-8"))
     except FileNotFoundError as error:
         raise LogFileNotFoundError(f"friction file not found: {file}") from error
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+    except (OSError, UnicodeDecodeError) as error:
         raise LogFormatError(f"cannot read friction file {file.name}: {' '.join(str(error).split())}") from error
     joints = document.get("joints") if isinstance(document, dict) else None
     if not isinstance(joints, dict) or not joints:
@@ -356,7 +371,7 @@ def load_friction(path: str | os.PathLike[str]) -> FrictionModel:
         if count is None:
             count = 0
         if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-            raise LogFormatError(f"{file.name}: joints.{name}.samples is {count!r}, expected a count >= 0")
+            raise LogFormatError(f"{file.name}: joints.{name}.samples is {_short(count)}, expected a count >= 0")
         samples.append(count)
     return FrictionModel(
         joint_names=tuple(str(name) for name in joints),
@@ -370,13 +385,75 @@ def load_friction(path: str | os.PathLike[str]) -> FrictionModel:
     )
 
 
+def _bounded_yaml(name: str, text: str) -> Any:
+    """``yaml.safe_load`` of ``text`` once its nodes, counted with every alias expanded, are few and shallow.
+
+    The node graph (:func:`yaml.compose`, which shares an aliased node instead of copying it) is walked
+    with each node's expanded size remembered, so nested aliases (a "billion laughs") are measured in
+    time linear in the file, and refused before anything is built from them.
+    """
+    deep = LogFormatError(f"friction file {name} nests deeper than {MAX_YAML_DEPTH} levels")
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):  # the parser is not recursive, the composer is
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_YAML_DEPTH:
+                    raise deep
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        sizes: dict[int, int] = {}
+
+        def expanded(node: yaml.Node, depth: int) -> int:
+            if depth > MAX_YAML_DEPTH:  # through aliases
+                raise deep
+            known = sizes.get(id(node))
+            if known is not None:
+                if known < 0:
+                    raise LogFormatError(f"friction file {name} holds an alias inside its own anchor")
+                return known
+            sizes[id(node)] = -1
+            children: list[yaml.Node] = []
+            if isinstance(node, yaml.SequenceNode):
+                children = list(node.value)
+            elif isinstance(node, yaml.MappingNode):
+                children = [item for pair in node.value for item in pair]
+            total = 1
+            for child in children:
+                total += expanded(child, depth + 1)
+                if total > MAX_YAML_NODES:
+                    raise LogFormatError(
+                        f"friction file {name} expands to more than {MAX_YAML_NODES} values (nested aliases?); "
+                        "a friction YAML has a few per joint"
+                    )
+            sizes[id(node)] = total
+            return total
+
+        if root is not None:
+            expanded(root, 0)
+        return yaml.safe_load(text)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise LogFormatError(f"cannot read friction file {name}: {error.problem or error.context}{where}") from error
+    except yaml.YAMLError as error:
+        raise LogFormatError(f"cannot read friction file {name}: {_short(error)}") from error
+
+
+def _short(value: Any) -> str:
+    """``repr`` of ``value`` bounded in length and work (a few items of each level), on one line."""
+    text = " ".join(_REPR.repr(value).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _number(source: str, joint: str, key: str, value: Any, required: bool, default: float) -> float:
     if value is None:
         if required:
             raise LogFormatError(f"{source}: joints.{joint} has no {key!r}")
         return default
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise LogFormatError(f"{source}: joints.{joint}.{key} is {value!r}, expected a finite number")
+        raise LogFormatError(f"{source}: joints.{joint}.{key} is {_short(value)}, expected a finite number")
     if key in ("viscous", "coulomb") and value < 0:
-        raise LogFormatError(f"{source}: joints.{joint}.{key} is {value!r}; friction coefficients must be >= 0")
+        raise LogFormatError(f"{source}: joints.{joint}.{key} is {_short(value)}; friction coefficients must be >= 0")
     return float(value)
