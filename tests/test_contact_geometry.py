@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 import warnings
 from pathlib import Path
 
@@ -10,7 +11,15 @@ import numpy as np
 import pytest
 
 import nldob
-from nldob.contact.geometry import CollisionGeometry, _box, _cylinder, _revolved, surface_samples
+from nldob.contact.geometry import (
+    MAX_SURFACE_SAMPLES,
+    CollisionGeometry,
+    _box,
+    _cylinder,
+    _revolved,
+    surface_samples,
+)
+from nldob.exceptions import InvalidParameterError
 
 
 def _area_volume_flux(triangles: np.ndarray) -> tuple[float, float, float]:
@@ -102,3 +111,44 @@ def test_missing_mesh_warns_and_leaves_no_surface(tmp_path: Path) -> None:
         geometry = CollisionGeometry(robot)
     assert geometry.surfaces == ()
     assert any("collision geometry" in str(w.message) for w in caught)
+
+
+def _slider_with(tmp_path: Path, geometry: str) -> nldob.RobotModel:
+    """The slider with one ``<collision>`` element of the given ``<geometry>`` content."""
+    urdf = (Path(__file__).parents[1] / "robots" / "slider_1dof.urdf").read_text()
+    urdf = urdf.replace("</inertial>", f"</inertial>\n    <collision><geometry>{geometry}</geometry></collision>")
+    path = tmp_path / "slider_shape.urdf"
+    path.write_text(urdf)
+    return nldob.load_robot(path)
+
+
+@pytest.mark.parametrize(
+    "geometry",
+    ['<box size="100 100 100"/>', '<sphere radius="50"/>', '<cylinder radius="50" length="100"/>'],
+)
+def test_a_huge_collision_shape_is_refused_stating_the_bound(tmp_path: Path, geometry: str) -> None:
+    """A 100 m shape sampled at 2 cm (10^9 samples, a MemoryError before) is refused in one line, at once.
+
+    The line names the link, the bound and the ways out; the pieces are counted before each bisection doubles
+    them, and a round shape's triangles before they are made, so nothing large is ever allocated.
+    """
+    robot = _slider_with(tmp_path, geometry)
+    started = time.perf_counter()
+    expected = r"link '.*' \(.*\) needs more than \d+ (surface samples|triangles)"
+    with pytest.raises(InvalidParameterError, match=expected) as info:
+        CollisionGeometry(robot)
+    assert time.perf_counter() - started < 10.0
+    message = str(info.value)
+    assert "\n" not in message and f"at most {MAX_SURFACE_SAMPLES} for the robot" in message
+    assert "--no-geometry" in message
+
+
+def test_a_shape_within_the_bound_is_sampled(tmp_path: Path) -> None:
+    """A 1 m box at 2 cm (within the bound) gives samples no farther than h / sqrt(3) from any of its corners."""
+    geometry = CollisionGeometry(_slider_with(tmp_path, '<box size="1 1 1"/>'))
+    (surface,) = geometry.surfaces
+    assert 0 < len(surface.points) <= MAX_SURFACE_SAMPLES
+    corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    offset = np.asarray(surface.triangles).reshape(-1, 3).mean(axis=0)  # the box's centre in the joint frame
+    distances = np.linalg.norm(surface.points[None] - (corners + offset)[:, None], axis=2).min(axis=1)
+    assert distances.max() <= geometry.spacing / np.sqrt(3.0) + 1e-12

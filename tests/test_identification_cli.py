@@ -87,6 +87,15 @@ def test_excitation_errors(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_excitation_duration_bounded(tmp_path, capsys):
+    """``nldob excitation --duration 1e12`` is one line stating the bound, exit code 2, no file (was a MemoryError)."""
+    out = tmp_path / "t.csv"
+    assert main(["excitation", "--robot", "ur5", "--duration", "1e12", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "duration must be at most 86400 s (a day)" in err[0]
+    assert not out.exists()
+
+
 def test_identify_never_writes_over_its_inputs(tmp_path, capsys):
     """-o onto the --robot URDF (or a log), or --friction-out onto -o, is refused (exit 2); the inputs are untouched."""
     log = _csv(tmp_path / "free.csv", free_log(links_exact=True))

@@ -92,3 +92,28 @@ def test_bad_inputs():
         optimize_excitation(ur5, 10.0, harmonics=1)
     with pytest.raises(InvalidParameterError, match="duration"):
         optimize_excitation(ur5, -1.0)
+
+
+def test_sizes_are_bounded_in_one_line(tmp_path, ur5_trajectory):
+    """A duration over a day, harmonics over 50, or a CSV over 50 million rows are refused stating the bound.
+
+    ``--duration 1e12`` used to end in a MemoryError (10^12 s at 500 Hz); each refusal comes before any work.
+    """
+    ur5 = nldob.load_robot("ur5")
+    with pytest.raises(InvalidParameterError, match=r"duration must be at most 86400 s \(a day\), got 1e\+12"):
+        optimize_excitation(ur5, 1e12)
+    with pytest.raises(InvalidParameterError, match="harmonics must be an integer from 2 to 50, got 1000"):
+        optimize_excitation(ur5, 10.0, harmonics=1000)
+    with pytest.raises(InvalidParameterError, match=r"is 2e\+10 rows, more than the 50000000 written at most"):
+        ur5_trajectory.write_csv(tmp_path / "t.csv", rate=1e9)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_csv_written_in_blocks_equals_one_block(tmp_path, ur5_trajectory, monkeypatch):
+    """The CSV written CSV_BLOCK rows at a time is byte for byte the CSV written in one block."""
+    from nldob.identification import excitation
+
+    one = ur5_trajectory.write_csv(tmp_path / "one.csv", rate=100.0).read_bytes()
+    monkeypatch.setattr(excitation, "CSV_BLOCK", 7)  # 2001 rows: 286 blocks, the last one of 6
+    blocks = ur5_trajectory.write_csv(tmp_path / "blocks.csv", rate=100.0).read_bytes()
+    assert blocks == one and one.count(b"\n") == 2002

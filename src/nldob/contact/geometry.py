@@ -36,11 +36,14 @@ import numpy as np
 import pinocchio as pin
 
 from nldob import _checks
+from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.typing import Matrix
 
 #: Default distance between surface samples (m).
 SPACING = 0.02
+#: Most surface samples of a robot's collision geometry (a robot arm has tens of thousands at 2 cm; 48 MB).
+MAX_SURFACE_SAMPLES = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -96,22 +99,24 @@ class CollisionGeometry:
             warnings.warn(note, UserWarning, stacklevel=2)
             notes.append(note)
             geometry = None
-        if geometry is not None:
-            for obj in geometry.geometryObjects:
-                triangles, shape = _triangles(obj.geometry, np.asarray(obj.meshScale, dtype=np.float64), self.spacing)
+        left = MAX_SURFACE_SAMPLES
+        for obj in geometry.geometryObjects if geometry is not None else ():
+            link = robot.model.frames[obj.parentFrame].name
+            try:
+                scale = np.asarray(obj.meshScale, dtype=np.float64)
+                triangles, shape = _triangles(obj.geometry, scale, self.spacing, left)
                 if triangles is None:
                     notes.append(f"{obj.name}: {type(obj.geometry).__name__} geometry is not supported, skipped")
                     continue
-                surfaces.append(
-                    _surface(
-                        robot.model.frames[obj.parentFrame].name,
-                        int(obj.parentJoint),
-                        obj.placement,
-                        triangles,
-                        shape,
-                        self.spacing,
-                    )
-                )
+                surface = _surface(link, int(obj.parentJoint), obj.placement, triangles, shape, self.spacing, left)
+            except InvalidParameterError as error:
+                raise InvalidParameterError(
+                    f"the collision geometry of {robot.name}'s link {link!r} ({obj.name}) {error} (at most "
+                    f"{MAX_SURFACE_SAMPLES} for the robot): check its <collision> element, use a coarser spacing, "
+                    "or localize on lines of action only (geometry=False; nldob events --no-geometry)"
+                ) from error
+            left -= len(surface.points)
+            surfaces.append(surface)
         self.surfaces = tuple(surfaces)
         self.notes = tuple(notes)
 
@@ -138,7 +143,15 @@ def load_collision_model(robot: RobotModel) -> Any:
     )
 
 
-def _surface(link: str, joint: int, placement: pin.SE3, local: np.ndarray, shape: str, spacing: float) -> LinkSurface:
+def _surface(
+    link: str,
+    joint: int,
+    placement: pin.SE3,
+    local: np.ndarray,
+    shape: str,
+    spacing: float,
+    limit: int = MAX_SURFACE_SAMPLES,
+) -> LinkSurface:
     """Move the triangles into the joint frame, orient them outward and sample them."""
     R, p = np.asarray(placement.rotation), np.asarray(placement.translation)
     triangles = np.einsum("ij,tkj->tki", R, local) + p
@@ -149,15 +162,25 @@ def _surface(link: str, joint: int, placement: pin.SE3, local: np.ndarray, shape
     if np.einsum("ij,ij->", triangles[:, 0], np.cross(triangles[:, 1], triangles[:, 2])) < 0.0:
         triangles, cross = triangles[:, ::-1], -cross  # inward-wound mesh: reverse every triangle
     normals = cross / np.linalg.norm(cross, axis=1, keepdims=True)
-    points, point_normals = surface_samples(triangles, normals, spacing)
+    points, point_normals = surface_samples(triangles, normals, spacing, limit)
     return LinkSurface(link, joint, triangles, normals, points, point_normals, shape)
 
 
-def surface_samples(triangles: np.ndarray, normals: Matrix, spacing: float) -> tuple[Matrix, Matrix]:
-    """Centroids of the triangles bisected at their longest edge until every edge is at most ``spacing``."""
+def surface_samples(
+    triangles: np.ndarray, normals: Matrix, spacing: float, limit: int = MAX_SURFACE_SAMPLES
+) -> tuple[Matrix, Matrix]:
+    """Centroids of the triangles bisected at their longest edge until every edge is at most ``spacing``.
+
+    Raises:
+        InvalidParameterError: More than ``limit`` samples (refused before they are made: the pieces double
+            at each bisection).
+    """
     pieces, owner = triangles, np.arange(len(triangles))
     done_points, done_owner = [], []
+    done = 0
     while len(pieces):
+        if done + len(pieces) > limit:
+            raise InvalidParameterError(f"needs more than {limit} surface samples at a spacing of {spacing:g} m")
         lengths = np.stack(
             [np.linalg.norm(pieces[:, (i + 1) % 3] - pieces[:, (i + 2) % 3], axis=1) for i in range(3)], 1
         )
@@ -165,6 +188,7 @@ def surface_samples(triangles: np.ndarray, normals: Matrix, spacing: float) -> t
         small = longest <= spacing
         done_points.append(pieces[small].mean(axis=1))
         done_owner.append(owner[small])
+        done += int(small.sum())
         big, owner = pieces[~small], owner[~small]
         opposite = lengths[~small].argmax(axis=1)  # the vertex facing the longest edge
         rows = np.arange(len(big))
@@ -178,8 +202,13 @@ def surface_samples(triangles: np.ndarray, normals: Matrix, spacing: float) -> t
 
 
 # ------------------------------------------------------------ tessellation
-def _triangles(geometry: Any, scale: np.ndarray, spacing: float) -> tuple[np.ndarray | None, str]:
-    """Triangles (T, 3, 3) of a coal geometry in its own frame, and its kind (``None`` if unsupported)."""
+def _triangles(
+    geometry: Any, scale: np.ndarray, spacing: float, limit: int = MAX_SURFACE_SAMPLES
+) -> tuple[np.ndarray | None, str]:
+    """Triangles (T, 3, 3) of a coal geometry in its own frame, and its kind (``None`` if unsupported).
+
+    A round shape is tessellated at the spacing: more than ``limit`` triangles are refused before they are made.
+    """
     kind = type(geometry).__name__
     if hasattr(geometry, "num_tris") and hasattr(geometry, "vertices"):
         vertices = np.asarray(geometry.vertices(), dtype=np.float64)
@@ -190,11 +219,11 @@ def _triangles(geometry: Any, scale: np.ndarray, spacing: float) -> tuple[np.nda
     if kind == "Box":
         return _box(np.asarray(geometry.halfSide, dtype=np.float64)), "box"
     if kind == "Sphere":
-        return _revolved(float(geometry.radius), 0.0, spacing), "sphere"
+        return _revolved(float(geometry.radius), 0.0, spacing, limit), "sphere"
     if kind == "Capsule":
-        return _revolved(float(geometry.radius), float(geometry.halfLength), spacing), "capsule"
+        return _revolved(float(geometry.radius), float(geometry.halfLength), spacing, limit), "capsule"
     if kind == "Cylinder":
-        return _cylinder(float(geometry.radius), float(geometry.halfLength), spacing), "cylinder"
+        return _cylinder(float(geometry.radius), float(geometry.halfLength), spacing, limit), "cylinder"
     return None, kind
 
 
@@ -222,9 +251,16 @@ def _strip(lower: Matrix, upper: Matrix) -> list[Matrix]:
     return out
 
 
-def _cylinder(radius: float, half_length: float, spacing: float) -> np.ndarray:
+def _rings(count: int, levels: int, spacing: float, limit: int) -> None:
+    """Refuse a tessellation of ``levels`` rings of ``count`` points (about 2 count levels triangles) over ``limit``."""
+    if 2 * count * levels > limit:
+        raise InvalidParameterError(f"needs more than {limit} triangles at a spacing of {spacing:g} m")
+
+
+def _cylinder(radius: float, half_length: float, spacing: float, limit: int = MAX_SURFACE_SAMPLES) -> np.ndarray:
     """A cylinder along z: side strip and two fans."""
     count = max(12, math.ceil(2.0 * math.pi * radius / spacing))
+    _rings(count, 2, spacing, limit)
     bottom, top = _ring(radius, -half_length, count), _ring(radius, half_length, count)
     tris = _strip(bottom, top)
     for i in range(count):
@@ -234,10 +270,11 @@ def _cylinder(radius: float, half_length: float, spacing: float) -> np.ndarray:
     return np.array(tris)
 
 
-def _revolved(radius: float, half_length: float, spacing: float) -> np.ndarray:
+def _revolved(radius: float, half_length: float, spacing: float, limit: int = MAX_SURFACE_SAMPLES) -> np.ndarray:
     """A sphere (``half_length`` 0) or a capsule along z: latitude rings on two hemispheres joined by a strip."""
     count = max(12, math.ceil(2.0 * math.pi * radius / spacing))
     levels = max(3, math.ceil(0.5 * math.pi * radius / spacing))
+    _rings(count, 2 * levels, spacing, limit)
     south_latitudes = np.linspace(-0.5 * math.pi, 0.0, levels + 1)[1:]  # the poles are fan centres, not rings
     north_latitudes = np.linspace(0.0, 0.5 * math.pi, levels + 1)[:-1]
     rings = [_ring(radius * math.cos(phi), -half_length + radius * math.sin(phi), count) for phi in south_latitudes]

@@ -56,6 +56,14 @@ SAMPLES_PER_PERIOD = 120
 DRAWS = 8
 #: The amplitudes keep this fraction of the limits (the limits are checked on a grid, not everywhere).
 MARGIN = 0.99
+#: Longest excitation [s]: a day (identification runs last minutes).
+MAX_DURATION = 86_400.0
+#: Most harmonics per joint (each adds two free coefficients per joint to the optimization).
+MAX_HARMONICS = 50
+#: Most rows of :meth:`FourierTrajectory.write_csv` (a day at 500 Hz is 43.2 million).
+MAX_ROWS = 50_000_000
+#: Rows computed and written at a time by :meth:`FourierTrajectory.write_csv` (bounded memory).
+CSV_BLOCK = 100_000
 
 
 @dataclass(frozen=True)
@@ -86,18 +94,31 @@ class FourierTrajectory:
         return _evaluate(self.center, self.sine, self.cosine, 2.0 * math.pi / self.period, times)
 
     def write_csv(self, path: str | os.PathLike[str], rate: float = 500.0) -> Path:
-        """Write ``t`` and ``position.J``, ``velocity.J``, ``acceleration.J`` per joint at ``rate`` Hz (atomically)."""
+        """Write ``t`` and ``position.J``, ``velocity.J``, ``acceleration.J`` per joint at ``rate`` Hz (atomically).
+
+        The rows are computed and written :data:`CSV_BLOCK` at a time, so memory stays bounded.
+
+        Raises:
+            InvalidParameterError: A rate that is not positive, or more than :data:`MAX_ROWS` rows.
+        """
         step = 1.0 / _checks.positive("rate", rate)
-        times = step * np.arange(round(self.duration / step) + 1)
-        q, v, a = self.evaluate(times)
+        rows = self.duration / step + 1.0
+        if not rows <= MAX_ROWS:
+            raise InvalidParameterError(
+                f"{self.duration:g} s at {rate:g} Hz is {rows:.3g} rows, more than the {MAX_ROWS} written at most; "
+                "lower the rate or the duration"
+            )
+        count = round(self.duration / step) + 1
         header = [
             "t",
             *(f"{field}.{name}" for field in ("position", "velocity", "acceleration") for name in self.joint_names),
         ]
-        with atomic_path(path) as temporary:
-            np.savetxt(
-                temporary, np.column_stack([times, q, v, a]), delimiter=",", header=",".join(header), comments=""
-            )
+        with atomic_path(path) as temporary, Path(temporary).open("w", encoding="utf-8") as handle:
+            handle.write(",".join(header) + "\n")
+            for start in range(0, count, CSV_BLOCK):
+                times = step * np.arange(start, min(start + CSV_BLOCK, count))
+                q, v, a = self.evaluate(times)
+                np.savetxt(handle, np.column_stack([times, q, v, a]), delimiter=",")
         return Path(path)
 
 
@@ -132,7 +153,12 @@ def optimize_excitation(
     if robot.floating_base or not robot.accepts_joint_angles:
         raise InvalidParameterError(f"excitation needs a fixed-base robot with one-DoF joints; {robot!r} is not")
     length = _checks.positive("duration", duration)
-    count = _checks.count("harmonics", harmonics, 2)
+    if length > MAX_DURATION:
+        raise InvalidParameterError(
+            f"duration must be at most {MAX_DURATION:g} s (a day), got {length:g}; an excitation repeats its "
+            "period: record it several times instead"
+        )
+    count = _checks.count("harmonics", harmonics, 2, MAX_HARMONICS)
     if period is None:
         periods = math.ceil(length / MAX_PERIOD)
         cycle = length / periods
