@@ -13,7 +13,7 @@ import scipy.stats
 
 import nldob
 from nldob.contact import ContactDetector, ContactEvent, write_events
-from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.exceptions import InvalidParameterError, LogFormatError, NonFiniteError
 
 RATE = 1.0  # false events per minute asked for
 
@@ -169,3 +169,26 @@ def test_an_event_peaking_below_every_threshold_is_isolated_on_the_nearest_joint
     assert np.isfinite(events[0].force).all() and np.isfinite(events[0].peak_force)
     assert events[0].joints == ()  # none above its threshold at the peak
     assert events[0].link in [detector.tree.links[j] for j in detector.tree.candidates(np.arange(6) == 1)]
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".json"])
+@pytest.mark.parametrize(
+    ("change", "column"),
+    [
+        ({"force": np.array([1.0, np.nan, 0.0])}, "force.y"),
+        ({"point": np.array([0.1, 0.2, np.inf])}, "point.z"),
+        ({"peak_force": np.inf}, "peak_force"),
+        ({"fit_residual": np.nan}, "fit_residual"),
+    ],
+)
+def test_events_with_a_non_finite_number_are_not_written(tmp_path: Path, suffix: str, change, column: str) -> None:
+    """An event holding NaN or infinity is refused naming the event and the column; no file, no temporary.
+
+    Before, the CSV held ``nan`` and the JSON ``NaN`` (which is not JSON).
+    """
+    good = ContactEvent(1.0, 1.5, "contact", "forearm_link", 1.2, 12.5, np.array([1.0, 2.0, 3.0]), None, 1.01)
+    fields = {**good.__dict__, **change}
+    bad = ContactEvent(**fields)
+    with pytest.raises(NonFiniteError, match=rf"event 2 \(contact on forearm_link at 1\.2 s\) has {column} = "):
+        write_events(tmp_path / f"e{suffix}", [good, bad])
+    assert list(tmp_path.iterdir()) == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from _identification import PAYLOAD_COM, PAYLOAD_INERTIA, PAYLOAD_MASS, nominal, perturbed_links
 
 import nldob
-from nldob.exceptions import RobotFileError
+from nldob.exceptions import NonFiniteError, RobotFileError
 from nldob.identification.urdf import write_urdf
 from nldob.payload import make_payload
 
@@ -81,3 +82,28 @@ def test_bad_source(tmp_path):
         write_urdf(tmp_path / "out.urdf", nominal(), source=bad)
     with pytest.raises(RobotFileError, match="no joint 'shoulder_pan_joint'"):
         write_urdf(tmp_path / "out.urdf", nominal(), source=nldob.load_robot("slider").source)
+
+
+@pytest.mark.parametrize("where", ["mass", "com", "payload"])
+def test_a_non_finite_number_is_never_written(tmp_path, where):
+    """A NaN or infinite mass or centre of mass (a fit gone wrong), or payload, is refused naming it; no file made.
+
+    urdfdom would read ``value="nan"`` back as 0 (the first helper's load check refuses it), so a written
+    NaN is a robot that loads wrong or not at all.
+    """
+    robot = nldob.load_robot("ur5")  # its own copy, changed below
+    payload = None
+    if where == "payload":
+        payload = make_payload("tool0", PAYLOAD_MASS, PAYLOAD_COM, PAYLOAD_INERTIA)
+        payload = dataclasses.replace(payload, mass=float("inf"))  # make_payload refuses it: made past the check
+    else:
+        body = robot.model.inertias[3]
+        if where == "mass":
+            body.mass = float("nan")
+        else:
+            body.lever = np.array([0.0, float("inf"), 0.0])
+        robot.model.inertias[3] = body
+    expected = "the payload's inertia" if where == "payload" else "the inertia of elbow_joint's body"
+    with pytest.raises(NonFiniteError, match=rf"not writing .*out\.urdf: {expected}\["):
+        write_urdf(tmp_path / "out.urdf", robot, payload)
+    assert list(tmp_path.iterdir()) == []

@@ -11,7 +11,7 @@ import pytest
 from _logs import UR5_COULOMB, UR5_OFFSET, UR5_VISCOUS, joint_state_csv, messages_from, pushed_ur5, robot, write_bag
 
 import nldob
-from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, SingularityWarning
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, NonFiniteError, SingularityWarning
 from nldob.friction import FrictionModel
 from nldob.io import timeline as timeline_module
 from nldob.io.chunked import chunkable
@@ -270,3 +270,38 @@ def test_the_family_streams_as_estimate_log_runs_it(tmp_path, observer, gain, fi
     np.testing.assert_array_equal(got, reference.external_effort)
     assert result.notes == reference.notes
     assert np.abs(got).max() > 0.0  # the push is seen: not an all-zero run that would equal anything
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz", ".parquet"])
+@pytest.mark.parametrize("field", ["t", "external_effort", "wrench", "sigma_min"])
+def test_a_writer_refuses_non_finite_rows(tmp_path, suffix, field):
+    """Every streamed writer (CSV, NPZ, Parquet: also the batch's) refuses a NaN or infinity, naming the global row.
+
+    Nothing of the refused rows is written: the rows before them are, and the caller discards the file.
+    """
+    from nldob.streaming.writers import open_writer
+    from nldob.wrench import WrenchResult
+
+    if suffix == ".parquet":
+        pytest.importorskip("pyarrow")
+    writer = open_writer(tmp_path / f"e{suffix}", suffix, ["a", "b"], "tool0", 6)
+    t = np.arange(6) * 1e-3
+    arrays = {
+        "t": t,
+        "external_effort": np.ones((6, 2)),
+        "wrench": np.ones((6, 6)),
+        "sigma_min": np.full(6, 0.5),
+    }
+    writer.write(
+        t[:2],
+        arrays["external_effort"][:2],
+        WrenchResult(arrays["wrench"][:2], np.zeros(2, bool), arrays["sigma_min"][:2]),
+    )
+    arrays[field] = arrays[field].copy()
+    arrays[field][3] = np.nan if field != "sigma_min" else np.inf
+    rest = WrenchResult(arrays["wrench"][2:], np.zeros(4, bool), arrays["sigma_min"][2:])
+    when = "" if field == "t" else r" \(t = 0\.003 s\)"
+    with pytest.raises(NonFiniteError, match=rf"not writing the estimate: {field} at row 3{when} is"):
+        writer.write(arrays["t"][2:], arrays["external_effort"][2:], rest)
+    assert writer.written == 2
+    writer.abort()

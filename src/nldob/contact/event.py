@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from nldob.exceptions import NonFiniteError
 from nldob.io.writers import atomic_path, output_format
 from nldob.typing import Vector
 
@@ -153,11 +155,24 @@ def _cell(value: Any) -> str:
 
 
 def write_events(path: str | os.PathLike[str], events: Sequence[ContactEvent]) -> Path:
-    """Write events as CSV or JSON (see the module docstring); returns the path."""
+    """Write events as CSV or JSON (see the module docstring); returns the path.
+
+    Raises:
+        InvalidParameterError: An extension other than ``.csv`` or ``.json``.
+        NonFiniteError: A number of an event is NaN or infinite (nothing is written).
+    """
     suffix = event_format(path)
+    for number, event in enumerate(events, start=1):
+        for column, value in event.row().items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise NonFiniteError(
+                    f"not writing {os.fspath(path)}: event {number} ({event.kind} on {event.link} at "
+                    f"{event.peak_time:.6g} s) has {column} = {value}; outputs must be finite"
+                )
     with atomic_path(path) as temporary:
         if suffix == ".json":
-            temporary.write_text(json.dumps([event.as_dict() for event in events], indent=1) + "\n")
+            text = json.dumps([event.as_dict() for event in events], indent=1, allow_nan=False)
+            temporary.write_text(text + "\n")
         else:
             with temporary.open("w", newline="") as handle:
                 writer = csv.writer(handle)

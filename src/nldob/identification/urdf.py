@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from nldob.exceptions import RobotFileError, UnknownRobotError
-from nldob.io.writers import Inputs, atomic_path
+from nldob.io.writers import Inputs, atomic_path, check_finite_output
 from nldob.model import RobotModel
 from nldob.payload import Payload, frame_placement
 from nldob.typing import Matrix, Vector
@@ -59,9 +59,11 @@ def write_urdf(
         The path written.
 
     Raises:
+        NonFiniteError: A number to write is NaN or infinite (nothing is written).
         RobotFileError: The source URDF is unreadable or does not describe ``robot``, or
             ``rewrite_links=False`` with links that are not the source's.
     """
+    _check_finite(path, robot, payload)
     origin = Path(source if source is not None else robot.source)
     if not rewrite_links:
         same = _same_links(origin, robot.model)
@@ -99,6 +101,19 @@ def write_urdf(
     with atomic_path(path, (*inputs, source or robot.source)) as temporary:  # never over the URDF read
         tree.write(temporary, encoding="utf-8", xml_declaration=True)
     return Path(path)
+
+
+def _check_finite(path: str | os.PathLike[str], robot: RobotModel, payload: Payload | None) -> None:
+    """Every number written (friction, each body's and the payload's inertia) finite, or NonFiniteError naming it."""
+    target = os.fspath(path)
+    check_finite_output(target, "viscous", np.asarray(robot.viscous, dtype=np.float64))
+    check_finite_output(target, "coulomb", np.asarray(robot.coulomb, dtype=np.float64))
+    for index in range(1, robot.model.njoints):
+        parameters = np.asarray(robot.model.inertias[index].toDynamicParameters(), dtype=np.float64)
+        check_finite_output(target, f"the inertia of {robot.model.names[index]}'s body", parameters)
+    if payload is not None:
+        parameters = np.asarray(payload.spatial_inertia().toDynamicParameters(), dtype=np.float64)
+        check_finite_output(target, "the payload's inertia", parameters)
 
 
 def _parse(path: Path) -> ET.ElementTree[ET.Element]:

@@ -35,7 +35,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from nldob.exceptions import InvalidParameterError, MissingExtraError
+from nldob.exceptions import InvalidParameterError, MissingExtraError, NonFiniteError
 from nldob.io.writers import output_format
 from nldob.typing import Matrix, Vector
 from nldob.wrench import WrenchResult
@@ -99,11 +99,29 @@ class EstimateWriter(ABC):
         return ["t", *efforts, *(WRENCH_COLUMNS if self.frame else ())]
 
     def write(self, t: Vector, external_effort: Matrix, wrench: WrenchResult | None = None) -> None:
-        """Append rows: times (m,), estimates (m, nv) and, with a frame, the wrenches (m, 6) and their flags (m,)."""
+        """Append rows: times (m,), estimates (m, nv) and, with a frame, the wrenches (m, 6) and their flags (m,).
+
+        Raises:
+            InvalidParameterError: A wrench without a frame (or the reverse), more rows than announced.
+            NonFiniteError: A NaN or infinity among the numbers (nothing of the rows is written).
+        """
         if (wrench is None) != (self.frame is None):
             raise InvalidParameterError(f"a wrench is expected exactly when a frame is given (frame {self.frame!r})")
         if self.written + len(t) > self.samples:
             raise InvalidParameterError(f"{self.path.name}: more than the {self.samples} rows announced")
+        columns = [("t", t), ("external_effort", external_effort)]
+        if wrench is not None:
+            columns += [("wrench", wrench.wrench), ("sigma_min", wrench.sigma_min)]
+        for name, values in columns:
+            array = np.asarray(values, dtype=np.float64)
+            bad = np.argwhere(~np.isfinite(array))
+            if bad.size:
+                row = int(bad[0][0])
+                when = "" if name == "t" else f" (t = {float(t[row]):.6g} s)"
+                raise NonFiniteError(
+                    f"not writing the estimate: {name} at row {self.written + row}{when} is "
+                    f"{array[tuple(bad[0])]}; outputs must be finite"
+                )
         self._write(t, external_effort, wrench)
         self.written += len(t)
 
