@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import stat
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -111,3 +115,58 @@ def test_non_finite_tables_are_not_written(tmp_path, value):
         with pytest.raises(NonFiniteError, match=r"x\[1, 0\] is"):
             write_table(tmp_path / name, ["t", "x"], np.column_stack([arrays["t"], arrays["x"]]), arrays)
     assert list(tmp_path.iterdir()) == []
+
+
+_LIMITED = """
+import resource, sys
+import numpy as np
+resource.setrlimit(resource.RLIMIT_FSIZE, (40960, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+from nldob.io.writers import write_table
+try:
+    x = np.arange(100_000, dtype=float)
+    write_table(sys.argv[1], ["x"], x[:, None], {"x": x})
+except Exception as error:
+    print(type(error).__name__, error)
+"""
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_the_file_size_limit_is_named(tmp_path, suffix):
+    """Under ``ulimit -f`` (40960 bytes) a write stopped short names the output, the limit, and leaves nothing.
+
+    Before, the message was ``[Errno 27] File too large`` (or numpy's "16384 requested and 14848 written"),
+    naming neither the file nor the limit.
+    """
+    out = tmp_path / f"big{suffix}"
+    env = {**os.environ, "PYTHONPATH": str(Path(nldob.__file__).parents[1])}
+    done = subprocess.run([sys.executable, "-c", _LIMITED, str(out)], capture_output=True, text=True, env=env)
+    assert done.stdout.startswith(
+        f"OutputFileError cannot write {out}: the file reached the file-size limit of 40960 bytes (ulimit -f)"
+    ), (done.stdout, done.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("error", "expected"),
+    [
+        (OSError(errno.ENOSPC, "No space left on device"), "the disk is full"),
+        (OSError("16384 requested and 14848 written"), "the disk is full"),  # numpy's short write, no errno
+    ],
+)
+def test_a_full_disk_is_named(tmp_path, error, expected):
+    """A write that fails for lack of space names the output, the free space and the bytes written; nothing left."""
+    out = tmp_path / "e.csv"
+    with pytest.raises(
+        OutputFileError, match=rf"cannot write .*e\.csv: {expected} \(\d+ bytes free in .*\) after 5 bytes"
+    ):
+        with atomic_path(out) as temporary:
+            temporary.write_bytes(b"12345")
+            raise error
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_other_os_errors_pass_unchanged(tmp_path):
+    """An OSError that is not a size or space failure (EIO) is raised as it was."""
+    with pytest.raises(OSError, match="Input/output error") as info, atomic_path(tmp_path / "e.csv"):
+        raise OSError(errno.EIO, "Input/output error")
+    assert not isinstance(info.value, OutputFileError)

@@ -18,6 +18,7 @@ CSV columns ``t``, ``position.J``, ``velocity.J``, ``effort.J``; NPZ arrays
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import stat
 import tempfile
@@ -26,6 +27,11 @@ from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
+
+try:
+    import resource
+except ImportError:  # pragma: no cover - Windows has no resource module
+    resource = None  # type: ignore[assignment]
 
 from nldob.exceptions import InvalidParameterError, NonFiniteError, OutputFileError
 from nldob.io.log import FIELDS, JointLog
@@ -93,13 +99,56 @@ def atomic_path(path: str | os.PathLike[str], inputs: Inputs = ()) -> Iterator[P
     os.close(handle)
     temporary = Path(name)
     try:
-        yield temporary
+        try:
+            yield temporary
+        except OSError as error:
+            if isinstance(error, OutputFileError):
+                if os.fspath(temporary) not in str(error):
+                    raise
+                # a writer that writes atomically itself (a plot) names this temporary: name the output instead
+                raise OutputFileError(str(error).replace(os.fspath(temporary), os.fspath(target))) from error
+            full = _full(target, temporary, error)
+            if full is None:
+                raise
+            raise full from error
         if temporary.is_file():
             os.chmod(temporary, mode)
         os.replace(temporary, target)
     finally:
         with contextlib.suppress(FileNotFoundError):
             temporary.unlink()
+
+
+def _full(target: Path, temporary: Path, error: OSError) -> OutputFileError | None:
+    """Why a write stopped short, if the file met the size limit or the disk filled; ``None`` otherwise.
+
+    numpy's own short-write error ("16384 requested and 14848 written") has no errno: the cause is found
+    from the partial file's size, the process's file-size limit (``ulimit -f``) and the disk's free space.
+    """
+    short = error.errno is None and "requested and" in str(error)
+    if error.errno not in (errno.EFBIG, errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)) and not short:
+        return None
+    try:
+        size = temporary.stat().st_size
+    except OSError:
+        size = 0
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0] if resource is not None else -1
+    where = f"cannot write {os.fspath(target)}"
+    after = f" after {size} bytes" if size else ""
+    if error.errno == errno.EFBIG or (short and limit != getattr(resource, "RLIM_INFINITY", -1) and size >= limit):
+        return OutputFileError(
+            f"{where}: the file reached the file-size limit of {limit} bytes (ulimit -f){after}; "
+            "nothing was written (raise the limit or write a smaller output)"
+        )
+    try:
+        free = os.statvfs(target.parent).f_bavail * os.statvfs(target.parent).f_frsize
+    except (OSError, AttributeError):
+        free = -1
+    reason = "the disk quota is exceeded" if error.errno == getattr(errno, "EDQUOT", None) else "the disk is full"
+    return OutputFileError(
+        f"{where}: {reason} ({free} bytes free in {os.fspath(target.parent)}){after}; "
+        "nothing was written (free some space or write elsewhere)"
+    )
 
 
 def _umask() -> int:
