@@ -89,3 +89,46 @@ def test_empty_directory_is_an_error(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(InvalidParameterError, match=r"\.csv, \.npz, \.bag, \.db3, \.mcap"):
         discover([tmp_path / "empty"])
+
+
+@pytest.mark.parametrize("pattern", [False, True])
+def test_a_symlink_loop_is_searched_once(tmp_path, pattern):
+    """A link back up the tree (``a/loop -> ..``) adds no log: each is named by its one real path.
+
+    Before, the search followed the loop 40 levels deep and named a log through every level, until
+    "File name too long"; a ``**`` pattern followed it too.
+    """
+    root = _tree(tmp_path / "logs")
+    (root / "site1" / "robotA" / "loop").symlink_to("..", target_is_directory=True)
+    (root / "site1" / "up").symlink_to(root, target_is_directory=True)
+    logs = discover([f"{root}/**/*.csv" if pattern else root])
+    expected = (
+        ["site1__robotA__run3.csv"] if pattern else ["site1__robotA__run3.csv", "site1__short.db3", "site2__bag1"]
+    )
+    assert _names(logs) == expected
+    assert all(len(log.path.relative_to(root).parts) <= 3 for log in logs)
+
+
+def test_a_folder_linked_twice_is_searched_once(tmp_path):
+    """Two links to one folder: its logs are taken once, by the first path that reaches them (sorted order)."""
+    root = _tree(tmp_path / "logs")
+    (root / "zz_same").symlink_to(root / "site1", target_is_directory=True)
+    assert _names(discover([root])) == ["site1__robotA__run3.csv", "site1__short.db3", "site2__bag1"]
+
+
+def test_a_name_clash_within_one_input_advises_renaming(tmp_path):
+    """``a/b.csv`` and ``a__b.csv`` under the one input clash: the advice is to rename (their parent was given).
+
+    Logs from two inputs that clash are still told to give their common parent, which is then true advice.
+    """
+    root = tmp_path / "logs"
+    (root / "a").mkdir(parents=True)
+    (root / "a" / "b.csv").write_text("t\n")
+    (root / "a__b.csv").write_text("t\n")
+    with pytest.raises(InvalidParameterError, match="would both be written as a__b.csv; rename one of them") as info:
+        discover([root])
+    assert "common parent" not in str(info.value)
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "b.csv").write_text("t\n")
+    with pytest.raises(InvalidParameterError, match="give their common parent directory"):
+        discover([root / "a" / "b.csv", tmp_path / "x" / "b.csv"])
