@@ -125,7 +125,7 @@ def test_a_name_clash_within_one_input_advises_renaming(tmp_path):
     (root / "a").mkdir(parents=True)
     (root / "a" / "b.csv").write_text("t\n")
     (root / "a__b.csv").write_text("t\n")
-    with pytest.raises(InvalidParameterError, match="would both be written as a__b.csv; rename one of them") as info:
+    with pytest.raises(InvalidParameterError, match=r"would both be written as a__b\.csv; rename one of them") as info:
         discover([root])
     assert "common parent" not in str(info.value)
     (tmp_path / "x").mkdir()
