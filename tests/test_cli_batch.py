@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import csv
 
+import numpy as np
 import pytest
 from _batch import corpus, dask_client_fixture  # noqa: F401 - a fixture
+from _logs import joint_state_csv, pushed_ur5, robot
 
 from nldob.apps.cli import main
 
@@ -80,3 +82,30 @@ def test_missing_input_and_unreachable_scheduler_exit_2(tmp_path, capsys):
         )
     assert code == 2
     assert "cannot connect to the Dask scheduler at tcp://127.0.0.1:9" in capsys.readouterr().err
+
+
+def test_ignore_extra_joints_is_accepted_as_advised(tmp_path, dask_client, capsys):
+    """A log with a gripper column fails advising --ignore-extra-joints; with it the log is estimated.
+
+    Before, ``nldob batch`` gave that advice but refused the option. The option is in the manifest's
+    parameters, so the rerun with it redoes the failed log.
+    """
+    trajectory = pushed_ur5()
+    names = [*robot("ur5").dof_names, "gripper"]
+    q = np.hstack([trajectory.q[:200], np.zeros((200, 1))])
+    (tmp_path / "logs").mkdir()
+    joint_state_csv(tmp_path / "logs" / "g.csv", trajectory.t[:200], names, q, None, q)
+    common = [
+        "--robot",
+        "ur5",
+        "--gain",
+        "300",
+        "--out",
+        tmp_path / "out",
+        "--scheduler",
+        dask_client.scheduler.address,
+    ]
+    assert _batch(tmp_path / "logs", *common) == 1
+    assert "--ignore-extra-joints" in capsys.readouterr().err
+    assert _batch(tmp_path / "logs", *common, "--ignore-extra-joints") == 0
+    assert "1 logs: 1 ok, 0 skipped, 0 failed" in capsys.readouterr().out

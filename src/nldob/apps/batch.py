@@ -41,6 +41,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--friction", default=None, help="friction YAML from 'nldob identify-friction'")
     parser.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
     parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
+    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     parser.add_argument(
         "--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT"
@@ -95,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
             friction=args.friction,
             frame=args.frame,
             topic=args.topic,
+            extra_joints="ignore" if args.ignore_extra_joints else None,
             scheduler=args.scheduler,
             workers=args.workers,
             segments=args.segments,

@@ -35,6 +35,7 @@ from nldob.estimation import OBSERVERS
 from nldob.exceptions import InvalidParameterError
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
+from nldob.io.log import ExtraJoints
 from nldob.io.writers import check_output
 from nldob.model import RobotModel
 from nldob.robots import load_robot
@@ -61,6 +62,7 @@ def estimate_many(
     friction: str | os.PathLike[str] | None = None,
     frame: str | None = None,
     topic: str = DEFAULT_TOPIC,
+    extra_joints: ExtraJoints | None = None,
     client: Client | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -85,6 +87,7 @@ def estimate_many(
         friction: A friction YAML for every log.
         frame: A frame for the contact wrench (adds ``force.*`` and ``torque.*`` columns).
         topic: The JointState topic of bags.
+        extra_joints: ``"ignore"``: drop the logs' joints the robot does not have (as ``read_log``).
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
         workers: Processes of the local cluster (default: the machine's cores; at most
@@ -127,6 +130,7 @@ def estimate_many(
         "segments": segments,
         "tolerance": float(tolerance) if segments > 1 else None,
         "nldob": installed_version(),
+        **({"extra_joints": extra_joints} if extra_joints is not None else {}),  # old manifests keep matching
     }
     logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
@@ -163,6 +167,7 @@ def estimate_many(
                     parameters,
                     str(directory.staging.resolve()),
                     protected,
+                    extra_joints,
                 )
             )
             places.append(index)

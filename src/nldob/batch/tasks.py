@@ -35,7 +35,7 @@ from nldob.batch.summary import LogSummary
 from nldob.estimation.peaks import accumulate_squares, combine_squares, root_mean_square
 from nldob.estimation.pipeline import EstimatedChunk, Settings, estimate_chunks
 from nldob.io.chunks import CHUNK_ROWS
-from nldob.io.log import JointLog
+from nldob.io.log import ExtraJoints, JointLog
 from nldob.io.timeline import Timeline
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
@@ -68,6 +68,7 @@ class Job:
         parameters: What the manifest compares to skip the log (all of the above that shapes the output).
         staging: The run's staging folder (:mod:`nldob.batch.outdir`), where unfinished files are written.
         inputs: Every file the batch reads, which no output may replace.
+        extra_joints: ``"ignore"``: drop the log's joints the robot does not have (as ``read_log``).
     """
 
     log: str
@@ -85,6 +86,7 @@ class Job:
     parameters: dict[str, Any] = field(default_factory=dict)
     staging: str = ""
     inputs: tuple[str, ...] = ()
+    extra_joints: ExtraJoints | None = None
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -110,6 +112,7 @@ class Job:
             "friction": self.friction,
             "frame": self.frame,
             "topic": self.topic,
+            "extra_joints": self.extra_joints,
             "rows": self.rows,
         }
 
@@ -213,7 +216,7 @@ def plan_segments(job: Job, count: int, tolerance: float) -> SegmentPlan | Outco
         try:
             source = Fingerprint.of(Path(job.log))
             robot = robot_for(job.robot)
-            with open_stream(job.log, robot, job.settings(), job.topic, rows=job.rows) as stream:
+            with open_stream(job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows) as stream:
                 warmup = warm_up(robot, stream.observer, stream.observer.dt, tolerance)
                 segments = plan(stream.log, stream.timeline.samples, count, warmup.seconds)
                 timeline, notes, start_ns = stream.timeline, stream.notes, stream.log.start_ns
@@ -238,7 +241,7 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
     peak, squares, factor = np.zeros(nv), np.zeros(nv), 1.0
     with _warnings_as_lines(job) as lines:
         with open_stream(
-            job.log, robot, job.settings(), job.topic, rows=job.rows, timeline=segment_plan.timeline
+            job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows, segment_plan.timeline
         ) as stream:
             wrenches = WrenchWarnings(robot, job.frame) if job.frame is not None else None
             previous: tuple[float, np.ndarray] | None = None
