@@ -125,3 +125,21 @@ def test_identify_refused_friction_out_writes_nothing(tmp_path, capsys):
         assert "error:" in capsys.readouterr().err
         assert not out.exists(), friction_out
     assert read_only.read_text() == "kept\n"
+
+
+def test_identify_refuses_a_log_at_rest(tmp_path, capsys):
+    """A log in which no joint moves: one line saying nothing can be fitted from no motion, exit 2, no URDF.
+
+    Before, it exited 0 and wrote friction "fitted" from no motion (the prior, unchanged).
+    """
+    ur5 = nldob.load_robot("ur5")
+    n = 2000
+    q = np.tile([0.0, -1.5, 1.0, 0.0, 0.0, 0.0], (n, 1))
+    tau = np.tile(ur5.nonlinear_effects(q[0], np.zeros(6)), (n, 1))
+    log = nldob.JointLog(np.arange(n) * 2e-3, q, np.zeros((n, 6)), tau, ur5.dof_names, "rest.csv")
+    path = _csv(tmp_path / "rest.csv", log)
+    out = tmp_path / "rest.urdf"
+    assert main(["identify", str(path), "--robot", "ur5", "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no joint of ur5 moves faster than 0.05" in err[0] and "from no motion" in err[0]
+    assert not out.exists()

@@ -23,7 +23,7 @@ from _identification import (
 )
 
 import nldob
-from nldob.exceptions import InvalidParameterError, LogFormatError, UnknownRobotError
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, UnknownRobotError
 from nldob.identification import inertial
 
 
@@ -78,7 +78,8 @@ def test_unexcited_parameters_are_reported_and_left_to_the_urdf():
     see) and lists them. The rest is still identified: the model predicts the plant on the same motion.
     """
     log = free_log(duration=8.0, still=5)
-    result = nldob.identify_dynamics(nominal(), log)
+    with pytest.warns(LogWarning, match="wrist_3_joint never moves faster than 0.05: its friction is the URDF's"):
+        result = nldob.identify_dynamics(nominal(), log)
     listed = "\n".join(result.fit.unexcited)
     for name in ("wrist_3_joint.viscous", "wrist_3_joint.coulomb", "wrist_3_joint.offset", "wrist_3_link.Iyy"):
         assert name in listed

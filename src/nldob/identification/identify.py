@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
 from nldob.friction import DEFAULT_CUTOFF_HZ, DEFAULT_MIN_SPEED, FrictionModel
 from nldob.identification import inertial, regressor
 from nldob.identification.fit import BodyPrior, Fit, Problem, solve
@@ -129,7 +130,7 @@ def identify_dynamics(
 
     Raises:
         InvalidParameterError: A floating-base or multi-DoF robot, ``only_payload`` without a
-            frame, a bad cut-off or uncertainty.
+            frame, a bad cut-off or uncertainty, or logs in which no joint moves (``min_speed``).
         UnknownRobotError: No such frame.
         LogFormatError: A log not aligned to the robot, or too short.
     """
@@ -143,6 +144,19 @@ def identify_dynamics(
     if not log_list or not all(isinstance(log, JointLog) for log in log_list):
         raise LogFormatError("logs must be one or more JointLog (nldob.read_log(path, robot))")
     data = concatenate([log_samples(robot, log, cutoff_hz, velocity) for log in log_list])
+    moving = np.abs(data.v) >= slowest
+    if not moving.any():
+        sources = ", ".join(str(log.source) for log in log_list)
+        raise InvalidParameterError(
+            f"{sources}: no joint of {robot.name} moves faster than {slowest:g} rad/s or m/s: neither friction nor "
+            "inertia can be fitted from no motion; record the robot moving (nldob excitation makes a trajectory)"
+        )
+    for j in np.flatnonzero(~moving.any(axis=0)):
+        warnings.warn(
+            f"{robot.dof_names[j]} never moves faster than {slowest:g}: its friction is the URDF's, not fitted",
+            LogWarning,
+            stacklevel=2,
+        )
     model = robot.model
     links = regressor.body_names(model)
     nominal = np.array([inertial.parameters(model.inertias[i]) for i in range(1, model.njoints)])
@@ -169,7 +183,7 @@ def identify_dynamics(
         torque=data.tau,
         velocity=data.v,
         sign=data.sign,
-        used=np.abs(data.v) >= slowest,
+        used=moving,
         bodies=tuple(bodies),
         base=regressor.base_parameters(np.hstack(random_columns), names),
         joint_names=robot.dof_names,
