@@ -13,7 +13,7 @@ import scipy.stats
 
 import nldob
 from nldob.contact import ContactDetector, ContactEvent, write_events
-from nldob.exceptions import InvalidParameterError, LogFormatError, NonFiniteError
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, NonFiniteError
 
 RATE = 1.0  # false events per minute asked for
 
@@ -192,3 +192,21 @@ def test_events_with_a_non_finite_number_are_not_written(tmp_path: Path, suffix:
     with pytest.raises(NonFiniteError, match=rf"event 2 \(contact on forearm_link at 1\.2 s\) has {column} = "):
         write_events(tmp_path / f"e{suffix}", [good, bad])
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_contact_in_the_calibration_logs_is_said() -> None:
+    """A pushed log among the calibration logs is warned of (13x the others' thresholds); free logs are not.
+
+    Before, the push was counted as noise without a word: the thresholds rose until the push itself went
+    unseen (0 events on it). Contact-free logs stay below their siblings' thresholds (peaks near 1, the
+    warning needs 3), so the fixture's calibration is silent.
+    """
+    import warnings
+
+    robot, free = logs.model(), logs.free_logs()
+    pushed, _, _ = logs.pushed_log("wrist_2_link", 1)
+    with pytest.warns(LogWarning, match=r"a calibration log holding \d+(\.\d+)? times the thresholds of the other"):
+        ContactDetector.calibrate(robot, [pushed, free[0]], bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        ContactDetector.calibrate(robot, free, bandwidth=10.0, false_alarm_rate=RATE, geometry=False)

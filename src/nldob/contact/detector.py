@@ -42,7 +42,7 @@ import numpy as np
 
 from nldob import _checks
 from nldob.bandwidth import observer_gain
-from nldob.contact.calibration import RateFit, choose_scale
+from nldob.contact.calibration import RateFit, choose_scale, held_ratio
 from nldob.contact.event import ContactEvent, ContactState
 from nldob.contact.features import MotionFilter, motion_features
 from nldob.contact.geometry import CollisionGeometry
@@ -51,7 +51,7 @@ from nldob.contact.localization import Localizer
 from nldob.contact.thresholds import Thresholds, quantile_shape
 from nldob.contact.trigger import Episode, Rules, Trigger, episodes
 from nldob.estimation import estimate_log
-from nldob.exceptions import InvalidParameterError, SingularityWarning
+from nldob.exceptions import InvalidParameterError, LogWarning, SingularityWarning
 from nldob.io import JointLog, read_log
 from nldob.model import RobotModel
 from nldob.observers import registry
@@ -61,6 +61,8 @@ from nldob.wrench import contact_wrench
 #: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
 CONTACT_OBSERVERS: tuple[ObserverName, ...] = registry.CONTACT_OBSERVERS  # type: ignore[assignment]
 
+#: A calibration log this many times above the other logs' thresholds (held for the minimum duration) is said.
+CALIBRATION_CONTACT = 3.0
 #: Default false-alarm rate, events per minute of contact-free motion like the calibration's.
 FALSE_ALARM_RATE = 0.1
 #: Default quantile of the threshold shape.
@@ -283,14 +285,33 @@ class ContactDetector:
             raise InvalidParameterError(
                 f"the calibration logs are shorter than the observer's settling time ({settle * dt:.3g} s)"
             )
-        coefficients = []
-        for j, name in enumerate(robot.dof_names):
-            try:
-                coefficients.append(quantile_shape(R[:, j], S[:, j], A[:, j], quantile))
-            except InvalidParameterError as error:
-                raise InvalidParameterError(f"joint {name!r}: {error}") from error
-        a, b, c = (np.array(column) for column in zip(*coefficients, strict=True))
-        shape = Thresholds(tuple(robot.dof_names), a, b, c)
+
+        def shape_of(R: Matrix, S: Matrix, A: Matrix) -> Thresholds:
+            coefficients = []
+            for j, name in enumerate(robot.dof_names):
+                try:
+                    coefficients.append(quantile_shape(R[:, j], S[:, j], A[:, j], quantile))
+                except InvalidParameterError as error:
+                    raise InvalidParameterError(f"joint {name!r}: {error}") from error
+            a, b, c = (np.array(column) for column in zip(*coefficients, strict=True))
+            return Thresholds(tuple(robot.dof_names), a, b, c)
+
+        shape = shape_of(R, S, A)
+        # Each log against the shape of the others: a contact in one stands out there, not in the joint fit.
+        for k, log in enumerate(logs if len(logs) > 1 else ()):
+            others = [i for i in range(len(logs)) if i != k]
+            R_, S_, A_ = (np.concatenate([x[i][settle:] for i in others]) for x in (residuals, speeds, accelerations))
+            ratio = settled(np.abs(residuals[k]) / shape_of(R_, S_, A_).level(speeds[k], accelerations[k]), settle)
+            peak = float(held_ratio(ratio, rules).max())
+            if peak >= CALIBRATION_CONTACT:
+                at = float(log.t[int(np.argmax(held_ratio(ratio, rules)))])
+                warnings.warn(
+                    f"{log.source}: a calibration log holding {peak:.3g} times the thresholds of the other logs "
+                    f"(at t = {at:.3f} s): if it is a contact, calibrating on it raises every threshold and masks "
+                    "such contacts; calibrate on contact-free logs",
+                    LogWarning,
+                    stacklevel=2,
+                )
         ratios = [
             settled(np.abs(r) / shape.level(s, acc), settle)
             for r, s, acc in zip(residuals, speeds, accelerations, strict=True)
