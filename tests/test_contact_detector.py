@@ -13,7 +13,7 @@ import scipy.stats
 
 import nldob
 from nldob.contact import ContactDetector, ContactEvent, write_events
-from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, NonFiniteError
 
 RATE = 1.0  # false events per minute asked for
 
@@ -149,3 +149,69 @@ def test_bad_calibration_input_is_refused() -> None:
     panda = nldob.load_robot("panda")
     with pytest.raises(LogFormatError):
         ContactDetector.calibrate(panda, free, bandwidth=10.0, geometry=False)
+
+
+def test_an_event_peaking_below_every_threshold_is_isolated_on_the_nearest_joint(detector: ContactDetector) -> None:
+    """An event held on by its release rules whose largest residual falls where no ratio exceeds 1.
+
+    The residual's peak (in thresholds at rest) sits at a sample whose motion-dependent threshold is ten times
+    higher (ratio 0.6, above the release fraction, so the event goes on). That used to be an IndexError (no
+    candidate link, as ``nldob events --false-alarm-rate 30`` found); it is isolated on the joint of the largest
+    ratio (its ``joints``, those above their threshold at the peak, empty).
+    """
+    log = logs.free_logs(1)[0]
+    offset = detector.thresholds.offset
+    threshold = np.tile(offset, (len(log.t), 1))
+    residual = np.zeros_like(threshold)
+    start = detector.settle_samples + 100
+    run = detector.rules.min_samples + 5
+    residual[start : start + run, 1] = 1.5 * offset[1]
+    threshold[start + run, 1] = 10.0 * offset[1]
+    residual[start + run, 1] = 6.0 * offset[1]
+    events = detector.events(log, (residual, threshold))
+    assert len(events) == 1
+    assert events[0].peak_time == log.t[start + run]
+    assert np.isfinite(events[0].force).all() and np.isfinite(events[0].peak_force)
+    assert events[0].joints == ()  # none above its threshold at the peak
+    assert events[0].link in [detector.tree.links[j] for j in detector.tree.candidates(np.arange(6) == 1)]
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".json"])
+@pytest.mark.parametrize(
+    ("change", "column"),
+    [
+        ({"force": np.array([1.0, np.nan, 0.0])}, "force.y"),
+        ({"point": np.array([0.1, 0.2, np.inf])}, "point.z"),
+        ({"peak_force": np.inf}, "peak_force"),
+        ({"fit_residual": np.nan}, "fit_residual"),
+    ],
+)
+def test_events_with_a_non_finite_number_are_not_written(tmp_path: Path, suffix: str, change, column: str) -> None:
+    """An event holding NaN or infinity is refused naming the event and the column; no file, no temporary.
+
+    Before, the CSV held ``nan`` and the JSON ``NaN`` (which is not JSON).
+    """
+    good = ContactEvent(1.0, 1.5, "contact", "forearm_link", 1.2, 12.5, np.array([1.0, 2.0, 3.0]), None, 1.01)
+    fields = {**good.__dict__, **change}
+    bad = ContactEvent(**fields)
+    with pytest.raises(NonFiniteError, match=rf"event 2 \(contact on forearm_link at 1\.2 s\) has {column} = "):
+        write_events(tmp_path / f"e{suffix}", [good, bad])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_contact_in_the_calibration_logs_is_said() -> None:
+    """A pushed log among the calibration logs is warned of (13x the others' thresholds); free logs are not.
+
+    Before, the push was counted as noise without a word: the thresholds rose until the push itself went
+    unseen (0 events on it). Contact-free logs stay below their siblings' thresholds (peaks near 1, the
+    warning needs 3), so the fixture's calibration is silent.
+    """
+    import warnings
+
+    robot, free = logs.model(), logs.free_logs()
+    pushed, _, _ = logs.pushed_log("wrist_2_link", 1)
+    with pytest.warns(LogWarning, match=r"a calibration log holding \d+(\.\d+)? times the thresholds of the other"):
+        ContactDetector.calibrate(robot, [pushed, free[0]], bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        ContactDetector.calibrate(robot, free, bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
