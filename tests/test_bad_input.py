@@ -141,6 +141,7 @@ def _foreign(folder: Path, kind: str) -> Path:
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["random.bag", "metadata", "text.npz", "truncated.npz", "truncated.mcap", "empty.csv"])
 @pytest.mark.parametrize("command", ["estimate", "identify-friction"])
 def test_a_corrupt_or_foreign_file_is_refused_in_one_line(tmp_path, kind, command):

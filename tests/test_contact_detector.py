@@ -151,6 +151,7 @@ def test_bad_calibration_input_is_refused() -> None:
         ContactDetector.calibrate(panda, free, bandwidth=10.0, geometry=False)
 
 
+@pytest.mark.slow
 def test_an_event_peaking_below_every_threshold_is_isolated_on_the_nearest_joint(detector: ContactDetector) -> None:
     """An event held on by its release rules whose largest residual falls where no ratio exceeds 1.
 
@@ -199,6 +200,7 @@ def test_events_with_a_non_finite_number_are_not_written(tmp_path: Path, suffix:
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_contact_in_the_calibration_logs_is_said() -> None:
     """A pushed log among the calibration logs is warned of (13x the others' thresholds); free logs are not.
 

@@ -126,6 +126,7 @@ def _slider_with(tmp_path: Path, geometry: str) -> nldob.RobotModel:
     "geometry",
     ['<box size="100 100 100"/>', '<sphere radius="50"/>', '<cylinder radius="50" length="100"/>'],
 )
+@pytest.mark.slow
 def test_a_huge_collision_shape_is_refused_stating_the_bound(tmp_path: Path, geometry: str) -> None:
     """A 100 m shape sampled at 2 cm (10^9 samples, a MemoryError before) is refused in one line, at once.
 

@@ -90,6 +90,7 @@ def test_convergence_order_in_dt(mujoco):
     assert errors[1e-3]["momentum"] / errors[5e-4]["momentum"] > 3.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["double_pendulum_continuous", "solo12"])
 def test_exact_ndob_is_close_to_its_ideal_response(mujoco, name):
     """The NDOB's exact step, terms at the step's midpoint, is within 0.2 % of the ideal response.

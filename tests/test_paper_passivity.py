@@ -15,11 +15,13 @@ def ideal() -> Parameters:
     return Parameters().replace(**{"sensors.amplifier_lag": 0.0})
 
 
+@pytest.mark.slow
 def test_ideal_virtual_wall_bound_is_colgate_and_schenkel():
     """Ideal amplifier, position feedback: the port is passive up to b > KT/2, i.e. 2b/T = 2544 N/m, within 0.05 %."""
     assert passivity.passivity_bound(ideal(), "open_loop", 15.0) == pytest.approx(2 * 1.272 / 1e-3, rel=5e-4)
 
 
+@pytest.mark.slow
 def test_a_dac_delay_lowers_the_bound_below_the_delayed_stability_limit():
     """A DAC delay d lowers the bound, and below Diolaiti's b/(T/2 + d), the device alone's stability limit.
 
@@ -34,6 +36,7 @@ def test_a_dac_delay_lowers_the_bound_below_the_delayed_stability_limit():
     assert bounds[1] < 1.272 / 0.75e-3 and bounds[2] < 1.272 / 1e-3
 
 
+@pytest.mark.slow
 def test_a_negligible_observer_renders_one_plus_kf_times_k():
     """With c -> 0 the observer's estimate vanishes and DO is the open loop at (1 + Kf) K: 2b/((1 + Kf) T), 1 %."""
     assert passivity.passivity_bound(ideal(), "observer", 0.01) == pytest.approx(1272.0, rel=0.01)
@@ -58,6 +61,7 @@ def test_the_lifted_port_is_the_device_alone_when_the_hand_pushes_nothing():
         assert linear.spectral_radius(A) == pytest.approx(linear.spectral_radius(M), rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", CONTROLLERS)
 def test_no_hand_has_a_limit_below_the_bound(kind):
     """Every hand of the set, and random passive hands, have linearised limits at or above the bound (headline).
@@ -79,6 +83,7 @@ def test_no_hand_has_a_limit_below_the_bound(kind):
         assert 0.0 < bound < linear.stability_limit(p, kind, NO_HAND, 14.9)
 
 
+@pytest.mark.slow
 def test_more_subintervals_barely_move_the_bound():
     """Holding the hand's force over 100 instead of 50 sub-intervals changes the open-loop bound by < 0.1 %."""
     p = Parameters()

@@ -71,6 +71,7 @@ def test_checks_are_the_closed_forms():
     assert checks.linear_one_sample_delay == pytest.approx(848.0, rel=2e-3)
 
 
+@pytest.mark.slow
 def test_vibration_map_without_friction_flips_around_the_linearised_limit():
     """Frictionless, unquantized, noiseless: no run vibrates at 0.7x the linearised limit and every run at 2x.
 

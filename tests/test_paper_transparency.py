@@ -136,6 +136,7 @@ def test_transparency_hand_is_the_heaviest_stable_under_the_papers_force_gain():
             assert experiment.closed_loop_gain_for(p, hand, K, 15.0)[0] <= kf, other
 
 
+@pytest.mark.slow
 def test_observer_bandwidth_by_gain_falls_with_c_as_the_low_pass_model_does():
     """The observer-based bandwidth at c = 15 exceeds that at c = 500, as in the low-pass observer model.
 

@@ -65,6 +65,7 @@ def test_simulated_run_to_log_example_runs(tmp_path, monkeypatch):
     np.testing.assert_array_equal(log.effort, run.tau)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["panda", "ur5"])
 def test_simulated_run_example_stays_within_the_joint_limits(tmp_path, monkeypatch, name):
     """The same block on the Panda (whose zero pose is outside its limits) writes a log read_log accepts silently."""
