@@ -27,6 +27,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from nldob.exceptions import LogWarning
+from nldob.io.artefacts import Clock
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunked import open_chunks
 from nldob.io.chunks import CHUNK_ROWS, LogChunks
@@ -79,6 +80,7 @@ class LogSource:
         extra_joints: ExtraJoints | None = None,
         rows: int = CHUNK_ROWS,
         timeline: Timeline | None = None,
+        clock: Clock = "auto",
     ) -> LogSource:
         """A log file, read by its format's reader a chunk at a time; its times read now (gaps warned of).
 
@@ -89,13 +91,14 @@ class LogSource:
             extra_joints: As in ``read_log``.
             rows: Samples per chunk.
             timeline: The log's timeline if known already: not read again, nor its gaps warned of.
+            clock: As in ``read_log``.
 
         Raises:
             LogFormatError, LogFileNotFoundError: As ``read_log``.
         """
         if not robot.accepts_joint_angles:
-            read_log(path, robot)  # raises read_log's error for a robot with multi-DoF joints
-        log = open_chunks(path, robot.dof_names, robot.name, extra_joints, topic, rows)
+            read_log(path, robot, clock=clock)  # raises read_log's error for a robot with multi-DoF joints
+        log = open_chunks(path, robot.dof_names, robot.name, extra_joints, topic, rows, clock=clock)
         known = timeline is not None
         timeline = timeline if timeline is not None else Timeline.of(log.times(), GAP_FACTOR)
         scheme = derived_scheme(len(log.differentiated), len(log.joint_names))

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.artefacts import Clock
 from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
 from nldob.io.log import ExtraJoints, JointLog, TimeScale, check_unique, select_joints
 from nldob.typing import Vector
@@ -209,13 +210,14 @@ class BagChunks(LogChunks):
         topic: str = DEFAULT_TOPIC,
         rows: int = CHUNK_ROWS,
         in_memory: bool = False,
+        clock: Clock = "auto",
     ) -> None:
         """Read the bag twice (names, then samples) to know its joints, start and notes.
 
         With ``in_memory`` the decoded messages are kept for the later passes (for a log read whole,
         :func:`read_bag`), so the bag is deserialized once.
         """
-        super().__init__(path, rows)
+        super().__init__(path, rows, clock)
         self.topic = topic
         self._in_memory: list[dict[str, Any]] | None = [] if in_memory else None
         self._kept_samples: list[Sample] | None = None

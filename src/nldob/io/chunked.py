@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.artefacts import Clock
 from nldob.io.bag import DEFAULT_TOPIC, BagChunks, is_bag
 from nldob.io.chunks import CHUNK_ROWS, LogChunks
 from nldob.io.csv import CsvChunks
@@ -29,6 +30,7 @@ def open_chunks(
     topic: str = DEFAULT_TOPIC,
     rows: int = CHUNK_ROWS,
     in_memory: bool = False,
+    clock: Clock = "auto",
 ) -> LogChunks:
     """Open a joint log for reading ``rows`` samples at a time.
 
@@ -42,6 +44,8 @@ def open_chunks(
         rows: Samples per chunk.
         in_memory: The log will be read whole (:meth:`~nldob.io.chunks.LogChunks.read`): a bag's decoded
             messages are kept between its passes instead of being decoded again.
+        clock: ``"auto"``: stamps jittered around a robot clock rebuilt on its ticks; ``"logged"``: the
+            stamps as they are; ``"uniform"``: t0 + k * (median step) (:mod:`nldob.io.artefacts`).
 
     Raises:
         LogFileNotFoundError: No such file.
@@ -50,11 +54,11 @@ def open_chunks(
     file = Path(path)
     suffix = file.suffix.lower()
     if is_bag(file):
-        return BagChunks(file, joints, robot_name, extra_joints or "ignore", topic, rows, in_memory)
+        return BagChunks(file, joints, robot_name, extra_joints or "ignore", topic, rows, in_memory, clock)
     if suffix == ".csv":
-        return CsvChunks(file, joints, robot_name, extra_joints or "error", rows)
+        return CsvChunks(file, joints, robot_name, extra_joints or "error", rows, clock)
     if suffix == ".npz":
-        return NpzChunks(file, joints, robot_name, extra_joints or "error", rows)
+        return NpzChunks(file, joints, robot_name, extra_joints or "error", rows, clock)
     if not file.exists():
         raise LogFileNotFoundError(f"log file not found: {file}")
     raise LogFormatError(

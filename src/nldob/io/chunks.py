@@ -15,6 +15,12 @@ caller, so that no path can differ:
   spill file of the times measured from the first sample), in one pass over
   the log (:meth:`LogChunks.scan`), and then applied identically to every
   chunk (:class:`~nldob.io.log.TimeScale`: integers subtracted as integers);
+- logger artefacts are undone in the same scan (:mod:`nldob.io.artefacts`): rows
+  repeating the previous row in every channel are dropped (compared across the
+  joins of chunks too) and counted in the notes, and stamps jittered around a
+  robot clock are rebuilt on its ticks (``clock="auto"``; ``"logged"``,
+  ``"uniform"``), each stamp from itself, so that every chunking gives the same
+  times; rows are numbered (``start``, ``stop``) without the repeats;
 - velocities the log lacks are differentiated chunk by chunk by
   :class:`~nldob.io.derivative.RunningDerivative` (equal bit for bit to
   ``numpy.gradient`` of the whole log, given the log's
@@ -42,6 +48,17 @@ import numpy as np
 import numpy.typing as npt
 
 from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.io.artefacts import (
+    Clock,
+    RepeatFinder,
+    TickClock,
+    UniformClock,
+    check_clock,
+    kept_to_raw,
+    repeat_note,
+    tick_clock,
+    without,
+)
 from nldob.io.derivative import RunningDerivative
 from nldob.io.log import (
     JointLog,
@@ -90,6 +107,7 @@ class LogChunks(ABC):
         differentiated: Columns whose velocity is differentiated (the log has none).
         rows: Rows per chunk.
         start_ns: The epoch of ``t = 0`` in integer nanoseconds, as :attr:`JointLog.start_ns` (0 but for a bag).
+        clock: How the stamps become times (:data:`nldob.io.artefacts.Clock`).
     """
 
     path: Path
@@ -103,10 +121,11 @@ class LogChunks(ABC):
     #: The format's time unit when it has one (a bag's nanosecond stamps); ``None``: guessed from the column.
     _fixed_scale: TimeScale | None
 
-    def __init__(self, path: str | os.PathLike[str], rows: int) -> None:
-        """The file and the chunk size; the format's reader sets the rest."""
+    def __init__(self, path: str | os.PathLike[str], rows: int, clock: Clock = "auto") -> None:
+        """The file, the chunk size and the clock; the format's reader sets the rest."""
         if rows < 1:
             raise InvalidParameterError(f"rows must be at least 1, got {rows}")
+        self.clock = check_clock(clock)
         self.path = Path(path)
         self.source = self.path.name
         self.rows = rows
@@ -117,16 +136,24 @@ class LogChunks(ABC):
         self._scale: TimeScale | None = None
         self._spill: IO[bytes] | None = None  # the times of the scan: float64 as written, or int64 from the first
         self._kept: list[RawChunk] | None = None  # raw chunks kept by read() instead of reading the file again
+        self._dropped = np.empty(0, dtype=np.int64)  # raw indices of the repeated rows (found by the scan)
+        self._rebuilt: TickClock | UniformClock | None = None  # the clock the times are rebuilt on
+        self._scan_notes: tuple[str, ...] = ()  # the repeats' and the clock's notes
 
     @property
     def notes(self) -> tuple[str, ...]:
         """What was done to the data on the way in, as :attr:`JointLog.notes`.
 
-        Final from the start for a format with its own time unit (a bag); otherwise the time unit's note
-        needs the whole time column, so the log is scanned (:meth:`scan`) if it was not yet.
+        The time unit's, the repeats' and the clock's notes need the whole log, so it is scanned
+        (:meth:`scan`) if it was not yet.
         """
-        scale = self._fixed_scale or self.scan()
-        return (*self._opened_notes, *scale.notes, *differentiated_note(self.joint_names, self.differentiated))
+        scale = self.scan()
+        return (
+            *self._opened_notes,
+            *scale.notes,
+            *self._scan_notes,
+            *differentiated_note(self.joint_names, self.differentiated),
+        )
 
     def scan(self) -> TimeScale:
         """Read the log once, checking every number, and decide its time unit from the whole time column.
@@ -143,17 +170,18 @@ class LogChunks(ABC):
         spill = self._spill
         if spill is None:  # pragma: no cover - scan() spills
             return
-        position = 0
-        while True:
-            spill.seek(position)  # each call reads from its own place: two may run at once
-            raw = spill.read(8 * self.rows)
-            if not raw:
-                return
-            position += len(raw)
-            if scale.factor is None:
-                yield np.frombuffer(raw, dtype=np.float64).copy()
-            else:
-                yield scale.from_relative(np.frombuffer(raw, dtype=np.int64))
+        kept = 0
+        for t in _spilled_seconds(spill, scale, self._dropped, self.rows):
+            yield self._clocked(t, kept)
+            kept += t.size
+
+    def _clocked(self, t: Vector, offset: int) -> Vector:
+        """Times ``t`` in seconds of kept rows ``offset ..`` on the log's clock (stamps rebuilt or not)."""
+        if isinstance(self._rebuilt, TickClock):
+            return self._rebuilt(t)
+        if isinstance(self._rebuilt, UniformClock):
+            return self._rebuilt.rows(offset, t.size)
+        return t
 
     def chunks(self, uniform_step: float | None, start: int = 0, stop: int | None = None) -> Iterator[JointLog]:
         """Rows ``start .. stop - 1`` (``None``: to the end) as logs of at most :attr:`rows` samples.
@@ -170,14 +198,14 @@ class LogChunks(ABC):
         scale, notes = self.scan(), self.notes
         columns = list(self.differentiated)
         if not columns:
-            for raw in self._checked(start, stop):
+            for raw in self._rows(start, stop):
                 yield from self._trimmed(scale, raw, None, start, stop, notes)
             return
         derivative = RunningDerivative(uniform_step)
         pending: tuple[RawChunk, Vector] | None = None
         # from the left neighbour of row ``start`` to the right neighbour of row ``stop - 1``
-        for raw in self._checked(max(start - 1, 0), None if stop is None else stop + 1):
-            t = scale.seconds(raw.t)
+        for raw in self._rows(max(start - 1, 0), None if stop is None else stop + 1):
+            t = self._clocked(scale.seconds(raw.t), raw.offset)
             velocity = derivative.push(t, raw.position[:, columns])
             if pending is not None:
                 yield from self._trimmed(scale, pending[0], velocity, start, stop, notes)
@@ -210,10 +238,12 @@ class LogChunks(ABC):
         )
 
     def _scan(self) -> TimeScale:
-        """The scan pass: check every chunk, spill its times, find the unit (see :meth:`scan`)."""
+        """The scan pass: check every chunk, find the repeats, spill its times, find the unit and the clock."""
         floats, relative = tempfile.TemporaryFile(), tempfile.TemporaryFile()  # as written; integers from the first
         try:
             samples, start, whole = 0, 0, True
+            repeats, labels = RepeatFinder(), []
+            measured = self._measured()
             for raw in self._checked(0, None):
                 if samples == 0:
                     whole = integral(raw.t)
@@ -223,25 +253,83 @@ class LogChunks(ABC):
                 np.ascontiguousarray(raw.t, dtype=np.float64).tofile(floats)
                 if whole:
                     (np.asarray(raw.t).astype(np.int64) - np.int64(start)).tofile(relative)
+                repeats.push(np.hstack([raw.position, raw.velocity[:, measured], raw.effort]).astype(np.float64))
+                labels.append((raw.offset, raw.row_label))
                 samples += len(raw.t)
                 if self._kept is not None:
                     self._kept.append(raw)
             if samples == 0:
                 raise LogFormatError(self._no_samples())
+            self._dropped = dropped = repeats.finish()
             if self._fixed_scale is not None:
                 scale = self._fixed_scale
             else:
-                median = Timeline.of(_relative_blocks(relative), np.inf).median_step if whole and samples > 1 else None
-                scale = guess_time_scale(samples, whole, start, median)
+                kept = samples - dropped.size
+                median = None
+                if whole and kept > 1:
+                    blocks = (b.astype(np.float64) for b in _spilled(relative, np.int64, dropped, 1 << 16))
+                    median = Timeline.of(blocks, np.inf).median_step
+                scale = guess_time_scale(kept, whole, start, median)
         except BaseException:
             floats.close()
             relative.close()
             raise
-        kept, dropped = (relative, floats) if scale.factor is not None else (floats, relative)
-        dropped.close()
-        self._spill = kept
-        weakref.finalize(self, kept.close)  # closed with the reader (no "unclosed file" warning when it is collected)
+        spill, closed = (relative, floats) if scale.factor is not None else (floats, relative)
+        closed.close()
+        self._spill = spill
+        weakref.finalize(self, spill.close)  # closed with the reader (no "unclosed file" warning when it is collected)
+        self._scan_notes = (*self._repeats_note(samples, labels), *self._decide_clock(scale))
         return scale
+
+    def _measured(self) -> list[int]:
+        """The columns whose velocity is in the log."""
+        return [j for j in range(len(self.joint_names)) if j not in self.differentiated]
+
+    def _repeats_note(self, samples: int, labels: list[tuple[int, Callable[[int], str]]]) -> list[str]:
+        """The note of the repeated rows found by the scan, naming the first as the file does."""
+        if not self._dropped.size:
+            return []
+        first = int(self._dropped[0])
+        offset, label = next((o, f) for o, f in reversed(labels) if o <= first)
+        return repeat_note(int(self._dropped.size), samples, label(first - offset))
+
+    def _decide_clock(self, scale: TimeScale) -> list[str]:
+        """Set the clock the times are rebuilt on (:attr:`clock`); its note."""
+        if self.clock == "logged" or self._spill is None:
+            return []
+        spill, dropped = self._spill, self._dropped
+
+        def seconds() -> Iterator[Vector]:
+            return _spilled_seconds(spill, scale, dropped, 1 << 16)
+
+        median = Timeline.of(seconds(), np.inf).median_step
+        if self.clock == "uniform":
+            if median is None:
+                return []
+            first = next(seconds())
+            self._rebuilt = UniformClock(float(first[0]), median)
+        else:
+            self._rebuilt = tick_clock(seconds, median)
+        return [] if self._rebuilt is None else [self._rebuilt.note()]
+
+    def _rows(self, start: int, stop: int | None) -> Iterator[RawChunk]:
+        """Kept rows ``start .. stop - 1`` (numbered without the repeats; a chunk may run past ``stop``)."""
+        dropped = self._dropped
+        raw_stop = None if stop is None else kept_to_raw(dropped, stop)
+        for raw in self._checked(kept_to_raw(dropped, start), raw_stop):
+            offset, keep = without(dropped, raw.offset, len(raw.t))
+            if keep.size == len(raw.t):
+                yield RawChunk(offset, raw.t, raw.position, raw.velocity, raw.effort, raw.row_label)
+            elif keep.size:
+                label = raw.row_label
+                yield RawChunk(
+                    offset,
+                    raw.t[keep],
+                    raw.position[keep],
+                    raw.velocity[keep],
+                    raw.effort[keep],
+                    lambda k, label=label, keep=keep: label(int(keep[k])),  # type: ignore[misc]
+                )
 
     def _trimmed(
         self,
@@ -266,7 +354,7 @@ class LogChunks(ABC):
             velocity[:, list(self.differentiated)] = derived
         rows = slice(a, b)
         yield JointLog(
-            np.ascontiguousarray(scale.seconds(raw.t)[rows]),
+            np.ascontiguousarray(self._clocked(scale.seconds(raw.t), raw.offset)[rows]),
             np.ascontiguousarray(raw.position[rows], dtype=np.float64),
             np.ascontiguousarray(velocity[rows]),
             np.ascontiguousarray(raw.effort[rows], dtype=np.float64),
@@ -288,7 +376,7 @@ class LogChunks(ABC):
                 if raw.offset + len(raw.t) > start and (stop is None or raw.offset < stop):
                     yield raw
             return
-        measured = [j for j in range(len(self.joint_names)) if j not in self.differentiated]
+        measured = self._measured()
         fixed = self._fixed_scale
         unit = "" if fixed is None else " s"  # t as written while its unit is not known yet
 
@@ -323,11 +411,32 @@ class LogChunks(ABC):
 _FIELDS = ("position", "velocity", "effort")
 
 
-def _relative_blocks(spill: IO[bytes]) -> Iterator[Vector]:
-    """The spilled integer times (from the first sample) as float64 blocks, for the median raw step."""
-    spill.seek(0)
-    while raw := spill.read(8 << 16):
-        yield np.frombuffer(raw, dtype=np.int64).astype(np.float64)
+def _spilled(
+    spill: IO[bytes], dtype: type[np.generic], dropped: npt.NDArray[np.int64], rows: int
+) -> Iterator[npt.NDArray[Any]]:
+    """The spilled times of the kept rows (the repeats ``dropped`` left out), about ``rows`` at a time, as written."""
+    position, offset = 0, 0
+    while True:
+        spill.seek(position)  # each call reads from its own place: two may run at once
+        raw = spill.read(8 * rows)
+        if not raw:
+            return
+        position += len(raw)
+        block = np.frombuffer(raw, dtype=dtype)
+        _, keep = without(dropped, offset, block.size)
+        offset += block.size
+        if keep.size:
+            yield block if keep.size == block.size else block[keep]
+
+
+def _spilled_seconds(spill: IO[bytes], scale: TimeScale, dropped: npt.NDArray[np.int64], rows: int) -> Iterator[Vector]:
+    """The kept rows' stamps in seconds (before any clock), about ``rows`` at a time."""
+    if scale.factor is None:
+        for block in _spilled(spill, np.float64, dropped, rows):
+            yield np.array(block, dtype=np.float64)
+    else:
+        for block in _spilled(spill, np.int64, dropped, rows):
+            yield scale.from_relative(block)
 
 
 def _joined(row_label: Callable[[int], str]) -> Callable[[int], str]:

@@ -33,6 +33,7 @@ import numpy as np
 import numpy.typing as npt
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.artefacts import Clock
 from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
 from nldob.io.log import FIELDS, ExtraJoints, JointLog, check_unique, select_joints
 from nldob.typing import Matrix
@@ -84,9 +85,10 @@ class CsvChunks(LogChunks):
         robot_name: str = "the robot",
         extra_joints: ExtraJoints = "error",
         rows: int = CHUNK_ROWS,
+        clock: Clock = "auto",
     ) -> None:
         """Check the header; see the class docstring."""
-        super().__init__(path, rows)
+        super().__init__(path, rows, clock)
         source = self.source
         header = self._header = read_header(self.path)
         check_unique(source, header, "column", lambda k: f"column {k + 1}")

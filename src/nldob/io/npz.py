@@ -46,6 +46,7 @@ from typing import IO, Any, Literal
 import numpy as np
 
 from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.io.artefacts import Clock
 from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
 from nldob.io.log import ExtraJoints, JointLog, TimeScale, check_unique, select_joints
 
@@ -155,9 +156,10 @@ class NpzChunks(LogChunks):
         robot_name: str = "the robot",
         extra_joints: ExtraJoints = "error",
         rows: int = CHUNK_ROWS,
+        clock: Clock = "auto",
     ) -> None:
         """Check the arrays from their headers (see the module docstring)."""
-        super().__init__(path, rows)
+        super().__init__(path, rows, clock)
         source = self.source
         if not self.path.exists():
             raise LogFileNotFoundError(f"log file not found: {self.path}")

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from nldob.exceptions import LogFormatError, LogWarning
+from nldob.io.artefacts import Clock
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunked import open_chunks
 from nldob.io.log import ExtraJoints, JointLog
@@ -66,6 +67,7 @@ def read_log(
     robot: RobotJoints | None = None,
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
+    clock: Clock = "auto",
 ) -> JointLog:
     """Read a joint log, with its columns in the robot's joint order.
 
@@ -76,6 +78,9 @@ def read_log(
         topic: The ``sensor_msgs/JointState`` topic of a bag.
         extra_joints: ``"error"`` or ``"ignore"`` for joints the robot does not have;
             ``None``: ``"ignore"`` for bags (grippers share ``/joint_states``), ``"error"`` for tables.
+        clock: How the stamps become times (:mod:`nldob.io.artefacts`): ``"auto"`` rebuilds stamps
+            jittered around a robot clock on its ticks (said in the notes), ``"logged"`` keeps them,
+            ``"uniform"`` sets t0 + k * (median step). Rows repeating the previous one are dropped always.
 
     Returns:
         The log; ``log.joint_names == robot.dof_names`` when a robot is given.
@@ -94,7 +99,7 @@ def read_log(
                 f"{robot.name} has multi-DoF joints (a floating base?); joint logs give one angle per joint"
             )
         joints, name = list(robot.dof_names), robot.name
-    log = open_chunks(file, joints, name, extra_joints, topic, in_memory=True).read()  # the format's chunks, joined
+    log = open_chunks(file, joints, name, extra_joints, topic, in_memory=True, clock=clock).read()  # chunks, joined
     if robot is not None:
         warn_outside_limits(log, robot)
     return log
