@@ -179,8 +179,8 @@ class TickClock:
     def note(self) -> str:
         """What was rebuilt, for the log's notes."""
         return (
-            f"clock rebuilt: the stamps jitter around a {self.tick * 1e3:.6g} ms tick (at most {self.jitter:.2f} "
-            f"tick off, RMS {self.rms:.2f}); times set to the ticks, t = t0 + n*{self.tick * 1e3:.6g} ms, "
+            f"clock rebuilt: the stamps jitter around a {self.tick * 1e3:.4g} ms tick (at most {self.jitter:.2f} "
+            f"tick off, RMS {self.rms:.2f}); times set to the ticks, t = t0 + n*{self.tick * 1e3:.4g} ms, "
             f"{self.dropouts} dropout(s) of whole ticks kept; clock='logged' (--clock logged) keeps the stamps"
         )
 
@@ -204,7 +204,7 @@ class UniformClock:
     def note(self) -> str:
         """What was done, for the log's notes."""
         return (
-            f"clock='uniform': the stamps replaced by t0 + k*{self.step * 1e3:.6g} ms (the median step); "
+            f"clock='uniform': the stamps replaced by t0 + k*{self.step * 1e3:.4g} ms (the median step); "
             "dropouts in the log are no longer gaps"
         )
 

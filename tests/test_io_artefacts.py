@@ -1,0 +1,202 @@
+"""Tests of the logger artefacts undone by the readers: repeated rows dropped, a jittered robot clock rebuilt."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from _logs import joint_state_csv, pushed_ur5, robot
+
+import nldob
+from nldob.exceptions import InvalidParameterError
+from nldob.io.artefacts import MAX_REPEAT_RUN, RepeatFinder, tick_clock
+from nldob.io.chunked import open_chunks
+from nldob.io.log import JointLog, differentiate
+from nldob.io.read import read_log
+from nldob.io.timeline import Timeline
+
+NAMES = ("a", "b")
+
+
+def _logger(n: int, rng: np.random.Generator, jitter: float = 2e-4, stale: float = 0.06, dt: float = 1e-3):
+    """A robot clock of ``n`` ticks read by a logger: (stamps, source row of each logged row, true tick times).
+
+    Each logged row k reads the robot's state k, stamped t_k + U(-jitter, jitter); with probability
+    ``stale`` it reads the previous row's state again (the robot's state k is lost: a dropout).
+    """
+    source = np.arange(n)
+    for k in np.flatnonzero(rng.random(n) < stale):
+        if k > 0:
+            source[k] = source[k - 1]
+    ticks = dt * np.arange(n)
+    return ticks + rng.uniform(-jitter, jitter, n), source, ticks
+
+
+def _states(n: int, rng: np.random.Generator):
+    """Positions and efforts (n, 2) that change at every row (noisy, as real channels are)."""
+    t = 1e-3 * np.arange(n)
+    position = np.column_stack([np.sin(t), np.cos(2 * t)]) + 1e-6 * rng.standard_normal((n, 2))
+    return position, rng.standard_normal((n, 2))
+
+
+def test_repeated_rows_are_dropped_across_chunk_joins_and_counted(tmp_path):
+    """Rows equal to the previous one in every channel are dropped, at every chunk size; the note counts them."""
+    rng = np.random.default_rng(0)
+    position, effort = _states(200, rng)
+    stamps, source, _ = _logger(200, rng, jitter=0.0)
+    path = joint_state_csv(tmp_path / "log.csv", stamps, NAMES, position[source], None, effort[source])
+    kept = np.flatnonzero(np.diff(source, prepend=-1) != 0)  # the first read of each state
+    assert 0 < 200 - kept.size
+    whole = read_log(path, clock="logged")
+    np.testing.assert_array_equal(whole.t, stamps[kept])
+    np.testing.assert_array_equal(whole.position, position[source][kept])
+    np.testing.assert_array_equal(whole.velocity, differentiate(stamps[kept], position[source][kept]))
+    assert any(f"dropped {200 - kept.size} repeated rows of 200" in note for note in whole.notes)
+    for rows in (1, 2, 3, 7, 64):
+        chunks = open_chunks(path, rows=rows, clock="logged")
+        timeline = Timeline.of(chunks.times(), 5.0)
+        parts = list(chunks.chunks(timeline.uniform_step))
+        for field in ("t", "position", "velocity", "effort"):
+            np.testing.assert_array_equal(np.concatenate([getattr(p, field) for p in parts]), getattr(whole, field))
+        window = list(chunks.chunks(timeline.uniform_step, 50, 120))  # rows numbered without the repeats
+        np.testing.assert_array_equal(np.concatenate([p.t for p in window]), whole.t[50:120])
+
+
+def test_a_repeated_position_with_a_new_effort_is_not_a_repeat(tmp_path):
+    """With derived velocities, a position that repeats while the effort changes is kept (a joint standing still)."""
+    rng = np.random.default_rng(1)
+    position, effort = _states(40, rng)
+    position[10:13] = position[10]  # the joints stand still for three rows; the torque keeps changing
+    path = joint_state_csv(tmp_path / "log.csv", 1e-3 * np.arange(40), NAMES, position, None, effort)
+    log = read_log(path)
+    assert len(log) == 40
+    assert not any("repeated" in note for note in log.notes)
+
+
+def test_a_logged_velocity_that_changes_keeps_the_row(tmp_path):
+    """With logged velocities, a row whose velocity differs from the previous row's is not a repeat."""
+    rng = np.random.default_rng(2)
+    position, effort = _states(30, rng)
+    velocity = rng.standard_normal((30, 2))
+    position[5], effort[5] = position[4], effort[4]
+    path = joint_state_csv(tmp_path / "log.csv", 1e-3 * np.arange(30), NAMES, position, velocity, effort)
+    assert len(read_log(path)) == 30
+    velocity[5] = velocity[4]
+    path = joint_state_csv(tmp_path / "same.csv", 1e-3 * np.arange(30), NAMES, position, velocity, effort)
+    assert len(read_log(path)) == 29
+
+
+def test_a_robot_at_rest_is_not_a_repeat():
+    """A run of more than MAX_REPEAT_RUN equal rows (a robot at rest) is kept; shorter runs lose all but the first."""
+    rows = np.array([0, 1, 1, 2, 2, 2] + [3] * (MAX_REPEAT_RUN + 1) + [4, 4], dtype=np.float64)[:, None]
+    finder = RepeatFinder()
+    for part in np.array_split(rows, 5):
+        finder.push(part)
+    np.testing.assert_array_equal(finder.finish(), [2, 4, 5, len(rows) - 1])
+
+
+def test_auto_clock_rebuilds_jittered_stamps_on_their_ticks_keeping_dropouts(tmp_path):
+    """Stamps jittered by +-0.2 ms around a 1 ms clock become the ticks (to 1 us), whole-tick dropouts kept."""
+    rng = np.random.default_rng(3)
+    n = 3000
+    position, effort = _states(n, rng)
+    stamps, _, ticks = _logger(n, rng, stale=0.0)
+    lost = rng.random(n) < 0.05
+    lost[0] = False
+    path = joint_state_csv(tmp_path / "log.csv", stamps[~lost], NAMES, position[~lost], None, effort[~lost])
+    log = read_log(path)
+    # every step is a whole number of one tick (to rounding): the clock's ticks, the dropouts as multiples
+    steps = np.diff(log.t) / np.median(np.diff(log.t))
+    np.testing.assert_allclose(steps, np.diff(np.flatnonzero(~lost)), rtol=0, atol=1e-9)
+    # the fitted line's own error at its ends is about 2 sigma / sqrt(N) = 4 us (sigma = 0.115 ms, the
+    # jitter's); 20 us (a tenth of the jitter) is five times that
+    np.testing.assert_allclose(log.t - log.t[0], ticks[~lost] - ticks[0], rtol=0, atol=2e-5)
+    dropouts = int(np.count_nonzero(np.diff(np.flatnonzero(~lost)) > 1))
+    assert any(note.startswith("clock rebuilt") and f"{dropouts} dropout" in note for note in log.notes)
+    logged = read_log(path, clock="logged")
+    np.testing.assert_array_equal(logged.t, stamps[~lost])
+    assert not any("clock" in note for note in logged.notes)
+
+
+def test_streamed_chunks_give_the_in_memory_rebuilt_times_exactly(tmp_path):
+    """The rebuilt times of a chunked reading equal those of the whole log bit for bit, at every chunk size."""
+    rng = np.random.default_rng(4)
+    position, effort = _states(500, rng)
+    stamps, source, _ = _logger(500, rng)
+    path = joint_state_csv(tmp_path / "log.csv", stamps, NAMES, position[source], None, effort[source])
+    whole = read_log(path)
+    assert any(note.startswith("clock rebuilt") for note in whole.notes)
+    for rows in (1, 5, 64, 499):
+        chunks = open_chunks(path, rows=rows)
+        np.testing.assert_array_equal(np.concatenate(list(chunks.times())), whole.t)
+        timeline = Timeline.of(chunks.times(), 5.0)
+        parts = list(chunks.chunks(timeline.uniform_step))
+        np.testing.assert_array_equal(np.concatenate([p.t for p in parts]), whole.t)
+        np.testing.assert_array_equal(np.concatenate([p.velocity for p in parts]), whole.velocity)
+
+
+@pytest.mark.parametrize(
+    "kind",
+    ["irregular", "clean", "drifting"],
+)
+def test_auto_clock_leaves_other_stamps_alone(kind):
+    """Irregular stamps, a clean clock and a logger whose rate drifts are not a jittered tick clock."""
+    rng = np.random.default_rng(5)
+    n = 2000
+    if kind == "irregular":
+        t = np.cumsum(rng.uniform(0.6e-3, 1.4e-3, n))
+    elif kind == "clean":
+        t = 1e-3 * np.arange(n)
+    else:  # the step drifts from 1 ms to 1.5 ms: the ticks' line leaves the stamps by whole ticks
+        t = np.cumsum(np.linspace(1e-3, 1.5e-3, n))
+    steps = np.diff(t)
+    assert tick_clock(lambda: iter(np.array_split(t, 3)), float(np.median(steps))) is None
+
+
+def test_uniform_clock_and_a_bad_clock(tmp_path):
+    """clock='uniform' gives t0 + k * (median step), said in a note; another clock is refused in one line."""
+    rng = np.random.default_rng(6)
+    position, effort = _states(50, rng)
+    stamps = np.cumsum(rng.uniform(0.9e-3, 1.1e-3, 50))
+    path = joint_state_csv(tmp_path / "log.csv", stamps, NAMES, position, None, effort)
+    log = read_log(path, clock="uniform")
+    np.testing.assert_allclose(log.t, stamps[0] + np.median(np.diff(stamps)) * np.arange(50), rtol=0, atol=1e-12)
+    assert any("clock='uniform'" in note for note in log.notes)
+    with pytest.raises(InvalidParameterError, match=r"^clock must be one of auto, logged, uniform, got 'robot'$"):
+        read_log(path, clock="robot")  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_derived_velocities_on_a_logger_log_are_as_good_as_on_a_clean_one(tmp_path):
+    """With positions only, jitter of +-0.2 ms and 6 % repeated reads, the estimate is the clean log's.
+
+    The UR5 is pushed by a known torque; its 1 ms log is read by a logger as in :func:`_logger`. On the
+    clean log (true ticks, no repeats) the NDOB's error is the derivative's and the model's; with the
+    clock rebuilt (to well below 1 us) and the repeats dropped (the states they hid are 2-tick steps of
+    a second-order difference) it may differ by a few per cent (20 % allowed). Read as it is (what the
+    readers did before: every stamp and every row, velocities by numpy.gradient) the repeats give zero
+    velocities and the jitter 20 % velocity errors: the error is ten times larger at least.
+    """
+    run = pushed_ur5(2.0)
+    ur5 = robot("ur5")
+    log = run.to_log(ur5)
+    rng = np.random.default_rng(7)
+    stamps, source, _ = _logger(len(log), rng)
+    position, effort = log.position[source], log.effort[source]
+    clean = joint_state_csv(tmp_path / "clean.csv", log.t, ur5.dof_names, log.position, None, log.effort)
+    logged = joint_state_csv(tmp_path / "logged.csv", stamps, ur5.dof_names, position, None, effort)
+    raw = JointLog(stamps, position, differentiate(stamps, position), effort, ur5.dof_names)
+
+    def error(joint_log: JointLog) -> float:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the dropouts' gap warnings
+            estimate = nldob.estimate_log(joint_log, ur5, 60.0).external_effort
+        size = np.array([0.5, 4.0, 3.0, 1.0, 0.2, 0.05])
+        truth = size * (0.5 - 0.5 * np.cos(np.pi * joint_log.t))[:, None]  # pushed_ur5's raised cosine
+        late = joint_log.t > 0.3  # after the observer's start-up
+        return float(np.sqrt(np.mean((estimate[late] - truth[late]) ** 2)))
+
+    reference, fixed, before = error(read_log(clean, ur5)), error(read_log(logged, ur5)), error(raw)
+    assert fixed <= 1.2 * reference
+    assert before >= 10.0 * fixed
