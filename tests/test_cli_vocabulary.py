@@ -158,3 +158,16 @@ def test_every_observer_prints_its_parameter_line(tmp_path, capsys, argv, line):
     assert len(printed) == 1, out
     if "kalman" in argv:
         assert "velocity noise 0.001 rad/s" in printed[0] and "disturbance rate 50 N m/s/√Hz" in printed[0]
+
+
+def test_every_command_that_reads_a_log_has_the_same_clock():
+    """--clock auto|logged|uniform (default auto) is on every command that reads joint logs, with one help text."""
+    commands = _commands()
+    readers = {name for name, command in commands.items() if "--topic" in _options(command)}
+    assert {"estimate", "events", "identify", "identify-friction", "batch"} <= readers
+    helps = set()
+    for name in readers:
+        clock = _options(commands[name])["--clock"]
+        assert tuple(clock.choices or ()) == ("auto", "logged", "uniform") and clock.default == "auto", name
+        helps.add(str(clock.help))
+    assert len(helps) == 1

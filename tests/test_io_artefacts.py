@@ -200,3 +200,25 @@ def test_derived_velocities_on_a_logger_log_are_as_good_as_on_a_clean_one(tmp_pa
     reference, fixed, before = error(read_log(clean, ur5)), error(read_log(logged, ur5)), error(raw)
     assert fixed <= 1.2 * reference
     assert before >= 10.0 * fixed
+
+
+def test_estimate_says_what_it_did_to_the_clock(tmp_path, capsys):
+    """`nldob estimate` notes the rebuilt clock and the dropped repeats; --clock logged keeps the stamps."""
+    from nldob.apps.cli import main
+
+    slider = robot("slider")
+    rng = np.random.default_rng(8)
+    stamps, source, ticks = _logger(400, rng)
+    position = np.sin(ticks)[:, None] + 1e-6 * rng.standard_normal((400, 1))
+    effort = rng.standard_normal((400, 1))
+    path = joint_state_csv(tmp_path / "log.csv", stamps, slider.dof_names, position[source], None, effort[source])
+    out = tmp_path / "out.csv"
+    assert main(["estimate", str(path), "--robot", "slider", "--gain", "30", "-o", str(out), "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "note: clock rebuilt" in err and "repeated rows" in err
+    assert (
+        main(["estimate", str(path), "--robot", "slider", "--gain", "30", "-o", str(out), "-q", "--clock", "logged"])
+        == 0
+    )
+    err = capsys.readouterr().err
+    assert "clock rebuilt" not in err and "repeated rows" in err

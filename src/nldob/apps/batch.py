@@ -18,7 +18,7 @@ from typing import Any
 
 from nldob.apps.gain_options import add_gain_arguments
 from nldob.apps.progress_bar import ProgressBar
-from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_quiet, add_robot
+from nldob.apps.vocabulary import add_clock, add_discretization, add_friction, add_out_dir, add_quiet, add_robot
 from nldob.io.chunks import CHUNK_ROWS
 
 
@@ -38,6 +38,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
     parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
     parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    add_clock(parser)
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     parser.add_argument(
         "--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT"
@@ -94,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
             frame=args.frame,
             topic=args.topic,
             extra_joints="ignore" if args.ignore_extra_joints else None,
+            clock=args.clock,
             scheduler=args.scheduler,
             workers=args.workers,
             segments=args.segments,

@@ -128,7 +128,7 @@ def _os_error(command: str, error: OSError) -> int:
 def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
     """Load ``--robot`` and read the log aligned to it; print the log's notes."""
     robot = load_robot(args.robot)
-    log = read_log(args.log, robot, topic=args.topic, extra_joints=_extra_joints(args))
+    log = read_log(args.log, robot, topic=args.topic, extra_joints=_extra_joints(args), clock=args.clock)
     for note in log.notes:
         print(f"note: {note}", file=sys.stderr)
     return robot, log
@@ -208,10 +208,12 @@ def _stream_estimate(args: argparse.Namespace) -> int:
     try:
         with one_line_warnings("estimate"):
             robot = load_robot(args.robot)
-            scanned = scan_log(args.log, robot, args.topic, _extra_joints(args))
+            scanned = scan_log(args.log, robot, args.topic, _extra_joints(args), clock=args.clock)
             rows = progress_rows(scanned.timeline.samples)  # the bar moves in steps however short the log
             if rows != scanned.rows:  # the same log, its timeline known: not read again
-                scanned = scan_log(args.log, robot, args.topic, _extra_joints(args), rows, scanned.timeline)
+                scanned = scan_log(
+                    args.log, robot, args.topic, _extra_joints(args), rows, scanned.timeline, clock=args.clock
+                )
             for note in scanned.notes:
                 print(f"note: {note}", file=sys.stderr)
             setting = chosen_gain(args, robot, scanned.nominal_step)

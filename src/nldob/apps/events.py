@@ -86,8 +86,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         with one_line_warnings(COMMAND):
             robot = load_robot(args.robot)
-            free = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.calibrate]
-            log = read_log(args.log, robot, topic=args.topic, extra_joints=extra)
+            reading: dict[str, Any] = {"topic": args.topic, "extra_joints": extra, "clock": args.clock}
+            free = [read_log(path, robot, **reading) for path in args.calibrate]
+            log = read_log(args.log, robot, **reading)
             if args.friction is not None:  # as nldob estimate: the model's friction, its offsets off the effort
                 friction = load_friction(args.friction)
                 friction.apply(robot)

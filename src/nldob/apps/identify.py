@@ -69,7 +69,7 @@ def run_identify(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     with one_line_warnings("identify"):
         extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
-        logs = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.logs]
+        logs = [read_log(path, robot, topic=args.topic, extra_joints=extra, clock=args.clock) for path in args.logs]
         scheme = velocity_scheme(args.velocity, logs)
         for log in logs:
             for note in log.notes:

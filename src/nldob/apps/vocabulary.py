@@ -6,7 +6,7 @@ checked by ``tests/test_cli_vocabulary.py``):
 
 - ``-o/--output FILE``: the one file a command writes;
 - ``--out-dir DIR``: the folder a command writes its files into;
-- ``--robot``, ``--topic``, ``--ignore-extra-joints``, ``--friction``, ``--velocity``,
+- ``--robot``, ``--topic``, ``--ignore-extra-joints``, ``--clock``, ``--friction``, ``--velocity``,
   ``--discretization``: the robot, the log's reading and the model, worded once;
 - ``--quiet``: no progress bar (it is drawn on standard error only when that is a terminal).
 
@@ -21,6 +21,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any, get_args
 
+from nldob.io.artefacts import CLOCKS
 from nldob.observers.registry import OBSERVERS
 from nldob.timing import VELOCITY_SCHEMES
 from nldob.typing import Discretization
@@ -110,9 +111,21 @@ def add_robot(parser: argparse.ArgumentParser, help: str = ROBOT_HELP) -> None:
 
 
 def add_log_reading(parser: argparse.ArgumentParser) -> None:
-    """Add how logs are read: ``--topic`` (bags) and ``--ignore-extra-joints``."""
+    """Add how logs are read: ``--topic`` (bags), ``--ignore-extra-joints`` and ``--clock``."""
     parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
     parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    add_clock(parser)
+
+
+def add_clock(parser: argparse.ArgumentParser) -> None:
+    """Add ``--clock auto|logged|uniform``: how a log's stamps become its times (:mod:`nldob.io.artefacts`)."""
+    parser.add_argument(
+        "--clock",
+        choices=CLOCKS,
+        default="auto",
+        help="auto: stamps jittered around a robot clock are set to its ticks (dropouts kept; said in a note); "
+        "logged: the stamps as they are; uniform: t0 + k * median step (default: %(default)s)",
+    )
 
 
 def add_friction(parser: argparse.ArgumentParser) -> None:

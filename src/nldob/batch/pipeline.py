@@ -33,6 +33,7 @@ from nldob.batch.summary import SUMMARY, BatchSummary, LogSummary, write_summary
 from nldob.batch.tasks import Job, Outcome
 from nldob.estimation import OBSERVERS
 from nldob.exceptions import InvalidParameterError
+from nldob.io.artefacts import Clock, check_clock
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints
@@ -63,6 +64,7 @@ def estimate_many(
     frame: str | None = None,
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
+    clock: Clock = "auto",
     client: Client | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -88,6 +90,7 @@ def estimate_many(
         frame: A frame for the contact wrench (adds ``force.*`` and ``torque.*`` columns).
         topic: The JointState topic of bags.
         extra_joints: ``"ignore"``: drop the logs' joints the robot does not have (as ``read_log``).
+        clock: How the logs' stamps become times (as ``read_log``).
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
         workers: Processes of the local cluster (default: the machine's cores; at most
@@ -131,6 +134,7 @@ def estimate_many(
         "tolerance": float(tolerance) if segments > 1 else None,
         "nldob": installed_version(),
         **({"extra_joints": extra_joints} if extra_joints is not None else {}),  # old manifests keep matching
+        **({"clock": check_clock(clock)} if clock != "auto" else {}),
     }
     logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
@@ -168,6 +172,7 @@ def estimate_many(
                     str(directory.staging.resolve()),
                     protected,
                     extra_joints,
+                    clock,
                 )
             )
             places.append(index)

@@ -34,6 +34,7 @@ from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, war
 from nldob.batch.summary import LogSummary
 from nldob.estimation.peaks import accumulate_squares, combine_squares, root_mean_square
 from nldob.estimation.pipeline import EstimatedChunk, Settings, estimate_chunks
+from nldob.io.artefacts import Clock
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints, JointLog
 from nldob.io.timeline import Timeline
@@ -70,6 +71,7 @@ class Job:
         staging: The run's staging folder (:mod:`nldob.batch.outdir`), where unfinished files are written.
         inputs: Every file the batch reads, which no output may replace.
         extra_joints: ``"ignore"``: drop the log's joints the robot does not have (as ``read_log``).
+        clock: How the stamps become times (as ``read_log``).
     """
 
     log: str
@@ -88,6 +90,7 @@ class Job:
     staging: str = ""
     inputs: tuple[str, ...] = ()
     extra_joints: ExtraJoints | None = None
+    clock: Clock = "auto"
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -115,6 +118,7 @@ class Job:
             "topic": self.topic,
             "extra_joints": self.extra_joints,
             "rows": self.rows,
+            "clock": self.clock,
         }
 
     def metadata(self) -> dict[str, str]:
@@ -217,7 +221,9 @@ def plan_segments(job: Job, count: int, tolerance: float) -> SegmentPlan | Outco
         try:
             source = Fingerprint.of(Path(job.log))
             robot = robot_for(job.robot)
-            with open_stream(job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows) as stream:
+            with open_stream(
+                job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows, clock=job.clock
+            ) as stream:
                 warmup = warm_up(robot, stream.observer, stream.observer.dt, tolerance)
                 segments = plan(stream.log, stream.timeline.samples, count, warmup.seconds)
                 timeline, notes, start_ns = stream.timeline, stream.notes, stream.log.start_ns
@@ -242,7 +248,14 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
     peak, squares, factor = np.zeros(nv), np.zeros(nv), 1.0
     with _warnings_as_lines(job) as lines:
         with open_stream(
-            job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows, segment_plan.timeline
+            job.log,
+            robot,
+            job.settings(),
+            job.topic,
+            job.extra_joints,
+            job.rows,
+            segment_plan.timeline,
+            clock=job.clock,
         ) as stream:
             wrenches = WrenchWarnings(robot, job.frame) if job.frame is not None else None
             previous: tuple[float, np.ndarray] | None = None

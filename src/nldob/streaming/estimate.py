@@ -38,6 +38,7 @@ from nldob.estimation.pipeline import (
 from nldob.estimation.source import LogSource
 from nldob.exceptions import SingularityWarning
 from nldob.friction import FrictionModel
+from nldob.io.artefacts import Clock
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints
@@ -120,6 +121,7 @@ def open_stream(
     rows: int = CHUNK_ROWS,
     timeline: Timeline | None = None,
     scanned: LogSource | None = None,
+    clock: Clock = "auto",
 ) -> Iterator[Stream]:
     """Open a log file and set up its observer (:func:`nldob.estimation.pipeline.open_estimation`).
 
@@ -131,8 +133,9 @@ def open_stream(
         extra_joints: As in ``read_log``.
         rows: Samples per chunk.
         timeline: The log's timeline if known already (it is then not read again, nor its gaps warned about).
-        scanned: The log already opened by :func:`scan_log` (``topic``, ``extra_joints``, ``rows`` and
-            ``timeline`` are then not used), or ``None``.
+        scanned: The log already opened by :func:`scan_log` (``topic``, ``extra_joints``, ``rows``,
+            ``timeline`` and ``clock`` are then not used), or ``None``.
+        clock: How the stamps become times, as in ``read_log``.
 
     Raises:
         LogFormatError, LogFileNotFoundError: As ``read_log``.
@@ -140,7 +143,9 @@ def open_stream(
     """
     if settings.frame is not None:
         frame_id(robot, settings.frame)  # fail before reading the log
-    source = scanned if scanned is not None else LogSource.open(log_path, robot, topic, extra_joints, rows, timeline)
+    source = (
+        scanned if scanned is not None else LogSource.open(log_path, robot, topic, extra_joints, rows, timeline, clock)
+    )
     with open_estimation(source, robot, settings) as stream:
         yield stream
 
@@ -200,6 +205,7 @@ def stream_estimate(
     scanned: LogSource | None = None,
     inputs: Inputs = (),
     options: ObserverOptions | None = None,
+    clock: Clock = "auto",
 ) -> StreamedEstimate:
     """Estimate a log on disk chunk by chunk and stream the estimate to ``out_path``.
 
@@ -226,13 +232,14 @@ def stream_estimate(
         scanned: The log as :func:`scan_log` opened it (e.g. to choose the gain from its step), or ``None``.
         inputs: Files the output must never replace (:func:`nldob.io.writers.check_output`).
         options: What the higher-order, Kalman and sliding-mode observers need.
+        clock: How the stamps become times, as in ``read_log``.
 
     Returns:
         The output's path and a summary of the estimate.
     """
     suffix = stream_format(out_path)  # a bad extension fails before the long part
     settings = Settings(gain, observer, discretization, friction, frame, velocity, options)
-    with open_stream(log_path, robot, settings, topic, extra_joints, rows, scanned=scanned) as s:
+    with open_stream(log_path, robot, settings, topic, extra_joints, rows, scanned=scanned, clock=clock) as s:
         wrenches = WrenchWarnings(robot, frame) if frame is not None else None
         info = {**(metadata or {}), "notes": "\n".join(s.notes), "source": s.log.source}
         peaks = Peaks(tuple(robot.dof_names), effort_units(robot), frame)
