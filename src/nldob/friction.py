@@ -71,6 +71,7 @@ import yaml
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, LogFileNotFoundError, LogFormatError, LogWarning, NonFiniteError
+from nldob.io.artefacts import check_live_channels
 from nldob.io.log import JointLog, check_aligned
 from nldob.io.writers import Inputs, check_finite_output, write_text
 from nldob.model import RobotModel
@@ -177,10 +178,12 @@ def identify_friction(
         did not are left out (a :class:`~nldob.exceptions.LogWarning` and a note say so).
 
     Raises:
-        LogFormatError: The log's joints are not the robot's, or no joint moved enough.
+        LogFormatError: The log's joints are not the robot's, a joint's effort is constant or its
+            position never moves (a dead or frozen channel), or no joint moved enough.
         InvalidParameterError: A cut-off at or above the Nyquist frequency, or a bad ``min_speed``.
     """
     check_aligned(log, robot.dof_names, robot.name)
+    check_live_channels(log, "the friction fit")
     # Imported when a fit runs, not with nldob: scipy.signal (which loads scipy.optimize) is slower to
     # import than all of nldob (docs/architecture.md; tests/test_layers.py keeps it out).
     from scipy.signal import butter, sosfiltfilt

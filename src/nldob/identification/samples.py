@@ -40,6 +40,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, LogFormatError
 from nldob.friction import EDGE_PERIODS
+from nldob.io.artefacts import check_live_channels
 from nldob.io.log import JointLog, check_aligned
 from nldob.model import RobotModel
 from nldob.timing import VelocityScheme, matched_torque
@@ -86,10 +87,12 @@ def log_samples(robot: RobotModel, log: JointLog, cutoff_hz: float, velocity: Ve
         velocity: How the log's velocities were obtained (:data:`nldob.timing.VELOCITY_SCHEMES`).
 
     Raises:
-        LogFormatError: The log is not aligned to the robot, or too short for the filter.
+        LogFormatError: The log is not aligned to the robot, has a dead or frozen channel (a constant
+            effort, a position that never moves), or is too short for the filter.
         InvalidParameterError: A cut-off at or above the Nyquist frequency.
     """
     check_aligned(log, robot.dof_names, robot.name)
+    check_live_channels(log, "identification")
     cutoff = _checks.positive("cutoff_hz", cutoff_hz)
     steps = log.steps
     if len(steps) == 0:

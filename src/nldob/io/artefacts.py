@@ -53,7 +53,8 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from nldob.exceptions import InvalidParameterError
+from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.io.log import JointLog
 from nldob.typing import Matrix, Vector
 
 #: How a log's stamps become its times: rebuilt where they are a jittered tick clock, as logged, or uniform.
@@ -291,3 +292,72 @@ class _Fit:
         """(a, b); b = 0 for fewer than two distinct n."""
         tick = self._snx / self._snn if self._snn > 0.0 else 0.0
         return self._mean_x - tick * self._mean_n, tick
+
+
+class ChannelRange:
+    """The smallest and largest value of each joint's position and effort over a log given chunk by chunk.
+
+    A channel whose values are all equal is *dead or frozen*: a torque channel that is constant (all
+    zeros: not wired, or not logged) or a position that never moves. An observer can still run on such
+    a log (a passive joint's torque is zero), but a fit cannot identify anything of that joint:
+    :func:`frozen_channels` names them, the readers warn of them, and the fits refuse them
+    (:func:`check_live_channels`). A log in which no joint moves at all is a robot at rest, left to
+    the fits' own refusal (no motion).
+    """
+
+    def __init__(self) -> None:
+        """No values yet."""
+        self._low: dict[str, Vector] = {}
+        self._high: dict[str, Vector] = {}
+
+    def push(self, **channels: Matrix) -> None:
+        """The next chunk's channels by name (``position=..., effort=...``), (m, n) each."""
+        for name, values in channels.items():
+            if values.shape[0] == 0:
+                continue
+            low, high = values.min(axis=0), values.max(axis=0)
+            if name in self._low:
+                low, high = np.minimum(self._low[name], low), np.maximum(self._high[name], high)
+            self._low[name], self._high[name] = low, high
+
+    def frozen(self, joint_names: tuple[str, ...]) -> list[tuple[str, str, float]]:
+        """(joint, channel, its one value) of every constant channel, joint by joint.
+
+        A log in which no joint moves is a robot at rest, not a dead channel: nothing is returned
+        (the fits refuse it for its want of motion, in their own words).
+        """
+        if "position" in self._low and bool(np.all(self._low["position"] == self._high["position"])):
+            return []
+        found = []
+        for j, joint in enumerate(joint_names):
+            for name in self._low:
+                if self._low[name][j] == self._high[name][j]:
+                    found.append((joint, name, float(self._low[name][j])))
+        return found
+
+
+def frozen_channels(log: JointLog) -> list[tuple[str, str, float]]:
+    """(joint, channel, value) of the log's constant position and effort channels (see :class:`ChannelRange`)."""
+    ranges = ChannelRange()
+    ranges.push(position=log.position, effort=log.effort)
+    return ranges.frozen(log.joint_names)
+
+
+def frozen_warning(source: str, frozen: list[tuple[str, str, float]]) -> str | None:
+    """The one-line warning of a log's dead or frozen channels (``None``: none)."""
+    if not frozen:
+        return None
+    listed = ", ".join(f"{channel} of {joint!r} (always {value:.6g})" for joint, channel, value in frozen)
+    return f"{source}: dead or frozen channels: {listed}; the fits (identify, identify-friction) refuse them"
+
+
+def check_live_channels(log: JointLog, fit: str) -> None:
+    """Raise :class:`~nldob.exceptions.LogFormatError` naming the first dead or frozen channel, for a fit."""
+    frozen = frozen_channels(log)
+    if frozen:
+        joint, channel, value = frozen[0]
+        more = f" (and {len(frozen) - 1} more)" if len(frozen) > 1 else ""
+        raise LogFormatError(
+            f"{log.source}: joint {joint!r}: {channel} is {value:.6g} in every sample{more}: {fit} cannot fit a "
+            "dead or frozen channel; log the joint moving, with its torque"
+        )

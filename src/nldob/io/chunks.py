@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator
@@ -47,13 +48,15 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
-from nldob.exceptions import InvalidParameterError, LogFormatError
+from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
 from nldob.io.artefacts import (
+    ChannelRange,
     Clock,
     RepeatFinder,
     TickClock,
     UniformClock,
     check_clock,
+    frozen_warning,
     kept_to_raw,
     repeat_note,
     tick_clock,
@@ -242,7 +245,7 @@ class LogChunks(ABC):
         floats, relative = tempfile.TemporaryFile(), tempfile.TemporaryFile()  # as written; integers from the first
         try:
             samples, start, whole = 0, 0, True
-            repeats, labels = RepeatFinder(), []
+            repeats, labels, ranges = RepeatFinder(), [], ChannelRange()
             measured = self._measured()
             for raw in self._checked(0, None):
                 if samples == 0:
@@ -255,6 +258,7 @@ class LogChunks(ABC):
                     (np.asarray(raw.t).astype(np.int64) - np.int64(start)).tofile(relative)
                 repeats.push(np.hstack([raw.position, raw.velocity[:, measured], raw.effort]).astype(np.float64))
                 labels.append((raw.offset, raw.row_label))
+                ranges.push(position=raw.position, effort=raw.effort)
                 samples += len(raw.t)
                 if self._kept is not None:
                     self._kept.append(raw)
@@ -279,6 +283,9 @@ class LogChunks(ABC):
         self._spill = spill
         weakref.finalize(self, spill.close)  # closed with the reader (no "unclosed file" warning when it is collected)
         self._scan_notes = (*self._repeats_note(samples, labels), *self._decide_clock(scale))
+        frozen = frozen_warning(self.source, ranges.frozen(self.joint_names) if samples > 1 else [])
+        if frozen is not None:
+            warnings.warn(frozen, LogWarning, stacklevel=4)
         return scale
 
     def _measured(self) -> list[int]:
