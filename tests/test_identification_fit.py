@@ -120,3 +120,55 @@ def test_bad_inputs():
         nldob.identify_dynamics(nominal(), log, cutoff_hz=600.0)
     with pytest.raises(LogFormatError, match="one or more JointLog"):
         nldob.identify_dynamics(nominal(), [])
+
+
+@pytest.mark.slow
+def test_short_dropouts_are_bridged_and_the_fit_is_as_good():
+    """A log with a 4-9 ms dropout every 0.25-0.35 s keeps nearly every sample and fits as the gap-free log.
+
+    Before, every dropout longer than five steps split the log and 0.3 s was dropped on each side: of this
+    12 s log, 2 samples were left. Bridged on the filter's grid, the log keeps at least 95 % of the
+    gap-free log's samples (it has 2 % fewer rows), and the payload and friction meet the bounds of
+    test_payload_only_recovers_the_payload (measured: 442 of 452 samples, mass off by 4.8e-4 kg).
+    """
+    from nldob.identification.samples import log_samples
+
+    log = free_log(links_exact=True)
+    rng = np.random.default_rng(0)
+    keep, k = np.ones(len(log), dtype=bool), 200
+    while k < len(log) - 200:
+        keep[k : k + rng.integers(4, 10)] = False
+        k += int(rng.integers(250, 350))
+    dropped = nldob.JointLog(log.t[keep], log.position[keep], log.velocity[keep], log.effort[keep], log.joint_names)
+    assert len(log_samples(nominal(), dropped, 10.0)) >= 0.95 * len(log_samples(nominal(), log, 10.0))
+    result = nldob.identify_dynamics(nominal(), dropped, "tool0", only_payload=True)
+    assert any("dropout(s) up to 0.025 s bridged" in note for note in result.notes)
+    payload = result.payload
+    assert payload is not None and payload.mass == pytest.approx(PAYLOAD_MASS, rel=1e-3)
+    np.testing.assert_allclose(payload.com, PAYLOAD_COM, atol=5e-4)
+    np.testing.assert_allclose(result.fit.viscous, VISCOUS, rtol=0.02)
+    np.testing.assert_allclose(result.fit.coulomb, COULOMB, rtol=0.02)
+
+
+@pytest.mark.parametrize("cutoff", [2.0, 10.0, 40.0])
+def test_the_edge_is_where_the_filter_stops_reaching_past_it(cutoff):
+    """edge_samples(sos) is the least d with under EDGE_WEIGHT of sosfiltfilt's impulse response beyond d.
+
+    The response is computed independently here on a long record (8 s); the edge scales as 1/cutoff
+    (about 3.6 cut-off periods).
+    """
+    import scipy.signal
+
+    from nldob.identification.samples import EDGE_WEIGHT, edge_samples
+
+    sos = scipy.signal.butter(4, cutoff, fs=1000.0, output="sos")
+    d = edge_samples(sos)
+    impulse = np.zeros(16001)
+    impulse[8000] = 1.0
+    weight = np.abs(scipy.signal.sosfiltfilt(sos, impulse, padlen=0))
+
+    def beyond(distance: int) -> float:
+        return float(weight[: 8000 - distance].sum() + weight[8001 + distance :].sum()) / float(weight.sum())
+
+    assert beyond(d) < EDGE_WEIGHT <= beyond(d - 1)
+    assert 3.0 < d * 1e-3 * cutoff < 4.5

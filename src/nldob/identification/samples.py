@@ -18,15 +18,25 @@ sampled velocities). Velocity, matched torque and :math:`\operatorname{sgn}\dot 
 Butterworth low-pass (order 4, ``scipy.signal.sosfiltfilt``, as
 :mod:`nldob.friction` does), so the acceleration is a derivative of the
 filtered velocity and the fit compares like with like (Gautier's parallel
-filtering); positions are not filtered. :data:`~nldob.friction.EDGE_PERIODS`
-cut-off periods at each end of a segment are dropped (the filter's start-up),
-and the samples are then kept every :math:`\lfloor f_s / 4f_c\rfloor`-th:
-above the filter's band, neighbouring samples carry no new information and
-their errors are correlated.
+filtering); positions are not filtered. The samples are then kept every
+:math:`\lfloor f_s / 4f_c\rfloor`-th: above the filter's band, neighbouring
+samples carry no new information and their errors are correlated.
 
-A step longer than :data:`GAP_FACTOR` median steps splits the log into
-segments filtered apart; segments too short for the filter are dropped, and
-the notes say so.
+**Segments and their edges.** The filter runs on a regular grid of the
+median step :math:`\Delta`: within a segment the filtered signals are
+interpolated linearly onto the grid, filtered, and read back at the log's own
+times, so a short dropout (a few missing samples) is bridged instead of
+cutting the log. A dropout is bridged while it is shorter than
+:math:`\max(5\Delta, 1/(4 f_c))` (:data:`GAP_FACTOR`, :data:`SAMPLES_PER_PERIOD`):
+a quarter of the cut-off period is the decimation interval, below which the
+filtered band holds nothing the interpolation misses. A longer gap splits the
+log into segments filtered apart. At a segment's edges the zero-phase filter
+sees what lies beyond the data (its padding): a sample is kept only where the
+filter's own two-sided impulse response (that of ``sosfiltfilt``) puts less
+than :data:`EDGE_WEIGHT` of its absolute weight beyond the edge
+(:func:`edge_samples`; about 3.6 cut-off periods for the order-4 Butterworth,
+0.36 s at 10 Hz), and where its derivative stencil (:math:`k-1, k`) lies in
+the segment. Segments too short for that are dropped, and the notes say so.
 """
 
 from __future__ import annotations
@@ -39,15 +49,18 @@ import numpy as np
 
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, LogFormatError
-from nldob.friction import EDGE_PERIODS
 from nldob.io.artefacts import check_live_channels
 from nldob.io.log import JointLog, check_aligned
 from nldob.model import RobotModel
 from nldob.timing import VelocityScheme, matched_torque
 from nldob.typing import Matrix
 
-#: A step longer than this many median steps splits a log.
+#: A step longer than this many median steps (and than 1 / (SAMPLES_PER_PERIOD f_c)) splits a log.
 GAP_FACTOR = 5.0
+#: The share of the filter's impulse response allowed beyond a segment's edge at a kept sample.
+EDGE_WEIGHT = 1e-4
+#: Order of the zero-phase Butterworth low-pass.
+FILTER_ORDER = 4
 #: Decimated samples per cut-off period.
 SAMPLES_PER_PERIOD = 4.0
 
@@ -102,25 +115,55 @@ def log_samples(robot: RobotModel, log: JointLog, cutoff_hz: float, velocity: Ve
         raise InvalidParameterError(
             f"cutoff_hz = {cutoff:g} must be below the Nyquist frequency {0.5 / median:g} Hz of {log.source}"
         )
-    breaks = [0, *(int(k) + 1 for k in np.flatnonzero(steps > GAP_FACTOR * median)), len(log)]
+    import scipy.signal  # imported here, as in nldob.friction: scipy.signal takes ~0.6 s to import
+
+    bridge = max(GAP_FACTOR * median, 1.0 / (SAMPLES_PER_PERIOD * cutoff))
+    breaks = [0, *(int(k) + 1 for k in np.flatnonzero(steps > bridge)), len(log)]
+    sos = scipy.signal.butter(FILTER_ORDER, cutoff, fs=1.0 / median, output="sos")
+    edge = edge_samples(sos)
     parts, notes = [], []
-    trim = max(1, math.ceil(EDGE_PERIODS / (cutoff * median)))
     every = max(1, math.floor(1.0 / (SAMPLES_PER_PERIOD * cutoff * median)))
     for start, stop in itertools.pairwise(breaks):
-        if stop - start <= 2 * trim + 12:  # sosfiltfilt pads 3 (order + 1) samples each side
+        part = _segment(robot, log, slice(start, stop), sos, median, velocity, edge, every)
+        if part is None:
             notes.append(f"{log.source}: samples {start} to {stop - 1} dropped, too short for a {cutoff:g} Hz filter")
             continue
-        parts.append(_segment(robot, log, slice(start, stop), cutoff, median, velocity, trim, every))
+        parts.append(part)
     if not parts:
         raise LogFormatError(
-            f"{log.source}: no stretch of the log lasts the {2 * EDGE_PERIODS / cutoff:.3g} s a {cutoff:g} Hz "
+            f"{log.source}: no stretch of the log lasts the {2 * edge * median:.3g} s a {cutoff:g} Hz "
             "zero-phase filter needs at its ends"
         )
     if len(breaks) > 2:
-        notes.append(f"{log.source}: {len(breaks) - 2} gap(s) in time; segments filtered separately")
+        notes.append(
+            f"{log.source}: {len(breaks) - 2} gap(s) in time longer than {bridge:.3g} s; segments filtered separately"
+        )
+    bridged = int(np.count_nonzero((steps > GAP_FACTOR * median) & (steps <= bridge)))
+    if bridged:
+        notes.append(f"{log.source}: {bridged} dropout(s) up to {bridge:.3g} s bridged (filtered on a regular grid)")
     kept = sum(len(part) for part in parts)
-    notes.append(f"{log.source}: {kept} samples kept (every {every}, {EDGE_PERIODS / cutoff:.3g} s off each end)")
+    notes.append(f"{log.source}: {kept} samples kept (every {every}, {edge * median:.3g} s off each segment's ends)")
     return concatenate(parts, tuple(notes))
+
+
+def edge_samples(sos: Matrix) -> int:
+    """Samples at a segment's edge whose filtered value depends on what lies beyond it (see the module docstring).
+
+    The smallest d such that the two-sided impulse response of ``sosfiltfilt(sos)`` has less than
+    :data:`EDGE_WEIGHT` of its absolute weight at distances beyond d (both sides together).
+    """
+    import scipy.signal
+
+    half = 1 << 10
+    while True:
+        impulse = np.zeros(2 * half + 1)
+        impulse[half] = 1.0
+        weight = np.abs(scipy.signal.sosfiltfilt(sos, impulse, padlen=0))
+        beyond = 2.0 * np.concatenate([np.cumsum(weight[:half])[::-1], [0.0]])  # beyond[d]: both tails past d
+        inside = np.flatnonzero(beyond < EDGE_WEIGHT * weight.sum())
+        if weight[0] < 1e-12 * weight.max() and inside.size:
+            return max(1, int(inside[0]))
+        half *= 2
 
 
 def concatenate(parts: list[Samples], notes: tuple[str, ...] = ()) -> Samples:
@@ -139,22 +182,34 @@ def _segment(
     robot: RobotModel,
     log: JointLog,
     rows: slice,
-    cutoff: float,
+    sos: Matrix,
     step: float,
     velocity: VelocityScheme,
-    trim: int,
+    edge: int,
     every: int,
-) -> Samples:
-    """The samples of one gap-free segment of ``log``."""
-    import scipy.signal  # imported here, as in nldob.friction: scipy.signal takes ~0.6 s to import
+) -> Samples | None:
+    """The samples of one segment of ``log`` (its steps bridged on the grid of ``step``); ``None``: too short."""
+    import scipy.signal
 
     t = log.t[rows]
-    sos = scipy.signal.butter(4, cutoff, fs=1.0 / step, output="sos")
-    v = scipy.signal.sosfiltfilt(sos, log.velocity[rows], axis=0)
-    tau = scipy.signal.sosfiltfilt(sos, matched_torque(log.effort[rows], velocity), axis=0)
-    sign = scipy.signal.sosfiltfilt(sos, np.sign(log.velocity[rows]), axis=0)
+    grid = t[0] + step * np.arange(math.floor((t[-1] - t[0]) / step + 1e-9) + 1)
+    padding = 3 * (2 * len(sos) + 1)  # sosfiltfilt's default padlen
+    if len(grid) <= max(2 * edge + 2, padding):
+        return None
+
+    def filtered(signal: Matrix) -> Matrix:
+        on_grid = np.column_stack([np.interp(grid, t, column) for column in signal.T])
+        smooth = scipy.signal.sosfiltfilt(sos, on_grid, axis=0)
+        return np.column_stack([np.interp(t, grid, column) for column in smooth.T])
+
+    v = filtered(log.velocity[rows])
+    tau = filtered(matched_torque(log.effort[rows], velocity))
+    sign = filtered(np.sign(log.velocity[rows]))
     angles = np.unwrap(log.position[rows], axis=0)
-    keep = np.arange(trim, len(t) - trim, every)  # interval k - 1/2 for each kept k >= 1
+    inside = np.flatnonzero((t - t[0] >= edge * step) & (t[-1] - t >= edge * step))
+    keep = inside[inside >= 1][::every]  # interval k - 1/2 for each kept k: rows k - 1 and k in the segment
+    if keep.size == 0:
+        return None
     mid_angles = 0.5 * (angles[keep - 1] + angles[keep])
     return Samples(
         q=np.array([robot.from_joint_angles(row) for row in mid_angles]).reshape(len(keep), robot.nq),
