@@ -210,7 +210,7 @@ def test_estimate_says_what_it_did_to_the_clock(tmp_path, capsys):
     slider = robot("slider")
     rng = np.random.default_rng(8)
     stamps, source, ticks = _logger(400, rng)
-    position = np.sin(ticks)[:, None] + 1e-6 * rng.standard_normal((400, 1))
+    position = 0.05 * np.sin(3 * ticks)[:, None] + 1e-6 * rng.standard_normal((400, 1))
     effort = rng.standard_normal((400, 1))
     path = joint_state_csv(tmp_path / "log.csv", stamps, slider.dof_names, position[source], None, effort[source])
     out = tmp_path / "out.csv"
@@ -269,3 +269,20 @@ def test_a_log_at_rest_is_not_a_dead_channel():
     n = 100
     log = JointLog(1e-3 * np.arange(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), ur5.dof_names)
     assert frozen_channels(log) == []
+
+
+@pytest.mark.parametrize("clock", ["auto", "uniform"])
+def test_a_streamed_estimate_of_a_logger_log_is_the_whole_logs(tmp_path, clock):
+    """stream_estimate over chunks of a jittered log with repeats writes write_estimate's text, byte for byte."""
+    from nldob.streaming import stream_estimate
+
+    slider = robot("slider")
+    rng = np.random.default_rng(9)
+    stamps, source, ticks = _logger(700, rng)
+    position = 0.05 * np.sin(3 * ticks)[:, None] + 1e-6 * rng.standard_normal((700, 1))
+    effort = rng.standard_normal((700, 1))
+    path = joint_state_csv(tmp_path / "log.csv", stamps, slider.dof_names, position[source], None, effort[source])
+    streamed, whole = tmp_path / "streamed.csv", tmp_path / "whole.csv"
+    stream_estimate(path, streamed, slider, 30.0, rows=61, clock=clock)
+    nldob.write_estimate(whole, nldob.estimate_log(read_log(path, slider, clock=clock), slider, 30.0))
+    assert streamed.read_text() == whole.read_text()
