@@ -263,6 +263,23 @@ def test_the_fits_refuse_a_dead_torque_channel_naming_it(tmp_path):
         nldob.identify_friction(log, ur5)
 
 
+@pytest.mark.slow
+def test_identify_friction_refuses_a_dead_channel_in_one_line(tmp_path, capsys):
+    """`nldob identify-friction` warns of the dead channel and stops with one error line naming it, exit 2."""
+    from nldob.apps.cli import main
+
+    path, _ = _dead_elbow(tmp_path)
+    assert main(["identify-friction", str(path), "--robot", "ur5", "-o", str(tmp_path / "f.yaml")]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    errors = [line for line in lines if "error:" in line]
+    assert errors == [
+        "nldob identify-friction: error: dead.csv: joint 'elbow_joint': effort is 0 in every sample: the friction "
+        "fit cannot fit a dead or frozen channel; log the joint moving, with its torque"
+    ]
+    assert any("warning: dead.csv: dead or frozen channels: effort of 'elbow_joint'" in line for line in lines)
+    assert not (tmp_path / "f.yaml").exists()
+
+
 def test_a_log_at_rest_is_not_a_dead_channel():
     """A log in which no joint moves is left to the fits' own refusal (no motion), not called a dead channel."""
     ur5 = robot("ur5")

@@ -30,7 +30,7 @@ caller, so that no path can differ:
 Reading a whole log (:meth:`LogChunks.read`, hence :func:`nldob.read_log`) is
 concatenating these chunks: the raw chunks of the scan are kept in memory
 instead of being read a second time, and go through the same steps.
-Memory of the chunked reading: two chunks of rows, and 16 bytes a sample on disk.
+Memory of the chunked reading: two chunks of rows and 8 bytes a repeated row, and 16 bytes a sample on disk.
 """
 
 from __future__ import annotations
