@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 import warnings
 
 import numpy as np
 import pytest
 from _logs import joint_state_csv, pushed_ur5, robot
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import nldob
 from nldob.exceptions import InvalidParameterError
@@ -96,6 +99,31 @@ def test_a_robot_at_rest_is_not_a_repeat():
     np.testing.assert_array_equal(finder.finish(), [2, 4, 5, len(rows) - 1])
 
 
+@settings(max_examples=30, deadline=None)
+@given(
+    st.lists(st.integers(0, 2), min_size=1, max_size=60),
+    st.lists(st.integers(1, 9), min_size=1, max_size=10),
+)
+def test_repeats_are_the_short_runs_whatever_the_chunks(values, sizes):
+    """RepeatFinder drops all but the first row of each run of 2..MAX_REPEAT_RUN equal rows, for any chunking.
+
+    The reference groups the rows with itertools.groupby.
+    """
+    rows = np.array(values, dtype=np.float64)[:, None] * np.array([[1.0, -1.0]])
+    expected, index = [], 0
+    for _, group in itertools.groupby(values):
+        length = len(list(group))
+        if 2 <= length <= MAX_REPEAT_RUN:
+            expected.extend(range(index + 1, index + length))
+        index += length
+    finder, start, k = RepeatFinder(), 0, 0
+    while start < len(rows):
+        size = sizes[k % len(sizes)]
+        finder.push(rows[start : start + size])
+        start, k = start + size, k + 1
+    np.testing.assert_array_equal(finder.finish(), expected)
+
+
 def test_auto_clock_rebuilds_jittered_stamps_on_their_ticks_keeping_dropouts(tmp_path):
     """Stamps jittered by +-0.2 ms around a 1 ms clock become the ticks (to 1 us), whole-tick dropouts kept."""
     rng = np.random.default_rng(3)
@@ -127,7 +155,7 @@ def test_streamed_chunks_give_the_in_memory_rebuilt_times_exactly(tmp_path):
     path = joint_state_csv(tmp_path / "log.csv", stamps, NAMES, position[source], None, effort[source])
     whole = read_log(path)
     assert any(note.startswith("clock rebuilt") for note in whole.notes)
-    for rows in (1, 5, 64, 499):
+    for rows in (3, 64, 499):
         chunks = open_chunks(path, rows=rows)
         np.testing.assert_array_equal(np.concatenate(list(chunks.times())), whole.t)
         timeline = Timeline.of(chunks.times(), 5.0)

@@ -98,7 +98,8 @@ class RepeatFinder:
         if m == 0:
             return
         rows = channels if self._last is None else np.vstack([self._last, channels])
-        changed = np.any(rows[1:] != rows[:-1], axis=1)
+        bits = np.ascontiguousarray(rows, dtype=np.float64).view(np.uint64)  # bit-equal: -0.0 is not 0.0
+        changed = np.any(bits[1:] != bits[:-1], axis=1)
         new = np.concatenate([[False], changed]) if self._last is None else changed  # row k starts a run
         starts = self._rows + np.flatnonzero(new).astype(np.int64)  # global rows that start a new run
         if starts.size:
