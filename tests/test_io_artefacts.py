@@ -64,6 +64,11 @@ def test_repeated_rows_are_dropped_across_chunk_joins_and_counted(tmp_path):
             np.testing.assert_array_equal(np.concatenate([getattr(p, field) for p in parts]), getattr(whole, field))
         window = list(chunks.chunks(timeline.uniform_step, 50, 120))  # rows numbered without the repeats
         np.testing.assert_array_equal(np.concatenate([p.t for p in window]), whole.t[50:120])
+    npz = tmp_path / "log.npz"  # the same rows in another format: the same reader drops the same rows
+    np.savez(npz, t=stamps, position=position[source], effort=effort[source], joint_names=np.array(NAMES))
+    other = read_log(npz, clock="logged")
+    np.testing.assert_array_equal(other.t, whole.t)
+    np.testing.assert_array_equal(other.effort, whole.effort)
 
 
 def test_a_repeated_position_with_a_new_effort_is_not_a_repeat(tmp_path):
