@@ -217,3 +217,43 @@ def test_a_contact_in_the_calibration_logs_is_said() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", LogWarning)
         ContactDetector.calibrate(robot, free, bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("link", "onset"), [("wrist_2_link", 5.0), ("upper_arm_link", 9.0)])
+def test_a_contact_in_a_single_calibration_log_is_said_with_its_time_span(link: str, onset: float) -> None:
+    """One pushed calibration log warns once, naming the log and a span that covers the push (0.3 s at onset).
+
+    Before, a single calibration log was not checked at all: the 40 N push (5-19 times the thresholds of the
+    rest of the log) was counted as noise without a word. The span's ends are where the held ratio is above
+    3, so they lie within the push's 20 ms ramps of its onset and end.
+    """
+    import re
+    import warnings
+
+    pushed, _, _ = logs.pushed_log(link, 1, onset=onset, duration=10.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ContactDetector.calibrate(logs.model(), [pushed], bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+    said = [str(w.message) for w in caught if issubclass(w.category, LogWarning)]
+    assert len(said) == 1, said
+    found = re.search(r"holding (\S+) times the thresholds of the rest of the log from t = (\S+) to (\S+) s:", said[0])
+    assert said[0].startswith(f"{pushed.source}: ") and found, said[0]
+    peak, start, end = (float(x) for x in found.groups())
+    assert peak >= 3.0 and onset - 0.01 <= start <= onset + 0.05 and onset + 0.2 <= end <= onset + 0.33
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 3, 4])
+def test_a_single_contact_free_calibration_log_is_not_warned_of(seed: int) -> None:
+    """A contact-free calibration log, alone, raises no contact warning (no false alarm on several seeds).
+
+    Its spans stay near the quantile of the spans apart from them (held peaks 0.84-1.03 on seeds 0-5 of
+    this fixture), a third of the warning's level.
+    """
+    import warnings
+
+    free, _ = logs.simulate(10.0, seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LogWarning)
+        ContactDetector.calibrate(logs.model(), [free], bandwidth=10.0, false_alarm_rate=RATE, geometry=False)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 import scipy.signal
 import scipy.stats
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from nldob.contact.calibration import choose_scale, false_alarms
 from nldob.contact.features import MotionFilter, motion_features
@@ -126,3 +129,33 @@ def test_rate_must_be_positive_and_logs_long_enough() -> None:
         choose_scale(ratios, 1.0, 0.0, RULES)
     with pytest.raises(InvalidParameterError, match="record more"):
         choose_scale([np.full((2000, 2), 0.1)], 1.0, 0.01, RULES)
+
+
+@given(n=st.integers(0, 400), settle=st.integers(0, 50), logs=st.integers(1, 4))
+@settings(max_examples=60, deadline=None)
+def test_calibration_pieces_hold_each_part_against_parts_apart_from_it(n: int, settle: int, logs: int) -> None:
+    """Each part is tested against training rows that never touch it.
+
+    With several logs: each whole log, trained on the other logs' settled rows only. With one log: spans that
+    tile its settled rows, each trained on spans not next to it (so a contact straddling a boundary stays out
+    of the shape it is held against), at least two of them; none when a span would have under 10 samples.
+    """
+    from nldob.contact.calibration import MIN_SEGMENT_SAMPLES, SEGMENTS, calibration_pieces
+
+    lengths = [n + 7 * i for i in range(logs)]
+    pieces = calibration_pieces(lengths, settle)
+    if logs > 1:
+        assert [(k, lo, hi) for k, lo, hi, _ in pieces] == [(k, 0, m) for k, m in enumerate(lengths)]
+        for k, _, _, training in pieces:
+            assert sorted(training) == [(i, settle, m) for i, m in enumerate(lengths) if i != k]
+        return
+    if n - settle < SEGMENTS * MIN_SEGMENT_SAMPLES:
+        assert pieces == []
+        return
+    spans = [(lo, hi) for _, lo, hi, _ in pieces]
+    assert spans[0][0] == settle and spans[-1][1] == n and len(spans) == SEGMENTS
+    assert all(a[1] == b[0] for a, b in itertools.pairwise(spans))
+    assert all(hi - lo >= MIN_SEGMENT_SAMPLES for lo, hi in spans)
+    for _, lo, hi, training in pieces:
+        assert len(training) >= 2
+        assert all(b <= lo - MIN_SEGMENT_SAMPLES or a >= hi + MIN_SEGMENT_SAMPLES for _, a, b in training)

@@ -39,10 +39,22 @@ rate :math:`\lambda^*`:
 
 The rate is a property of the motion the calibration logs contain; see
 docs/contact-events.md for what it does and does not promise.
+
+**Contacts in the calibration.** A contact among the calibration samples
+raises the shape and the scale until it, and contacts like it, go unseen.
+Each part of the calibration is therefore held against the shape fitted on
+the other parts (:func:`calibration_pieces`): each log against the other
+logs, or, with a single log, each of :data:`SEGMENTS` equal spans of it
+against the spans that are not its neighbours (a contact that straddles a
+boundary then stays out of the shape it is held against). A contact-free
+part stays near the ratio 1 of the others' quantile; a part that holds
+several times the others' thresholds for the minimum duration is said
+(:data:`nldob.contact.detector.CALIBRATION_CONTACT`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -64,6 +76,35 @@ MIN_TAIL_EVENTS = 10
 LOWEST_SCALE = 0.1
 #: Largest fraction of the calibration time spent in false events at the chosen scale.
 MAX_ALARM_FRACTION = 0.01
+#: Spans a single calibration log is cut into to look for a contact in it.
+SEGMENTS = 5
+#: Fewest samples per span for a single log to be looked at (those of a quantile shape's fit).
+MIN_SEGMENT_SAMPLES = 10
+
+#: A part of the calibration samples: the log's index and the rows ``[start, stop)`` of it.
+Piece = tuple[int, int, int]
+
+
+def calibration_pieces(lengths: list[int], settle: int) -> list[tuple[int, int, int, list[Piece]]]:
+    """The parts of the calibration held against the others (module docstring), each with its training parts.
+
+    Args:
+        lengths: Samples per calibration log.
+        settle: Samples at the start of each log left out (the observer settling).
+
+    Returns:
+        ``(log, start, stop, training)`` per part: with several logs each whole log against the other
+        logs' settled rows; with one log, each of :data:`SEGMENTS` spans of its settled rows against
+        the spans that are not next to it (none when a span would hold fewer than
+        :data:`MIN_SEGMENT_SAMPLES` samples).
+    """
+    if len(lengths) > 1:
+        return [(k, 0, n, [(i, settle, m) for i, m in enumerate(lengths) if i != k]) for k, n in enumerate(lengths)]
+    if lengths[0] - settle < SEGMENTS * MIN_SEGMENT_SAMPLES:
+        return []
+    edges = np.linspace(settle, lengths[0], SEGMENTS + 1).round().astype(int)
+    spans = [(0, int(a), int(b)) for a, b in itertools.pairwise(edges)]
+    return [(*span, [spans[i] for i in range(SEGMENTS) if abs(i - k) > 1]) for k, span in enumerate(spans)]
 
 
 @dataclass(frozen=True)

@@ -42,7 +42,7 @@ import numpy as np
 
 from nldob import _checks
 from nldob.bandwidth import observer_gain
-from nldob.contact.calibration import RateFit, choose_scale, held_ratio
+from nldob.contact.calibration import RateFit, calibration_pieces, choose_scale, held_ratio
 from nldob.contact.event import ContactEvent, ContactState
 from nldob.contact.features import MotionFilter, motion_features
 from nldob.contact.geometry import CollisionGeometry
@@ -61,7 +61,7 @@ from nldob.wrench import contact_wrench
 #: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
 CONTACT_OBSERVERS: tuple[ObserverName, ...] = registry.CONTACT_OBSERVERS  # type: ignore[assignment]
 
-#: A calibration log this many times above the other logs' thresholds (held for the minimum duration) is said.
+#: A calibration part this many times above the other parts' thresholds (held for the minimum duration) is said.
 CALIBRATION_CONTACT = 3.0
 #: Default false-alarm rate, events per minute of contact-free motion like the calibration's.
 FALSE_ALARM_RATE = 0.1
@@ -279,7 +279,7 @@ class ContactDetector:
             raise InvalidParameterError(f"quantile must be in (0, 1), got {quantile!r}")
         settle = settle_samples(hz, dt)
         terms = [log_terms(log, robot, gain_value, observer, discretization, cutoff) for log in logs]
-        residuals, speeds, accelerations = (list(x) for x in zip(*terms, strict=True))
+        residuals, speeds, accelerations = terms_by_kind = [list(x) for x in zip(*terms, strict=True)]
         R, S, A = (np.concatenate([x[settle:] for x in series]) for series in (residuals, speeds, accelerations))
         if len(R) < 10:
             raise InvalidParameterError(
@@ -297,18 +297,21 @@ class ContactDetector:
             return Thresholds(tuple(robot.dof_names), a, b, c)
 
         shape = shape_of(R, S, A)
-        # Each log against the shape of the others: a contact in one stands out there, not in the joint fit.
-        for k, log in enumerate(logs if len(logs) > 1 else ()):
-            others = [i for i in range(len(logs)) if i != k]
-            R_, S_, A_ = (np.concatenate([x[i][settle:] for i in others]) for x in (residuals, speeds, accelerations))
+        # Each part against the shape of the others: a contact in one stands out there, not in the joint fit.
+        held = [np.zeros(len(log.t)) for log in logs]
+        for k, lo, hi, training in calibration_pieces([len(log.t) for log in logs], settle):
+            R_, S_, A_ = (np.concatenate([x[i][a:b] for i, a, b in training]) for x in terms_by_kind)
             ratio = settled(np.abs(residuals[k]) / shape_of(R_, S_, A_).level(speeds[k], accelerations[k]), settle)
-            peak = float(held_ratio(ratio, rules).max())
-            if peak >= CALIBRATION_CONTACT:
-                at = float(log.t[int(np.argmax(held_ratio(ratio, rules)))])
+            held[k][lo:hi] = held_ratio(ratio, rules)[lo:hi]
+        for log, part in zip(logs, held, strict=True):
+            above = np.flatnonzero(part >= CALIBRATION_CONTACT)
+            if above.size:
+                first = max(0, int(above[0]) - rules.min_samples + 1)  # held: the n samples up to it are above
                 warnings.warn(
-                    f"{log.source}: a calibration log holding {peak:.3g} times the thresholds of the other logs "
-                    f"(at t = {at:.3f} s): if it is a contact, calibrating on it raises every threshold and masks "
-                    "such contacts; calibrate on contact-free logs",
+                    f"{log.source}: a calibration log holding {part.max():.3g} times the thresholds of "
+                    f"{'the other logs' if len(logs) > 1 else 'the rest of the log'} from t = {log.t[first]:.3f} "
+                    f"to {log.t[above[-1]]:.3f} s: if it is a contact, calibrating on it raises every threshold "
+                    "and masks such contacts; calibrate on contact-free logs",
                     LogWarning,
                     stacklevel=2,
                 )
