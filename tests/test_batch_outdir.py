@@ -284,3 +284,32 @@ def test_a_scheduler_that_never_answers_times_out(tmp_path, monkeypatch):
             estimate_many([log], "ur5", 300.0, out=tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}")
         assert time.monotonic() - start < 30.0
     assert "\n" not in str(caught.value)
+
+
+def test_a_run_stopped_before_writing_leaves_nothing_it_made(tmp_path):
+    """An error inside a fresh folder's run removes the folders and the lock it made; what was written stays.
+
+    A folder that existed before is kept, and so is a file written into estimates/ (with the folders that
+    hold it): only what this run made and is still empty goes.
+    """
+    root = tmp_path / "new" / "out"
+    with pytest.raises(RuntimeError), OutputDirectory(root):
+        raise RuntimeError("refused")
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(RuntimeError), OutputDirectory(root) as directory:
+        directory.output("a.csv").write_text("an estimate")
+        raise RuntimeError("stopped")
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == [
+        "new",
+        "new/out",
+        "new/out/estimates",
+        "new/out/estimates/a.csv.parquet",
+    ]
+    (tmp_path / "new" / "out" / "estimates" / "a.csv.parquet").unlink()
+    with pytest.raises(RuntimeError), OutputDirectory(root):
+        raise RuntimeError("refused")
+    assert sorted(p.relative_to(tmp_path).as_posix() for p in tmp_path.rglob("*")) == [
+        "new",
+        "new/out",
+        "new/out/estimates",
+    ]

@@ -111,3 +111,82 @@ def test_ignore_extra_joints_is_accepted_as_advised(tmp_path, dask_client, capsy
     assert "--ignore-extra-joints" in capsys.readouterr().err
     assert _batch(tmp_path / "logs", *common, "--ignore-extra-joints") == 0
     assert "1 logs: 1 ok, 0 skipped, 0 failed" in capsys.readouterr().out
+
+
+def _tree(root):
+    """Every path below ``root`` (relative), with a file's bytes: what a refused batch must leave as it was."""
+    return {p.relative_to(root).as_posix(): (p.read_bytes() if p.is_file() else None) for p in root.rglob("*")}
+
+
+def _refusal_setup(tmp_path, case):
+    """The command line of a refused batch into tmp_path/out, after making its inputs."""
+    corpus(tmp_path / "logs")
+    out = tmp_path / "out"
+    arguments = [tmp_path / "logs", "--robot", "ur5", "--gain", "300", "--out-dir", out]
+    if case == "bad option":
+        arguments += ["--segments", "0"]
+    elif case == "bad tolerance":
+        arguments += ["--segments", "2", "--tolerance", "2"]
+    elif case == "bad robot":
+        arguments[2] = "nobot"
+    elif case == "bad frame":
+        arguments += ["--frame", "nowhere"]
+    elif case == "missing friction":
+        arguments += ["--friction", tmp_path / "none.yaml"]
+    elif case == "bad friction":
+        (tmp_path / "f.yaml").write_text("joints:\n  shoulder_pan_joint: {viscous: -1}\n")
+        arguments += ["--friction", tmp_path / "f.yaml"]
+    elif case == "output clash":
+        (tmp_path / "logs" / "site2__run3.npz").write_bytes((tmp_path / "logs" / "site2" / "run3.npz").read_bytes())
+    elif case == "summary is an input":
+        out.mkdir()
+        (out / "summary.csv").write_bytes((tmp_path / "logs" / "site1" / "robotA" / "run1.csv").read_bytes())
+        arguments[0] = out / "summary.csv"
+    elif case == "lock is a symlink":
+        out.mkdir()
+        (out / ".nldob-batch.lock").symlink_to(tmp_path / "logs" / "site1" / "robotA" / "run1.csv")
+    elif case == "missing log":
+        (tmp_path / "gone.csv").symlink_to(tmp_path / "nowhere.csv")  # dangling: given, it cannot be read
+        arguments.insert(1, tmp_path / "gone.csv")
+    elif case == "scheduler unreachable":
+        arguments += ["--scheduler", "tcp://127.0.0.1:9"]
+    return arguments
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("bad option", "segments must be an integer from 1 to 256"),
+        ("bad tolerance", "tolerance must be in (0, 1)"),
+        ("bad robot", "unknown robot 'nobot'"),
+        ("bad frame", "has no frame 'nowhere'"),
+        ("missing friction", "none.yaml"),
+        ("bad friction", "f.yaml"),
+        ("output clash", "would both be written as site2__run3.npz"),
+        ("summary is an input", "summary.csv (the output would replace it)"),
+        ("lock is a symlink", "refusing to use"),
+        ("missing log", "gone.csv"),
+        ("scheduler unreachable", "cannot connect to the Dask scheduler at tcp://127.0.0.1:9"),
+    ],
+)
+def test_a_refused_batch_leaves_the_folders_as_they_were(tmp_path, capsys, monkeypatch, case, message):
+    """Every refusal of ``nldob batch`` exits 2 in one line and creates nothing: no DIR/estimates, lock or staging.
+
+    The whole tree under the test's folder is listed (with each file's bytes) before and after. Before, a
+    refusal found once the output folder was entered (an unreachable scheduler, a lock that is a symlink,
+    a friction file that fails to load on the workers) left ``estimates/`` and the lock behind.
+    """
+    from nldob.batch import runner
+
+    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT", 2.0)
+    arguments = _refusal_setup(tmp_path, case)
+    before = _tree(tmp_path)
+    try:
+        code = _batch(*arguments)
+    except SystemExit as exit_info:  # argparse's errors
+        code = exit_info.code
+    error = capsys.readouterr().err
+    assert code == 2, error
+    assert message in error and error.count("\n") == 1, error
+    assert _tree(tmp_path) == before

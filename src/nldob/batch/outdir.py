@@ -62,36 +62,67 @@ class OutputDirectory:
         self.token = secrets.token_hex(8)
         self.staging = self.estimates / f"{RUN_MARKER}-{self.token}"
         self._lock: int | None = None
+        self._made: list[Path] = []
 
     def output(self, name: str) -> Path:
         """The estimate of the log named ``name``."""
         return self.estimates / f"{name}.parquet"
 
     def __enter__(self) -> OutputDirectory:
-        """Create the directories, take the lock, delete the staging folders of earlier runs, make this one's."""
+        """Take the lock, create ``estimates/``, delete the staging folders of earlier runs, make this one's.
+
+        A refusal here (a lock that is not nldob's, another batch writing) leaves nothing this run made.
+        """
+        self._made = []
         try:
-            self.estimates.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            raise InvalidParameterError(f"cannot create the output directory {self.root}: {error}") from error
-        self._lock = open_lock(self.root / LOCK)
-        try:
+            self._make(self.root)
+            self._lock = open_lock(self.root / LOCK)
+            self._made.append(self.root / LOCK)
+            self._make(self.estimates)
             for entry in self.estimates.iterdir():
                 remove_staging(entry)
             self.staging.mkdir()
             (self.staging / RUN_MARKER).write_text(f"{self.token}\n", encoding="utf-8")
         except BaseException:
-            self._release()
+            self._undo()
             raise
         return self
 
     def __exit__(
         self, kind: type[BaseException] | None, error: BaseException | None, trace: TracebackType | None
     ) -> None:
-        """Delete this run's staging folder and release the lock."""
+        """Delete this run's staging folder and release the lock; after a refusal, also what this run made."""
+        if kind is not None:
+            self._undo()
+            return
         try:
             remove_staging(self.staging)
         finally:
             self._release()
+
+    def _make(self, folder: Path) -> None:
+        """Create ``folder`` and its missing parents, noting each one this run made (for :meth:`_undo`)."""
+        try:
+            for path in reversed([path for path in (folder, *folder.parents) if not path.exists()]):
+                with contextlib.suppress(FileExistsError):  # made meanwhile by someone else: not ours
+                    path.mkdir()
+                    self._made.append(path)
+        except OSError as error:
+            raise InvalidParameterError(f"cannot create the output directory {self.root}: {error}") from error
+
+    def _undo(self) -> None:
+        """Remove this run's staging folder, then what this run made, newest first, while it is empty."""
+        try:
+            remove_staging(self.staging)
+            for path in reversed(self._made):
+                with contextlib.suppress(OSError):  # not empty: something was written after all, it stays
+                    if path == self.root / LOCK:
+                        path.unlink()  # still held by this run: no other batch has it
+                    else:
+                        path.rmdir()
+        finally:
+            self._release()
+            self._made = []
 
     def _release(self) -> None:
         if self._lock is not None:

@@ -14,6 +14,7 @@ within its reported bound of them.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 from collections.abc import Callable, Sequence
@@ -33,6 +34,7 @@ from nldob.batch.summary import SUMMARY, BatchSummary, LogSummary, write_summary
 from nldob.batch.tasks import Job, Outcome
 from nldob.estimation import OBSERVERS
 from nldob.exceptions import InvalidParameterError
+from nldob.friction import load_friction
 from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints
@@ -119,6 +121,8 @@ def estimate_many(
     if workers is not None:
         count("workers", workers, minimum=1, maximum=WORKERS_PER_CORE * (os.cpu_count() or 1))
     friction_path = None if friction is None else str(Path(friction).resolve())
+    if friction_path is not None:  # as the workers will: a bad file is refused here, not once per log
+        load_friction(friction_path).offsets(model)
     parameters: dict[str, Any] = {
         "robot": _content(model.source),
         "gain": chosen,
@@ -138,7 +142,10 @@ def estimate_many(
     for target in (planned.root / SUMMARY, planned.root / MANIFEST, *(planned.output(log.name) for log in logs)):
         if target.parent.is_dir():  # before anything is made: no file the run writes may be one of its inputs
             check_output(target, protected)
-    with planned as directory:
+    with contextlib.ExitStack() as stack:
+        # A client given or a scheduler's address is connected before the folder is made: a refusal makes nothing.
+        dask = None if client is None and scheduler is None else stack.enter_context(connect(client, scheduler))
+        directory = stack.enter_context(planned)
         manifest = Manifest(directory.root, protected)
         rows_out: list[LogSummary | None] = [None] * len(logs)
         jobs: list[Job] = []
@@ -187,8 +194,9 @@ def estimate_many(
                 progress(finished, len(logs))
 
         if jobs:
-            with connect(client, scheduler, workers or os.cpu_count() or 1) as dask:
-                run_jobs(dask, jobs, segments, float(tolerance), done)
+            if dask is None:  # a local cluster only when there is work for it
+                dask = stack.enter_context(connect(workers=workers or os.cpu_count() or 1))
+            run_jobs(dask, jobs, segments, float(tolerance), done)
         summary = BatchSummary(
             tuple(row for row in rows_out if row is not None), tuple(model.dof_names), directory.root / SUMMARY
         )
