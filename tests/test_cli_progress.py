@@ -83,6 +83,12 @@ def _commands(tmp_path):
 def test_long_commands_show_progress_on_a_terminal_only(stand_ins, tmp_path, monkeypatch, capsys, command):
     """On a terminal each long command draws a bar counting its unit; nothing with --quiet or off a terminal."""
     argv, unit, label = _commands(tmp_path)[command]
+    quiet = _shows_progress(argv, unit, label, monkeypatch, capsys, known_total=command != "paper")
+    assert quiet == ""
+
+
+def _shows_progress(argv, unit, label, monkeypatch, capsys, known_total=True):
+    """Run ``argv`` off a terminal, on one and with --quiet; check the bar; what --quiet left on stderr."""
     assert main(argv) == 0
     captured = capsys.readouterr()
     assert "\r" not in captured.err and unit not in captured.err  # capsys: not a terminal
@@ -91,12 +97,13 @@ def test_long_commands_show_progress_on_a_terminal_only(stand_ins, tmp_path, mon
     assert main(argv) == 0
     drawn = terminal.getvalue()
     assert label in drawn and f" {unit}" in drawn and drawn.count("\r") >= 2, drawn
-    if command != "paper":  # a known total: the count and the time left
+    if known_total:  # the count and the time left
         assert re.search(r"(\d+)/\1 \[[\d:]+<[\d:]+", drawn), drawn
+    assert unit not in capsys.readouterr().out  # the bar is on standard error only
     quiet = _Terminal()
     monkeypatch.setattr(sys, "stderr", quiet)
     assert main([*argv, "--quiet"]) == 0
-    assert quiet.getvalue() == ""
+    return quiet.getvalue()
 
 
 def test_paper_prints_json_only_when_asked(stand_ins, tmp_path, capsys):
@@ -139,3 +146,60 @@ def test_estimate_bar_moves_through_the_log(tmp_path, monkeypatch, capsys):
 def test_progress_rows(samples, rows):
     """About 100 steps a log, at least 256 rows a chunk and at most the reader's chunk."""
     assert progress_rows(samples) == rows
+
+
+@pytest.fixture(scope="module")
+def slider_logs(tmp_path_factory):
+    """Two contact-free logs of the slider (sine motion, viscous and Coulomb friction, noise): 20 s at 100 Hz."""
+    root = tmp_path_factory.mktemp("slider")
+    rng = np.random.default_rng(0)
+    t = 1e-2 * np.arange(2001)
+    for k in range(2):
+        position, velocity = 0.06 * np.sin(3 * t)[:, None], 0.18 * np.cos(3 * t)[:, None]  # within its limits
+        effort = 0.5 * velocity + 0.1 * np.sign(velocity) + rng.normal(0, 0.01, velocity.shape)
+        nldob.write_log(root / f"log{k}.npz", JointLog(t, position, velocity, effort, ("slider",)))
+    return root
+
+
+def _fitting_commands(logs, out):
+    first, second = str(logs / "log0.npz"), str(logs / "log1.npz")
+    return {
+        "identify-friction": (["identify-friction", first, "--robot", "slider", "-o", str(out / "f.yaml")], "stages"),
+        "identify": (["identify", first, second, "--robot", "slider", "-o", str(out / "i.urdf")], "stages"),
+        "excitation": (
+            ["excitation", "--robot", "slider", "--duration", "10", "--iterations", "3", "-o", str(out / "x.csv")],
+            "iterations",
+        ),
+        "events": (
+            [
+                *("events", first, "--robot", "slider", "--calibrate", second, "--bandwidth", "10"),
+                *("--no-geometry", "--false-alarm-rate", "10", "-o", str(out / "e.csv")),
+            ],
+            "stages",
+        ),
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["identify-friction", "identify", "excitation", "events"])
+def test_fitting_commands_show_progress_on_a_terminal_only(slider_logs, tmp_path, monkeypatch, capsys, command):
+    """identify, identify-friction, excitation and events draw a bar with the count and time left on a terminal.
+
+    They count their stages (read each log, fit, write; events also calibrate and search) or, for the
+    excitation, the optimizer's steps (the random draws and its iterations); nothing with --quiet or when
+    standard error is not a terminal. Before, all four were silent however long they took.
+    """
+    argv, unit = _fitting_commands(slider_logs, tmp_path)[command]
+    quiet = _shows_progress(argv, unit, f"{command}:", monkeypatch, capsys)
+    assert "\r" not in quiet and unit not in quiet  # the logs' notes may remain
+
+
+def test_excitation_reports_every_step_and_ends_at_all_done():
+    """optimize_excitation reports a rising count ending at (total, total), the total being draws + iterations."""
+    from nldob.identification.excitation import DRAWS, optimize_excitation
+
+    calls = []
+    optimize_excitation(nldob.load_robot("slider"), 10.0, iterations=2, progress=lambda d, n: calls.append((d, n)))
+    total = DRAWS + 2
+    assert calls[-1] == (total, total) and all(n == total for _, n in calls)
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls) and calls[DRAWS - 1] == (DRAWS, total)

@@ -30,7 +30,7 @@ from nldob.apps import events as events_command
 from nldob.apps import identify as identify_commands
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_problem, observer_options
-from nldob.apps.progress_bar import ProgressBar, progress_rows
+from nldob.apps.progress_bar import ProgressBar, StageBar, progress_rows
 from nldob.apps.validation import report as validation_report
 from nldob.apps.vocabulary import (
     LOG_HELP,
@@ -264,14 +264,21 @@ def _tare_interval(text: str) -> TareInterval:
 
 def cmd_identify_friction(args: argparse.Namespace) -> int:
     """Fit viscous, Coulomb and offset friction per joint on a contact-free log; write YAML."""
+    bar = StageBar("identify-friction", 3, quiet=args.quiet)
     try:
         with one_line_warnings("identify-friction"):
             check_output(args.out, (args.log, args.robot))  # before the long part
+            bar.begin(f"read {Path(args.log).name}")
             robot, log = _read_log_for(args)
+            bar.begin("fit")
             friction = identify_friction(log, robot, cutoff_hz=args.cutoff, min_speed=args.min_speed)
+            bar.begin("write")
             save_friction(args.out, friction, inputs=(args.log, args.robot))
+            bar.finish()
     except OSError as error:
         return _os_error("identify-friction", error)
+    finally:
+        bar.close()
     print(friction.table())
     print(f"friction written to {args.out}")
     return 0
@@ -405,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("--cutoff", type=float, default=10.0, help="low-pass cut-off [Hz] (default: %(default)s)")
     identify.add_argument("--min-speed", type=float, default=0.05, help="slowest sample used (default: %(default)s)")
     add_output(identify, "output friction .yaml")
+    add_quiet(identify)
     identify.set_defaults(func=cmd_identify_friction)
     identify_commands.add_parsers(sub)
     validate = sub.add_parser(

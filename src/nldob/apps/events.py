@@ -12,6 +12,7 @@ the outputs are checked before the long part and written atomically.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 from pathlib import Path
@@ -19,7 +20,15 @@ from typing import TYPE_CHECKING, Any
 
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments
-from nldob.apps.vocabulary import add_discretization, add_friction, add_log_reading, add_output, add_robot
+from nldob.apps.progress_bar import StageBar
+from nldob.apps.vocabulary import (
+    add_discretization,
+    add_friction,
+    add_log_reading,
+    add_output,
+    add_quiet,
+    add_robot,
+)
 from nldob.exceptions import NldobError
 
 if TYPE_CHECKING:
@@ -62,6 +71,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_log_reading(parser)
     parser.add_argument("--plot", default=None, help="save a PNG of the torque traces with the events shaded")
     add_output(parser, "output .csv or .json")
+    add_quiet(parser)
     parser.set_defaults(func=run)
     return parser
 
@@ -83,10 +93,15 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         plot_format(args.plot)
     extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
+    bar = StageBar(COMMAND, len(args.calibrate) + 4, quiet=args.quiet)
     try:
-        with one_line_warnings(COMMAND):
+        with one_line_warnings(COMMAND), contextlib.closing(bar):
             robot = load_robot(args.robot)
-            free = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.calibrate]
+            free = []
+            for path in args.calibrate:
+                bar.begin(f"read {Path(path).name}")
+                free.append(read_log(path, robot, topic=args.topic, extra_joints=extra))
+            bar.begin(f"read {Path(args.log).name}")
             log = read_log(args.log, robot, topic=args.topic, extra_joints=extra)
             if args.friction is not None:  # as nldob estimate: the model's friction, its offsets off the effort
                 friction = load_friction(args.friction)
@@ -94,8 +109,7 @@ def run(args: argparse.Namespace) -> int:
                 offsets = friction.offsets(robot)
                 free = [dataclasses.replace(item, effort=item.effort - offsets) for item in free]
                 log = dataclasses.replace(log, effort=log.effort - offsets)
-            for note in {note for item in (*free, log) for note in item.notes}:
-                print(f"note: {note}", file=sys.stderr)
+            bar.begin("calibrate")
             detector = ContactDetector.calibrate(
                 robot,
                 free,
@@ -111,8 +125,10 @@ def run(args: argparse.Namespace) -> int:
                 collision_force=args.collision_force,
                 geometry=not args.no_geometry,
             )
+            bar.begin("find the events")
             residual, threshold, _ = detector.ratios(log)
             events = detector.events(log, (residual, threshold))
+            bar.begin("write")
             if args.plot:
                 from nldob.contact.plots import plot_events
 
@@ -120,11 +136,14 @@ def run(args: argparse.Namespace) -> int:
                     args.plot, robot, log.t, residual, threshold, events, title=f"{robot.name}: {Path(args.log).name}"
                 )
             write_events(args.out, events)
+            bar.finish()
     except OSError as error:
         if isinstance(error, NldobError):
             raise
         print(f"nldob {COMMAND}: error: {error}", file=sys.stderr)
         return 2
+    for note in sorted({note for item in (*free, log) for note in item.notes}):
+        print(f"note: {note}", file=sys.stderr)
     print(f"thresholds T = a + b|v| + c|a| ({detector.calibration}):")
     print(detector.thresholds.table())
     print(f"{len(events)} event(s) in {log.t[-1] - log.t[0]:.3f} s of {Path(args.log).name}:")

@@ -9,12 +9,14 @@ them in one line; a file-system error on an output is reported here.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from typing import TYPE_CHECKING
 
 from nldob.apps.console import one_line_warnings
-from nldob.apps.vocabulary import add_log_reading, add_output, add_robot, add_velocity
+from nldob.apps.progress_bar import ProgressBar, StageBar
+from nldob.apps.vocabulary import add_log_reading, add_output, add_quiet, add_robot, add_velocity
 
 if TYPE_CHECKING:
     from nldob.io.log import ExtraJoints, JointLog
@@ -38,6 +40,7 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     identify.add_argument("--friction-out", default=None, help="also write friction and offsets as friction.yaml")
     add_log_reading(identify)
     add_output(identify, "the identified .urdf")
+    add_quiet(identify)
     identify.set_defaults(func=run_identify)
 
     excitation = sub.add_parser(
@@ -54,6 +57,7 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     excitation.add_argument("--seed", type=int, default=0, help="seed of the random start (default: %(default)s)")
     excitation.add_argument("--rate", type=float, default=500.0, help="samples per second written (default: 500)")
     add_output(excitation, "output .csv: t, position.J, velocity.J, acceleration.J")
+    add_quiet(excitation)
     excitation.set_defaults(func=run_excitation)
 
 
@@ -67,13 +71,15 @@ def run_identify(args: argparse.Namespace) -> int:
     from nldob.robots import load_robot
 
     robot = load_robot(args.robot)
-    with one_line_warnings("identify"):
+    bar = StageBar("identify", len(args.logs) + 1, quiet=args.quiet)
+    with one_line_warnings("identify"), contextlib.closing(bar):
         extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
-        logs = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.logs]
+        logs = []
+        for path in args.logs:
+            bar.begin(f"read {os.path.basename(path)}")
+            logs.append(read_log(path, robot, topic=args.topic, extra_joints=extra))
         scheme = velocity_scheme(args.velocity, logs)
-        for log in logs:
-            for note in log.notes:
-                print(f"note: {note}", file=sys.stderr)
+        bar.begin("fit")
         result = identify_dynamics(
             robot,
             logs,
@@ -83,6 +89,10 @@ def run_identify(args: argparse.Namespace) -> int:
             velocity=scheme,
             prior_uncertainty=args.prior_uncertainty,
         )
+        bar.finish()
+    for log in logs:
+        for note in log.notes:
+            print(f"note: {note}", file=sys.stderr)
     for note in result.notes:
         print(f"note: {note}", file=sys.stderr)
     print(f"velocity scheme: {scheme}")
@@ -149,17 +159,20 @@ def run_excitation(args: argparse.Namespace) -> int:
             center = [float(x) for x in args.center.split(",")]
         except ValueError as error:
             raise InvalidParameterError(f"--center must be comma-separated numbers, got {args.center!r}") from error
-    trajectory = optimize_excitation(
-        robot,
-        args.duration,
-        harmonics=args.harmonics,
-        period=args.period,
-        center=center,
-        excursion=args.excursion,
-        speed=args.speed,
-        seed=args.seed,
-        iterations=args.iterations,
-    )
+    bar = ProgressBar("excitation", unit="iterations", quiet=args.quiet)
+    with contextlib.closing(bar):
+        trajectory = optimize_excitation(
+            robot,
+            args.duration,
+            harmonics=args.harmonics,
+            period=args.period,
+            center=center,
+            excursion=args.excursion,
+            speed=args.speed,
+            seed=args.seed,
+            iterations=args.iterations,
+            progress=bar,
+        )
     times = np.linspace(0.0, trajectory.period, 4001)
     q, v, _ = trajectory.evaluate(times)
     periods = trajectory.duration / trajectory.period

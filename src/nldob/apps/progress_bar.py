@@ -8,7 +8,9 @@ the unit of the work (samples, logs, cases, stages) and shows the time left
 when the total is known. ``tqdm(disable=None)`` turns itself off when the
 stream is not a terminal (a pipe, a file, CI), so logs and captured output
 stay free of carriage returns; ``quiet`` (the commands' ``--quiet``) turns it
-off on a terminal too.
+off on a terminal too. :class:`StageBar` counts the stages of a command
+whose work is a few steps (read each log, fit, write), each too long to leave
+the terminal silent.
 """
 
 from __future__ import annotations
@@ -93,3 +95,31 @@ class ProgressBar:
         if self._bar is not None:
             self._bar.close()
             self._bar = None
+
+
+class StageBar(ProgressBar):
+    """A bar counting ``total`` named stages: :meth:`begin` each, :meth:`finish` at the end.
+
+    Args:
+        label: Text before the bar (the command).
+        total: How many times :meth:`begin` will be called.
+        quiet: Draw nothing, even on a terminal.
+        stream: Where to draw (default: standard error).
+    """
+
+    def __init__(self, label: str, total: int, *, quiet: bool = False, stream: TextIO | None = None) -> None:
+        """Count from zero; nothing is drawn before the first stage."""
+        super().__init__(label, stream, unit="stages", quiet=quiet)
+        self.total = total
+        self.started = 0
+
+    def begin(self, name: str) -> None:
+        """Show that stage ``name`` runs (the ones begun before it are done)."""
+        self.stage(name, min(self.started, self.total), self.total)
+        self.started += 1
+
+    def finish(self) -> None:
+        """Show every stage done and end the bar's line."""
+        if self._bar is not None:
+            self.stage("done", self.total, self.total)
+        self.close()

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -132,6 +133,7 @@ def optimize_excitation(
     speed: float = 0.5,
     seed: int = 0,
     iterations: int = 60,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FourierTrajectory:
     """A Fourier-series excitation within the robot's limits, chosen for a well-conditioned regressor.
 
@@ -145,6 +147,8 @@ def optimize_excitation(
         speed: Fraction of the URDF velocity limit allowed, in (0, 1].
         seed: Seed of the random starting coefficients.
         iterations: Iterations of the local optimization (0: the best random draw).
+        progress: Called with (steps done, steps in all) after each random draw and each
+            iteration of the local optimization (it may stop early: the last call is then all done).
 
     Raises:
         InvalidParameterError: A bad argument, a floating base, joints without limits, or a
@@ -196,11 +200,26 @@ def optimize_excitation(
 
     rng = np.random.default_rng(seed)
     draws = [rng.normal(size=2 * robot.nv * (count - 1)) for _ in range(DRAWS)]
-    best = min(draws, key=cost)
+    steps, done = DRAWS + max(0, iterations), 0
+
+    def step(*_: object) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(min(done, steps), steps)
+
+    costs = []
+    for draw in draws:
+        costs.append(cost(draw))
+        step()
+    best = draws[int(np.argmin(costs))]
     if iterations > 0:
         import scipy.optimize  # imported here, as in nldob.friction: scipy takes ~0.5 s to import
 
-        best = scipy.optimize.minimize(cost, best, method="L-BFGS-B", options={"maxiter": iterations}).x
+        options = {"maxiter": iterations}
+        best = scipy.optimize.minimize(cost, best, method="L-BFGS-B", options=options, callback=step).x
+    if progress is not None:
+        progress(steps, steps)
     centre, sine, cosine = feasible(best)
     return FourierTrajectory(
         joint_names=robot.dof_names,
