@@ -98,3 +98,49 @@ def test_parquet_field_metadata(tmp_path):
         "t": b"s",
         "external_effort.slider": b"N",
     }
+
+
+@pytest.mark.parametrize("name", ["slider", "ur5"])
+def test_write_log_csv_states_each_columns_unit_and_reads_back(tmp_path, name):
+    """write_log with the robot's effort units starts the CSV with '# units:' (slider: m, m/s, N; UR5: rad, rad/s, N m).
+
+    The log reads back equal through nldob.read_log, and through the csv module skipping '#' lines (what
+    pandas.read_csv(comment='#') does), the header first. Without effort units no comment is written.
+    """
+    from nldob.units import effort_units
+
+    model = robot(name)
+    run = nldob.simulate(
+        model, lambda t, q, v: model.gravity(q), lambda t: np.zeros(model.nv), model.neutral(), np.zeros(model.nv), 0.02
+    )
+    log = run.to_log(model)
+    nldob.write_log(tmp_path / "log.csv", log, effort_units=effort_units(model))
+    text = (tmp_path / "log.csv").read_text()
+    first = text.splitlines()[0]
+    named = dict(item.rsplit(" [", 1) for item in first.removeprefix("# units: ").split(", "))
+    rows = list(csv.reader(line for line in io.StringIO(text) if not line.startswith("#")))
+    assert first.startswith("# units: ") and list(named) == rows[0] and len(rows) == len(log.t) + 1
+    turns = name == "ur5"
+    for joint in model.dof_names:
+        assert named[f"position.{joint}"] == ("rad]" if turns else "m]")
+        assert named[f"velocity.{joint}"] == ("rad/s]" if turns else "m/s]")
+        assert named[f"effort.{joint}"] == ("N m]" if turns else "N]")
+    assert named["t"] == "s]"
+    np.testing.assert_allclose(np.array(rows[1:], dtype=float)[:, 0], log.t, rtol=1e-9)
+    back = nldob.read_log(tmp_path / "log.csv", model)
+    np.testing.assert_allclose(back.position, log.position, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(back.effort, log.effort, rtol=1e-9, atol=1e-12)
+    nldob.write_log(tmp_path / "plain.csv", log)
+    assert (tmp_path / "plain.csv").read_text() == text.split("\n", 1)[1]
+
+
+def test_write_log_refuses_effort_units_that_do_not_fit(tmp_path):
+    """Effort units of another length or an unknown unit are refused in one line; nothing is written."""
+    from nldob.exceptions import InvalidParameterError
+
+    model = robot("slider")
+    log = nldob.simulate(model, lambda t, q, v: np.zeros(1), lambda t: np.zeros(1), model.neutral(), np.zeros(1), 0.01)
+    for units in (("N", "N"), ("kg",)):
+        with pytest.raises(InvalidParameterError, match="effort_units must be one of"):
+            nldob.write_log(tmp_path / "log.csv", log.to_log(model), effort_units=units)
+    assert list(tmp_path.iterdir()) == []

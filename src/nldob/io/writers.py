@@ -12,7 +12,11 @@ a CSV with a header line and ``%.10g`` numbers, or an NPZ of named arrays.
 
 A joint log (:func:`write_log`) is written in the form the readers take:
 CSV columns ``t``, ``position.J``, ``velocity.J``, ``effort.J``; NPZ arrays
-``t``, ``position``, ``velocity``, ``effort`` and ``joint_names``.
+``t``, ``position``, ``velocity``, ``effort`` and ``joint_names``. Given the
+joints' effort units, the CSV starts with the comment line that the estimates
+have (:func:`unit_line`: ``# units: t [s], position.J [rad], ...``), which
+nldob's reader and ``pandas.read_csv(comment="#")`` skip; a joint whose effort
+is in N m turns (rad, rad/s), one in N slides (m, m/s).
 """
 
 from __future__ import annotations
@@ -181,6 +185,7 @@ def write_table(
     table: Matrix,
     arrays: Mapping[str, npt.NDArray[np.generic]],
     inputs: Inputs = (),
+    comment: str = "",
 ) -> Path:
     """Write ``table`` (N, len(header)) as CSV, or ``arrays`` as NPZ, by the extension of ``path``; atomically.
 
@@ -190,6 +195,7 @@ def write_table(
         table: The CSV's rows.
         arrays: The NPZ's arrays by name (the same data, as the reader of that form expects it).
         inputs: Files that must not be overwritten (:func:`check_output`).
+        comment: A line written before the CSV's header (e.g. :func:`unit_line`'s); none when empty.
 
     Returns:
         The path written.
@@ -208,16 +214,51 @@ def write_table(
             with temporary.open("wb") as handle:  # a handle, so numpy does not append ".npz" to the temporary name
                 np.savez(handle, **arrays)  # type: ignore[arg-type]
         else:
-            np.savetxt(temporary, table, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+            lines = ([comment] if comment else []) + [",".join(header)]
+            np.savetxt(temporary, table, delimiter=",", header="\n".join(lines), comments="", fmt="%.10g")
     return Path(path)
 
 
-def write_log(path: str | os.PathLike[str], log: JointLog, inputs: Inputs = ()) -> Path:
-    """Write ``log`` as CSV (``t``, ``position.J``, ``velocity.J``, ``effort.J``) or NPZ; returns the path."""
+#: The position and velocity units of a joint by the unit of its effort.
+MOTION_UNITS = {"N m": ("rad", "rad/s"), "N": ("m", "m/s")}
+
+
+def unit_line(columns: Sequence[str], units: Sequence[str]) -> str:
+    """A CSV's leading comment, ``# units: t [s], external_effort.J [N m], ...``, one unit per column."""
+    if len(columns) != len(units):
+        raise InvalidParameterError(f"{len(units)} units for {len(columns)} columns")
+    return "# units: " + ", ".join(f"{name} [{unit}]" for name, unit in zip(columns, units, strict=True))
+
+
+def write_log(
+    path: str | os.PathLike[str], log: JointLog, inputs: Inputs = (), effort_units: Sequence[str] = ()
+) -> Path:
+    """Write ``log`` as CSV (``t``, ``position.J``, ``velocity.J``, ``effort.J``) or NPZ; returns the path.
+
+    Args:
+        path: A ``.csv`` or ``.npz`` file.
+        log: The log.
+        inputs: Files that must not be overwritten (:func:`check_output`).
+        effort_units: Each joint's effort unit, ``"N m"`` or ``"N"`` (:func:`nldob.units.effort_units`
+            of the robot): the CSV then starts with its ``# units:`` line (none when empty).
+
+    Raises:
+        InvalidParameterError: Another extension, or effort units that are not one per joint of those.
+    """
     header = ["t"] + [f"{field}.{joint}" for field in FIELDS for joint in log.joint_names]
+    comment = ""
+    if effort_units:
+        units = tuple(effort_units)
+        if len(units) != len(log.joint_names) or not set(units) <= set(MOTION_UNITS):
+            raise InvalidParameterError(
+                f"effort_units must be one of {sorted(MOTION_UNITS)} per joint of {log.joint_names}, got {units}"
+            )
+        motion = [MOTION_UNITS[unit] for unit in units]
+        comment = unit_line(header, ["s", *(m[0] for m in motion), *(m[1] for m in motion), *units])
     arrays = {name: getattr(log, name) for name in ("t", *FIELDS)}
     arrays["joint_names"] = np.array(log.joint_names, dtype=str)
-    return write_table(path, header, np.column_stack([log.t, log.position, log.velocity, log.effort]), arrays, inputs)
+    table = np.column_stack([log.t, log.position, log.velocity, log.effort])
+    return write_table(path, header, table, arrays, inputs, comment=comment)
 
 
 def write_text(path: str | os.PathLike[str], text: str, inputs: Inputs = ()) -> Path:

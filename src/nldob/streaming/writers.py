@@ -36,7 +36,7 @@ from typing import IO, Any
 import numpy as np
 
 from nldob.exceptions import InvalidParameterError, MissingExtraError, NonFiniteError
-from nldob.io.writers import output_format
+from nldob.io.writers import output_format, unit_line
 from nldob.typing import Matrix, Vector
 from nldob.wrench import WrenchResult
 
@@ -119,9 +119,7 @@ class EstimateWriter(ABC):
     def unit_line(self) -> str:
         """The CSV's leading comment: ``# units: t [s], external_effort.J [N m], ...`` (empty without units)."""
         units = self.units()
-        if not units:
-            return ""
-        return "# units: " + ", ".join(f"{name} [{unit}]" for name, unit in zip(self.columns(), units, strict=True))
+        return unit_line(self.columns(), units) if units else ""
 
     def write(self, t: Vector, external_effort: Matrix, wrench: WrenchResult | None = None) -> None:
         """Append rows: times (m,), estimates (m, nv) and, with a frame, the wrenches (m, 6) and their flags (m,).
