@@ -64,3 +64,37 @@ def test_one_sample_and_no_sample():
     assert (single.samples, single.median_step, single.uniform_step, single.gap) == (1, None, None, None)
     with pytest.raises(ValueError, match="no samples"):
         Timeline.of([np.empty(0)], 5.0)
+
+
+@pytest.mark.parametrize("form", ["csv", "bag"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_in_memory_and_streamed_logs_have_one_nominal_step(tmp_path, form, seed):
+    """nominal_step of a log read in memory equals LogSource.nominal_step of the same file streamed.
+
+    One rule serves both (nldob.estimation.source.timeline_step): the CLI's in-memory gain choice and the
+    streamed one. The steps jitter (so the median is a real choice) and an even count of them makes the
+    median an average of two; the bag's stamps are integer nanoseconds from 1e18 ns, the CSV's floats.
+    """
+    from _logs import joint_state_csv, messages_from, write_bag
+
+    import nldob
+    from nldob.estimation import nominal_step, pipeline
+    from nldob.estimation.source import LogSource
+    from nldob.streaming import scan_log
+
+    assert not hasattr(pipeline, "nominal_step")  # the other copy of the rule is gone
+    rng = np.random.default_rng(seed)
+    slider = nldob.load_robot("slider")
+    t = np.cumsum(np.r_[0.0, rng.uniform(0.8e-3, 1.3e-3, 400)])  # 400 steps: an even count
+    if form == "bag":
+        t = np.round(t * 1e9) * 1e-9  # what integer-nanosecond stamps can hold
+    q = 0.05 * np.sin(3 * t)[:, None]
+    v, tau = 0.15 * np.cos(3 * t)[:, None], np.zeros((len(t), 1))
+    if form == "csv":
+        path = joint_state_csv(tmp_path / "log.csv", t, slider.dof_names, q, v, tau)
+    else:
+        path = write_bag(tmp_path / "log", messages_from(t, slider.dof_names, q, v, tau, 10**18))
+    log = nldob.read_log(path, slider)
+    streamed = scan_log(path, slider).nominal_step
+    assert nominal_step(log) == streamed == LogSource.of(log).nominal_step
+    assert streamed == pytest.approx(float(np.median(np.diff(t))), rel=1e-9)

@@ -19,9 +19,8 @@ from nldob.estimation.pipeline import (
     Settings,
     estimate_log,
     make_observer,
-    nominal_step,
 )
-from nldob.estimation.source import GAP_FACTOR
+from nldob.estimation.source import GAP_FACTOR, nominal_step
 
 __all__ = [
     "GAINLESS",

@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 
 from nldob.bandwidth import observer_gain
-from nldob.estimation.source import ONE_SAMPLE_STEP, LogSource
+from nldob.estimation.source import LogSource
 from nldob.exceptions import InvalidParameterError, NonFiniteError
 from nldob.friction import FrictionModel, load_friction
 from nldob.io.log import JointLog
@@ -284,12 +284,6 @@ def _raise_at_sample(stream: Stream, chunk: JointLog, effort: Matrix, steps: Vec
             raise NonFiniteError(
                 f"{stream.log.source}: sample {offset + k} (t = {chunk.t[k]:.6g} s): {error}"
             ) from error
-
-
-def nominal_step(log: JointLog) -> float:
-    """The observer's nominal time step for ``log``: the median step (1 ms for a one-sample log)."""
-    steps = log.steps
-    return float(np.median(steps)) if len(steps) else ONE_SAMPLE_STEP
 
 
 def _sources(log: JointLog, robot: RobotModel, friction: object) -> tuple[str, ...]:

@@ -127,8 +127,7 @@ class LogSource:
     @property
     def nominal_step(self) -> float:
         """The observer's nominal step: the median step (:data:`ONE_SAMPLE_STEP` for one sample)."""
-        median = self.timeline.median_step
-        return median if median is not None else ONE_SAMPLE_STEP
+        return timeline_step(self.timeline)
 
     def times(self) -> Iterator[Vector]:
         """The times, chunk by chunk."""
@@ -173,6 +172,17 @@ class LogSource:
         for warning in caught:
             warnings.warn(warning.message, warning.category, stacklevel=3)
         return bool(caught)
+
+
+def timeline_step(timeline: Timeline) -> float:
+    """The one nominal-step rule: the timeline's median step, :data:`ONE_SAMPLE_STEP` for one sample."""
+    median = timeline.median_step
+    return median if median is not None else ONE_SAMPLE_STEP
+
+
+def nominal_step(log: JointLog) -> float:
+    """The nominal step of a log in memory: :attr:`LogSource.nominal_step`'s rule, without its gap warning."""
+    return timeline_step(Timeline.of(iter([log.t]), GAP_FACTOR))
 
 
 def warn_gap(source: str, timeline: Timeline) -> None:
