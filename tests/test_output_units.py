@@ -144,3 +144,69 @@ def test_write_log_refuses_effort_units_that_do_not_fit(tmp_path):
         with pytest.raises(InvalidParameterError, match="effort_units must be one of"):
             nldob.write_log(tmp_path / "log.csv", log.to_log(model), effort_units=units)
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", ["slider", "ur5"])
+def test_write_log_npz_holds_the_units_and_reads_back(tmp_path, name):
+    """write_log's NPZ holds 'units', the CSV comment's items ('t [s]', 'position.J [rad]', ...), and reads back.
+
+    The items are compared with the CSV's '# units:' line written from the same log (one rule for both), the
+    log reads back bit for bit through nldob.read_log, and without effort units no 'units' array is written.
+    """
+    from nldob.units import effort_units
+
+    model = robot(name)
+    run = nldob.simulate(
+        model, lambda t, q, v: model.gravity(q), lambda t: np.zeros(model.nv), model.neutral(), np.zeros(model.nv), 0.02
+    )
+    log = run.to_log(model)
+    nldob.write_log(tmp_path / "log.npz", log, effort_units=effort_units(model))
+    nldob.write_log(tmp_path / "log.csv", log, effort_units=effort_units(model))
+    with np.load(tmp_path / "log.npz") as archive:
+        assert archive["units"].dtype.kind == "U"
+        units = list(archive["units"])
+    first = (tmp_path / "log.csv").read_text().splitlines()[0]
+    assert units == first.removeprefix("# units: ").split(", ")
+    slides = name == "slider"
+    assert f"velocity.{model.dof_names[0]} [{'m/s' if slides else 'rad/s'}]" in units
+    back = nldob.read_log(tmp_path / "log.npz", model)
+    for field in ("t", "position", "velocity", "effort"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(log, field))
+    nldob.write_log(tmp_path / "plain.npz", log)
+    with np.load(tmp_path / "plain.npz") as archive:
+        assert "units" not in archive.files
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda units: [u.replace("[rad/s]", "[m/s]") for u in units],
+            "velocity.shoulder_pan_joint in 'm/s', not 'rad/s'",
+        ),
+        (lambda units: [u.replace("[N m]", "[kg]") for u in units], "effort.shoulder_pan_joint in 'kg'"),
+        (lambda units: [u.replace("[s]", "[ms]") for u in units], "t in 'ms', not 's'"),
+        (lambda units: units[:-1], "units must be 'name [unit]' for each column"),
+        (lambda units: [u.split(" [")[0] for u in units], "units must be 'name [unit]' for each column"),
+        (lambda units: np.arange(len(units)), "units must be a 1-D string array"),
+    ],
+)
+def test_npz_units_that_contradict_the_log_are_refused(tmp_path, change, message):
+    """A log NPZ whose 'units' contradict its columns is refused in one line.
+
+    Not one 'name [unit]' per column, or units the reader does not read the numbers in (a turning joint's
+    velocity in m/s, an effort in kg, t in ms): each is a LogFormatError naming the file.
+    """
+    from nldob.exceptions import LogFormatError
+    from nldob.units import effort_units
+
+    ur5 = robot("ur5")
+    run = nldob.simulate(ur5, lambda t, q, v: ur5.gravity(q), lambda t: np.zeros(6), ur5.neutral(), np.zeros(6), 0.01)
+    nldob.write_log(tmp_path / "log.npz", run.to_log(ur5), effort_units=effort_units(ur5))
+    with np.load(tmp_path / "log.npz") as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    arrays["units"] = np.asarray(change(list(arrays["units"])))
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(LogFormatError, match=r"bad\.npz") as error:
+        nldob.read_log(tmp_path / "bad.npz", ur5)
+    assert message in str(error.value) and "\n" not in str(error.value)

@@ -45,9 +45,10 @@ from typing import IO, Any, Literal
 
 import numpy as np
 
-from nldob.exceptions import LogFileNotFoundError, LogFormatError
+from nldob.exceptions import InvalidParameterError, LogFileNotFoundError, LogFormatError
 from nldob.io.chunks import CHUNK_ROWS, LogChunks, RawChunk
-from nldob.io.log import ExtraJoints, JointLog, TimeScale, check_unique, select_joints
+from nldob.io.log import FIELDS, ExtraJoints, JointLog, TimeScale, check_unique, select_joints
+from nldob.io.writers import MOTION_UNITS, log_columns, log_units
 
 #: The arrays the named schema needs (``velocity`` is optional).
 REQUIRED: tuple[str, ...] = ("t", "position", "effort", "joint_names")
@@ -170,7 +171,7 @@ class NpzChunks(LogChunks):
                 members = _members(self.path, archive)
                 small = {
                     key: np.load(archive.open(members[key].name), allow_pickle=False)
-                    for key in ("joint_names", "dt")
+                    for key in ("joint_names", "dt", "units")
                     if key in members
                 }
         except LogFormatError:
@@ -237,6 +238,8 @@ class NpzChunks(LogChunks):
                 )
             names = _joint_names(source, small["joint_names"])
             length = self._time_length(members["t"])
+            if "units" in small:
+                _check_units(source, small["units"], names, [field for field in FIELDS if field in members])
         for key in keys.values():
             if key in members:
                 self._check_shape(members[key], key, length, names, "joint_names" in members, robot_name)
@@ -354,6 +357,39 @@ def _joint_names(source: str, names_array: np.ndarray) -> list[str]:
     names = [str(name) for name in names_array.astype(str)]
     check_unique(source, names, "joint_names entry", lambda k: f"index {k}")
     return names
+
+
+def _check_units(source: str, array: np.ndarray, names: Sequence[str], fields: Sequence[str]) -> None:
+    """Check a named log's ``units`` (as :func:`nldob.write_log` writes it): ``name [unit]`` per column, in order.
+
+    The names must be the log's columns (:func:`nldob.io.writers.log_columns`), ``t`` in s, and each joint's
+    position and velocity in the units its effort's gives (:func:`nldob.io.writers.log_units`: N m turns in
+    rad, N slides in m), so that the numbers are read in the units the file states.
+    """
+    if array.ndim != 1 or array.dtype.kind not in "US":
+        raise LogFormatError(
+            f"{source}: units must be a 1-D string array ('name [unit]' per column), got {array.dtype} {array.shape}"
+        )
+    items = [str(item) for item in array.astype(str)]
+    columns = log_columns(names, fields)
+    parsed = [item.rsplit(" [", 1) for item in items]
+    if [p[0] for p in parsed] != columns or any(len(p) != 2 or not p[1].endswith("]") for p in parsed):
+        raise LogFormatError(f"{source}: units must be 'name [unit]' for each column {columns}, got {items}")
+    units = [p[1][:-1] for p in parsed]
+    efforts = units[-len(names) :]
+    try:
+        expected = log_units(efforts, fields)
+    except InvalidParameterError:
+        bad = next(k for k, unit in enumerate(efforts) if unit not in MOTION_UNITS)
+        raise LogFormatError(
+            f"{source}: units gives effort.{names[bad]} in {efforts[bad]!r}, not one of {sorted(MOTION_UNITS)}"
+        ) from None
+    for column, unit, wanted in zip(columns, units, expected, strict=True):
+        if unit != wanted:
+            raise LogFormatError(
+                f"{source}: units gives {column} in {unit!r}, not {wanted!r} (t in s; position and velocity "
+                "in rad and rad/s with an effort in N m, in m and m/s with N)"
+            )
 
 
 def _numeric(source: str, key: str, array: np.ndarray) -> np.ndarray:

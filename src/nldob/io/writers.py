@@ -15,8 +15,10 @@ CSV columns ``t``, ``position.J``, ``velocity.J``, ``effort.J``; NPZ arrays
 ``t``, ``position``, ``velocity``, ``effort`` and ``joint_names``. Given the
 joints' effort units, the CSV starts with the comment line that the estimates
 have (:func:`unit_line`: ``# units: t [s], position.J [rad], ...``), which
-nldob's reader and ``pandas.read_csv(comment="#")`` skip; a joint whose effort
-is in N m turns (rad, rad/s), one in N slides (m, m/s).
+nldob's reader and ``pandas.read_csv(comment="#")`` skip, and the NPZ the
+same items as its string array ``units``, which nldob's reader checks against
+the log's columns; a joint whose effort is in N m turns (rad, rad/s), one in N
+slides (m, m/s).
 """
 
 from __future__ import annotations
@@ -223,11 +225,38 @@ def write_table(
 MOTION_UNITS = {"N m": ("rad", "rad/s"), "N": ("m", "m/s")}
 
 
-def unit_line(columns: Sequence[str], units: Sequence[str]) -> str:
-    """A CSV's leading comment, ``# units: t [s], external_effort.J [N m], ...``, one unit per column."""
+def unit_names(columns: Sequence[str], units: Sequence[str]) -> list[str]:
+    """Each column with its unit, ``name [unit]``: the items of the CSV's comment line and of the NPZ's ``units``."""
     if len(columns) != len(units):
         raise InvalidParameterError(f"{len(units)} units for {len(columns)} columns")
-    return "# units: " + ", ".join(f"{name} [{unit}]" for name, unit in zip(columns, units, strict=True))
+    return [f"{name} [{unit}]" for name, unit in zip(columns, units, strict=True)]
+
+
+def unit_line(columns: Sequence[str], units: Sequence[str]) -> str:
+    """A CSV's leading comment, ``# units: t [s], external_effort.J [N m], ...``, one unit per column."""
+    return "# units: " + ", ".join(unit_names(columns, units))
+
+
+def log_columns(joint_names: Sequence[str], fields: Sequence[str] = FIELDS) -> list[str]:
+    """A joint log's columns in the CSV layout: ``t``, then ``FIELD.J`` for each field and joint."""
+    return ["t"] + [f"{field}.{joint}" for field in fields for joint in joint_names]
+
+
+def log_units(effort_units: Sequence[str], fields: Sequence[str] = FIELDS) -> list[str]:
+    """The unit of each of :func:`log_columns`, from each joint's effort unit (:data:`MOTION_UNITS`).
+
+    Raises:
+        InvalidParameterError: An effort unit that is not one of :data:`MOTION_UNITS`.
+    """
+    unknown = [unit for unit in effort_units if unit not in MOTION_UNITS]
+    if unknown:
+        raise InvalidParameterError(f"effort unit {unknown[0]!r} is not one of {sorted(MOTION_UNITS)}")
+    by_field = {
+        "position": [MOTION_UNITS[unit][0] for unit in effort_units],
+        "velocity": [MOTION_UNITS[unit][1] for unit in effort_units],
+        "effort": list(effort_units),
+    }
+    return ["s", *(unit for field in fields for unit in by_field[field])]
 
 
 def write_log(
@@ -240,12 +269,15 @@ def write_log(
         log: The log.
         inputs: Files that must not be overwritten (:func:`check_output`).
         effort_units: Each joint's effort unit, ``"N m"`` or ``"N"`` (:func:`nldob.units.effort_units`
-            of the robot): the CSV then starts with its ``# units:`` line (none when empty).
+            of the robot): the CSV then starts with its ``# units:`` line, the NPZ holds ``units``
+            (``name [unit]`` per column of the CSV layout, as the estimates'); neither when empty.
 
     Raises:
         InvalidParameterError: Another extension, or effort units that are not one per joint of those.
     """
-    header = ["t"] + [f"{field}.{joint}" for field in FIELDS for joint in log.joint_names]
+    header = log_columns(log.joint_names)
+    arrays = {name: getattr(log, name) for name in ("t", *FIELDS)}
+    arrays["joint_names"] = np.array(log.joint_names, dtype=str)
     comment = ""
     if effort_units:
         units = tuple(effort_units)
@@ -253,10 +285,9 @@ def write_log(
             raise InvalidParameterError(
                 f"effort_units must be one of {sorted(MOTION_UNITS)} per joint of {log.joint_names}, got {units}"
             )
-        motion = [MOTION_UNITS[unit] for unit in units]
-        comment = unit_line(header, ["s", *(m[0] for m in motion), *(m[1] for m in motion), *units])
-    arrays = {name: getattr(log, name) for name in ("t", *FIELDS)}
-    arrays["joint_names"] = np.array(log.joint_names, dtype=str)
+        named = unit_names(header, log_units(units))
+        comment = "# units: " + ", ".join(named)
+        arrays["units"] = np.array(named, dtype=str)
     table = np.column_stack([log.t, log.position, log.velocity, log.effort])
     return write_table(path, header, table, arrays, inputs, comment=comment)
 

@@ -36,7 +36,7 @@ from typing import IO, Any
 import numpy as np
 
 from nldob.exceptions import InvalidParameterError, MissingExtraError, NonFiniteError
-from nldob.io.writers import output_format, unit_line
+from nldob.io.writers import output_format, unit_line, unit_names
 from nldob.typing import Matrix, Vector
 from nldob.wrench import WrenchResult
 
@@ -227,9 +227,7 @@ class NpzEstimateWriter(EstimateWriter):
             "start_ns": np.array(self.start_ns, dtype=np.int64),
         }
         if self.effort_units:  # "name [unit]" per column of the CSV layout, as its comment line
-            small["units"] = np.array(
-                [f"{name} [{unit}]" for name, unit in zip(self.columns(), self.units(), strict=True)], dtype=str
-            )
+            small["units"] = np.array(unit_names(self.columns(), self.units()), dtype=str)
         if self.frame is not None:
             small["frame"] = np.array(self.frame)
         for handle in self._files.values():
