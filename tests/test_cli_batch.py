@@ -6,7 +6,7 @@ import csv
 
 import numpy as np
 import pytest
-from _batch import corpus, dask_client_fixture  # noqa: F401 - a fixture
+from _batch import corpus, dask_client_fixture, read_estimate  # noqa: F401 - a fixture
 from _logs import joint_state_csv, pushed_ur5, robot
 
 from nldob.apps.cli import main
@@ -150,6 +150,11 @@ def _refusal_setup(tmp_path, case):
         arguments.insert(1, tmp_path / "gone.csv")
     elif case == "scheduler unreachable":
         arguments += ["--scheduler", "tcp://127.0.0.1:9"]
+    elif case == "segments without a contraction":
+        arguments[3:5] = ["--observer", "kalman", "--velocity-noise", "0.01", "--disturbance-rate", "50"]
+        arguments += ["--segments", "2"]
+    elif case == "kalman without its figures":
+        arguments[3:5] = ["--observer", "kalman"]
     return arguments
 
 
@@ -168,6 +173,8 @@ def _refusal_setup(tmp_path, case):
         ("lock is a symlink", "refusing to use"),
         ("missing log", "gone.csv"),
         ("scheduler unreachable", "cannot connect to the Dask scheduler at tcp://127.0.0.1:9"),
+        ("segments without a contraction", "segments=2 needs an observer whose error contraction bounds the stitch"),
+        ("kalman without its figures", "needs velocity_noise and disturbance_rate"),
     ],
 )
 def test_a_refused_batch_leaves_the_folders_as_they_were(tmp_path, capsys, monkeypatch, case, message):
@@ -190,3 +197,76 @@ def test_a_refused_batch_leaves_the_folders_as_they_were(tmp_path, capsys, monke
     assert code == 2, error
     assert message in error and error.count("\n") == 1, error
     assert _tree(tmp_path) == before
+
+
+#: The family's observers with their own figures, and the same with one figure changed. The sliding-mode
+#: bound is low (2 N m/s): from about 20 N m/s the implicit super-twisting step slides from the first samples
+#: of these logs, where its estimate no longer depends on the gains (equal to 1e-20 N m at 20 and 200).
+FAMILY = {
+    "kalman": (
+        ["--observer", "kalman", "--velocity-noise", "0.01", "--disturbance-rate", "50"],
+        ["--observer", "kalman", "--velocity-noise", "0.02", "--disturbance-rate", "50"],
+    ),
+    "sliding_mode": (
+        ["--observer", "sliding_mode", "--rate-bound", "2"],
+        ["--observer", "sliding_mode", "--rate-bound", "200"],
+    ),
+    "higher_order": (
+        ["--observer", "higher_order", "--order", "3", "--bandwidth", "10"],
+        ["--observer", "higher_order", "--order", "2", "--bandwidth", "10"],
+    ),
+}
+
+
+def _estimated(tmp_path, log, name, figures):
+    """``nldob estimate`` of ``log`` with ``figures`` into NAME.parquet: its external effort (N, nv)."""
+    out = tmp_path / f"{name}.parquet"
+    assert main(["estimate", str(log), "--robot", "ur5", *figures, "-o", str(out), "--quiet"]) == 0
+    return read_estimate(out)[1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("observer", sorted(FAMILY))
+def test_the_family_batch_is_nldob_estimate_bit_for_bit(tmp_path, dask_client, capsys, observer):
+    """A Kalman, sliding-mode or third-order batch equals ``nldob estimate`` with the same figures, bit for bit.
+
+    Both run :func:`nldob.streaming.stream_estimate` with the options built by the one function
+    (``gain_options.observer_options``), so the numbers must be identical; the estimate with one figure
+    changed differs, so the figures did reach the workers (before, the batch's workers ran the defaults:
+    ``--order 3`` was dropped, the Kalman and sliding-mode observers were refused for want of a gain).
+    The parameter line is printed as ``nldob estimate`` prints it.
+    """
+    paths = corpus(tmp_path / "logs")
+    log = paths["site1__robotA__run1.csv"]
+    figures, changed = FAMILY[observer]
+    expected = _estimated(tmp_path, log, "same", figures)
+    other = _estimated(tmp_path, log, "changed", changed)
+    line = next(text for text in capsys.readouterr().out.splitlines() if text.startswith(f"{observer} observer:"))
+    arguments = [log, "--robot", "ur5", *figures, "--out-dir", tmp_path / "out"]
+    assert _batch(*arguments, "--scheduler", dask_client.scheduler.address, "--quiet") == 0
+    assert line in capsys.readouterr().out.splitlines()
+    effort = read_estimate(tmp_path / "out" / "estimates" / "run1.csv.parquet")[1]
+    np.testing.assert_array_equal(effort, expected)
+    assert not np.array_equal(effort, other)
+
+
+@pytest.mark.slow
+def test_the_manifest_key_holds_the_observers_figures(tmp_path, dask_client, capsys):
+    """A resumed Kalman batch reruns when --velocity-noise changes, and only then.
+
+    The same figures (one of them given explicitly at its default, ``--torque-noise 0``) are skipped; a
+    changed velocity noise reruns the log and writes the new estimate, which is ``nldob estimate``'s with it.
+    """
+    log = corpus(tmp_path / "logs")["site2__run3.npz"]
+    figures, changed = FAMILY["kalman"]
+    common = [log, "--robot", "ur5", "--out-dir", tmp_path / "out", "--scheduler", dask_client.scheduler.address]
+    assert _batch(*common, *figures) == 0
+    assert "1 logs: 1 ok, 0 skipped, 0 failed" in capsys.readouterr().out
+    assert _batch(*common, *figures, "--torque-noise", "0") == 0
+    assert "1 logs: 0 ok, 1 skipped, 0 failed" in capsys.readouterr().out
+    assert _batch(*common, *changed) == 0
+    assert "1 logs: 1 ok, 0 skipped, 0 failed" in capsys.readouterr().out
+    effort = read_estimate(tmp_path / "out" / "estimates" / "run3.npz.parquet")[1]
+    np.testing.assert_array_equal(effort, _estimated(tmp_path, log, "changed", changed))
+    assert _batch(*common, *changed) == 0
+    assert "1 logs: 0 ok, 1 skipped, 0 failed" in capsys.readouterr().out

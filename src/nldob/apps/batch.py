@@ -16,7 +16,7 @@ import importlib
 import sys
 from typing import Any
 
-from nldob.apps.gain_options import add_gain_arguments
+from nldob.apps.gain_options import add_gain_arguments, observer_options, parameter_line
 from nldob.apps.progress_bar import ProgressBar
 from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_quiet, add_robot
 from nldob.io.chunks import CHUNK_ROWS
@@ -70,6 +70,10 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as error:
         print(f'nldob batch: error: needs the batch extra (pip install "nldob[batch]"): {error}', file=sys.stderr)
         return 2
+    options = observer_options(args)  # the observer's figures, as nldob estimate builds them
+    line = parameter_line(args.observer, options)
+    if line is not None:
+        print(line)
     bar = ProgressBar("batch", unit="logs", quiet=args.quiet)
 
     def report(outcome: Any) -> None:
@@ -90,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
             bandwidth=args.bandwidth,
             observer=args.observer,
             discretization=args.discretization,
+            options=options,
             friction=args.friction,
             frame=args.frame,
             topic=args.topic,

@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,9 +31,10 @@ from nldob.batch.discovery import discover
 from nldob.batch.manifest import MANIFEST, Fingerprint, Manifest
 from nldob.batch.outdir import OutputDirectory
 from nldob.batch.runner import connect, run_jobs
+from nldob.batch.segments import SEGMENTED
 from nldob.batch.summary import SUMMARY, BatchSummary, LogSummary, write_summary
 from nldob.batch.tasks import Job, Outcome
-from nldob.estimation import OBSERVERS
+from nldob.estimation.pipeline import ObserverOptions, make_observer
 from nldob.exceptions import InvalidParameterError
 from nldob.friction import load_friction
 from nldob.io.bag import DEFAULT_TOPIC
@@ -40,6 +42,7 @@ from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints
 from nldob.io.writers import check_output
 from nldob.model import RobotModel
+from nldob.observers.registry import observer_spec
 from nldob.robots import load_robot
 from nldob.typing import Discretization, ObserverName
 from nldob.wrench import frame_id
@@ -61,6 +64,7 @@ def estimate_many(
     bandwidth: float | None = None,
     observer: ObserverName = "ndob",
     discretization: Discretization | None = None,
+    options: ObserverOptions | None = None,
     friction: str | os.PathLike[str] | None = None,
     frame: str | None = None,
     topic: str = DEFAULT_TOPIC,
@@ -80,12 +84,15 @@ def estimate_many(
         inputs: Log files, directories (searched recursively) or glob patterns.
         robot: URDF path or robot name (loaded again on each worker; a
             :class:`~nldob.RobotModel` stands for its URDF, without friction set on the object).
-        gain: The observer gain (or give ``bandwidth``).
+        gain: The observer gain (or give ``bandwidth``); ``None`` for the Kalman and sliding-mode
+            observers, which have none (their figures are in ``options``).
         out: The output directory (created; reruns skip what is done).
         bandwidth: The wanted bandwidth in Hz instead of a gain: the NDOB gain of
-            :func:`nldob.gain_for_bandwidth`, or K = 2 pi f for the momentum observer.
-        observer: ``"ndob"`` or ``"momentum"``.
+            :func:`nldob.gain_for_bandwidth`, or the rate 2 pi f of the momentum and higher-order observers.
+        observer: The observer's name (:data:`nldob.observers.registry.OBSERVERS`).
         discretization: The observer's discretization (``None``: its default).
+        options: The figures of the higher-order, Kalman and sliding-mode observers (``None``: the
+            defaults); those the observer takes are in the manifest's key, so a change of one reruns.
         friction: A friction YAML for every log.
         frame: A frame for the contact wrench (adds ``force.*`` and ``torque.*`` columns).
         topic: The JointState topic of bags.
@@ -95,7 +102,8 @@ def estimate_many(
         workers: Processes of the local cluster (default: the machine's cores; at most
             :data:`WORKERS_PER_CORE` per core).
         segments: Time-parallel segments per log (1: sequential, bit for bit ``nldob estimate``;
-            at most :data:`MAX_SEGMENTS`).
+            at most :data:`MAX_SEGMENTS`; more than 1 only with the observers of
+            :data:`nldob.batch.segments.SEGMENTED`, whose error contraction bounds the stitch).
         tolerance: The segments' warm-up makes the initial error decay below this fraction.
         rows: Samples per chunk.
         progress: Called with (logs done, logs in all) as logs complete (skipped ones first).
@@ -112,9 +120,15 @@ def estimate_many(
     """
     model, source = _robot(robot)
     chosen = _gain(model, observer, gain, bandwidth)
+    figures = _figures(model, observer, chosen, discretization, options)
     if frame is not None:
         frame_id(model, frame)
     segments = count("segments", segments, minimum=1, maximum=MAX_SEGMENTS)
+    if segments > 1 and observer not in SEGMENTED:
+        raise InvalidParameterError(
+            f"segments={segments} needs an observer whose error contraction bounds the stitch "
+            f"({', '.join(SEGMENTED)}), not {observer}: give segments=1"
+        )
     rows = count("rows", rows, minimum=1)
     if not 0.0 < float(tolerance) < 1.0:
         raise InvalidParameterError(f"tolerance must be in (0, 1), got {tolerance!r}")
@@ -128,6 +142,7 @@ def estimate_many(
         "gain": chosen,
         "observer": observer,
         "discretization": discretization,
+        **({"options": figures} if figures else {}),  # the observer's own figures; old manifests keep matching
         "friction": None if friction_path is None else _content(Path(friction_path)),
         "frame": frame,
         "topic": topic,
@@ -175,6 +190,7 @@ def estimate_many(
                     str(directory.staging.resolve()),
                     protected,
                     extra_joints,
+                    options,
                 )
             )
             places.append(index)
@@ -223,8 +239,34 @@ def _content(path: Path) -> str:
         raise InvalidParameterError(f"cannot read {path}: {error.strerror or error}") from error
 
 
-def _gain(robot: RobotModel, observer: str, gain: float | None, bandwidth: float | None) -> float:
-    """The gain given, or the one for ``bandwidth`` (:func:`nldob.bandwidth.observer_gain`); exactly one of them."""
-    if observer not in OBSERVERS:
-        raise InvalidParameterError(f"observer {observer!r} is not one of {OBSERVERS}")
+def _gain(robot: RobotModel, observer: ObserverName, gain: float | None, bandwidth: float | None) -> float | None:
+    """The gain given, or the one for ``bandwidth`` (:func:`nldob.bandwidth.observer_gain`); exactly one of them.
+
+    ``None`` for an observer without a gain (the Kalman and sliding-mode observers), which refuses both.
+    """
+    spec = observer_spec(observer)
+    if not spec.needs_gain:
+        if gain is not None or bandwidth is not None:
+            raise InvalidParameterError(
+                f"the {observer} observer has no gain: give its figures in options, not a gain or bandwidth"
+            )
+        return None
     return observer_gain(robot, observer, bandwidth, gain=gain).gain
+
+
+def _figures(
+    robot: RobotModel,
+    observer: ObserverName,
+    gain: float | None,
+    discretization: Discretization | None,
+    options: ObserverOptions | None,
+) -> dict[str, Any]:
+    """The figures of ``options`` the observer takes, checked by building it once here, not once per log.
+
+    The observer is built at a 1 ms step with its forward-Euler bound only warned of (the workers build it
+    at each log's own step, where the bound is checked as ``nldob estimate`` checks it).
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        make_observer(robot, gain, 1e-3, observer, discretization, on_unstable="warn", options=options)
+    return (options or ObserverOptions()).for_observer(observer)

@@ -64,6 +64,10 @@ from nldob.model import RobotModel
 from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer
 from nldob.typing import Matrix, Vector
 
+#: The observers a log can be estimated in segments with: those whose error contraction
+#: :func:`contraction` knows (the others' have no such bound, and a segmented run is refused).
+SEGMENTED: tuple[str, ...] = ("ndob", "momentum")
+
 
 @dataclass(frozen=True)
 class WarmUp:

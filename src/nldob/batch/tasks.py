@@ -33,7 +33,7 @@ from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
 from nldob.estimation.peaks import accumulate_squares, combine_squares, root_mean_square
-from nldob.estimation.pipeline import EstimatedChunk, Settings, estimate_chunks
+from nldob.estimation.pipeline import EstimatedChunk, ObserverOptions, Settings, estimate_chunks
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints, JointLog
 from nldob.io.timeline import Timeline
@@ -59,8 +59,8 @@ class Job:
         name: Its output name.
         output: The output Parquet file.
         robot: The robot's source (URDF path or name), loaded on the worker.
-        gain: The observer gain.
-        observer: ``"ndob"`` or ``"momentum"``.
+        gain: The observer gain (``None`` for the observers without one).
+        observer: The observer's name.
         discretization: The observer's discretization (``None``: its default).
         friction: A friction YAML, or ``None``.
         frame: A frame for the wrench, or ``None``.
@@ -70,6 +70,7 @@ class Job:
         staging: The run's staging folder (:mod:`nldob.batch.outdir`), where unfinished files are written.
         inputs: Every file the batch reads, which no output may replace.
         extra_joints: ``"ignore"``: drop the log's joints the robot does not have (as ``read_log``).
+        options: The higher-order, Kalman and sliding-mode observers' figures (``None``: the defaults).
     """
 
     log: str
@@ -77,7 +78,7 @@ class Job:
     name: str
     output: str
     robot: str
-    gain: float
+    gain: float | None
     observer: ObserverName = "ndob"
     discretization: Discretization | None = None
     friction: str | None = None
@@ -88,6 +89,7 @@ class Job:
     staging: str = ""
     inputs: tuple[str, ...] = ()
     extra_joints: ExtraJoints | None = None
+    options: ObserverOptions | None = None
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -102,7 +104,7 @@ class Job:
 
     def settings(self) -> Settings:
         """How the log is estimated (:class:`nldob.estimation.pipeline.Settings`)."""
-        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame)
+        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame, options=self.options)
 
     def stream_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`nldob.streaming.stream_estimate` after the log, output and robot."""
@@ -115,6 +117,7 @@ class Job:
             "topic": self.topic,
             "extra_joints": self.extra_joints,
             "rows": self.rows,
+            "options": self.options,
         }
 
     def metadata(self) -> dict[str, str]:
