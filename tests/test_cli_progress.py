@@ -203,3 +203,46 @@ def test_excitation_reports_every_step_and_ends_at_all_done():
     total = DRAWS + 2
     assert calls[-1] == (total, total) and all(n == total for _, n in calls)
     assert [d for d, _ in calls] == sorted(d for d, _ in calls) and calls[DRAWS - 1] == (DRAWS, total)
+
+
+def test_calibration_reports_its_steps_in_their_units(slider_logs):
+    """ContactDetector.calibrate reports residuals in samples, then threshold fits, then the scale, each rising.
+
+    The residuals' count ends at the samples of every calibration log together (2 x 2001), the fits' at one
+    per joint for the shape and per part held against the others, the scale at 1 of 1; no count falls back.
+    """
+    from nldob.contact.calibration import calibration_pieces
+    from nldob.contact.detector import ContactDetector
+
+    slider = nldob.load_robot("slider")
+    logs = [nldob.read_log(slider_logs / f"log{k}.npz", slider) for k in range(2)]
+    calls = []
+    detector = ContactDetector.calibrate(
+        slider, logs, bandwidth=10.0, false_alarm_rate=10.0, geometry=False, progress=lambda *c: calls.append(c)
+    )
+    steps = list(dict.fromkeys(step for step, _, _ in calls))
+    assert steps == ["residuals", "threshold fits", "false-alarm scale"]
+    for step in steps:
+        counts = [(done, total) for name, done, total in calls if name == step]
+        assert len({total for _, total in counts}) == 1 and counts[-1][0] == counts[-1][1]
+        assert [done for done, _ in counts] == sorted(done for done, _ in counts)
+    assert calls[[c[0] for c in calls].index("threshold fits") - 1] == ("residuals", 4002, 4002)
+    assert len([c for c in calls if c[0] == "residuals"]) > 2  # within each log, not only at its end
+    pieces = calibration_pieces([len(log.t) for log in logs], detector.settle_samples)
+    assert ("threshold fits", 1 + len(pieces), 1 + len(pieces)) in calls
+
+
+@pytest.mark.slow
+def test_events_shows_the_calibrate_stages_steps(slider_logs, tmp_path, monkeypatch):
+    """On a terminal, events' bar names the calibrate stage's step and its count (residuals in samples, fits).
+
+    Before, the bar stood at 'calibrate' for the whole stage (7.8 s on a 30,000-sample log).
+    """
+    argv, _ = _fitting_commands(slider_logs, tmp_path)["events"]
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert main(argv) == 0
+    drawn = terminal.getvalue()
+    assert "events: calibrate: residuals 2.00k/2.00k" in drawn, drawn
+    assert re.search(r"events: calibrate: threshold fits (\d+)/\1", drawn), drawn
+    assert "events: calibrate: false-alarm scale" in drawn and "events: find the events" in drawn, drawn

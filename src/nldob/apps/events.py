@@ -124,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
                 collision_factor=args.collision_factor,
                 collision_force=args.collision_force,
                 geometry=not args.no_geometry,
+                progress=bar.within,
             )
             bar.begin("find the events")
             residual, threshold, _ = detector.ratios(log)

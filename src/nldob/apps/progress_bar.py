@@ -97,6 +97,11 @@ class ProgressBar:
             self._bar = None
 
 
+def _count(value: int) -> str:
+    """A count as the samples' bar shows it (tqdm's 12.3k from 1000 on, the integer below)."""
+    return tqdm.format_sizeof(value) if value >= 1000 else str(value)
+
+
 class StageBar(ProgressBar):
     """A bar counting ``total`` named stages: :meth:`begin` each, :meth:`finish` at the end.
 
@@ -112,11 +117,23 @@ class StageBar(ProgressBar):
         super().__init__(label, stream, unit="stages", quiet=quiet)
         self.total = total
         self.started = 0
+        self.current = ""
 
     def begin(self, name: str) -> None:
         """Show that stage ``name`` runs (the ones begun before it are done)."""
+        self.current = name
         self.stage(name, min(self.started, self.total), self.total)
         self.started += 1
+
+    def within(self, step: str, done: int, total: int) -> None:
+        """Show the running stage's progress: its ``step``, ``done`` of ``total`` (``calibrate: residuals 12k/30k``).
+
+        The stages' count stays where :meth:`begin` put it; the step and its count follow the stage's name.
+        """
+        if self.quiet:
+            return
+        counted = f"{_count(done)}/{_count(total)}" if total > 1 else ""
+        self.stage(f"{self.current}: {step} {counted}".rstrip(), max(self.started - 1, 0), self.total)
 
     def finish(self) -> None:
         """Show every stage done and end the bar's line."""

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -58,6 +58,8 @@ from nldob.observers import registry
 from nldob.typing import Discretization, Matrix, ObserverName
 from nldob.wrench import contact_wrench
 
+#: ``progress(step, done, total)`` of :meth:`ContactDetector.calibrate`, one step after the other.
+CalibrationProgress = Callable[[str, int, int], None]
 #: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
 CONTACT_OBSERVERS: tuple[ObserverName, ...] = registry.CONTACT_OBSERVERS  # type: ignore[assignment]
 
@@ -121,9 +123,13 @@ def log_terms(
     observer: ObserverName,
     discretization: Discretization | None,
     cutoff_hz: float,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Matrix, Matrix, Matrix]:
-    """Residual (:func:`nldob.estimate_log`), filtered speed and acceleration of a log, each (N, nv)."""
-    residual = estimate_log(log, robot, gain, observer, discretization).external_effort
+    """Residual (:func:`nldob.estimate_log`), filtered speed and acceleration of a log, each (N, nv).
+
+    ``progress(samples done, samples)`` is called as the observer goes through the log.
+    """
+    residual = estimate_log(log, robot, gain, observer, discretization, progress=progress).external_effort
     speed, acceleration = motion_features(log.t, log.velocity, cutoff_hz)
     return residual, speed, acceleration
 
@@ -231,6 +237,7 @@ class ContactDetector:
         collision_force: float | None = None,
         feature_cutoff_hz: float | None = None,
         geometry: bool | CollisionGeometry = True,
+        progress: CalibrationProgress | None = None,
     ) -> ContactDetector:
         """Fit the thresholds on contact-free logs for a false-alarm rate.
 
@@ -251,6 +258,9 @@ class ContactDetector:
             collision_force: Collision level as a force (N) instead.
             feature_cutoff_hz: Cut-off of the motion features (default: the observer's bandwidth).
             geometry: See the class.
+            progress: Called with ``(step, done, total)`` as the calibration goes: ``"residuals"`` in
+                samples (the observer over every log), ``"threshold fits"`` (one quantile regression per
+                joint for the shape and per part held against the others), ``"false-alarm scale"`` (0, then 1).
 
         Raises:
             InvalidParameterError: Bad settings, no logs, or logs too short or too quiet to calibrate.
@@ -278,7 +288,18 @@ class ContactDetector:
         if not 0.0 < float(quantile) < 1.0:
             raise InvalidParameterError(f"quantile must be in (0, 1), got {quantile!r}")
         settle = settle_samples(hz, dt)
-        terms = [log_terms(log, robot, gain_value, observer, discretization, cutoff) for log in logs]
+        report: CalibrationProgress = progress if progress is not None else lambda step, done, total: None
+        starts = np.cumsum([0, *(len(log.t) for log in logs)]).tolist()
+        samples = starts[-1]
+
+        def residuals_of(start: int) -> Callable[[int, int], None]:
+            return lambda done, _: report("residuals", start + done, samples)
+
+        terms = [
+            log_terms(log, robot, gain_value, observer, discretization, cutoff, residuals_of(start))
+            for log, start in zip(logs, starts, strict=False)
+        ]
+        report("residuals", samples, samples)
         residuals, speeds, accelerations = terms_by_kind = [list(x) for x in zip(*terms, strict=True)]
         R, S, A = (np.concatenate([x[settle:] for x in series]) for series in (residuals, speeds, accelerations))
         if len(R) < 10:
@@ -286,20 +307,27 @@ class ContactDetector:
                 f"the calibration logs are shorter than the observer's settling time ({settle * dt:.3g} s)"
             )
 
+        pieces = calibration_pieces([len(log.t) for log in logs], settle)
+        fits = robot.nv * (1 + len(pieces))
+        fitted = 0
+
         def shape_of(R: Matrix, S: Matrix, A: Matrix) -> Thresholds:
+            nonlocal fitted
             coefficients = []
             for j, name in enumerate(robot.dof_names):
+                report("threshold fits", fitted, fits)
                 try:
                     coefficients.append(quantile_shape(R[:, j], S[:, j], A[:, j], quantile))
                 except InvalidParameterError as error:
                     raise InvalidParameterError(f"joint {name!r}: {error}") from error
+                fitted += 1
             a, b, c = (np.array(column) for column in zip(*coefficients, strict=True))
             return Thresholds(tuple(robot.dof_names), a, b, c)
 
         shape = shape_of(R, S, A)
         # Each part against the shape of the others: a contact in one stands out there, not in the joint fit.
         held = [np.zeros(len(log.t)) for log in logs]
-        for k, lo, hi, training in calibration_pieces([len(log.t) for log in logs], settle):
+        for k, lo, hi, training in pieces:
             R_, S_, A_ = (np.concatenate([x[i][a:b] for i, a, b in training]) for x in terms_by_kind)
             ratio = settled(np.abs(residuals[k]) / shape_of(R_, S_, A_).level(speeds[k], accelerations[k]), settle)
             held[k][lo:hi] = held_ratio(ratio, rules)[lo:hi]
@@ -320,7 +348,10 @@ class ContactDetector:
             for r, s, acc in zip(residuals, speeds, accelerations, strict=True)
         ]
         minutes = sum(float(log.t[-1] - log.t[0]) for log in logs) / 60.0
+        report("threshold fits", fits, fits)
+        report("false-alarm scale", 0, 1)
         fit = choose_scale(ratios, minutes, false_alarm_rate, rules)
+        report("false-alarm scale", 1, 1)
         return cls(
             robot,
             shape.scaled(fit.scale),
