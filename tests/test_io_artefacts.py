@@ -281,6 +281,17 @@ def test_a_dead_torque_channel_is_warned_by_joint_in_one_line(tmp_path):
 
 
 @pytest.mark.slow
+def test_the_streamed_estimate_warns_of_a_dead_channel_once(tmp_path, capsys):
+    """`nldob estimate -o X.csv` opens the log twice (a scan for the timeline, then the chunks): one warning."""
+    from nldob.apps.cli import main
+
+    path, _ = _dead_elbow(tmp_path)
+    argv = ["estimate", str(path), "--robot", "ur5", "--gain", "30", "-o", str(tmp_path / "out.csv"), "-q"]
+    assert main(argv) == 0
+    assert capsys.readouterr().err.count("dead or frozen channels") == 1
+
+
+@pytest.mark.slow
 def test_the_fits_refuse_a_dead_torque_channel_naming_it(tmp_path):
     """Identify's samples and identify-friction refuse the log in one line naming the joint and the channel."""
     from nldob.identification.samples import log_samples

@@ -33,7 +33,7 @@ from nldob.batch.manifest import Fingerprint, Record
 from nldob.batch.segments import Segment, WarmUp, bounds, plan, step_factor, warm_up
 from nldob.batch.summary import LogSummary
 from nldob.estimation.peaks import accumulate_squares, combine_squares, root_mean_square
-from nldob.estimation.pipeline import EstimatedChunk, Settings, estimate_chunks
+from nldob.estimation.pipeline import EstimatedChunk, ObserverOptions, Settings, estimate_chunks
 from nldob.io.artefacts import Clock
 from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints, JointLog
@@ -60,8 +60,8 @@ class Job:
         name: Its output name.
         output: The output Parquet file.
         robot: The robot's source (URDF path or name), loaded on the worker.
-        gain: The observer gain.
-        observer: ``"ndob"`` or ``"momentum"``.
+        gain: The observer gain (``None`` for the observers without one).
+        observer: The observer's name.
         discretization: The observer's discretization (``None``: its default).
         friction: A friction YAML, or ``None``.
         frame: A frame for the wrench, or ``None``.
@@ -72,6 +72,7 @@ class Job:
         inputs: Every file the batch reads, which no output may replace.
         extra_joints: ``"ignore"``: drop the log's joints the robot does not have (as ``read_log``).
         clock: How the stamps become times (as ``read_log``).
+        options: The higher-order, Kalman and sliding-mode observers' figures (``None``: the defaults).
     """
 
     log: str
@@ -79,7 +80,7 @@ class Job:
     name: str
     output: str
     robot: str
-    gain: float
+    gain: float | None
     observer: ObserverName = "ndob"
     discretization: Discretization | None = None
     friction: str | None = None
@@ -91,6 +92,7 @@ class Job:
     inputs: tuple[str, ...] = ()
     extra_joints: ExtraJoints | None = None
     clock: Clock = "auto"
+    options: ObserverOptions | None = None
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -105,7 +107,7 @@ class Job:
 
     def settings(self) -> Settings:
         """How the log is estimated (:class:`nldob.estimation.pipeline.Settings`)."""
-        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame)
+        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame, options=self.options)
 
     def stream_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`nldob.streaming.stream_estimate` after the log, output and robot."""
@@ -119,6 +121,7 @@ class Job:
             "extra_joints": self.extra_joints,
             "rows": self.rows,
             "clock": self.clock,
+            "options": self.options,
         }
 
     def metadata(self) -> dict[str, str]:

@@ -35,14 +35,14 @@ from __future__ import annotations
 import math
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from nldob import _checks
 from nldob.bandwidth import observer_gain
-from nldob.contact.calibration import RateFit, choose_scale, held_ratio
+from nldob.contact.calibration import RateFit, calibration_pieces, choose_scale, held_ratio
 from nldob.contact.event import ContactEvent, ContactState
 from nldob.contact.features import MotionFilter, motion_features
 from nldob.contact.geometry import CollisionGeometry
@@ -58,10 +58,12 @@ from nldob.observers import registry
 from nldob.typing import Discretization, Matrix, ObserverName
 from nldob.wrench import contact_wrench
 
+#: ``progress(step, done, total)`` of :meth:`ContactDetector.calibrate`, one step after the other.
+CalibrationProgress = Callable[[str, int, int], None]
 #: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
 CONTACT_OBSERVERS: tuple[ObserverName, ...] = registry.CONTACT_OBSERVERS  # type: ignore[assignment]
 
-#: A calibration log this many times above the other logs' thresholds (held for the minimum duration) is said.
+#: A calibration part this many times above the other parts' thresholds (held for the minimum duration) is said.
 CALIBRATION_CONTACT = 3.0
 #: Default false-alarm rate, events per minute of contact-free motion like the calibration's.
 FALSE_ALARM_RATE = 0.1
@@ -121,9 +123,13 @@ def log_terms(
     observer: ObserverName,
     discretization: Discretization | None,
     cutoff_hz: float,
+    progress: Callable[[int, int], None] | None = None,
 ) -> tuple[Matrix, Matrix, Matrix]:
-    """Residual (:func:`nldob.estimate_log`), filtered speed and acceleration of a log, each (N, nv)."""
-    residual = estimate_log(log, robot, gain, observer, discretization).external_effort
+    """Residual (:func:`nldob.estimate_log`), filtered speed and acceleration of a log, each (N, nv).
+
+    ``progress(samples done, samples)`` is called as the observer goes through the log.
+    """
+    residual = estimate_log(log, robot, gain, observer, discretization, progress=progress).external_effort
     speed, acceleration = motion_features(log.t, log.velocity, cutoff_hz)
     return residual, speed, acceleration
 
@@ -231,6 +237,7 @@ class ContactDetector:
         collision_force: float | None = None,
         feature_cutoff_hz: float | None = None,
         geometry: bool | CollisionGeometry = True,
+        progress: CalibrationProgress | None = None,
     ) -> ContactDetector:
         """Fit the thresholds on contact-free logs for a false-alarm rate.
 
@@ -251,6 +258,9 @@ class ContactDetector:
             collision_force: Collision level as a force (N) instead.
             feature_cutoff_hz: Cut-off of the motion features (default: the observer's bandwidth).
             geometry: See the class.
+            progress: Called with ``(step, done, total)`` as the calibration goes: ``"residuals"`` in
+                samples (the observer over every log), ``"threshold fits"`` (one quantile regression per
+                joint for the shape and per part held against the others), ``"false-alarm scale"`` (0, then 1).
 
         Raises:
             InvalidParameterError: Bad settings, no logs, or logs too short or too quiet to calibrate.
@@ -278,37 +288,58 @@ class ContactDetector:
         if not 0.0 < float(quantile) < 1.0:
             raise InvalidParameterError(f"quantile must be in (0, 1), got {quantile!r}")
         settle = settle_samples(hz, dt)
-        terms = [log_terms(log, robot, gain_value, observer, discretization, cutoff) for log in logs]
-        residuals, speeds, accelerations = (list(x) for x in zip(*terms, strict=True))
+        report: CalibrationProgress = progress if progress is not None else lambda step, done, total: None
+        starts = np.cumsum([0, *(len(log.t) for log in logs)]).tolist()
+        samples = starts[-1]
+
+        def residuals_of(start: int) -> Callable[[int, int], None]:
+            return lambda done, _: report("residuals", start + done, samples)
+
+        terms = [
+            log_terms(log, robot, gain_value, observer, discretization, cutoff, residuals_of(start))
+            for log, start in zip(logs, starts, strict=False)
+        ]
+        report("residuals", samples, samples)
+        residuals, speeds, accelerations = terms_by_kind = [list(x) for x in zip(*terms, strict=True)]
         R, S, A = (np.concatenate([x[settle:] for x in series]) for series in (residuals, speeds, accelerations))
         if len(R) < 10:
             raise InvalidParameterError(
                 f"the calibration logs are shorter than the observer's settling time ({settle * dt:.3g} s)"
             )
 
+        pieces = calibration_pieces([len(log.t) for log in logs], settle)
+        fits = robot.nv * (1 + len(pieces))
+        fitted = 0
+
         def shape_of(R: Matrix, S: Matrix, A: Matrix) -> Thresholds:
+            nonlocal fitted
             coefficients = []
             for j, name in enumerate(robot.dof_names):
+                report("threshold fits", fitted, fits)
                 try:
                     coefficients.append(quantile_shape(R[:, j], S[:, j], A[:, j], quantile))
                 except InvalidParameterError as error:
                     raise InvalidParameterError(f"joint {name!r}: {error}") from error
+                fitted += 1
             a, b, c = (np.array(column) for column in zip(*coefficients, strict=True))
             return Thresholds(tuple(robot.dof_names), a, b, c)
 
         shape = shape_of(R, S, A)
-        # Each log against the shape of the others: a contact in one stands out there, not in the joint fit.
-        for k, log in enumerate(logs if len(logs) > 1 else ()):
-            others = [i for i in range(len(logs)) if i != k]
-            R_, S_, A_ = (np.concatenate([x[i][settle:] for i in others]) for x in (residuals, speeds, accelerations))
+        # Each part against the shape of the others: a contact in one stands out there, not in the joint fit.
+        held = [np.zeros(len(log.t)) for log in logs]
+        for k, lo, hi, training in pieces:
+            R_, S_, A_ = (np.concatenate([x[i][a:b] for i, a, b in training]) for x in terms_by_kind)
             ratio = settled(np.abs(residuals[k]) / shape_of(R_, S_, A_).level(speeds[k], accelerations[k]), settle)
-            peak = float(held_ratio(ratio, rules).max())
-            if peak >= CALIBRATION_CONTACT:
-                at = float(log.t[int(np.argmax(held_ratio(ratio, rules)))])
+            held[k][lo:hi] = held_ratio(ratio, rules)[lo:hi]
+        for log, part in zip(logs, held, strict=True):
+            above = np.flatnonzero(part >= CALIBRATION_CONTACT)
+            if above.size:
+                first = max(0, int(above[0]) - rules.min_samples + 1)  # held: the n samples up to it are above
                 warnings.warn(
-                    f"{log.source}: a calibration log holding {peak:.3g} times the thresholds of the other logs "
-                    f"(at t = {at:.3f} s): if it is a contact, calibrating on it raises every threshold and masks "
-                    "such contacts; calibrate on contact-free logs",
+                    f"{log.source}: a calibration log holding {part.max():.3g} times the thresholds of "
+                    f"{'the other logs' if len(logs) > 1 else 'the rest of the log'} from t = {log.t[first]:.3f} "
+                    f"to {log.t[above[-1]]:.3f} s: if it is a contact, calibrating on it raises every threshold "
+                    "and masks such contacts; calibrate on contact-free logs",
                     LogWarning,
                     stacklevel=2,
                 )
@@ -317,7 +348,10 @@ class ContactDetector:
             for r, s, acc in zip(residuals, speeds, accelerations, strict=True)
         ]
         minutes = sum(float(log.t[-1] - log.t[0]) for log in logs) / 60.0
+        report("threshold fits", fits, fits)
+        report("false-alarm scale", 0, 1)
         fit = choose_scale(ratios, minutes, false_alarm_rate, rules)
+        report("false-alarm scale", 1, 1)
         return cls(
             robot,
             shape.scaled(fit.scale),

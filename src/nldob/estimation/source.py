@@ -90,7 +90,8 @@ class LogSource:
             topic: The JointState topic of a bag.
             extra_joints: As in ``read_log``.
             rows: Samples per chunk.
-            timeline: The log's timeline if known already: not read again, nor its gaps warned of.
+            timeline: The log's timeline if known already: not read again, nor its gaps or dead channels
+                warned of.
             clock: As in ``read_log``.
 
         Raises:
@@ -104,6 +105,7 @@ class LogSource:
         scheme = derived_scheme(len(log.differentiated), len(log.joint_names))
         opened = cls(log.source, log.joint_names, log.notes, log.start_ns, scheme, timeline, rows, _file=log)
         if not known:
+            log.warn_frozen()
             warn_gap(opened.source, timeline)
         return opened
 
@@ -130,8 +132,7 @@ class LogSource:
     @property
     def nominal_step(self) -> float:
         """The observer's nominal step: the median step (:data:`ONE_SAMPLE_STEP` for one sample)."""
-        median = self.timeline.median_step
-        return median if median is not None else ONE_SAMPLE_STEP
+        return timeline_step(self.timeline)
 
     def times(self) -> Iterator[Vector]:
         """The times, chunk by chunk."""
@@ -176,6 +177,17 @@ class LogSource:
         for warning in caught:
             warnings.warn(warning.message, warning.category, stacklevel=3)
         return bool(caught)
+
+
+def timeline_step(timeline: Timeline) -> float:
+    """The one nominal-step rule: the timeline's median step, :data:`ONE_SAMPLE_STEP` for one sample."""
+    median = timeline.median_step
+    return median if median is not None else ONE_SAMPLE_STEP
+
+
+def nominal_step(log: JointLog) -> float:
+    """The nominal step of a log in memory: :attr:`LogSource.nominal_step`'s rule, without its gap warning."""
+    return timeline_step(Timeline.of(iter([log.t]), GAP_FACTOR))
 
 
 def warn_gap(source: str, timeline: Timeline) -> None:

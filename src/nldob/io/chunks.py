@@ -142,6 +142,8 @@ class LogChunks(ABC):
         self._dropped = np.empty(0, dtype=np.int64)  # raw indices of the repeated rows (found by the scan)
         self._rebuilt: TickClock | UniformClock | None = None  # the clock the times are rebuilt on
         self._scan_notes: tuple[str, ...] = ()  # the repeats' and the clock's notes
+        #: The warning of the log's dead or frozen channels, found by the scan (``None``: none).
+        self.frozen: str | None = None
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -221,6 +223,7 @@ class LogChunks(ABC):
         if self._scale is None:
             self._kept = []
         try:
+            self.warn_frozen()
             uniform_step = None
             if self.differentiated:
                 steps = np.diff(np.concatenate([np.empty(0), *self.times()]))
@@ -283,10 +286,19 @@ class LogChunks(ABC):
         self._spill = spill
         weakref.finalize(self, spill.close)  # closed with the reader (no "unclosed file" warning when it is collected)
         self._scan_notes = (*self._repeats_note(samples, labels), *self._decide_clock(scale))
-        frozen = frozen_warning(self.source, ranges.frozen(self.joint_names) if samples > 1 else [])
-        if frozen is not None:
-            warnings.warn(frozen, LogWarning, stacklevel=4)
+        self.frozen = frozen_warning(self.source, ranges.frozen(self.joint_names) if samples > 1 else [])
         return scale
+
+    def warn_frozen(self) -> None:
+        """Warn of the dead or frozen channels (:attr:`frozen`), scanning the log if it is not yet.
+
+        The readers' entries call it once per opened log (:meth:`read`, and
+        :meth:`nldob.estimation.source.LogSource.open` for a log not opened before), so that a log opened
+        again with its timeline known is not warned of twice.
+        """
+        self.scan()
+        if self.frozen is not None:
+            warnings.warn(self.frozen, LogWarning, stacklevel=3)
 
     def _measured(self) -> list[int]:
         """The columns whose velocity is in the log."""
