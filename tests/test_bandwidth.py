@@ -124,3 +124,93 @@ def test_gain_for_bandwidth_good_input(robot, bandwidth, samples):
     """The gain is finite, positive, and the eigenvalue range ordered."""
     choice = nldob.gain_for_bandwidth(robot, bandwidth, samples=samples)
     assert 0 < choice.lambda_min <= choice.lambda_max and math.isfinite(choice.gain) and choice.gain > 0
+
+
+#: A horizontal X-Y stage: the x carriage (3 kg) carries the y carriage (1 kg), so D = diag(4, 1) everywhere.
+XY_STAGE = """<robot name="xy_stage">
+  <link name="base"/>
+  <link name="x_carriage"><inertial><mass value="3.0"/>
+    <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>
+  <link name="y_carriage"><inertial><mass value="1.0"/>
+    <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-3"/></inertial></link>
+  <joint name="x" type="prismatic"><parent link="base"/><child link="x_carriage"/><axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="100" velocity="10"/></joint>
+  <joint name="y" type="prismatic"><parent link="x_carriage"/><child link="y_carriage"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="100" velocity="10"/></joint>
+</robot>
+"""
+
+
+@pytest.mark.parametrize(("direction", "joint"), [("slowest", 0), ("fastest", 1), ("neutral", 0)])
+def test_bandwidth_sets_the_cutoff_of_the_stated_direction(tmp_path, direction, joint):
+    """On D = diag(4, 1) kg the stated direction's step response is 1 - exp(-2 pi f t), the other's c/lambda.
+
+    Independent reference: the analytic pole of the error dynamics e' = -(c / lambda) e along each eigenvector
+    (here the joints). The slowest and the neutral direction are the heavy x joint (4 kg), the fastest the light y
+    joint (1 kg). RK4 is exact for constant forces on masses, and the exact discretization filters the exact
+    residual exactly, so only rounding remains (tolerance 1e-12 N on a 1 N step).
+    """
+    path = tmp_path / "xy_stage.urdf"
+    path.write_text(XY_STAGE)
+    stage = nldob.load_robot(path)
+    stage.set_friction(viscous=0.0, coulomb=0.0)
+    dt, f = 1e-4, 10.0
+    setting = observer_gain(stage, "ndob", f, dt, direction=direction)
+    masses = np.array([4.0, 1.0])
+    assert setting.gain == pytest.approx(2 * math.pi * f * masses[joint], rel=1e-12)
+    run = nldob.simulate(stage, lambda t, q, v: [0.0, 0.0], lambda t: [1.0, 1.0], [0.0, 0.0], [0.0, 0.0], 0.1, dt=dt)
+    observer = nldob.NonlinearDisturbanceObserver(
+        stage, dt=dt, bandwidth_hz=f, bandwidth_direction=direction, discretization="exact"
+    )
+    estimate = observer.estimate(run.q, run.v, run.tau)
+    np.testing.assert_allclose(estimate[:, joint], 1.0 - np.exp(-2 * math.pi * f * run.t), rtol=0, atol=1e-12)
+    rates = setting.gain / masses
+    np.testing.assert_allclose(estimate, 1.0 - np.exp(-np.outer(run.t, rates)), rtol=0, atol=1e-12)
+    assert setting.range_hz == pytest.approx(tuple(rates / (2 * math.pi)))
+    assert setting.choice is not None and setting.choice.direction == direction
+
+
+def test_fastest_and_neutral_directions_on_a_ur5():
+    """On a UR5, "fastest" puts the fastest mode over the configurations at f and "neutral" the neutral pose's slowest.
+
+    Reference: the eigenvalues of D(q) by numpy at the same configurations the choice draws (neutral + 50, seed 3).
+    """
+    ur5 = nldob.load_robot("ur5")
+    f = 5.0
+    fastest = nldob.gain_for_bandwidth(ur5, f, samples=50, seed=3, direction="fastest")
+    rng = np.random.default_rng(3)
+    configurations = [ur5.neutral()] + [ur5.random_configuration(rng) for _ in range(50)]
+    top = max((fastest.gain / np.linalg.eigvalsh(ur5.inertia(q))).max() for q in configurations)
+    assert top == pytest.approx(2 * math.pi * f, rel=1e-12) and fastest.fastest_hz == pytest.approx(f)
+    assert fastest.slowest_hz < f and "fastest direction" in str(fastest)
+    neutral = nldob.gain_for_bandwidth(ur5, f, direction="neutral")
+    heaviest = np.linalg.eigvalsh(ur5.inertia(ur5.neutral()))[-1]
+    assert neutral.gain / heaviest == pytest.approx(2 * math.pi * f, rel=1e-12)
+    slowest = nldob.gain_for_bandwidth(ur5, f)
+    assert fastest.gain < neutral.gain <= slowest.gain
+
+
+def test_bandwidth_direction_refusals():
+    """An unknown direction, or a direction with a gain given as such, is refused in one line naming it."""
+    ur5 = nldob.load_robot("ur5")
+    with pytest.raises(InvalidParameterError, match="'middle' is not one of slowest, fastest, neutral"):
+        nldob.gain_for_bandwidth(ur5, 5.0, direction="middle")  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="bandwidth_direction='fastest' only with bandwidth_hz"):
+        nldob.NonlinearDisturbanceObserver(ur5, gain=10.0, bandwidth_direction="fastest")
+    with pytest.raises(InvalidParameterError, match="'middle' is not one of"):
+        nldob.NonlinearDisturbanceObserver(ur5, bandwidth_hz=5.0, bandwidth_direction="middle")  # type: ignore[arg-type]
+
+
+@pytest.mark.slow
+def test_bandwidth_direction_on_the_command_line(capsys):
+    """`nldob gain --bandwidth-direction fastest` prints that gain; estimate refuses it with --gain or momentum."""
+    from nldob.apps.cli import main
+
+    assert main(["gain", "ur5", "--bandwidth", "10", "--bandwidth-direction", "fastest"]) == 0
+    expected = nldob.gain_for_bandwidth(nldob.load_robot("ur5"), 10.0, direction="fastest").gain
+    assert f"gain c = {expected:.4g} N m s/rad for 10 Hz in the fastest direction" in capsys.readouterr().out
+    for options in (["--gain", "5"], ["--observer", "momentum", "--bandwidth", "5"]):
+        with pytest.raises(SystemExit):
+            main(["estimate", "--robot", "ur5", "log.npz", *options, "--bandwidth-direction", "fastest"])
+        error = capsys.readouterr().err
+        assert "--bandwidth-direction" in error and "Traceback" not in error

@@ -4,14 +4,18 @@ The nonlinear disturbance observer's error obeys :math:`\dot e = -c\,D(q)^{-1} e
 (constant disturbance). Along each eigenvector of :math:`D(q)` with eigenvalue
 :math:`\lambda` it is a first-order low-pass with cut-off :math:`c/\lambda`
 rad/s: fast on light distal joints, slow on heavy proximal ones, and changing
-with the configuration. A gain that gives at least the wanted bandwidth
-:math:`\omega = 2\pi f` in every direction and everywhere is therefore
+with the configuration. A bandwidth :math:`\omega = 2\pi f` therefore
+sets the cut-off of one stated direction, :math:`c = \omega\,\lambda^*`
+(``direction``, :func:`nldob.observers.nonlinear.bandwidth_eigenvalue`):
 
-.. math::
-
-    c = \omega\,\max_q \lambda_{\max}(D(q)),
-
-and the fastest direction then runs at :math:`c / \min_q \lambda_{\min}(D(q))`.
+- ``"slowest"`` (the default): :math:`\lambda^* = \max_q \lambda_{\max}(D(q))`, the
+  heaviest direction over the workspace reaches :math:`f`, so every direction everywhere has at
+  least :math:`f`; the fastest then runs at :math:`c / \min_q \lambda_{\min}(D(q))`.
+- ``"fastest"``: :math:`\lambda^* = \min_q \lambda_{\min}(D(q))`, the lightest direction runs
+  at :math:`f` and no direction anywhere is faster: the noise of a momentum observer at
+  :math:`f` at most, with the heavy directions slower.
+- ``"neutral"``: :math:`\lambda^* = \lambda_{\max}(D(q_0))`, the heaviest direction at the
+  neutral configuration reaches :math:`f` (elsewhere it may be slower).
 The forward-Euler step is stable only for :math:`c < 2\min_q\lambda_{\min}/\Delta t`.
 The extremes are estimated from configurations drawn within the joint limits.
 
@@ -31,8 +35,9 @@ from dataclasses import dataclass
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
+from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS, bandwidth_eigenvalue
 from nldob.observers.registry import observer_spec
-from nldob.typing import ObserverName
+from nldob.typing import BandwidthDirection, ObserverName
 from nldob.units import gain_unit
 
 __all__ = ["GainChoice", "ObserverGain", "gain_for_bandwidth", "inertia_eigenvalue_range", "observer_gain"]
@@ -44,7 +49,7 @@ class GainChoice:
 
     Attributes:
         gain: The observer constant c (N s/m or N m s/rad).
-        bandwidth_hz: The bandwidth asked for (the slowest direction's cut-off).
+        bandwidth_hz: The bandwidth asked for (the cut-off of ``direction``).
         lambda_min: Smallest eigenvalue of D(q) seen over the samples.
         lambda_max: Largest eigenvalue of D(q) seen over the samples.
         fastest_hz: Cut-off of the fastest direction, ``gain / lambda_min / 2 pi``.
@@ -52,6 +57,7 @@ class GainChoice:
         dt: The sample period used for ``euler_max_gain``.
         samples: Number of configurations examined.
         unit: The unit of ``gain`` (:func:`nldob.units.gain_unit`).
+        direction: The direction whose cut-off is ``bandwidth_hz`` (:data:`~nldob.typing.BandwidthDirection`).
     """
 
     gain: float
@@ -63,36 +69,63 @@ class GainChoice:
     dt: float
     samples: int
     unit: str = "N m s/rad"
+    direction: BandwidthDirection = "slowest"
+
+    @property
+    def slowest_hz(self) -> float:
+        """Cut-off of the slowest direction over the workspace, ``gain / lambda_max / 2 pi``."""
+        return self.gain / self.lambda_max / (2.0 * math.pi)
 
     def __str__(self) -> str:
         """One line per fact, for printing."""
         return (
-            f"gain c = {self.gain:.4g} {self.unit} for >= {self.bandwidth_hz:g} Hz in every direction\n"
+            f"gain c = {self.gain:.4g} {self.unit} for {self.bandwidth_hz:g} Hz in {_DIRECTIONS[self.direction]}\n"
             f"eigenvalues of D(q) over {self.samples} configurations: [{self.lambda_min:.4g}, {self.lambda_max:.4g}]\n"
-            f"bandwidth range: {self.bandwidth_hz:.4g} Hz (heaviest direction) to {self.fastest_hz:.4g} Hz (lightest)\n"
+            f"bandwidth range: {self.slowest_hz:.4g} Hz (heaviest direction) to {self.fastest_hz:.4g} Hz (lightest)\n"
             f"forward Euler at dt = {self.dt:g} s needs gain < {self.euler_max_gain:.4g}"
         )
 
 
+#: How :class:`GainChoice` names each direction.
+_DIRECTIONS: dict[str, str] = {
+    "slowest": "the slowest direction (every direction, everywhere, at least as fast)",
+    "fastest": "the fastest direction (no direction anywhere faster)",
+    "neutral": "the slowest direction at the neutral configuration",
+}
+
+
 def gain_for_bandwidth(
-    robot: RobotModel, bandwidth_hz: float, dt: float = 1e-3, samples: int = 200, seed: int = 0
+    robot: RobotModel,
+    bandwidth_hz: float,
+    dt: float = 1e-3,
+    samples: int = 200,
+    seed: int = 0,
+    direction: BandwidthDirection = "slowest",
 ) -> GainChoice:
-    """The smallest observer gain whose slowest direction reaches ``bandwidth_hz``.
+    """The observer gain whose ``direction`` has the cut-off ``bandwidth_hz`` (module docstring).
 
     Args:
         robot: The robot model.
-        bandwidth_hz: Wanted cut-off of the slowest direction, in Hz.
+        bandwidth_hz: Wanted cut-off of ``direction``, in Hz.
         dt: Sample period, for the forward-Euler bound.
         samples: Random configurations examined (plus the neutral one).
         seed: Seed of the configuration draw.
+        direction: ``"slowest"`` (default: the smallest gain with every direction at least at
+            ``bandwidth_hz``), ``"fastest"`` (the largest with none faster) or ``"neutral"`` (the
+            slowest direction at the neutral configuration).
 
     Returns:
         The gain and the range of bandwidths it gives over the workspace.
+
+    Raises:
+        InvalidParameterError: A bandwidth or step that is not positive, an unknown direction.
     """
     frequency = _checks.positive("bandwidth_hz", bandwidth_hz)
     step = _checks.positive("dt", dt)
+    if direction not in BANDWIDTH_DIRECTIONS:
+        raise InvalidParameterError(f"direction {direction!r} is not one of {', '.join(BANDWIDTH_DIRECTIONS)}")
     smallest, largest = inertia_eigenvalue_range(robot, samples, seed)
-    gain = 2.0 * math.pi * frequency * largest
+    gain = 2.0 * math.pi * frequency * bandwidth_eigenvalue(robot, direction, samples, seed)
     return GainChoice(
         gain=gain,
         bandwidth_hz=frequency,
@@ -103,6 +136,7 @@ def gain_for_bandwidth(
         dt=step,
         samples=samples + 1,
         unit=gain_unit(robot, "ndob"),
+        direction=direction,
     )
 
 
@@ -170,11 +204,12 @@ def observer_gain(
     gain: float | None = None,
     samples: int = 200,
     seed: int = 0,
+    direction: BandwidthDirection = "slowest",
 ) -> ObserverGain:
     r"""The gain of ``observer`` for a bandwidth, or a gain given as such, with its unit and what it gives.
 
     Exactly one of ``bandwidth_hz`` and ``gain``: the NDOB's c for a bandwidth is
-    :func:`gain_for_bandwidth`'s (the slowest direction over the workspace reaches it),
+    :func:`gain_for_bandwidth`'s (``direction`` reaches it: by default the slowest over the workspace),
     the momentum observer's is :math:`K = 2\pi f`. Every command that takes a gain calls this.
 
     Args:
@@ -185,6 +220,8 @@ def observer_gain(
         gain: A gain given directly (c or K), instead of a bandwidth.
         samples: Random configurations examined for the NDOB (plus the neutral one).
         seed: Seed of that draw.
+        direction: The NDOB's direction whose cut-off ``bandwidth_hz`` is (:func:`gain_for_bandwidth`);
+            ignored by the other observers, whose rate is the same in every direction.
 
     Returns:
         The gain, its unit and the cut-offs it gives.
@@ -202,8 +239,8 @@ def observer_gain(
     frequency = None if bandwidth_hz is None else _checks.positive("bandwidth_hz", bandwidth_hz)
     if name == "ndob":  # the workspace analysis, over ``samples`` configurations
         if frequency is not None:
-            choice = gain_for_bandwidth(robot, frequency, dt=step, samples=samples, seed=seed)
-            span = (choice.bandwidth_hz, choice.fastest_hz)
+            choice = gain_for_bandwidth(robot, frequency, dt=step, samples=samples, seed=seed, direction=direction)
+            span = (choice.slowest_hz, choice.fastest_hz)
             return ObserverGain("ndob", choice.gain, unit, frequency, span, choice.euler_max_gain, step, choice)
         value = _checks.positive("gain", gain)  # type: ignore[arg-type]
         smallest, largest = inertia_eigenvalue_range(robot, samples, seed)

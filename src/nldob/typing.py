@@ -20,5 +20,8 @@ ArrayLike = npt.ArrayLike
 ObserverName = Literal["ndob", "momentum", "higher_order", "kalman", "sliding_mode"]
 #: A discretization of an observer's continuous-time filter (each observer's docstring says which are offered).
 Discretization = Literal["backward_euler", "exact", "euler"]
+#: The direction of joint space whose cut-off the NDOB's bandwidth sets
+#: (:func:`nldob.observers.nonlinear.bandwidth_eigenvalue`).
+BandwidthDirection = Literal["slowest", "fastest", "neutral"]
 #: What a forward-Euler step does past its stability bound.
 OnUnstable = Literal["raise", "warn"]

@@ -54,6 +54,7 @@ from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
+from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
 from nldob.observers.registry import OBSERVERS
 from nldob.plots import plot_estimate, plot_format
 from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
@@ -100,7 +101,10 @@ def cmd_robots(args: argparse.Namespace) -> int:
 def cmd_gain(args: argparse.Namespace) -> int:
     """Print the observer gain for a wanted bandwidth on a robot, with its unit and what it gives."""
     robot = load_robot(args.robot_option or args.robot, floating_base=args.floating_base)
-    print(observer_gain(robot, args.observer, args.bandwidth, dt=args.dt, samples=args.samples).report())
+    setting = observer_gain(
+        robot, args.observer, args.bandwidth, dt=args.dt, samples=args.samples, direction=args.bandwidth_direction
+    )
+    print(setting.report())
     return 0
 
 
@@ -356,7 +360,13 @@ def build_parser() -> argparse.ArgumentParser:
     robot.add_argument("robot", nargs="?", metavar="ROBOT", help="the robot, positionally (the same as --robot)")
     robot.add_argument("--robot", dest="robot_option", metavar="SOURCE", help=ROBOT_HELP)
     gain.add_argument(
-        "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's slowest direction)"
+        "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's: of its direction)"
+    )
+    gain.add_argument(
+        "--bandwidth-direction",
+        choices=BANDWIDTH_DIRECTIONS,
+        default=BANDWIDTH_DIRECTIONS[0],
+        help="the NDOB's direction whose cut-off --bandwidth sets (default: %(default)s)",
     )
     gain.add_argument(
         "--observer",

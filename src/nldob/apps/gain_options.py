@@ -3,7 +3,8 @@
 :func:`add_gain_arguments` adds ``--observer`` and exactly one of ``--gain``
 (the gain itself: the NDOB's c in N m s/rad, N s/m on linear joints; the
 momentum observer's K in 1/s) and ``--bandwidth HZ`` (the NDOB's c from
-:func:`nldob.gain_for_bandwidth`, the momentum observer's K = 2π·HZ);
+:func:`nldob.gain_for_bandwidth` for the direction ``--bandwidth-direction``, slowest by
+default; the momentum observer's K = 2π·HZ);
 :func:`chosen_gain` turns them into the gain with
 :func:`nldob.bandwidth.observer_gain`, the one place that computes it, and
 prints it with its unit.
@@ -20,6 +21,7 @@ from nldob.bandwidth import ObserverGain, observer_gain
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers import registry
+from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
 from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
 from nldob.observers.spec import Parameter
 
@@ -59,7 +61,16 @@ def add_gain_arguments(parser: argparse.ArgumentParser, observers: Sequence[str]
         "--bandwidth",
         type=float,
         metavar="HZ",
-        help="choose the gain for this cut-off: the NDOB's c by gain_for_bandwidth (slowest direction), K = 2 pi HZ",
+        help="choose the gain for this cut-off: the NDOB's c by gain_for_bandwidth (of --bandwidth-direction), "
+        "K = 2 pi HZ",
+    )
+    parser.add_argument(
+        "--bandwidth-direction",
+        choices=BANDWIDTH_DIRECTIONS,
+        default=None,
+        help="ndob, with --bandwidth: the direction of D(q) whose cut-off it sets: slowest (default: the heaviest "
+        "over the workspace, all others faster), fastest (the lightest: none faster) or neutral (the heaviest at "
+        "the neutral configuration)",
     )
 
 
@@ -79,14 +90,25 @@ def gain_problem(args: argparse.Namespace) -> str | None:
             return f"{_flag(name)} is a parameter of {' and '.join(owners)}, not of --observer {args.observer}"
     if args.observer not in GAINLESS and not given:
         return f"one of the arguments --gain --bandwidth is required with --observer {args.observer}"
+    if getattr(args, "bandwidth_direction", None) is not None and args.bandwidth is None:
+        return f"--bandwidth-direction {args.bandwidth_direction} needs --bandwidth (a gain given as such has none)"
     return None
 
 
 def observer_options(args: argparse.Namespace) -> ObserverOptions:
-    """The family's figures from the options of :func:`add_gain_arguments` (those not given: the defaults)."""
+    """The family's figures from the options of :func:`add_gain_arguments` (those not given: the defaults).
+
+    Those taken only with a bandwidth (``--bandwidth-direction``) are left out: :func:`chosen_gain`
+    has already turned the bandwidth into the gain the observer is given.
+    """
     given: dict[str, Any] = vars(args)
+    mapped = {name for name, (parameter, _) in registry.parameters().items() if parameter.with_bandwidth}
     return ObserverOptions(
-        **{f.name: given[f.name] for f in dataclasses.fields(ObserverOptions) if given.get(f.name) is not None}
+        **{
+            f.name: given[f.name]
+            for f in dataclasses.fields(ObserverOptions)
+            if given.get(f.name) is not None and f.name not in mapped
+        }
     )
 
 
@@ -138,7 +160,8 @@ def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bo
         if show and line is not None:
             print(line)
         return None
-    setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain)
+    direction = getattr(args, "bandwidth_direction", None) or BANDWIDTH_DIRECTIONS[0]
+    setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain, direction=direction)
     if show:
         print(setting)
         if line is not None:

@@ -13,6 +13,15 @@ which is the same as :math:`\dot{\hat d} = c\,D(q)^{-1}(d - \hat d)`: the error
 (Eq. 13-14). The rate is :math:`c/\lambda` along each eigenvector of
 :math:`D` (see :mod:`nldob.bandwidth`).
 
+A bandwidth :math:`f` sets one direction's cut-off, :math:`c = 2\pi f\,\lambda^*`
+(:func:`bandwidth_eigenvalue`, ``bandwidth_direction``): ``"slowest"`` (default),
+:math:`\lambda^* = \max_q\lambda_{\max}(D(q))`, the heaviest direction over the workspace
+reaches :math:`f` and every other is faster; ``"fastest"``,
+:math:`\lambda^* = \min_q\lambda_{\min}(D(q))`, the lightest direction runs at :math:`f` and
+no direction anywhere is faster (no more noise than a momentum observer at :math:`f`, slower
+elsewhere); ``"neutral"``, :math:`\lambda^* = \lambda_{\max}(D(q_0))`, the heaviest direction
+at the neutral configuration :math:`q_0` reaches :math:`f`.
+
 Discrete time. Over the step from sample :math:`k-1` to :math:`k` the
 measurements determine the finite-difference inverse-dynamics residual
 
@@ -67,17 +76,20 @@ from typing import Any
 import numpy as np
 
 from nldob import _checks
+from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
 from nldob.observers.base import Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
+from nldob.typing import ArrayLike, BandwidthDirection, Discretization, Matrix, OnUnstable, Vector
 
 #: What a kernel carries from step to step (replaced by each step, never written into).
 _KERNEL_HISTORY = ("carry", "last_effort", "warned")
 #: The NDOB's discretizations (the first is the default).
 DISCRETIZATIONS: tuple[Discretization, ...] = ("backward_euler", "exact", "euler")
+#: The directions a bandwidth can be set for (the first is the default; module docstring).
+BANDWIDTH_DIRECTIONS: tuple[BandwidthDirection, ...] = ("slowest", "fastest", "neutral")
 
 
 class NonlinearDisturbanceObserver(Observer):
@@ -88,8 +100,12 @@ class NonlinearDisturbanceObserver(Observer):
         dt: Sample period in seconds (per-step values may be passed to ``update``).
         gain: The observer constant ``c`` > 0 (N s/m or N m s/rad); the error
             decays at ``c / lambda`` along each eigenvector of D(q).
-        bandwidth_hz: Instead of ``gain``: the cut-off in Hz of the slowest direction over the
-            workspace (``c`` of :func:`nldob.gain_for_bandwidth`).
+        bandwidth_hz: Instead of ``gain``: the cut-off in Hz of the direction ``bandwidth_direction``
+            (``c`` of :func:`nldob.gain_for_bandwidth`).
+        bandwidth_direction: With ``bandwidth_hz``: the direction whose cut-off it is, ``"slowest"``
+            (default: the heaviest direction over the workspace), ``"fastest"`` (the lightest over the
+            workspace) or ``"neutral"`` (the heaviest at the neutral configuration); see
+            :func:`bandwidth_eigenvalue`.
         discretization: ``"backward_euler"`` (default), ``"exact"`` or ``"euler"``.
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: With ``"euler"``: ``"raise"`` (default) or ``"warn"`` when
@@ -107,6 +123,7 @@ class NonlinearDisturbanceObserver(Observer):
         *,
         gain: float | None = None,
         bandwidth_hz: float | None = None,
+        bandwidth_direction: BandwidthDirection | None = None,
         discretization: Discretization = "backward_euler",
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
@@ -114,8 +131,18 @@ class NonlinearDisturbanceObserver(Observer):
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity)
+        if bandwidth_direction is not None and bandwidth_hz is None:
+            raise InvalidParameterError(
+                f"NonlinearDisturbanceObserver takes bandwidth_direction={bandwidth_direction!r} "
+                "only with bandwidth_hz="
+            )
+        direction = {"bandwidth_direction": bandwidth_direction}
         mapped = gain_or_bandwidth(
-            type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: _from_bandwidth(robot, hz, self._dt, {})["gain"]
+            type(self).__name__,
+            "gain",
+            gain,
+            bandwidth_hz,
+            lambda hz: _from_bandwidth(robot, hz, self._dt, direction)["gain"],
         )
         self._gain = _checks.positive("gain", mapped)
         name = self._discretization
@@ -191,9 +218,38 @@ class NonlinearDisturbanceObserver(Observer):
         kernel.run(Q, V, paired, steps, self._state, out)
 
 
+def bandwidth_eigenvalue(
+    robot: RobotModel, direction: BandwidthDirection = "slowest", samples: int = 200, seed: int = 0
+) -> float:
+    r"""The eigenvalue :math:`\lambda^*` of D(q) whose direction a bandwidth sets: :math:`c = 2\pi f\,\lambda^*`.
+
+    Along an eigenvector of D with eigenvalue :math:`\lambda` the error decays at :math:`c/\lambda`,
+    so the direction with :math:`\lambda^*` has the cut-off :math:`f`.
+
+    Args:
+        robot: The robot model.
+        direction: ``"slowest"``: :math:`\max_q\lambda_{\max}(D(q))` (every direction everywhere at least
+            :math:`f`); ``"fastest"``: :math:`\min_q\lambda_{\min}(D(q))` (none faster than :math:`f`);
+            ``"neutral"``: :math:`\lambda_{\max}(D(q_0))` at the neutral configuration.
+        samples: Random configurations examined besides the neutral one (:func:`nldob.inertia_eigenvalue_range`).
+        seed: Seed of that draw.
+
+    Raises:
+        InvalidParameterError: An unknown direction.
+    """
+    if direction not in BANDWIDTH_DIRECTIONS:
+        offered = ", ".join(BANDWIDTH_DIRECTIONS)
+        raise InvalidParameterError(f"bandwidth_direction {direction!r} is not one of {offered}")
+    if direction == "neutral":
+        return float(np.linalg.eigvalsh(robot.inertia(robot.neutral()))[-1])
+    smallest, largest = inertia_eigenvalue_range(robot, samples, seed)
+    return largest if direction == "slowest" else smallest
+
+
 def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
-    r""":math:`c = 2\pi f\,\max_q\lambda_{\max}(D(q))`: the slowest direction over the workspace reaches ``f``."""
-    return {"gain": 2.0 * math.pi * bandwidth_hz * inertia_eigenvalue_range(robot)[1]}
+    r""":math:`c = 2\pi f\,\lambda^*` (:func:`bandwidth_eigenvalue` of ``parameters["bandwidth_direction"]``)."""
+    direction = parameters.get("bandwidth_direction") or BANDWIDTH_DIRECTIONS[0]
+    return {"gain": 2.0 * math.pi * bandwidth_hz * bandwidth_eigenvalue(robot, direction)}
 
 
 def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, float]:
@@ -223,6 +279,14 @@ SPEC = ObserverSpec(
             "N m s/rad",
             "the observer constant c; the error decays at c / lambda along each eigenvector of D(q)",
             linear_unit="N s/m",
+        ),
+        Parameter(
+            "bandwidth_direction",
+            "1",
+            "with bandwidth_hz: the direction whose cut-off it sets, slowest (None), fastest or neutral",
+            default=None,
+            kind=str,
+            with_bandwidth=True,
         ),
     ),
     discretizations=DISCRETIZATIONS,

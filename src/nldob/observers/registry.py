@@ -18,7 +18,7 @@ from nldob.observers import higher_order, kalman, momentum, nonlinear, sliding_m
 from nldob.observers.base import Observer
 from nldob.observers.spec import COMMON, ObserverSpec, Parameter
 from nldob.timing import VelocityScheme
-from nldob.typing import Discretization, OnUnstable
+from nldob.typing import BandwidthDirection, Discretization, OnUnstable
 
 #: The observers by their command-line name (``--observer``), in the order the docs list them.
 OBSERVERS: dict[str, ObserverSpec] = {
@@ -135,6 +135,8 @@ class ObserverOptions:
         k1: ``"sliding_mode"``: the root gain, with ``k2``, instead of ``rate_bound``.
         k2: ``"sliding_mode"``: the integral gain, with ``k1``.
         amplitude: ``"sliding_mode"``: with a bandwidth, the amplitude of the fastest sine to follow (N m).
+        bandwidth_direction: ``"ndob"``: with a bandwidth, the direction whose cut-off it sets
+            (``"slowest"``, ``"fastest"`` or ``"neutral"``; ``None``: ``"slowest"``).
     """
 
     order: int = 2
@@ -146,6 +148,7 @@ class ObserverOptions:
     k1: float | None = None
     k2: float | None = None
     amplitude: float | None = None
+    bandwidth_direction: BandwidthDirection | None = None
 
     def for_observer(self, name: str) -> dict[str, Any]:
         """The figures the observer ``name`` takes, those given (not ``None``), as keywords."""
