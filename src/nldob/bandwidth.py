@@ -79,7 +79,7 @@ class GainChoice:
     def __str__(self) -> str:
         """One line per fact, for printing."""
         return (
-            f"gain c = {self.gain:.4g} {self.unit} for {self.bandwidth_hz:g} Hz in {_DIRECTIONS[self.direction]}\n"
+            f"gain c = {self.gain:.4g} {self.unit} for {_DIRECTIONS[self.direction].format(self.bandwidth_hz)}\n"
             f"eigenvalues of D(q) over {self.samples} configurations: [{self.lambda_min:.4g}, {self.lambda_max:.4g}]\n"
             f"bandwidth range: {self.slowest_hz:.4g} Hz (heaviest direction) to {self.fastest_hz:.4g} Hz (lightest)\n"
             f"forward Euler at dt = {self.dt:g} s needs gain < {self.euler_max_gain:.4g}"
@@ -88,9 +88,9 @@ class GainChoice:
 
 #: How :class:`GainChoice` names each direction.
 _DIRECTIONS: dict[str, str] = {
-    "slowest": "the slowest direction (every direction, everywhere, at least as fast)",
-    "fastest": "the fastest direction (no direction anywhere faster)",
-    "neutral": "the slowest direction at the neutral configuration",
+    "slowest": ">= {:g} Hz in every direction",  # the slowest direction over the workspace at f
+    "fastest": "{:g} Hz in the fastest direction (no direction anywhere faster)",
+    "neutral": "{:g} Hz in the slowest direction at the neutral configuration",
 }
 
 

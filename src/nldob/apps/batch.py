@@ -31,7 +31,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "inputs", nargs="+", metavar="INPUT", help="log files, directories (searched recursively) or glob patterns"
     )
     add_robot(parser)
-    add_gain_arguments(parser)
+    add_gain_arguments(parser, direction=False)  # --bandwidth-direction: not threaded through the batch yet
     add_out_dir(parser, "output directory (estimates/, summary.csv)")
     add_discretization(parser)
     add_friction(parser)

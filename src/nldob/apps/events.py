@@ -40,7 +40,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--calibrate", nargs="+", required=True, metavar="FREE_LOG", help="contact-free logs of the same kind of motion"
     )
-    add_gain_arguments(parser, CONTACT_OBSERVERS)
+    add_gain_arguments(parser, CONTACT_OBSERVERS, direction=False)  # no --bandwidth-direction in the detector yet
     add_discretization(parser, CONTACT_OBSERVERS)
     add_friction(parser)
     parser.add_argument(

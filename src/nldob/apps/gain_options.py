@@ -26,7 +26,9 @@ from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
 from nldob.observers.spec import Parameter
 
 
-def add_gain_arguments(parser: argparse.ArgumentParser, observers: Sequence[str] | None = None) -> None:
+def add_gain_arguments(
+    parser: argparse.ArgumentParser, observers: Sequence[str] | None = None, direction: bool = True
+) -> None:
     """Add ``--observer``, ``--gain | --bandwidth`` and the observers' own parameters to ``parser``.
 
     The choices, the parameters' options and their help come from :data:`nldob.observers.registry.OBSERVERS`.
@@ -38,6 +40,8 @@ def add_gain_arguments(parser: argparse.ArgumentParser, observers: Sequence[str]
     Args:
         parser: The command's parser.
         observers: The ``--observer`` choices (default: every observer); only their parameters are added.
+        direction: Offer ``--bandwidth-direction`` (the NDOB's direction whose cut-off ``--bandwidth`` sets);
+            only commands whose gain comes from :func:`chosen_gain` honour it.
     """
     names = tuple(OBSERVERS) if observers is None else tuple(observers)
     parser.add_argument("--observer", choices=names, default="ndob", help="(default: %(default)s)")
@@ -64,6 +68,8 @@ def add_gain_arguments(parser: argparse.ArgumentParser, observers: Sequence[str]
         help="choose the gain for this cut-off: the NDOB's c by gain_for_bandwidth (of --bandwidth-direction), "
         "K = 2 pi HZ",
     )
+    if not direction:
+        return
     parser.add_argument(
         "--bandwidth-direction",
         choices=BANDWIDTH_DIRECTIONS,
