@@ -118,3 +118,25 @@ def test_bad_output_extension_and_missing_log(files: dict[str, Path], tmp_path: 
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nothing.csv" in err[0]
+
+
+@pytest.mark.slow
+def test_events_bandwidth_direction_sets_the_gain(files: dict[str, Path], tmp_path: Path, capsys) -> None:
+    """`--bandwidth-direction fastest` calibrates with gain_for_bandwidth's fastest-direction gain (printed).
+
+    The fastest direction's gain is smaller than the slowest's by lambda_min / lambda_max of D(q) (on the UR5
+    about a hundredth), so the printed gain tells them apart; momentum (no direction) refuses the option.
+    200 Hz (the later --bandwidth wins) keeps the heavy directions fast enough to settle within the logs.
+    """
+    import nldob
+
+    out = tmp_path / "events.json"
+    assert _events(files, out, "--no-geometry", "--bandwidth", "200", "--bandwidth-direction", "fastest") == 0
+    ur5 = nldob.load_robot("ur5")
+    fastest = nldob.gain_for_bandwidth(ur5, 200.0, direction="fastest").gain
+    slowest = nldob.gain_for_bandwidth(ur5, 200.0).gain
+    assert fastest < slowest / 2
+    assert f"ndob observer: gain {fastest:.4g} N m s/rad" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        _events(files, out, "--observer", "momentum", "--bandwidth-direction", "fastest")
+    assert "--bandwidth-direction is a parameter of ndob" in capsys.readouterr().err

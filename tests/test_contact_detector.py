@@ -217,3 +217,20 @@ def test_a_contact_in_the_calibration_logs_is_said() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", LogWarning)
         ContactDetector.calibrate(robot, free, bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+
+
+def test_contact_gain_takes_the_bandwidth_direction() -> None:
+    """The detector's gain for a bandwidth is observer_gain's for the stated direction (one path for both).
+
+    The slowest direction (default) is gain_for_bandwidth's default; fastest and neutral give theirs, and the
+    momentum observer's K = 2 pi f is the same in every direction.
+    """
+    from nldob.contact.detector import contact_gain
+
+    ur5 = nldob.load_robot("ur5")
+    for direction in ("slowest", "fastest", "neutral"):
+        expected = nldob.gain_for_bandwidth(ur5, 10.0, direction=direction).gain
+        assert contact_gain(ur5, "ndob", None, 10.0, 1e-3, direction)[0] == pytest.approx(expected, rel=1e-12)
+    assert contact_gain(ur5, "ndob", None, 10.0, 1e-3)[0] == pytest.approx(nldob.gain_for_bandwidth(ur5, 10.0).gain)
+    momentum = contact_gain(ur5, "momentum", None, 10.0, 1e-3, "fastest")[0]
+    assert momentum == pytest.approx(2 * np.pi * 10.0, rel=1e-12)

@@ -1,8 +1,8 @@
 """``nldob events``: contact and collision events in a log, with thresholds calibrated on contact-free logs.
 
-``nldob events LOG --robot SOURCE --calibrate FREE_LOG [FREE_LOG ...] (--gain C | --bandwidth HZ)
-[--observer ndob|momentum] -o EVENTS.csv|.json [--plot PNG]`` calibrates a
-:class:`~nldob.contact.ContactDetector` on the contact-free logs, finds the
+``nldob events LOG --robot SOURCE --calibrate FREE_LOG [FREE_LOG ...] (--gain C | --bandwidth HZ
+[--bandwidth-direction slowest|fastest|neutral]) [--observer ndob|momentum] -o EVENTS.csv|.json [--plot PNG]``
+calibrates a :class:`~nldob.contact.ContactDetector` on the contact-free logs, finds the
 events of ``LOG`` (the same as :meth:`~nldob.contact.ContactDetector.events`)
 and writes them (columns in :mod:`nldob.contact.event`). Library errors are
 one line on standard error and exit code 2 (through ``nldob``'s ``main``);
@@ -40,7 +40,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--calibrate", nargs="+", required=True, metavar="FREE_LOG", help="contact-free logs of the same kind of motion"
     )
-    add_gain_arguments(parser, CONTACT_OBSERVERS, direction=False)  # no --bandwidth-direction in the detector yet
+    add_gain_arguments(parser, CONTACT_OBSERVERS)
     add_discretization(parser, CONTACT_OBSERVERS)
     add_friction(parser)
     parser.add_argument(
@@ -76,8 +76,10 @@ def run(args: argparse.Namespace) -> int:
     from nldob.contact.event import event_format
     from nldob.friction import load_friction
     from nldob.io import read_log
+    from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
     from nldob.plots import plot_format
     from nldob.robots import load_robot
+    from nldob.units import gain_unit
 
     event_format(args.out)  # bad extensions fail before the long part
     if args.plot:
@@ -110,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
                 collision_factor=args.collision_factor,
                 collision_force=args.collision_force,
                 geometry=not args.no_geometry,
+                bandwidth_direction=args.bandwidth_direction or BANDWIDTH_DIRECTIONS[0],
             )
             residual, threshold, _ = detector.ratios(log)
             events = detector.events(log, (residual, threshold))
@@ -125,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
             raise
         print(f"nldob {COMMAND}: error: {error}", file=sys.stderr)
         return 2
+    unit = gain_unit(robot, detector.observer)
+    slowest = f"slowest cut-off {detector.bandwidth_hz:.4g} Hz"
+    print(f"{detector.observer} observer: gain {detector.gain:.4g} {unit}, {slowest}")
     print(f"thresholds T = a + b|v| + c|a| ({detector.calibration}):")
     print(detector.thresholds.table())
     print(f"{len(events)} event(s) in {log.t[-1] - log.t[0]:.3f} s of {Path(args.log).name}:")

@@ -55,7 +55,7 @@ from nldob.exceptions import InvalidParameterError, LogWarning, SingularityWarni
 from nldob.io import JointLog, read_log
 from nldob.model import RobotModel
 from nldob.observers import registry
-from nldob.typing import Discretization, Matrix, ObserverName
+from nldob.typing import BandwidthDirection, Discretization, Matrix, ObserverName
 from nldob.wrench import contact_wrench
 
 #: The observers the detector runs: those whose spec says so (:data:`nldob.observers.registry.OBSERVERS`).
@@ -82,16 +82,21 @@ SETTLE_TIME_CONSTANTS = 5.0
 
 
 def contact_gain(
-    robot: RobotModel, observer: ObserverName, gain: float | None, bandwidth: float | None, dt: float
+    robot: RobotModel,
+    observer: ObserverName,
+    gain: float | None,
+    bandwidth: float | None,
+    dt: float,
+    direction: BandwidthDirection = "slowest",
 ) -> tuple[float, float]:
     r"""The observer gain and its slowest cut-off (Hz) from exactly one of ``gain`` and ``bandwidth``.
 
     :func:`nldob.bandwidth.observer_gain` computes both (the NDOB's gain for a bandwidth is
-    :func:`nldob.gain_for_bandwidth`'s, its slowest direction; the momentum observer's K is 2 pi f).
-    The detector runs the NDOB or the momentum observer.
+    :func:`nldob.gain_for_bandwidth`'s for ``direction``, by default the slowest; the momentum
+    observer's K is 2 pi f in every direction). The detector runs the NDOB or the momentum observer.
     """
     _checks.choice("observer", observer, CONTACT_OBSERVERS)
-    setting = observer_gain(robot, observer, bandwidth, dt, gain=gain)
+    setting = observer_gain(robot, observer, bandwidth, dt, gain=gain, direction=direction)
     return setting.gain, setting.range_hz[0]
 
 
@@ -231,6 +236,7 @@ class ContactDetector:
         collision_force: float | None = None,
         feature_cutoff_hz: float | None = None,
         geometry: bool | CollisionGeometry = True,
+        bandwidth_direction: BandwidthDirection = "slowest",
     ) -> ContactDetector:
         """Fit the thresholds on contact-free logs for a false-alarm rate.
 
@@ -251,6 +257,8 @@ class ContactDetector:
             collision_force: Collision level as a force (N) instead.
             feature_cutoff_hz: Cut-off of the motion features (default: the observer's bandwidth).
             geometry: See the class.
+            bandwidth_direction: ``"ndob"`` with ``bandwidth``: the direction of D(q) whose cut-off it sets
+                (:func:`nldob.gain_for_bandwidth`: ``"slowest"``, ``"fastest"`` or ``"neutral"``).
 
         Raises:
             InvalidParameterError: Bad settings, no logs, or logs too short or too quiet to calibrate.
@@ -272,7 +280,7 @@ class ContactDetector:
         if steps.size == 0:
             raise InvalidParameterError("the calibration logs have a single sample each: nothing to calibrate on")
         dt = float(np.median(steps))
-        gain_value, hz = contact_gain(robot, observer, gain, bandwidth, dt)
+        gain_value, hz = contact_gain(robot, observer, gain, bandwidth, dt, bandwidth_direction)
         cutoff = hz if feature_cutoff_hz is None else _checks.positive("feature_cutoff_hz", feature_cutoff_hz)
         rules = make_rules(dt, min_duration, release, release_time, collision_factor)
         if not 0.0 < float(quantile) < 1.0:
