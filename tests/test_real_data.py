@@ -1,7 +1,8 @@
-"""The real-data study's tools (examples/real_data): the FloBaRoID converter and the semi-synthetic flange pushes.
+"""The real-data study: the converters of examples/real_data and ``nldob validate real`` (its pushes, its report).
 
 The recordings themselves are not in the repository (docs/validation.md, "Real recordings"); these tests run the
-same code on a repository laid out like FloBaRoID's and on a UR5 moving along known sines.
+same code on repositories laid out like FloBaRoID's and Gaz et al.'s, on a UR5 moving along known sines, and on
+a Panda log made by inverse dynamics along known sines.
 """
 
 from __future__ import annotations
@@ -104,10 +105,11 @@ def test_flange_pushes_take_off_the_torque_that_does_the_force_s_work():
     1e-7 relative covers the O(h²) difference error and rounding (about 1e-9 here). Outside the pushes the effort
     is untouched.
     """
-    study = _module("study")
+    from nldob.apps.validation import real_data as study
+
     ur5 = nldob.load_robot("ur5")
     dt = 5e-3  # the recordings' 200 Hz
-    t = np.arange(0.0, 4.0, dt)
+    t = np.arange(0.0, 6.0, dt)  # two pushes 1 s apart or more (real_data.pushes) fit from 2 s to t_end - 1.5 s
     phase = np.arange(6)
     q0 = np.array([0.0, -1.2, 1.4, -1.8, -1.571, 0.0])
 
@@ -138,3 +140,168 @@ def test_flange_pushes_take_off_the_torque_that_does_the_force_s_work():
     untouched = np.linalg.norm(forces, axis=1) == 0
     np.testing.assert_array_equal(pushed.effort[untouched], effort[untouched])
     assert untouched.sum() > len(t) // 2
+
+
+def _gaz_clone(folder: Path, rows: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """A folder laid out like FrankaEmikaPandaDynModel: the four files of one number a line, and the LICENSE."""
+    logs = folder / "matlab" / "data" / "Exciting_Traj" / "Trajectory_1" / "rbt_log"
+    logs.mkdir(parents=True)
+    arrays = {
+        "time": 3.0 + np.cumsum(rng.uniform(0.0007, 0.0016, rows)),
+        **{stem: rng.normal(size=(rows, 7)) for stem in ("positions", "velocity", "torques")},
+    }
+    for stem, values in arrays.items():
+        np.savetxt(logs / f"exciting_traj_{stem}.txt", values.reshape(-1))  # sample after sample, 7 values each
+    (folder / "LICENSE").write_text("GNU GENERAL PUBLIC LICENSE\n")
+    return arrays
+
+
+def test_panda_converter_writes_the_samples_in_the_files_order(tmp_path):
+    """The four files become one named log: t from 0, row k holding values 7k to 7k + 6 of each file, licence kept.
+
+    Reference: the arrays written (row-major, as the recording stores a sample's seven values one after the
+    other), read back with nldob.read_log against the converter's joint names.
+    """
+    arrays = _gaz_clone(tmp_path / "clone", 40, np.random.default_rng(2))
+    convert = _module("convert_gaz_panda")
+    written = convert.convert(tmp_path / "clone", tmp_path / "out")
+    assert [path.name for path in written] == ["excitation.npz", "LICENSE"]
+    log = nldob.read_log(tmp_path / "out" / "excitation.npz")
+    assert log.joint_names == tuple(f"panda_joint{j}" for j in range(1, 8))
+    np.testing.assert_allclose(log.t, arrays["time"] - arrays["time"][0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(log.position, arrays["positions"], rtol=1e-15)
+    np.testing.assert_allclose(log.velocity, arrays["velocity"], rtol=1e-15)
+    np.testing.assert_allclose(log.effort, arrays["torques"], rtol=1e-15)
+    assert (tmp_path / "out" / "LICENSE").read_text().startswith("GNU GENERAL PUBLIC LICENSE")
+
+
+def test_panda_converter_refusals_are_one_line(tmp_path):
+    """A missing file, a Git LFS pointer, a count of values that is not 7 per stamp, or no licence: one line each."""
+    convert = _module("convert_gaz_panda")
+    with pytest.raises(SystemExit, match=r"exciting_traj_time\.txt: no such file"):
+        convert.convert(tmp_path / "nothing", tmp_path / "out")
+    _gaz_clone(tmp_path / "clone", 20, np.random.default_rng(3))
+    logs = tmp_path / "clone" / convert.LOG_DIR
+    torques = (logs / "exciting_traj_torques.txt").read_text()
+    (logs / "exciting_traj_torques.txt").write_text("version https://git-lfs.github.com/spec/v1\noid sha256:0\n")
+    with pytest.raises(SystemExit, match=r"exciting_traj_torques\.txt is a Git LFS pointer"):
+        convert.convert(tmp_path / "clone", tmp_path / "out")
+    (logs / "exciting_traj_torques.txt").write_text("\n".join(torques.splitlines()[:-3]))
+    with pytest.raises(SystemExit, match=r"exciting_traj_torques\.txt has 137 values, not 7 for each of the 20"):
+        convert.convert(tmp_path / "clone", tmp_path / "out")
+    (logs / "exciting_traj_torques.txt").write_text(torques)
+    (tmp_path / "clone" / "LICENSE").unlink()
+    with pytest.raises(SystemExit, match="LICENSE: no such file"):
+        convert.convert(tmp_path / "clone", tmp_path / "out")
+    assert not (tmp_path / "out" / "excitation.npz").exists()
+
+
+def test_pushes_are_spaced_and_refused_on_a_short_log():
+    """Pushes start at least two push durations apart (fewer than asked on a short log); a log too short is refused.
+
+    From 2 s to t_end - 1.5 s with 1 s spacing: a 7 s log holds 4 pushes, whatever the count asked above that.
+    """
+    from nldob.apps.validation import real_data as study
+    from nldob.exceptions import InvalidParameterError
+
+    def log_of(duration: float) -> nldob.JointLog:
+        t = np.arange(0.0, duration, 1e-3)
+        zeros = np.zeros((len(t), 2))
+        return nldob.JointLog(t, zeros, zeros, zeros, ("a", "b"), source="short")
+
+    plan = study.pushes(log_of(7.0), 8, 20.0, seed=1)
+    starts = np.array([start for start, _ in plan])
+    assert len(plan) == 4 and np.all(np.diff(starts) >= 2 * study.PUSH_DURATION - 1e-12)
+    assert all(np.linalg.norm(force) == pytest.approx(20.0) for _, force in plan)
+    assert len(study.pushes(log_of(30.0), 8, 20.0, seed=1)) == 8
+    with pytest.raises(InvalidParameterError, match="short lasts 3 s: too short for a push"):
+        study.pushes(log_of(3.0), 8, 20.0, seed=1)
+
+
+def test_validate_real_refuses_a_directory_without_datasets(tmp_path, capsys):
+    """`nldob validate real` on a directory with neither lwr4/ nor panda/ fails in one line naming the converters."""
+    from nldob.apps.cli import main
+
+    assert main(["validate", "real", "--data", str(tmp_path), "--out-dir", str(tmp_path / "out")]) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "holds none of lwr4/, panda/" in error[0] and "convert_gaz_panda.py" in error[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_validate_real_on_an_exact_panda_log(tmp_path, capsys):
+    """On a Panda log that is the model's own inverse dynamics plus white noise, the nominal error is the noise's.
+
+    The log is the reduced Panda's torque (Pinocchio RNEA) along known joint sines at 1 kHz plus seeded white
+    torque noise of sigma = 0.05 N m (the detector's calibration needs excursions to fit a false-alarm rate).
+    The nominal model's observer error after the start-up is below 2 sigma (the NDOB passes at most all of the
+    noise, plus the discretization of 0.3 Hz motion at 1 kHz), and the 20 N flange pushes (torques of a few
+    N m against thresholds of a few sigma) are each detected: two of the three asked, as two fit 1 s apart in
+    the 5 s held out, which the Markdown says.
+    """
+    import json
+
+    from nldob.apps.cli import main
+    from nldob.apps.validation import real_data as study
+
+    arm = study.panda_arm()
+    t = np.arange(0.0, 15.0, 1e-3)
+    w = 2 * math.pi * 0.3
+    q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    phase = np.arange(7) * 0.7
+    q = q0 + 0.3 * np.sin(w * t[:, None] + phase)
+    v = 0.3 * w * np.cos(w * t[:, None] + phase)
+    a = -0.3 * w**2 * np.sin(w * t[:, None] + phase)
+    tau = np.array([arm.inverse_dynamics(*row) for row in zip(q, v, a)])
+    tau += np.random.default_rng(5).normal(scale=0.05, size=tau.shape)
+    (tmp_path / "data" / "panda").mkdir(parents=True)
+    nldob.write_log(tmp_path / "data" / "panda" / "excitation.npz", nldob.JointLog(t, q, v, tau, arm.dof_names))
+    out = tmp_path / "out"
+    arguments = ["validate", "real", "--data", str(tmp_path / "data"), "--out-dir", str(out), "--pushes", "3"]
+    assert main(arguments) == 0
+    assert "real-data report written to" in capsys.readouterr().out
+    result = json.loads((out / "real_data.json").read_text())["panda"]
+    nominal = next(iter(next(iter(result["errors"].values())).values()))
+    assert len(nominal) == 7 and max(nominal) < 0.1
+    pushes = result["contacts"]["pushes"]
+    assert len(pushes) == 2 and all(push["detected"] for push in pushes)
+    text = (out / "real_data.md").read_text()
+    assert "## Franka Panda" in text and "2 of 2 pushes of 20 N detected (3 asked, 2 fit 1 s apart)" in text
+
+
+def test_prediction_error_counts_friction_once():
+    """On a log that is inverse dynamics plus a friction model, that model predicts it; the robot's own is not added.
+
+    The UR5 carries URDF-like friction (set_friction) that the log does not have: given the log's friction model,
+    the prediction error is the filters' only (< 0.1 N m: measured 0.03 N m, the 0.6 N m Coulomb step at each
+    velocity reversal smeared by the 10 Hz low-pass, against torques of tens of N m; counting the robot's friction
+    too would add its 1 N m). With the robot's friction instead, the error is the RMS of the difference of the two
+    friction laws on the raw log, within the same 0.1 N m.
+    """
+    from nldob.apps.validation import real_data as study
+    from nldob.friction import FrictionModel
+
+    ur5 = nldob.load_robot("ur5")
+    names = tuple(ur5.dof_names)
+    friction = FrictionModel(
+        names,
+        np.full(6, 0.4),
+        np.full(6, 0.3),
+        np.linspace(-0.2, 0.2, 6),
+        np.full(6, np.nan),
+        np.full(6, np.nan),
+        (0,) * 6,
+    )
+    t = np.arange(0.0, 8.0, 1e-3)
+    w, phase = 2 * math.pi * 0.5, np.arange(6)
+    q = np.array([0.0, -1.2, 1.4, -1.8, -1.571, 0.0]) + 0.4 * np.sin(w * t[:, None] + phase)
+    v = 0.4 * w * np.cos(w * t[:, None] + phase)
+    a = -0.4 * w**2 * np.sin(w * t[:, None] + phase)
+    rigid = np.array([pin.rnea(ur5.model, ur5.data, ur5.configuration(x), y, z) for x, y, z in zip(q, v, a)])
+    tau = rigid + 0.4 * v + 0.3 * np.sign(v) + friction.offset
+    ur5.set_friction(viscous=0.0, coulomb=1.0)
+    log = nldob.JointLog(t, q, v, tau, names)
+    assert np.max(study.prediction_error(ur5, log, friction)) < 0.1
+    difference = 1.0 * np.sign(v) - (0.4 * v + 0.3 * np.sign(v) + friction.offset)
+    expected = np.sqrt(np.mean(difference**2, axis=0))
+    np.testing.assert_allclose(study.prediction_error(ur5, log, None), expected, rtol=0, atol=0.1)

@@ -13,11 +13,11 @@ are the published models the study compares with.
 This script does not carry the data: clone the repository (full history), then run::
 
     git clone https://github.com/kjyv/FloBaRoID
-    python examples/real_data/convert_flobaroid.py FloBaRoID lwr4/
+    python examples/real_data/convert_flobaroid.py FloBaRoID real/lwr4/
 
-It writes ``lwr4/run_{1,2,3}.npz`` (nldob's named NPZ schema: ``t`` from 0 s, ``position``,
+It writes ``real/lwr4/run_{1,2,3}.npz`` (nldob's named NPZ schema: ``t`` from 0 s, ``position``,
 ``velocity`` and ``effort`` by joint name, the logged velocities kept), and the three URDFs, unchanged,
-with FloBaRoID's LICENSE.md beside them. ``examples/real_data/study.py lwr4/`` runs the study.
+with FloBaRoID's LICENSE.md beside them. ``nldob validate real --data real/`` runs the study.
 """
 
 from __future__ import annotations

@@ -296,6 +296,24 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate_real(args: argparse.Namespace) -> int:
+    """Run the real-data study (:mod:`nldob.apps.validation.real_data`) on ``--data``; write its report."""
+    from nldob.apps.validation import real_data
+
+    bar = ProgressBar("validate real", unit="robots", quiet=args.quiet)
+    try:
+        with one_line_warnings("validate real"):
+            path = real_data.write_report(
+                Path(args.data), Path(args.out or "."), args.bandwidth, args.pushes, args.force, progress=bar.stage
+            )
+    except OSError as error:
+        return _os_error("validate real", error)
+    finally:
+        bar.close()
+    print(f"real-data report written to {path.resolve()}")
+    return 0
+
+
 def cmd_paper(args: argparse.Namespace) -> int:
     """Reproduce the paper's haptic experiments in simulation and write the report into ``--out-dir``."""
     import time
@@ -424,6 +442,15 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--quick", action="store_true", help="shorter runs (a few minutes instead of many)")
     add_quiet(validate)
     validate.set_defaults(func=cmd_validate)
+    studies = validate.add_subparsers(title="other studies", dest="study", metavar="{real}")
+    real = studies.add_parser("real", help="accuracy on real recordings (examples/real_data converts them): md + JSON")
+    real.add_argument("--data", required=True, help="directory holding lwr4/ and/or panda/ (the converters' output)")
+    add_out_dir(real, "directory for real_data.md and real_data.json (default: the current one)", required=False)
+    real.add_argument("--bandwidth", type=float, default=10.0, help="observer bandwidth [Hz] (default: %(default)s)")
+    real.add_argument("--pushes", type=int, default=8, help="flange pushes per robot (default: %(default)s)")
+    real.add_argument("--force", type=float, default=20.0, help="peak force of a push [N] (default: %(default)s)")
+    add_quiet(real)
+    real.set_defaults(func=cmd_validate_real, required_output=None)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
     add_out_dir(paper, "directory for report.md, report.json and the PNG figures")
     paper.add_argument(
