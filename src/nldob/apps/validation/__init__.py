@@ -10,7 +10,9 @@
 - :mod:`nldob.apps.validation.crosscheck`: the cross-validation scenarios (robot,
   controller, push) and their error figures;
 - :mod:`nldob.apps.validation.studies`: sensor noise, model error and gain choice;
-- :mod:`nldob.apps.validation.report`: ``nldob validate``, markdown + PNG + JSON.
+- :mod:`nldob.apps.validation.report`: ``nldob validate``, markdown + PNG + JSON;
+- :mod:`nldob.apps.validation.real_data`: ``nldob validate real``, the study on public real recordings
+  (KUKA LWR4+, Franka Panda), markdown + JSON.
 
 MuJoCo is imported only when a :class:`~nldob.apps.validation.mujoco_robot.MujocoRobot` is built
 (:func:`~nldob.apps.validation.mujoco_robot.import_mujoco`): it is an optional dependency.
