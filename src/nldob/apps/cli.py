@@ -54,6 +54,7 @@ from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
+from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
 from nldob.observers.registry import OBSERVERS
 from nldob.plots import plot_estimate, plot_format
 from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
@@ -100,7 +101,10 @@ def cmd_robots(args: argparse.Namespace) -> int:
 def cmd_gain(args: argparse.Namespace) -> int:
     """Print the observer gain for a wanted bandwidth on a robot, with its unit and what it gives."""
     robot = load_robot(args.robot_option or args.robot, floating_base=args.floating_base)
-    print(observer_gain(robot, args.observer, args.bandwidth, dt=args.dt, samples=args.samples).report())
+    setting = observer_gain(
+        robot, args.observer, args.bandwidth, dt=args.dt, samples=args.samples, direction=args.bandwidth_direction
+    )
+    print(setting.report())
     return 0
 
 
@@ -301,6 +305,24 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate_real(args: argparse.Namespace) -> int:
+    """Run the real-data study (:mod:`nldob.apps.validation.real_data`) on ``--data``; write its report."""
+    from nldob.apps.validation import real_data
+
+    bar = ProgressBar("validate real", unit="robots", quiet=args.quiet)
+    try:
+        with one_line_warnings("validate real"):
+            path = real_data.write_report(
+                Path(args.data), Path(args.out or "."), args.bandwidth, args.pushes, args.force, progress=bar.stage
+            )
+    except OSError as error:
+        return _os_error("validate real", error)
+    finally:
+        bar.close()
+    print(f"real-data report written to {path.resolve()}")
+    return 0
+
+
 def cmd_paper(args: argparse.Namespace) -> int:
     """Reproduce the paper's haptic experiments in simulation and write the report into ``--out-dir``."""
     import time
@@ -365,7 +387,13 @@ def build_parser() -> argparse.ArgumentParser:
     robot.add_argument("robot", nargs="?", metavar="ROBOT", help="the robot, positionally (the same as --robot)")
     robot.add_argument("--robot", dest="robot_option", metavar="SOURCE", help=ROBOT_HELP)
     gain.add_argument(
-        "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's slowest direction)"
+        "--bandwidth", type=float, required=True, metavar="HZ", help="wanted cut-off (the NDOB's: of its direction)"
+    )
+    gain.add_argument(
+        "--bandwidth-direction",
+        choices=BANDWIDTH_DIRECTIONS,
+        default=BANDWIDTH_DIRECTIONS[0],
+        help="the NDOB's direction whose cut-off --bandwidth sets (default: %(default)s)",
     )
     gain.add_argument(
         "--observer",
@@ -424,6 +452,15 @@ def build_parser() -> argparse.ArgumentParser:
     validate.add_argument("--quick", action="store_true", help="shorter runs (a few minutes instead of many)")
     add_quiet(validate)
     validate.set_defaults(func=cmd_validate)
+    studies = validate.add_subparsers(title="other studies", dest="study", metavar="{real}")
+    real = studies.add_parser("real", help="accuracy on real recordings (examples/real_data converts them): md + JSON")
+    real.add_argument("--data", required=True, help="directory holding lwr4/ and/or panda/ (the converters' output)")
+    add_out_dir(real, "directory for real_data.md and real_data.json (default: the current one)", required=False)
+    real.add_argument("--bandwidth", type=float, default=10.0, help="observer bandwidth [Hz] (default: %(default)s)")
+    real.add_argument("--pushes", type=int, default=8, help="flange pushes per robot (default: %(default)s)")
+    real.add_argument("--force", type=float, default=20.0, help="peak force of a push [N] (default: %(default)s)")
+    add_quiet(real)
+    real.set_defaults(func=cmd_validate_real, required_output=None)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
     add_out_dir(paper, "directory for report.md, report.json and the PNG figures")
     paper.add_argument(
