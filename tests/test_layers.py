@@ -46,6 +46,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("estimation", ("nldob.estimation", "nldob.plots", "nldob.streaming", "nldob.tare", "nldob.identification")),
     ("contact", ("nldob.contact",)),  # events from estimates, above one log's estimation
     ("batch", ("nldob.batch",)),  # many logs on Dask, above one log's estimation
+    ("live", ("nldob.live",)),  # joint states in, estimates out while the robot runs (Zenoh, in process)
     ("package", ("nldob",)),  # nldob/__init__.py: the public names of every core module
     ("applications", ("nldob.apps",)),
 ]
