@@ -92,7 +92,7 @@ def test_truncated_or_foreign_payloads_are_refused_in_one_line():
     """A cut JointState payload or one without the CDR header is a LogFormatError naming the problem."""
     good = wire.EffortEncoder(["a", "b"]).encode(5, np.ones(2), np.ones(2), np.ones(2))
     for cut in (3, 10, 30, len(good) - 1):
-        with pytest.raises(LogFormatError, match="truncated|CDR|NUL"):
+        with pytest.raises(LogFormatError, match=r"truncated|CDR|NUL"):
             wire.decode_joint_state(good[:cut], "sample 7")
     with pytest.raises(LogFormatError, match="not a little-endian CDR"):
         wire.decode_joint_state(b"\x00\x00\x00\x00" + good[4:])
