@@ -159,6 +159,11 @@ class JointStateMerger:
             self._given_by[j] = message["number"]
         return closed
 
+    @property
+    def complete(self) -> bool:
+        """Whether every wanted joint has its values at the current stamp (the sample needs no later message)."""
+        return self._stamp is not None and bool(self._updated.all())
+
     def close(self) -> Sample | None:
         """The sample of the current stamp (at the end of the bag, or when a new stamp starts)."""
         if self._stamp is None:

@@ -1,0 +1,356 @@
+r"""The live estimator: one ``sensor_msgs/JointState`` in, the estimate out, by stated rules.
+
+Each message is decoded (:func:`nldob.live.wire.decode_joint_state`) and merged into samples as the
+bag reader merges a bag's messages (:class:`nldob.io.bag.JointStateMerger`: joints by name, messages
+of one stamp form one sample, a joint absent from a stamp holds its last value, joints the robot
+lacks ignored; the mapping and its messages are :func:`nldob.io.log.select_joints`'). A sample is
+estimated as soon as every joint of the robot has its values at its stamp, with one
+``Observer.update(q_k, v_k, tau_k - o, dt = t_k - t_{k-1})`` (:math:`o`: a friction model's offsets),
+the per-sample form of the block run that ``nldob estimate`` makes of a log, bit for bit; the
+estimate is published stamped with the sample's stamp.
+
+Rules (each counted in :class:`Stats`; those marked *reported* also call ``report`` with one line):
+
+- **out of order**: a message stamped before the last estimated sample, by less than ``reset_after``,
+  is dropped (``late``); samples are never reordered;
+- **repeated**: a message stamped at the last estimated sample is dropped (``repeated``);
+- **missing samples** (a gap): the next step covers it with its real length, as offline;
+- **a stall or a jump** (*reported*): a step longer than ``reset_after``, or a stamp that far back
+  (a publisher restarted, a clock reset), resets the observer: the sample is sample 0 again
+  (``resets``);
+- **the joint set changes** (*reported*): when the names of a sample's messages differ from the
+  previous sample's, the observer is reset likewise;
+- **refused** (*reported* the first time for each reason): an undecodable payload, a sample without
+  a velocity or an effort for a joint of the robot (a live estimate cannot differentiate positions
+  without waiting a sample), values the observer refuses (non-finite).
+
+A slow consumer never blocks the estimator: :func:`run` takes the transport's deliveries into a
+bounded queue that drops its oldest message when full (``overflow``), and a transport's publish never
+waits (:mod:`nldob.live.transport`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+import time
+import warnings
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nldob.estimation.pipeline import make_observer
+from nldob.exceptions import LogFormatError, NldobError
+from nldob.friction import FrictionModel, load_friction
+from nldob.io.bag import JointStateMerger
+from nldob.io.log import ExtraJoints, select_joints
+from nldob.live import wire
+from nldob.live.transport import Publish, Transport
+from nldob.model import RobotModel
+from nldob.observers.registry import ObserverOptions
+from nldob.typing import Discretization, ObserverName, Vector
+from nldob.wrench import contact_wrench_result, frame_id
+
+#: A step (or a stamp back) longer than this resets the observer, by default [s].
+RESET_AFTER = 0.5
+#: Latencies kept for the percentiles (the most recent).
+LATENCY_WINDOW = 1 << 16
+
+DEFAULT_JOINT_STATES = "/joint_states"
+EFFORT_TOPIC = "/external_effort"
+WRENCH_TOPIC = "/external_wrench"
+
+
+@dataclass
+class Stats:
+    """What the live estimator did: counts and the latency from a sample's stamp to its published estimate.
+
+    Attributes:
+        received: Messages taken from the queue.
+        estimated: Samples estimated and published.
+        late: Messages dropped as out of order.
+        repeated: Messages dropped as repeats of the last estimated stamp.
+        overflow: Messages the input queue dropped (the estimator fell behind).
+        refused: Messages or samples refused (undecodable, no velocity or effort, non-finite).
+        resets: Observer resets (stalls, jumps, joint-set changes).
+        gaps: Steps longer than 1.5 nominal steps (samples missing; the step covers them).
+        held: Samples holding a joint's value from an earlier stamp.
+    """
+
+    received: int = 0
+    estimated: int = 0
+    late: int = 0
+    repeated: int = 0
+    overflow: int = 0
+    refused: int = 0
+    resets: int = 0
+    gaps: int = 0
+    held: int = 0
+    started: float = field(default_factory=time.perf_counter)
+    cpu_started: float = field(default_factory=time.process_time)
+    _latency: Vector = field(default_factory=lambda: np.empty(LATENCY_WINDOW))
+    _cursor: int = 0
+
+    def record(self, latency_s: float) -> None:
+        """Keep one latency (seconds) in the window."""
+        self._latency[self._cursor % LATENCY_WINDOW] = latency_s
+        self._cursor += 1
+
+    def latencies(self) -> Vector:
+        """The latencies in the window [s]."""
+        kept: Vector = self._latency[: min(self._cursor, LATENCY_WINDOW)].copy()
+        return kept
+
+    def line(self) -> str:
+        """One line: rate, latency percentiles, the counts."""
+        elapsed = max(time.perf_counter() - self.started, 1e-9)
+        kept = self.latencies()
+        if kept.size:
+            p50, p99 = np.percentile(kept, [50, 99]) * 1e3
+            latency = f"latency p50 {p50:.3f} ms, p99 {p99:.3f} ms, max {kept.max() * 1e3:.3f} ms"
+        else:
+            latency = "latency -"
+        cpu = (time.process_time() - self.cpu_started) / max(self.estimated, 1) * 1e6
+        return (
+            f"{self.estimated / elapsed:.1f} samples/s, {latency}, CPU {cpu:.0f} us/sample; "
+            f"estimated {self.estimated}, late {self.late}, repeated {self.repeated}, overflow {self.overflow}, "
+            f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, held {self.held}"
+        )
+
+
+class LiveEstimator:
+    """The observer of a joint-state stream, one message at a time (rules in the module docstring).
+
+    Args:
+        robot: The robot.
+        gain: The observer gain (as :func:`nldob.estimate_log`'s; ``None`` for the gainless observers).
+        step: The stream's nominal step [s] (``1/rate``; ``nldob estimate`` takes a log's median step): the
+            observer's ``dt``; each step still takes the real difference of the stamps.
+        publish_effort: Publishes ``/external_effort`` payloads.
+        observer: The observer's name.
+        discretization: Its discretization (``None``: its default).
+        options: What the higher-order, Kalman and sliding-mode observers need.
+        friction: A friction model or its YAML path (its offsets are removed from the effort).
+        frame: A frame for the wrench (``None``: no wrench).
+        publish_wrench: Publishes ``/external_wrench`` payloads (with ``frame``).
+        topic: The joint-state topic, for messages.
+        extra_joints: Joints the robot lacks: ``"ignore"`` (default, as bags) or ``"error"``.
+        reset_after: A step or jump back longer than this resets the observer [s].
+        report: Called with one line for each reported event (default: standard error).
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        gain: float | None,
+        step: float,
+        publish_effort: Publish,
+        observer: ObserverName = "ndob",
+        discretization: Discretization | None = None,
+        options: ObserverOptions | None = None,
+        friction: FrictionModel | str | os.PathLike[str] | None = None,
+        frame: str | None = None,
+        publish_wrench: Publish | None = None,
+        topic: str = DEFAULT_JOINT_STATES,
+        extra_joints: ExtraJoints = "ignore",
+        reset_after: float = RESET_AFTER,
+        report: Callable[[str], None] | None = None,
+    ) -> None:
+        """Build the observer; the first sample starts it."""
+        if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
+            raise LogFormatError(f"nominal step {step!r} s is not positive (the stream's rate is 1/step)")
+        self.robot, self.topic, self.extra_joints = robot, topic, extra_joints
+        self.reset_after_ns = int(reset_after * 1e9)
+        self.frame = frame
+        if frame is not None:
+            frame_id(robot, frame)
+        model = load_friction(friction) if isinstance(friction, (str, os.PathLike)) else friction
+        if model is not None:
+            model.apply(robot)
+        self.offsets = None if model is None else model.offsets(robot)
+        self.observer = make_observer(robot, gain, float(step), observer, discretization, options=options)
+        self._nominal_ns = step * 1e9
+        self._publish_effort, self._publish_wrench = publish_effort, publish_wrench
+        self._encoder = wire.EffortEncoder(robot.dof_names)
+        self._report = report or (lambda line: print(f"nldob live: {line}", file=sys.stderr))
+        self._reported: set[str] = set()
+        self._seen: list[str] = []
+        self._merger: JointStateMerger | None = None
+        self._last_ns: int | None = None  # the stamp of the last estimated sample
+        self._names: frozenset[str] | None = None  # the names of the last estimated sample's messages
+        self._stamp_names: set[str] = set()
+        self._pending_ns: int | None = None
+        self._handled_ns: int | None = None  # the stamp of the last sample estimated or refused
+        self.stats = Stats()
+
+    # ---------------------------------------------------------------------------------------------- messages
+
+    def take(self, payload: bytes, received_ns: int = 0) -> None:
+        """Take one JointState payload; estimate and publish the sample it completes, if any."""
+        self.stats.received += 1
+        try:
+            message = wire.decode_joint_state(payload, f"a message of {self.topic}")
+        except LogFormatError as error:
+            self._refuse("decode", str(error))
+            return
+        stamp = message.stamp_ns
+        if self._last_ns is not None and stamp <= self._last_ns:
+            if stamp == self._last_ns:
+                self.stats.repeated += 1
+                return
+            if self._last_ns - stamp <= self.reset_after_ns:
+                self.stats.late += 1
+                return
+            self._restart(f"the stamps jumped back {(self._last_ns - stamp) * 1e-9:.3f} s: observer reset")
+            self._merger = self._handled_ns = self._pending_ns = None  # the samples start again from this one
+        merger = self._merger or self._mapped(message.name)
+        if merger is None:
+            return
+        before = frozenset(self._stamp_names)  # the names of the stamp a new stamp closes
+        if stamp != self._pending_ns:
+            self._stamp_names = set()
+            self._pending_ns = stamp
+        self._stamp_names.update(message.name)
+        try:
+            closed = merger.push(
+                {
+                    "number": self.stats.received,
+                    "stamp": stamp,
+                    "name": message.name,
+                    "position": message.position,
+                    "velocity": message.velocity,
+                    "effort": message.effort,
+                }
+            )
+        except LogFormatError as error:
+            self._refuse("conflict", str(error))
+            return
+        if closed is not None and (self._handled_ns is None or closed[0] > self._handled_ns):
+            self.stats.held += 1  # a stamp some joint never came for: estimated with the held values, as offline
+            self._estimate(closed[0], closed[1], closed[2], closed[3], before)
+        if merger.complete:
+            sample = merger.close()
+            if sample is not None:
+                self._estimate(sample[0], sample[1], sample[2], sample[3], frozenset(self._stamp_names))
+
+    def _mapped(self, names: Sequence[str]) -> JointStateMerger | None:
+        """The merger, once the names seen so far map every joint of the robot (else ``None``, reported once)."""
+        self._seen += [name for name in names if name not in self._seen]
+        try:
+            select_joints(
+                self._seen, self.robot.dof_names, self.topic, self.robot.name, self.extra_joints, "JointState entry"
+            )
+        except LogFormatError as error:
+            self._refuse("mapping", f"{error}; waiting for messages that complete the robot's joints")
+            return None
+        self._merger = JointStateMerger(self.robot.dof_names, self.topic, self.topic)
+        return self._merger
+
+    # ---------------------------------------------------------------------------------------------- samples
+
+    def _estimate(self, stamp: int, q: Vector, v: Vector, tau: Vector, names: frozenset[str]) -> None:
+        self._handled_ns = stamp
+        missing = [
+            f"{kind} for joint {self.robot.dof_names[int(np.flatnonzero(np.isnan(values))[0])]!r}"
+            for kind, values in (("velocity", v), ("effort", tau))
+            if np.isnan(values).any()
+        ]
+        if missing:
+            self._refuse(
+                "missing",
+                f"sample at {stamp} ns of {self.topic} has no {missing[0]}: nldob live needs measured velocities "
+                "and the applied effort in every sample",
+            )
+            return
+        if self._names is not None and names != self._names:
+            self._restart(f"the joint set changed from {sorted(self._names)} to {sorted(names)}: observer reset")
+        elif self._last_ns is not None and stamp - self._last_ns > self.reset_after_ns:
+            self._restart(f"no sample for {(stamp - self._last_ns) * 1e-9:.3f} s: observer reset")
+        dt = None if self._last_ns is None else (stamp - self._last_ns) * 1e-9
+        if dt is not None and dt * 1e9 > 1.5 * self._nominal_ns:
+            self.stats.gaps += 1
+        effort = tau if self.offsets is None else tau - self.offsets
+        try:
+            estimate = self.observer.update(q, v, effort, dt)
+        except NldobError as error:
+            self._refuse("observer", f"sample at {stamp} ns refused: {error}")
+            return
+        self._last_ns, self._names = stamp, names
+        self._publish_effort(self._encoder.encode(stamp, effort=estimate), stamp)
+        if self.frame is not None and self._publish_wrench is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # a damped sample is in sigma_min; no warning per sample
+                wrench = contact_wrench_result(self.robot, q, estimate, self.frame).wrench
+            self._publish_wrench(wire.encode_wrench_stamped(stamp, self.frame, np.asarray(wrench)), stamp)
+        self.stats.estimated += 1
+        self.stats.record(time.time_ns() * 1e-9 - stamp * 1e-9)
+
+    def _restart(self, why: str) -> None:
+        """Reset the observer (the next sample is sample 0) and report why."""
+        self.observer.reset()
+        self._last_ns = self._names = None
+        self.stats.resets += 1
+        self._report(why)
+
+    def _refuse(self, kind: str, why: str) -> None:
+        self.stats.refused += 1
+        if kind not in self._reported:
+            self._reported.add(kind)
+            self._report(why + " (reported once; counted in the statistics)")
+
+
+def run(
+    transport: Transport,
+    make: Callable[[Publish, Publish | None], LiveEstimator],
+    joint_states: str = DEFAULT_JOINT_STATES,
+    stop: threading.Event | None = None,
+    capacity: int = 1024,
+    stats_every: float | None = None,
+    duration: float | None = None,
+) -> LiveEstimator:
+    """Run a live estimator on ``transport`` until ``stop`` is set (or ``duration`` seconds pass).
+
+    Deliveries go into a queue of ``capacity`` messages that drops its oldest when full; the estimator
+    takes them in this thread.
+
+    Args:
+        transport: Where the joint states come from and the estimates go.
+        make: Builds the estimator from the effort and wrench publishers.
+        joint_states: The joint-state topic.
+        stop: Set to stop (``None``: run for ``duration``, or until interrupted).
+        capacity: The input queue's length.
+        stats_every: Print :meth:`Stats.line` every so many seconds (``None``: never).
+        duration: Stop after this long [s].
+
+    Returns:
+        The estimator, its statistics complete.
+    """
+    estimator = make(
+        transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE), transport.publisher(WRENCH_TOPIC, wire.WRENCH_STAMPED)
+    )
+    queue: deque[tuple[bytes, int]] = deque(maxlen=capacity)
+    ready = threading.Event()
+
+    def deliver(payload: bytes, received_ns: int) -> None:
+        if len(queue) == capacity:
+            estimator.stats.overflow += 1
+        queue.append((payload, received_ns))
+        ready.set()
+
+    transport.subscribe(joint_states, wire.JOINT_STATE, deliver)
+    stop = stop or threading.Event()
+    end = math.inf if duration is None else time.perf_counter() + duration
+    shown = time.perf_counter()
+    while not stop.is_set() and time.perf_counter() < end:
+        ready.wait(0.05)
+        ready.clear()
+        while queue:
+            estimator.take(*queue.popleft())
+        if stats_every is not None and time.perf_counter() - shown >= stats_every:
+            shown = time.perf_counter()
+            print(estimator.stats.line(), flush=True)
+    return estimator

@@ -1,0 +1,182 @@
+"""The live estimator (nldob.live.loop) on the in-process transport: equal to offline, and its stated rules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _logs import messages_from, pushed_ur5, write_bag
+from _robots import robot
+
+import nldob
+from nldob.exceptions import LogFormatError
+from nldob.live import wire
+from nldob.live.loop import EFFORT_TOPIC, WRENCH_TOPIC, LiveEstimator
+from nldob.live.transport import InProcess
+from nldob.observers.registry import make_observer
+
+T0 = 1_700_000_000_000_000_000  # an epoch stamp [ns], as a robot's clock gives
+
+
+def _messages(duration: float = 0.4):
+    ur5 = robot("ur5")
+    run = pushed_ur5()
+    keep = run.t <= duration
+    return ur5, messages_from(run.t[keep], ur5.dof_names, run.q[keep], run.v[keep], run.tau[keep], T0)
+
+
+def _payload(message) -> bytes:
+    encoder = wire.EffortEncoder(message["name"])
+    return encoder.encode(
+        message["stamp"],
+        np.asarray(message["position"]),
+        np.asarray(message["velocity"]) if message["velocity"] else None,
+        np.asarray(message["effort"]) if message["effort"] else None,
+    )
+
+
+def _live(ur5, messages, frame=None, **kwargs):
+    transport = InProcess()
+    reports: list[str] = []
+    estimator = LiveEstimator(
+        ur5,
+        kwargs.pop("gain", 30.0),
+        kwargs.pop("step", 1e-3),
+        transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE),
+        frame=frame,
+        publish_wrench=transport.publisher(WRENCH_TOPIC, wire.WRENCH_STAMPED),
+        report=reports.append,
+        **kwargs,
+    )
+    transport.subscribe("/joint_states", wire.JOINT_STATE, estimator.take)
+    for message in messages:
+        transport.feed("/joint_states", _payload(message))
+    effort = [wire.decode_joint_state(payload) for payload, _ in transport.taken(EFFORT_TOPIC)]
+    return estimator, effort, transport.taken(WRENCH_TOPIC), reports
+
+
+@pytest.mark.slow
+def test_live_equals_nldob_estimate_of_the_recorded_bag(tmp_path):
+    """The live estimate of a stream is, bit for bit, the estimate_log of the same messages recorded as a bag."""
+    ur5, messages = _messages()
+    log = nldob.read_log(write_bag(tmp_path / "run", messages), ur5)
+    offline = nldob.estimate_log(log, ur5, 30.0, frame="tool0")
+    assert np.median(log.steps) == pytest.approx(1e-3, rel=1e-9)
+    estimator, effort, wrenches, reports = _live(ur5, messages, frame="tool0", step=float(np.median(log.steps)))
+    assert not reports and estimator.stats.estimated == len(messages)
+    assert [m.stamp_ns for m in effort] == [m["stamp"] for m in messages]  # stamped with the joint state's stamp
+    assert effort[0].name == tuple(ur5.dof_names) and effort[0].position.size == 0
+    assert np.array_equal(np.array([m.effort for m in effort]), offline.external_effort)
+    live_wrench = np.array([np.frombuffer(p[-48:], "<f8") for p, _ in wrenches])
+    assert np.array_equal(live_wrench, offline.wrench)
+    assert np.abs(offline.external_effort).max() > 0.5  # the push is seen: the comparison is not of zeros
+
+
+def test_out_of_order_and_repeated_messages_are_dropped_and_counted():
+    """A late message is dropped (never reordered), a repeat too; the estimate is the one without them."""
+    ur5, messages = _messages(0.05)
+    _, clean, _, _ = _live(ur5, messages)
+    disturbed = [*messages[:10], messages[5], messages[9], *messages[10:]]
+    estimator, effort, _, reports = _live(ur5, disturbed)
+    assert (estimator.stats.late, estimator.stats.repeated) == (1, 1) and not reports
+    assert [m.stamp_ns for m in effort] == [m.stamp_ns for m in clean]
+    assert np.array_equal([m.effort for m in effort], [m.effort for m in clean])
+
+
+def test_a_gap_is_one_step_and_a_stall_resets_the_observer():
+    """Missing samples: the step covers them as offline does; a step over reset_after resets (reported)."""
+    ur5, messages = _messages(0.3)
+    gapped = messages[:50] + messages[60:]
+    estimator, effort, _, reports = _live(ur5, gapped)
+    assert estimator.stats.gaps == 1 and estimator.stats.resets == 0 and len(effort) == len(gapped)
+    log = nldob.JointLog(
+        (np.array([m["stamp"] for m in gapped]) - T0) * 1e-9,
+        *(np.array([m[f] for m in gapped]) for f in ("position", "velocity", "effort")),
+        tuple(ur5.dof_names),
+    )
+    observer = make_observer(ur5, "ndob", 1e-3, gain=30.0)
+    expected = [
+        observer.update(q, v, tau, dt=None if k == 0 else float(log.t[k] - log.t[k - 1]))
+        for k, (q, v, tau) in enumerate(zip(log.position, log.velocity, log.effort))
+    ]
+    assert np.allclose([m.effort for m in effort], expected, rtol=0, atol=1e-9)
+    estimator, effort, _, reports = _live(ur5, gapped, reset_after=0.005)
+    assert estimator.stats.resets == 1 and "no sample for 0.011 s: observer reset" in reports[0]
+    assert np.array_equal(effort[50].effort, np.zeros(6))  # sample 0 again: the initial estimate
+
+
+def test_a_jump_back_restarts_the_stream():
+    """Stamps that jump back by more than reset_after (a restarted publisher) reset the observer, reported."""
+    ur5, messages = _messages(0.05)
+    again = [dict(m, stamp=m["stamp"] - 10**9) for m in messages]
+    estimator, effort, _, reports = _live(ur5, messages + again)
+    assert estimator.stats.resets == 1 and "jumped back 1.050 s" in reports[0]
+    assert len(effort) == 2 * len(messages)
+    assert np.array_equal([m.effort for m in effort[len(messages) :]], [m.effort for m in effort[: len(messages)]])
+
+
+def test_a_changed_joint_set_resets_and_a_foreign_stream_is_reported_once():
+    """New joint names reset the observer (reported); a stream without the robot's joints is reported, not fatal."""
+    ur5, messages = _messages(0.05)
+    extended = [
+        dict(
+            m,
+            name=[*m["name"], "gripper"],
+            position=[*m["position"], 0.0],
+            velocity=[*m["velocity"], 0.0],
+            effort=[*m["effort"], 0.0],
+        )
+        for m in messages[20:]
+    ]
+    estimator, effort, _, reports = _live(ur5, messages[:20] + extended)
+    assert estimator.stats.resets == 1 and "joint set changed" in reports[0] and len(effort) == len(messages)
+    foreign = [dict(m, name=[f"other_{j}" for j in range(6)]) for m in messages[:5]]
+    estimator, effort, _, reports = _live(ur5, foreign)
+    assert not effort and estimator.stats.refused == 5 and len(reports) == 1
+    assert "none of its joints" in reports[0] and "reported once" in reports[0]
+
+
+def test_samples_without_velocity_are_refused_with_a_message():
+    """A live estimate needs measured velocities: samples without them are refused, said once."""
+    ur5, messages = _messages(0.01)
+    estimator, effort, _, reports = _live(ur5, [dict(m, velocity=[]) for m in messages])
+    assert not effort and estimator.stats.refused == len(messages)
+    assert len(reports) == 1 and "has no velocity for joint 'shoulder_pan_joint'" in reports[0]
+
+
+def test_undecodable_payloads_are_refused_not_fatal():
+    """A damaged payload is counted and reported once; the stream goes on."""
+    ur5, messages = _messages(0.01)
+    transport = InProcess()
+    reports: list[str] = []
+    estimator = LiveEstimator(
+        ur5, 30.0, 1000.0, transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE), report=reports.append
+    )
+    for message in messages:
+        estimator.take(_payload(message)[:-3])
+        estimator.take(_payload(message))
+    assert estimator.stats.refused == len(messages) and estimator.stats.estimated == len(messages)
+    assert len(reports) == 1 and "truncated" in reports[0]
+
+
+def test_a_rounded_nominal_step_changes_only_the_last_bits():
+    """With 1/rate = 1 ms where the bag's median step is 1 ms + 9e-19 s, the estimates agree to 1e-12 relative.
+
+    The nominal step enters the discretised observer (the per-sample steps snap to it), so a different
+    rounding of the same rate moves the estimate by a few ulps per step; 1e-12 of the peak bounds 400 steps.
+    """
+    ur5, messages = _messages()
+    t = (np.array([m["stamp"] for m in messages]) - T0) * 1e-9
+    log = nldob.JointLog(
+        t, *(np.array([m[f] for m in messages]) for f in ("position", "velocity", "effort")), tuple(ur5.dof_names)
+    )
+    offline = nldob.estimate_log(log, ur5, 30.0).external_effort
+    _, effort, _, _ = _live(ur5, messages, step=1e-3)
+    live = np.array([m.effort for m in effort])
+    assert np.median(log.steps) != 1e-3 and not np.array_equal(live, offline)
+    assert np.abs(live - offline).max() <= 1e-12 * np.abs(offline).max()
+
+
+def test_a_bad_step_is_refused():
+    """The nominal step must be a positive number."""
+    with pytest.raises(LogFormatError, match="nominal step 0"):
+        LiveEstimator(robot("ur5"), 30.0, 0, lambda payload, stamp: None)
