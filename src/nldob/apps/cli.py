@@ -28,6 +28,7 @@ from nldob.apps import bench, demo
 from nldob.apps import compare as compare_command
 from nldob.apps import events as events_command
 from nldob.apps import identify as identify_commands
+from nldob.apps import live as live_command
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments, chosen_gain, gain_problem, observer_options
 from nldob.apps.progress_bar import ProgressBar, progress_rows
@@ -436,6 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     batch_command.add_parser(sub)
     compare_command.add_parser(sub)
     events_command.add_parser(sub)
+    live_command.add_parser(sub)
     for command in sub.choices.values():  # usage errors found after parsing are the command's (main)
         command.set_defaults(command_parser=command)
     return parser

@@ -345,12 +345,15 @@ def run(
     stop = stop or threading.Event()
     end = math.inf if duration is None else time.perf_counter() + duration
     shown = time.perf_counter()
-    while not stop.is_set() and time.perf_counter() < end:
-        ready.wait(0.05)
-        ready.clear()
-        while queue:
-            estimator.take(*queue.popleft())
-        if stats_every is not None and time.perf_counter() - shown >= stats_every:
-            shown = time.perf_counter()
-            print(estimator.stats.line(), flush=True)
+    try:
+        while not stop.is_set() and time.perf_counter() < end:
+            ready.wait(0.05)
+            ready.clear()
+            while queue:
+                estimator.take(*queue.popleft())
+            if stats_every is not None and time.perf_counter() - shown >= stats_every:
+                shown = time.perf_counter()
+                print(estimator.stats.line(), flush=True)
+    except KeyboardInterrupt:  # ^C ends a run that has no duration
+        pass
     return estimator
