@@ -349,16 +349,29 @@ class _Reader:
         return np.frombuffer(self.data, dtype="<f8", count=count, offset=start)
 
 
+#: The names of the last payload decoded, by their bytes: a stream repeats them in every message.
+_last_names: list[tuple[int, bytes, tuple[str, ...]]] = [(0, b"", ())]
+
+
 def decode_joint_state(data: bytes, what: str = "JointState") -> JointState:
-    """Decode a ``sensor_msgs/msg/JointState`` CDR payload; ``what`` names it in errors."""
+    """Decode a ``sensor_msgs/msg/JointState`` CDR payload; ``what`` names it in errors.
+
+    The names are parsed once for a run of messages with the same name bytes (a stream's usual case).
+    """
     reader = _Reader(data, what)
     sec = reader.int32()
     nanosec = reader.uint32()
     frame_id = reader.string()
-    count = reader.uint32()
-    if count > len(data):
-        raise LogFormatError(f"{what}: {count} names in a payload of {len(data)} bytes, truncated")
-    names = tuple(reader.string() for _ in range(count))
+    start = reader.at
+    alignment, known, cached = _last_names[0]
+    if known and alignment == start % 4 and bytes(reader.data[start : start + len(known)]) == known:
+        names, reader.at = cached, start + len(known)
+    else:
+        count = reader.uint32()
+        if count > len(data):
+            raise LogFormatError(f"{what}: {count} names in a payload of {len(data)} bytes, truncated")
+        names = tuple(reader.string() for _ in range(count))
+        _last_names[0] = (start % 4, bytes(reader.data[start : reader.at]), names)
     position, velocity, effort = reader.doubles(), reader.doubles(), reader.doubles()
     return JointState(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity, effort)
 
