@@ -1,10 +1,11 @@
 """``nldob events``: contact and collision events in a log, with thresholds calibrated on contact-free logs.
 
 ``nldob events LOG --robot SOURCE --calibrate FREE_LOG [FREE_LOG ...] (--gain C | --bandwidth HZ)
-[--observer ndob|momentum] -o EVENTS.csv|.json [--plot PNG]`` calibrates a
+[--observer ndob|momentum] -o EVENTS.csv|.json [--plot PNG] [--save-calibration FILE]`` calibrates a
 :class:`~nldob.contact.ContactDetector` on the contact-free logs, finds the
 events of ``LOG`` (the same as :meth:`~nldob.contact.ContactDetector.events`)
-and writes them (columns in :mod:`nldob.contact.event`). Library errors are
+and writes them (columns in :mod:`nldob.contact.event`); ``--save-calibration`` also saves the calibrated
+detector (:mod:`nldob.contact.saved`) for ``nldob live --events FILE``. Library errors are
 one line on standard error and exit code 2 (through ``nldob``'s ``main``);
 the outputs are checked before the long part and written atomically.
 """
@@ -61,6 +62,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--no-geometry", action="store_true", help="localize on lines of action only (no meshes)")
     add_log_reading(parser)
     parser.add_argument("--plot", default=None, help="save a PNG of the torque traces with the events shaded")
+    parser.add_argument(
+        "--save-calibration",
+        default=None,
+        metavar="FILE",
+        help="also save the calibrated detector (versioned JSON) for nldob live --events FILE",
+    )
     add_output(parser, "output .csv or .json")
     parser.set_defaults(func=run)
     return parser
@@ -120,6 +127,10 @@ def run(args: argparse.Namespace) -> int:
                     args.plot, robot, log.t, residual, threshold, events, title=f"{robot.name}: {Path(args.log).name}"
                 )
             write_events(args.out, events)
+            if args.save_calibration:
+                from nldob.contact.saved import save_calibration
+
+                save_calibration(args.save_calibration, detector, inputs=(args.log, *args.calibrate, args.out))
     except OSError as error:
         if isinstance(error, NldobError):
             raise
@@ -134,4 +145,6 @@ def run(args: argparse.Namespace) -> int:
             f"peak {event.peak_force:.3g} N at {event.peak_time:.3f} s, point {_point(event.point)} m"
         )
     print(f"events written to {args.out}" + (f", plot to {args.plot}" if args.plot else ""))
+    if args.save_calibration:
+        print(f"calibration written to {args.save_calibration} (nldob live --events {args.save_calibration})")
     return 0

@@ -1,10 +1,11 @@
 """``nldob live``: external joint torques (and the wrench at a frame) while the robot runs, over Zenoh.
 
 ``nldob live --robot SOURCE --rate HZ (--gain C | --bandwidth HZ) [observer options] [--frame FRAME]
-[--joint-states TOPIC] [--domain-id N] [--connect ENDPOINT ...] [--plain] [--stats [SECONDS]]``
+[--events CALIBRATION] [--joint-states TOPIC] [--domain-id N] [--connect ENDPOINT ...] [--plain] [--stats [SECONDS]]``
 subscribes to the joint states and publishes ``/external_effort`` (``sensor_msgs/msg/JointState``,
 the estimate in its effort field) and, with ``--frame``, ``/external_wrench``
-(``geometry_msgs/msg/WrenchStamped``), each stamped with its joint state's stamp
+(``geometry_msgs/msg/WrenchStamped``) and, with ``--events``, ``/contact_events`` (``std_msgs/msg/String``,
+JSON), each stamped with its joint state's stamp
 (:mod:`nldob.live.loop` states the rules). By default the topics are rmw_zenoh's, so that ROS 2 on
 rmw_zenoh sees the node ``nldob``; ``--plain`` uses the keys ``nldob/<topic>`` instead. Zenoh is the
 ``live`` extra: without it this command says how to install it, and nothing else needs it.
@@ -39,6 +40,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_discretization(parser)
     add_friction(parser)
     parser.add_argument("--frame", default=None, help="also publish /external_wrench at this frame (e.g. tool0)")
+    parser.add_argument(
+        "--events",
+        default=None,
+        metavar="CALIBRATION",
+        help="publish /contact_events with this detector (nldob events --save-calibration FILE)",
+    )
     parser.add_argument("--joint-states", default=DEFAULT_JOINT_STATES, help="JointState topic (default: %(default)s)")
     parser.add_argument("--domain-id", type=int, default=0, help="ROS 2 domain id (default: %(default)s)")
     parser.add_argument("--connect", nargs="+", default=[], metavar="ENDPOINT", help="e.g. tcp/localhost:7447")
@@ -60,6 +67,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Open the transport, run the estimator until interrupted, print the final statistics."""
+    from nldob.contact.saved import load_calibration
     from nldob.exceptions import InvalidParameterError
     from nldob.live import loop
     from nldob.live.zenoh_transport import ZenohTransport
@@ -72,7 +80,9 @@ def run(args: argparse.Namespace) -> int:
     setting = chosen_gain(args, robot, step)
     options = observer_options(args)
 
-    def make(effort: Any, wrench: Any) -> loop.LiveEstimator:
+    detector = None if args.events is None else load_calibration(args.events, robot, dt=step)
+
+    def make(effort: Any, wrench: Any, events: Any) -> loop.LiveEstimator:
         return loop.LiveEstimator(
             robot,
             None if setting is None else setting.gain,
@@ -86,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
             publish_wrench=wrench,
             topic=args.joint_states,
             reset_after=args.reset_after,
+            detector=detector,
+            publish_events=events,
         )
 
     stop = threading.Event()

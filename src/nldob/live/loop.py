@@ -24,6 +24,15 @@ Rules (each counted in :class:`Stats`; those marked *reported* also call ``repor
   a velocity or an effort for a joint of the robot (a live estimate cannot differentiate positions
   without waiting a sample), values the observer refuses (non-finite).
 
+**Contact events** (with a detector calibrated by ``nldob events --save-calibration``): the detector's
+:meth:`~nldob.contact.ContactDetector.update` runs on every estimated sample, with its own observer of
+the calibration's settings. Each event is published twice on ``/contact_events`` as one JSON object with
+the columns of ``nldob events`` and a ``phase``: ``"declared"`` at the sample the detector declares it
+(``end`` null; the detection latency is the publishing of this message) and ``"ended"`` when it ends
+(``start`` the first sample above a threshold, the peak the sample most above its thresholds, the force
+at the isolated link from that sample's residual; the point is not localized live, ``null``). A reset
+ends the event on.
+
 A slow consumer never blocks the estimator: :func:`run` takes the transport's deliveries into a
 bounded queue that drops its oldest message when full (``overflow``), and a transport's publish never
 waits (:mod:`nldob.live.transport`).
@@ -31,6 +40,7 @@ waits (:mod:`nldob.live.transport`).
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import sys
@@ -40,9 +50,12 @@ import warnings
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from nldob.contact.detector import ContactDetector
+from nldob.contact.event import ContactEvent
 from nldob.estimation.pipeline import make_observer
 from nldob.exceptions import LogFormatError, NldobError
 from nldob.friction import FrictionModel, load_friction
@@ -53,7 +66,7 @@ from nldob.live.transport import Publish, Transport
 from nldob.model import RobotModel
 from nldob.observers.registry import ObserverOptions
 from nldob.typing import Discretization, ObserverName, Vector
-from nldob.wrench import contact_wrench_result, frame_id
+from nldob.wrench import contact_wrench, contact_wrench_result, frame_id
 
 #: A step (or a stamp back) longer than this resets the observer, by default [s].
 RESET_AFTER = 0.5
@@ -63,6 +76,7 @@ LATENCY_WINDOW = 1 << 16
 DEFAULT_JOINT_STATES = "/joint_states"
 EFFORT_TOPIC = "/external_effort"
 WRENCH_TOPIC = "/external_wrench"
+EVENTS_TOPIC = "/contact_events"
 
 
 @dataclass
@@ -79,6 +93,7 @@ class Stats:
         resets: Observer resets (stalls, jumps, joint-set changes).
         gaps: Steps longer than 1.5 nominal steps (samples missing; the step covers them).
         held: Samples holding a joint's value from an earlier stamp.
+        events: Contact events ended (and published).
     """
 
     received: int = 0
@@ -90,6 +105,7 @@ class Stats:
     resets: int = 0
     gaps: int = 0
     held: int = 0
+    events: int = 0
     started: float = field(default_factory=time.perf_counter)
     cpu_started: float = field(default_factory=time.process_time)
     _latency: Vector = field(default_factory=lambda: np.empty(LATENCY_WINDOW))
@@ -118,7 +134,7 @@ class Stats:
         return (
             f"{self.estimated / elapsed:.1f} samples/s, {latency}, CPU {cpu:.0f} us/sample; "
             f"estimated {self.estimated}, late {self.late}, repeated {self.repeated}, overflow {self.overflow}, "
-            f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, held {self.held}"
+            f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, held {self.held}, events {self.events}"
         )
 
 
@@ -141,6 +157,9 @@ class LiveEstimator:
         extra_joints: Joints the robot lacks: ``"ignore"`` (default, as bags) or ``"error"``.
         reset_after: A step or jump back longer than this resets the observer [s].
         report: Called with one line for each reported event (default: standard error).
+        detector: A calibrated contact detector (:func:`nldob.contact.saved.load_calibration`) run on every
+            sample, its events published as JSON by ``publish_events``.
+        publish_events: Publishes ``/contact_events`` payloads (``std_msgs/msg/String``).
     """
 
     def __init__(
@@ -159,6 +178,8 @@ class LiveEstimator:
         extra_joints: ExtraJoints = "ignore",
         reset_after: float = RESET_AFTER,
         report: Callable[[str], None] | None = None,
+        detector: ContactDetector | None = None,
+        publish_events: Publish | None = None,
     ) -> None:
         """Build the observer; the first sample starts it."""
         if not (isinstance(step, (int, float)) and math.isfinite(step) and step > 0):
@@ -186,6 +207,11 @@ class LiveEstimator:
         self._pending_ns: int | None = None
         self._handled_ns: int | None = None  # the stamp of the last sample estimated or refused
         self.stats = Stats()
+        self.detector, self._publish_events = detector, publish_events
+        if detector is not None:
+            detector.reset()
+        self._event: dict[str, Any] | None = None  # the event on, as nldob events' columns
+        self._above_since: float | None = None  # when some joint last went above its threshold
 
     # ---------------------------------------------------------------------------------------------- messages
 
@@ -286,12 +312,78 @@ class LiveEstimator:
                 warnings.simplefilter("ignore")  # a damped sample is in sigma_min; no warning per sample
                 wrench = contact_wrench_result(self.robot, q, estimate, self.frame).wrench
             self._publish_wrench(wire.encode_wrench_stamped(stamp, self.frame, np.asarray(wrench)), stamp)
+        if self.detector is not None:
+            self._detect(stamp * 1e-9, q, v, effort, dt)
         self.stats.estimated += 1
         self.stats.record(time.time_ns() * 1e-9 - stamp * 1e-9)
+
+    def _detect(self, t: float, q: Vector, v: Vector, effort: Vector, dt: float | None) -> None:
+        """Step the detector; publish an event when it is declared and when it ends (module docstring)."""
+        if self.detector is None:
+            return
+        state = self.detector.update(q, v, effort, dt)
+        ratio = np.abs(state.residual) / state.threshold
+        worst = float(ratio.max())
+        event = self._event
+        if not state.active:
+            if event is not None:
+                self._end_event()
+            self._above_since = (self._above_since or t) if worst > 1.0 else None
+            return
+        if event is None:
+            event = self._event = {"start": self._above_since or t, "detected": t, "kind": state.kind, "peak": -1.0}
+            event["link"] = state.link
+        event["end"] = t
+        if state.kind == "collision":
+            event["kind"] = "collision"
+        if worst > event["peak"]:
+            flagged = tuple(name for name, on in zip(self.robot.dof_names, state.flags, strict=True) if on)
+            event.update(peak=worst, peak_time=t, q=np.array(q), residual=state.residual.copy(), joints=flagged)
+            event["link"] = state.link or event["link"]
+        if "declared" not in event:
+            event["declared"] = True
+            self._send_event("declared")
+
+    def _end_event(self) -> None:
+        self._send_event("ended")
+        self._event = None
+
+    def _send_event(self, phase: str) -> None:
+        event = self._event
+        if event is None or self._publish_events is None:
+            return
+        force = np.zeros(3)
+        if event["link"] is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                force = np.asarray(contact_wrench(self.robot, event["q"], event["residual"], event["link"]))[:3]
+        record = ContactEvent(
+            event["start"],
+            event["end"],
+            event["kind"],
+            event["link"] or "",
+            event["peak_time"],
+            float(np.linalg.norm(force)),
+            force,
+            None,
+            event["detected"],
+            event["joints"],
+        ).as_dict()
+        if phase == "declared":
+            record["end"] = None
+        record["phase"] = phase
+        self.stats.events += phase == "ended"
+        stamp = round(event["end" if phase == "ended" else "detected"] * 1e9)
+        self._publish_events(wire.encode_string(json.dumps(record)), stamp)
 
     def _restart(self, why: str) -> None:
         """Reset the observer (the next sample is sample 0) and report why."""
         self.observer.reset()
+        if self.detector is not None:
+            if self._event is not None:
+                self._end_event()
+            self.detector.reset()
+            self._above_since = None
         self._last_ns = self._names = None
         self.stats.resets += 1
         self._report(why)
@@ -305,7 +397,7 @@ class LiveEstimator:
 
 def run(
     transport: Transport,
-    make: Callable[[Publish, Publish | None], LiveEstimator],
+    make: Callable[[Publish, Publish, Publish], LiveEstimator],
     joint_states: str = DEFAULT_JOINT_STATES,
     stop: threading.Event | None = None,
     capacity: int = 1024,
@@ -319,7 +411,7 @@ def run(
 
     Args:
         transport: Where the joint states come from and the estimates go.
-        make: Builds the estimator from the effort and wrench publishers.
+        make: Builds the estimator from the effort, wrench and events publishers.
         joint_states: The joint-state topic.
         stop: Set to stop (``None``: run for ``duration``, or until interrupted).
         capacity: The input queue's length.
@@ -330,7 +422,9 @@ def run(
         The estimator, its statistics complete.
     """
     estimator = make(
-        transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE), transport.publisher(WRENCH_TOPIC, wire.WRENCH_STAMPED)
+        transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE),
+        transport.publisher(WRENCH_TOPIC, wire.WRENCH_STAMPED),
+        transport.publisher(EVENTS_TOPIC, wire.STRING),
     )
     queue: deque[tuple[bytes, int]] = deque(maxlen=capacity)
     ready = threading.Event()
