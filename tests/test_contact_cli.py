@@ -118,3 +118,22 @@ def test_bad_output_extension_and_missing_log(files: dict[str, Path], tmp_path: 
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nothing.csv" in err[0]
+
+
+@pytest.mark.slow
+def test_save_calibration_writes_the_detector_that_found_the_events(files: dict[str, Path], tmp_path: Path, capsys):
+    """--save-calibration writes the calibrated detector: loaded back, it finds the events the command wrote."""
+    import json
+
+    import nldob
+    from nldob.contact.saved import load_calibration
+
+    out, saved = tmp_path / "events.json", tmp_path / "detector.json"
+    assert _events(files, out, "--save-calibration", str(saved)) == 0
+    assert f"calibration written to {saved}" in capsys.readouterr().out
+    robot = nldob.load_robot("ur5")
+    detector = load_calibration(saved, robot, geometry=True)
+    found = detector.events(nldob.read_log(files["pushed"], robot))
+    written = json.loads(out.read_text())
+    written = written["events"] if isinstance(written, dict) else written
+    assert [(e["kind"], e["link"], e["detected"]) for e in written] == [(e.kind, e.link, e.detected) for e in found]

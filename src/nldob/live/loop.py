@@ -110,6 +110,7 @@ class Stats:
     cpu_started: float = field(default_factory=time.process_time)
     _latency: Vector = field(default_factory=lambda: np.empty(LATENCY_WINDOW))
     _cursor: int = 0
+    _since: tuple[float, int] | None = None  # (time, estimated) at the previous line
 
     def record(self, latency_s: float) -> None:
         """Keep one latency (seconds) in the window."""
@@ -122,8 +123,11 @@ class Stats:
         return kept
 
     def line(self) -> str:
-        """One line: rate, latency percentiles, the counts."""
-        elapsed = max(time.perf_counter() - self.started, 1e-9)
+        """One line: the rate since the previous line (or the start), latency percentiles, the counts."""
+        now = time.perf_counter()
+        before, done = self._since or (self.started, 0)
+        self._since = (now, self.estimated)
+        rate = (self.estimated - done) / max(now - before, 1e-9)
         kept = self.latencies()
         if kept.size:
             p50, p99 = np.percentile(kept, [50, 99]) * 1e3
@@ -132,7 +136,7 @@ class Stats:
             latency = "latency -"
         cpu = (time.process_time() - self.cpu_started) / max(self.estimated, 1) * 1e6
         return (
-            f"{self.estimated / elapsed:.1f} samples/s, {latency}, CPU {cpu:.0f} us/sample; "
+            f"{rate:.1f} samples/s, {latency}, CPU {cpu:.0f} us/sample; "
             f"estimated {self.estimated}, late {self.late}, repeated {self.repeated}, overflow {self.overflow}, "
             f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, held {self.held}, events {self.events}"
         )
