@@ -82,6 +82,30 @@ def test_out_of_order_and_repeated_messages_are_dropped_and_counted():
     assert np.array_equal([m.effort for m in effort], [m.effort for m in clean])
 
 
+def test_split_and_reordered_messages_give_the_same_estimate():
+    """Whole messages (the direct path), shuffled columns, and each stamp split in two messages (the merger)."""
+    ur5, messages = _messages(0.05)
+    _, whole, _, _ = _live(ur5, messages)
+    order = [3, 0, 5, 1, 4, 2]
+    shuffled = [
+        {
+            **m,
+            **{f: [m[f][j] for j in order] for f in ("position", "velocity", "effort")},
+            "name": [m["name"][j] for j in order],
+        }
+        for m in messages
+    ]
+    halves = [
+        {**m, "name": m["name"][part], **{f: m[f][part] for f in ("position", "velocity", "effort")}}
+        for m in messages
+        for part in (slice(0, 3), slice(3, 6))
+    ]
+    for stream in (shuffled, halves):
+        estimator, effort, _, reports = _live(ur5, stream)
+        assert not reports and estimator.stats.resets == 0
+        assert np.array_equal([m.effort for m in effort], [m.effort for m in whole])
+
+
 def test_a_gap_is_one_step_and_a_stall_resets_the_observer():
     """Missing samples: the step covers them as offline does; a step over reset_after resets (reported)."""
     ur5, messages = _messages(0.3)

@@ -3,7 +3,10 @@ r"""The live estimator: one ``sensor_msgs/JointState`` in, the estimate out, by 
 Each message is decoded (:func:`nldob.live.wire.decode_joint_state`) and merged into samples as the
 bag reader merges a bag's messages (:class:`nldob.io.bag.JointStateMerger`: joints by name, messages
 of one stamp form one sample, a joint absent from a stamp holds its last value, joints the robot
-lacks ignored; the mapping and its messages are :func:`nldob.io.log.select_joints`'). A sample is
+lacks ignored; the mapping and its messages are :func:`nldob.io.log.select_joints`'). While every
+message carries every joint of the robot with its three fields, in the order of the first (a driver's
+usual stream), a message is its sample without the merger (the sample the merger would give); the
+first message that does not switches to the merger for the rest of the run. A sample is
 estimated as soon as every joint of the robot has its values at its stamp, with one
 ``Observer.update(q_k, v_k, tau_k - o, dt = t_k - t_{k-1})`` (:math:`o`: a friction model's offsets),
 the per-sample form of the block run that ``nldob estimate`` makes of a log, bit for bit; the
@@ -48,7 +51,7 @@ import threading
 import time
 import warnings
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -205,6 +208,10 @@ class LiveEstimator:
         self._reported: set[str] = set()
         self._seen: list[str] = []
         self._merger: JointStateMerger | None = None
+        self._first_ns: int | None = None  # the first stamp, while the joints are not all mapped
+        self._waiting: list[wire.JointState] = []  # the messages of that stamp, merged once they are
+        #: Whole messages in one order skip the merger: (their names, the robot's columns or None, the name set).
+        self._direct: tuple[tuple[str, ...], np.ndarray | None, frozenset[str]] | None = None
         self._last_ns: int | None = None  # the stamp of the last estimated sample
         self._names: frozenset[str] | None = None  # the names of the last estimated sample's messages
         self._stamp_names: set[str] = set()
@@ -236,9 +243,37 @@ class LiveEstimator:
                 self.stats.late += 1
                 return
             self._restart(f"the stamps jumped back {(self._last_ns - stamp) * 1e-9:.3f} s: observer reset")
-            self._merger = self._handled_ns = self._pending_ns = None  # the samples start again from this one
-        merger = self._merger or self._mapped(message.name)
-        if merger is None:
+            self._merger = self._handled_ns = self._pending_ns = self._direct = None  # the samples start again
+        if self._merger is None:
+            if self._mapped(message) is None:
+                if self._waiting and self._waiting[0].stamp_ns != stamp:
+                    self._waiting.clear()
+                self._waiting.append(message)  # this stamp's other messages may complete the joints
+                return
+            for earlier in self._waiting:
+                self._merge(earlier)
+            self._waiting.clear()
+        direct = self._direct
+        if direct is not None:
+            names, index, name_set = direct
+            n = len(names)
+            if (message.name is names or message.name == names) and (
+                len(message.position) == len(message.velocity) == len(message.effort) == n
+            ):
+                if index is None:
+                    self._estimate(stamp, message.position, message.velocity, message.effort, name_set, True)
+                else:
+                    self._estimate(
+                        stamp, message.position[index], message.velocity[index], message.effort[index], name_set, True
+                    )
+                return
+            self._direct = None  # the first message that is not whole: the merger from here on
+        self._merge(message)
+
+    def _merge(self, message: wire.JointState) -> None:
+        """Push a message into the merger; estimate the samples it closes or completes."""
+        merger, stamp = self._merger, message.stamp_ns
+        if merger is None:  # pragma: no cover - _mapped sets it
             return
         before = frozenset(self._stamp_names)  # the names of the stamp a new stamp closes
         if stamp != self._pending_ns:
@@ -267,28 +302,47 @@ class LiveEstimator:
             if sample is not None:
                 self._estimate(sample[0], sample[1], sample[2], sample[3], frozenset(self._stamp_names))
 
-    def _mapped(self, names: Sequence[str]) -> JointStateMerger | None:
-        """The merger, once the names seen so far map every joint of the robot (else ``None``, reported once)."""
+    def _mapped(self, message: wire.JointState) -> JointStateMerger | None:
+        """The merger, once the names seen so far map every joint of the robot (else ``None``, reported once).
+
+        When this message alone carries every joint with its three fields, the direct path starts.
+        """
+        names = message.name
         self._seen += [name for name in names if name not in self._seen]
         try:
             select_joints(
                 self._seen, self.robot.dof_names, self.topic, self.robot.name, self.extra_joints, "JointState entry"
             )
         except LogFormatError as error:
-            self._refuse("mapping", f"{error}; waiting for messages that complete the robot's joints")
-            return None
+            if self._first_ns is None:
+                self._first_ns = message.stamp_ns
+            if message.stamp_ns != self._first_ns or not set(self.robot.dof_names) & set(self._seen):
+                self._refuse("mapping", f"{error}; waiting for messages that complete the robot's joints")
+            return None  # the first stamp's other messages may bring the rest: wait for them in silence
         self._merger = JointStateMerger(self.robot.dof_names, self.topic, self.topic)
+        wanted = self.robot.dof_names
+        if set(wanted) <= set(names) and len(message.position) == len(message.velocity) == len(message.effort):
+            index = [names.index(name) for name in wanted]
+            identity = index == list(range(len(names)))
+            self._direct = (names, None if identity else np.array(index), frozenset(names))
         return self._merger
 
     # ---------------------------------------------------------------------------------------------- samples
 
-    def _estimate(self, stamp: int, q: Vector, v: Vector, tau: Vector, names: frozenset[str]) -> None:
+    def _estimate(
+        self, stamp: int, q: Vector, v: Vector, tau: Vector, names: frozenset[str], whole: bool = False
+    ) -> None:
+        """Estimate one sample; ``whole``: from one message with every field (no joint left without a value)."""
         self._handled_ns = stamp
-        missing = [
-            f"{kind} for joint {self.robot.dof_names[int(np.flatnonzero(np.isnan(values))[0])]!r}"
-            for kind, values in (("velocity", v), ("effort", tau))
-            if np.isnan(values).any()
-        ]
+        missing = (
+            []
+            if whole
+            else [
+                f"{kind} for joint {self.robot.dof_names[int(np.flatnonzero(np.isnan(values))[0])]!r}"
+                for kind, values in (("velocity", v), ("effort", tau))
+                if np.isnan(values).any()
+            ]
+        )
         if missing:
             self._refuse(
                 "missing",
