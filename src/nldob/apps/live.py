@@ -107,5 +107,9 @@ def run(args: argparse.Namespace) -> int:
         where = "plain keys nldob/<topic>" if args.plain else f"ROS 2 domain {args.domain_id} (rmw_zenoh)"
         print(f"nldob live: {robot.name} on {args.joint_states}, {where}, Zenoh id {transport.zid}", flush=True)
         estimator = loop.run(transport, make, args.joint_states, stop, stats_every=args.stats, duration=args.duration)
-    print(f"nldob live: {estimator.stats.line()}", file=sys.stderr if args.stats is None else sys.stdout, flush=True)
+    print(
+        f"nldob live: {estimator.stats.line(final=True)}",
+        file=sys.stderr if args.stats is None else sys.stdout,
+        flush=True,
+    )
     return 0

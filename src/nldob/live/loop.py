@@ -114,9 +114,12 @@ class Stats:
     _latency: Vector = field(default_factory=lambda: np.empty(LATENCY_WINDOW))
     _cursor: int = 0
     _since: tuple[float, int] | None = None  # (time, estimated) at the previous line
+    _span: tuple[float, float] | None = None  # when the first and the last samples were estimated
 
     def record(self, latency_s: float) -> None:
-        """Keep one latency (seconds) in the window."""
+        """Keep one latency (seconds) in the window, and when the sample was estimated."""
+        now = time.perf_counter()
+        self._span = (self._span[0] if self._span else now, now)
         self._latency[self._cursor % LATENCY_WINDOW] = latency_s
         self._cursor += 1
 
@@ -125,12 +128,18 @@ class Stats:
         kept: Vector = self._latency[: min(self._cursor, LATENCY_WINDOW)].copy()
         return kept
 
-    def line(self) -> str:
-        """One line: the rate since the previous line (or the start), latency percentiles, the counts."""
+    def line(self, final: bool = False) -> str:
+        """One line: rate, latency percentiles, CPU per sample, the counts.
+
+        The rate is over the time since the previous line (``final``: from the first to the last sample).
+        """
         now = time.perf_counter()
         before, done = self._since or (self.started, 0)
         self._since = (now, self.estimated)
         rate = (self.estimated - done) / max(now - before, 1e-9)
+        if final:
+            first, last = self._span or (now, now)
+            rate = (self.estimated - 1) / (last - first) if last > first else 0.0
         kept = self.latencies()
         if kept.size:
             p50, p99 = np.percentile(kept, [50, 99]) * 1e3
