@@ -58,6 +58,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="a pause or jump back longer than this resets the observer [s] (default: %(default)s)",
     )
     parser.add_argument(
+        "--queue",
+        type=int,
+        default=1024,
+        help="joint states kept waiting when the estimator falls behind, the oldest dropped (default: %(default)s)",
+    )
+    parser.add_argument(
         "--stats", nargs="?", type=float, const=1.0, default=None, metavar="SECONDS", help="print statistics every 1 s"
     )
     parser.add_argument("--duration", type=float, default=None, help="stop after this long [s] (default: run until ^C)")
@@ -75,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.rate > 0:
         raise InvalidParameterError(f"--rate {args.rate} Hz is not a positive rate")
+    if args.queue < 1:
+        raise InvalidParameterError(f"--queue {args.queue} is not a positive number of messages")
     robot = load_robot(args.robot)
     step = 1.0 / args.rate
     setting = chosen_gain(args, robot, step)
@@ -106,7 +114,9 @@ def run(args: argparse.Namespace) -> int:
     with transport:
         where = "plain keys nldob/<topic>" if args.plain else f"ROS 2 domain {args.domain_id} (rmw_zenoh)"
         print(f"nldob live: {robot.name} on {args.joint_states}, {where}, Zenoh id {transport.zid}", flush=True)
-        estimator = loop.run(transport, make, args.joint_states, stop, stats_every=args.stats, duration=args.duration)
+        estimator = loop.run(
+            transport, make, args.joint_states, stop, args.queue, stats_every=args.stats, duration=args.duration
+        )
     print(
         f"nldob live: {estimator.stats.line(final=True)}",
         file=sys.stderr if args.stats is None else sys.stdout,
