@@ -90,7 +90,14 @@ def _pushes(count: int, folder: Path) -> tuple[dict[str, np.ndarray], list[dict[
     save_calibration(folder / "detector.json", detector)
     parts = [push.log for push in logs.pushes]
     onsets = np.array([int(np.searchsorted(push.log.t, push.push.onset)) for push in logs.pushes])
-    truth = [{"link": push.push.link, "force_n": float(np.linalg.norm(push.push.force))} for push in logs.pushes]
+    truth = [
+        {
+            "link": push.push.link,
+            "force_n": float(np.linalg.norm(push.push.force)),
+            "offline": [(event.kind, event.link, event.detected) for event in detector.events(push.log)],
+        }
+        for push in logs.pushes
+    ]
     samples = {
         "q": np.concatenate([log.position for log in parts]),
         "v": np.concatenate([log.velocity for log in parts]),
@@ -189,7 +196,8 @@ def main() -> None:
     print("nldob live, last statistics:", lines[-1] if lines else "(none)")
     if args.events:
         declared = [(at, event) for at, event in events if event["phase"] == "declared"]
-        print(f"{len(declared)} event(s) declared for {len(truth)} pushes:")
+        offline = sum(len(push["offline"]) for push in truth)  # type: ignore[arg-type]
+        print(f"{len(declared)} event(s) declared for {len(truth)} pushes ({offline} offline on the same logs):")
         for number, (onset, push) in enumerate(zip(published["onsets"], truth, strict=True)):
             after = [(at, e) for at, e in declared if onset <= at and float(e["detected"]) * 1e9 >= onset - 1e6]
             ends = published["onsets"][number + 1] if number + 1 < len(truth) else math.inf
