@@ -36,5 +36,5 @@ def test_coulomb_friction_stops_a_vibration_the_frictionless_loop_keeps():
     hand = LIGHT
     assert friction.needed_amplitude(p, hand, 4000.0) > p.sensors.saturation / 4000.0
     frictionless = p.replace(**{"device.coulomb": 0.0})
-    assert stability.vibrates(frictionless, "open_loop", 4000.0, 15.0, 2.0, hand)
-    assert not stability.vibrates(p, "open_loop", 4000.0, 15.0, 2.0, hand)
+    assert stability.sustained(frictionless, stability.exciting_run(frictionless, "open_loop", 4000.0, 15.0, 2.0, hand))
+    assert not stability.sustained(p, stability.exciting_run(p, "open_loop", 4000.0, 15.0, 2.0, hand))

@@ -106,3 +106,68 @@ def test_bad_arguments_raise():
         passivity.lifted_port(Parameters(), "bogus", 1000.0, 15.0)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="2"):
         passivity.lifted_port(Parameters().replace(**{"sensors.force_delay": 2}), "closed_loop", 1000.0, 15.0)
+
+
+def frictionless_unquantized() -> Parameters:
+    """The device without Coulomb friction or encoder quantization: the observer's allowance is the sampling's."""
+    return Parameters().replace(**{"device.coulomb": 0.0, "sensors.encoder_resolution": 0.0})
+
+
+def test_passivity_observer_of_a_spring_returns_to_zero_over_a_closed_cycle():
+    """A spring port f = k x driven round x = A sin(wt): E_obs(n) follows the stored energy k x(n)^2 / 2.
+
+    Over whole cycles sampled uniformly the sum of sin(wt) cos(wt) vanishes, so E_obs is 0 to round-off there;
+    between, E_obs differs from k x^2 / 2 by the sampled sum's error, within ``sampling_error``.
+    """
+    T, k, A, w = 1e-3, 800.0, 2e-3, 2 * math.pi * 5.0
+    t = T * np.arange(3 * 200)  # three cycles of 200 samples
+    x, v = A * np.sin(w * t), A * w * np.cos(w * t)
+    E = passivity.passivity_observer(k * x, v, T)
+    stored = 0.5 * k * x**2
+    assert abs(T * np.sum(k * x * v)) < 1e-15
+    assert np.max(np.abs(E - stored)) <= passivity.sampling_error(k * x, v, T)
+    assert passivity.sampling_error(k * x, v, T) < 0.02 * 0.5 * k * A**2  # and the allowance is small
+    allowance = passivity.observer_allowance(frictionless_unquantized(), "open_loop", k, k * x, v)
+    assert E.min() >= -allowance
+
+
+def test_a_wall_with_negative_damping_is_active():
+    """A wall f = k x + B v with B < 0 puts out |B| A^2 w pi per cycle: E_obs falls below minus its allowance.
+
+    The closed form over three cycles, -3 pi |B| A^2 w, is matched within the sampled sum's error.
+    """
+    T, k, B, A, w = 1e-3, 800.0, -0.5, 2e-3, 2 * math.pi * 5.0
+    t = T * np.arange(3 * 200)
+    x, v = A * np.sin(w * t), A * w * np.cos(w * t)
+    force = k * x + B * v
+    E = passivity.passivity_observer(force, v, T)
+    assert E[-1] == pytest.approx(3 * math.pi * B * A**2 * w, abs=passivity.sampling_error(force, v, T))
+    allowance = passivity.observer_allowance(frictionless_unquantized(), "open_loop", k, force, v)
+    assert E.min() < -10 * allowance
+
+
+def test_observer_allowance_grows_with_what_the_run_adds_to_the_linear_port():
+    """Per metre travelled: (1 + Kf) K Delta / 2 of quantization, Kf (q/2 + 3 sigma) of the reading, Kf c Delta/T.
+
+    The last two for the closed loop and the observer-based controller; the run has no power, so no sampling term.
+    """
+    p = Parameters().replace(**{"device.coulomb": 0.0})
+    T, K, n = 1e-3, 1000.0, 1000
+    force, velocity = np.zeros(n), np.full(n, 0.01)  # no power: the sampling term is 0; 1 cm travelled
+    d, kf_cl, kf_do = p.sensors.encoder_resolution, p.control.closed_loop_force_gain, p.control.observer_force_gain
+    assert passivity.observer_allowance(p, "open_loop", K, force, velocity) == pytest.approx(K * d / 2 * 0.01)
+    reading = kf_cl * (p.sensors.force_resolution / 2 + 3 * p.sensors.force_noise)
+    expected = ((1 + kf_cl) * K * d / 2 + reading) * 0.01
+    assert passivity.observer_allowance(p, "closed_loop", K, force, velocity) == pytest.approx(expected)
+    expected = ((1 + kf_do) * K * d / 2 + kf_do * 15.0 * d / T) * 0.01
+    assert passivity.observer_allowance(p, "observer", K, force, velocity, 15.0) == pytest.approx(expected)
+
+
+def test_passivity_observer_refuses_mismatched_or_non_finite_records():
+    """Unequal shapes, a zero period and a NaN sample are refused with one-line errors."""
+    with pytest.raises(InvalidParameterError, match="equal 1-D"):
+        passivity.passivity_observer(np.zeros(3), np.zeros(4), 1e-3)
+    with pytest.raises(InvalidParameterError, match="period"):
+        passivity.passivity_observer(np.zeros(3), np.zeros(3), 0.0)
+    with pytest.raises(InvalidParameterError, match="sample 1"):
+        passivity.passivity_observer(np.array([0.0, math.nan, 1.0]), np.zeros(3), 1e-3)

@@ -82,6 +82,7 @@ def test_json_has_exactly_its_keys(base):
         "stability_headline_hand",
         "van_beek_grip_sweep_n_per_m",
         "transparency_by_observer_gain_hz",
+        "passivity_observer",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
@@ -105,6 +106,12 @@ def test_json_has_exactly_its_keys(base):
         assert spread["low"] <= spread["median"] <= spread["high"]
     assert data["analytic_open_loop_transparency_hz"] == pytest.approx(3.777, abs=1e-3)
     assert data["transparency_closed_loop_kf"] == 2.0
+    assert set(data["passivity_observer"]) == CONTROLLER_KEYS
+    for by_hand in data["passivity_observer"].values():
+        assert set(by_hand) == set(Parameters().hands.named())
+        for entry in by_hand.values():
+            assert entry["runs"] >= 1 and 0 <= entry["active_runs"] <= entry["runs"]
+            assert entry["lowest_energy_j"] <= 0.0 and entry["below_bound_active_runs"] == 0
 
 
 def test_headline_is_one_hand_for_every_controller_and_its_interval(base):

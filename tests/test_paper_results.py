@@ -2,8 +2,19 @@
 
 import math
 
+import pytest
+
 from nldob.apps.paper.controllers import CONTROLLERS
-from nldob.apps.paper.results import NonlinearSearch, PerController, is_ordered, lowest, lowest_hand, series_by_hand
+from nldob.apps.paper.results import (
+    NonlinearSearch,
+    ObserverTally,
+    PerController,
+    PortEnergy,
+    is_ordered,
+    lowest,
+    lowest_hand,
+    series_by_hand,
+)
 
 
 def test_per_controller_indexes_maps_and_keeps_the_report_order():
@@ -45,3 +56,19 @@ def test_series_by_hand_regroups_a_sweep_per_hand():
     series = series_by_hand(rows)
     assert series["a"] == PerController((1.0, 7.0), (2.0, 8.0), (3.0, 9.0))
     assert series["b"].observer == (6.0, 0.0)
+
+
+def test_observer_tally_counts_active_runs_and_checks_the_runs_below_the_bound():
+    """Active means below minus the allowance; only runs below the bound enter the margin; none: margin NaN."""
+    energies = (
+        PortEnergy(stiffness=1000.0, vibrated=False, lowest_j=-1e-4, allowance_j=3e-4),  # negative, not active
+        PortEnergy(stiffness=1500.0, vibrated=False, lowest_j=0.0, allowance_j=2e-4),
+        PortEnergy(stiffness=5000.0, vibrated=True, lowest_j=-2e-2, allowance_j=1e-3),  # active, above the bound
+    )
+    tally = ObserverTally.of(energies, bound=2000.0)
+    assert (tally.runs, tally.active, tally.negative, tally.lowest_j) == (3, 1, 2, -2e-2)
+    assert (tally.below_bound, tally.below_bound_active) == (2, 0)
+    assert tally.below_bound_margin_j == pytest.approx(2e-4)
+    none_below = ObserverTally.of(energies, bound=0.0)
+    assert none_below.below_bound == 0 and math.isnan(none_below.below_bound_margin_j)
+    assert ObserverTally.of((), bound=2000.0).lowest_j == 0.0

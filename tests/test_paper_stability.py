@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from nldob.apps.paper import linear
+from nldob.apps.paper import linear, passivity
 from nldob.apps.paper.experiments import stability
 from nldob.apps.paper.parameters import Hand, Parameters
 from nldob.apps.paper.resolution import Resolution
@@ -29,8 +29,8 @@ def test_force_feedback_buzz_with_a_heavy_hand_is_detected_and_a_stable_wall_is_
     motion, but a saturated command, which the detector catches.
     """
     p = Parameters()
-    assert stability.vibrates(p, "closed_loop", 800.0, 15.0, 2.0, p.hands.arm)
-    assert not stability.vibrates(p, "open_loop", 800.0, 15.0, 2.0, p.hands.arm)
+    assert stability.sustained(p, stability.exciting_run(p, "closed_loop", 800.0, 15.0, 2.0, p.hands.arm))
+    assert not stability.sustained(p, stability.exciting_run(p, "open_loop", 800.0, 15.0, 2.0, p.hands.arm))
 
 
 def test_frictionless_nonlinear_limit_lies_just_below_the_linear_one():
@@ -121,3 +121,24 @@ def test_grip_sweep_spans_the_range_with_the_arm_and_its_grip_damping():
     assert sweep[grips[0]].open_loop == pytest.approx(soft)
     rigid = linear.stability_limit(p, "open_loop", p.hands.arm, 14.9)
     assert abs(sweep[grips[-1]].open_loop - rigid) < abs(sweep[grips[0]].open_loop - rigid)
+
+
+def test_passivity_observer_on_runs_either_side_of_the_open_loop_bound():
+    """Below the open loop's passivity bound a run's E_obs stays above minus its allowance; far above, it is active.
+
+    At 1000 N/m (the port is passive there: the bound is 2068 at the headline conditions) the X grasp's run with
+    friction, quantization and noise never falls below -allowance. Frictionless and unquantized (the allowance is
+    then the sampling's alone), twice the X grasp's linearised limit leaves a sustained vibration whose energy the
+    grasp's damping takes out of the device: E_obs falls well below zero, beyond the allowance.
+    """
+    p = Parameters()
+    hand = p.hands.fu_cavusoglu_x
+    log = stability.exciting_run(p, "open_loop", 1000.0, 15.0, 2.0, hand)
+    below = stability.port_energy(p, "open_loop", 1000.0, 15.0, log, stability.sustained(p, log))
+    assert passivity.passive(p, "open_loop", 1000.0, 15.0)
+    assert not below.active and below.lowest_j + below.allowance_j >= 0.0
+    ideal = p.replace(**{"device.coulomb": 0.0, "sensors.encoder_resolution": 0.0})
+    K = 2.0 * linear.stability_limit(ideal, "open_loop", hand, 15.0)
+    log = stability.exciting_run(ideal, "open_loop", K, 15.0, 3.0, hand)
+    above = stability.port_energy(ideal, "open_loop", K, 15.0, log, stability.sustained(ideal, log))
+    assert above.vibrated and above.active and above.lowest_j < -5.0 * above.allowance_j

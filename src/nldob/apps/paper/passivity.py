@@ -22,6 +22,38 @@ ideal virtual wall the bound tends to :math:`2b/T` (tested). A force loop that f
 is not passive at any stiffness: its port's real part at high frequency is about
 :math:`(b - \omega m K_f \sin(\omega T/2))/|j\omega m + b|^2 < 0`, so its bound is 0, as the rigid arm's
 instability at every K shows.
+
+The time-domain passivity observer (Hannaford & Ryu 2002) watches the same port on a simulated run: with
+:math:`f(k)` the force of the hand on the handle and :math:`v(k)` the handle's velocity at sample :math:`k`,
+
+.. math::
+
+    E_{obs}(n) = \Delta T \sum_{k=0}^{n} f(k)\, v(k),
+
+the energy put into the device (positive into it); a device at rest at the start is passive over the run iff
+:math:`E_{obs}(n) \ge 0` for every :math:`n`, and the run is *active* when :math:`E_{obs}` falls below
+:math:`-\varepsilon` at some sample. The allowance :math:`\varepsilon` (:func:`observer_allowance`) is what the
+simulated run adds to the linear port that the bound is computed for, each term a bound on the work it can do:
+
+- encoder quantization: the wall force is computed from :math:`\Delta\,\mathrm{round}(x/\Delta)`, an error of at
+  most :math:`K\Delta/2` in :math:`F_d` (times :math:`1 + K_f` in a force loop), which enters the handle's
+  equation beside the hand's force, so it can do at most :math:`(1 + K_f) K \Delta/2 \int |v|\,dt`;
+- the force reading (closed loop): quantization and noise, at most :math:`K_f (q_F/2 + 3\sigma_F)` per sample
+  (three standard deviations), over the same :math:`\int |v|\,dt`; the observer's estimate (observer-based):
+  the backward-difference velocity of the quantized position errs by at most :math:`\Delta/T`, which the
+  observer passes with its high-frequency gain :math:`c`, so :math:`K_f c \Delta/T`;
+- Karnopp friction inside its zero-velocity band, where it may push along the motion: at most
+  :math:`f_c \int_{|v| < \delta_v} |v|\,dt`; outside the band friction only dissipates;
+- the sampled sum against the integral :math:`\int_0^{t_n} g\,dt`, :math:`g = f v`: the left sum is the trapezoidal
+  rule plus :math:`\Delta T (g(0) - g(n))/2`, and the trapezoidal rule errs by :math:`\Delta T^3 |\ddot g|/12` per
+  sample, so :math:`\Delta T \max|g|/2 + (\Delta T/12) \sum_k |g(k+1) - 2g(k) + g(k-1)|` (the second difference
+  standing for :math:`\Delta T^2 \ddot g`: an estimate, exact to leading order where the sampling resolves
+  :math:`g`, and large where it does not, e.g. a buzz at the Nyquist frequency, which a 1 kHz observer cannot see).
+
+The integrals are taken at the samples. Friction, the unilateral wall and the amplifier's limit are nonlinear;
+a wall of slope between 0 and :math:`K` is passive under the same condition as the linear one (Miller, Colgate &
+Freeman 2000, for the ideal sampled wall), and Coulomb friction only dissipates, so below the bound a run may
+dip below zero by :math:`\varepsilon` at most.
 """
 
 from __future__ import annotations
@@ -34,7 +66,7 @@ from nldob.apps.paper.controllers import CONTROLLERS, ControllerKind
 from nldob.apps.paper.linear import ControllerRows, continuous_plant, control_law, spectral_radius, zoh
 from nldob.apps.paper.parameters import Parameters
 from nldob.exceptions import InvalidParameterError
-from nldob.typing import Matrix
+from nldob.typing import Matrix, Vector
 
 #: Sub-intervals per sample over which the hand's force is held.
 SUBINTERVALS = 50
@@ -122,3 +154,65 @@ def passivity_bound(params: Parameters, controller: ControllerKind, observer_gai
         mid = math.sqrt(low * high)
         low, high = (mid, high) if passive(params, controller, mid, observer_gain) else (low, mid)
     return low
+
+
+def passivity_observer(force: Vector, velocity: Vector, period: float) -> Vector:
+    """Hannaford & Ryu's observed energy E_obs(n) = T sum_{k <= n} f(k) v(k) [J], power into the device positive.
+
+    Args:
+        force: Force of the hand on the handle at each sample [N].
+        velocity: Handle velocity at each sample [m/s].
+        period: Sample period T [s].
+
+    Raises:
+        InvalidParameterError: Unequal or non-1-D records, a non-positive period or a non-finite sample.
+    """
+    f = np.asarray(force, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    if f.ndim != 1 or f.shape != v.shape:
+        raise InvalidParameterError(f"force {f.shape} and velocity {v.shape} must be equal 1-D shapes")
+    if not period > 0.0:
+        raise InvalidParameterError(f"period must be > 0 s, got {period!r}")
+    power = f * v
+    if not np.all(np.isfinite(power)):
+        raise InvalidParameterError(f"force and velocity must be finite; sample {int(np.argmin(np.isfinite(power)))}")
+    energy: Vector = period * np.cumsum(power)
+    return energy
+
+
+def observer_allowance(
+    params: Parameters,
+    controller: ControllerKind,
+    stiffness: float,
+    force: Vector,
+    velocity: Vector,
+    observer_gain: float = 0.0,
+) -> float:
+    """The energy [J] a run of ``controller`` may fall below zero by with the port passive (see the module).
+
+    The quantization, force-reading (or observer, at ``observer_gain`` c [N s/m]), friction-band and
+    discretization terms, from the run's samples ``force`` [N] and ``velocity`` [m/s].
+    """
+    if controller not in CONTROLLERS:
+        raise InvalidParameterError(f"controller {controller!r} is not one of {CONTROLLERS}")
+    T, sensors, device = params.control.period, params.sensors, params.device
+    v = np.abs(np.asarray(velocity, dtype=np.float64))
+    kf = {
+        "open_loop": 0.0,
+        "closed_loop": params.control.closed_loop_force_gain,
+        "observer": params.control.observer_force_gain,
+    }[controller]
+    force_error = (1.0 + kf) * stiffness * sensors.encoder_resolution / 2.0
+    if controller == "closed_loop":
+        force_error += kf * (sensors.force_resolution / 2.0 + 3.0 * sensors.force_noise)
+    elif controller == "observer":
+        force_error += kf * observer_gain * sensors.encoder_resolution / T
+    path = T * float(v.sum())
+    band = T * float(v[v < device.karnopp_band].sum()) if device.friction == "karnopp" else 0.0
+    return force_error * path + device.coulomb * band + sampling_error(force, velocity, T)
+
+
+def sampling_error(force: Vector, velocity: Vector, period: float) -> float:
+    """The sampled sum's error against the integral of f v [J]: T max|g|/2 + (T/12) sum |second difference of g|."""
+    g = np.asarray(force, dtype=np.float64) * np.asarray(velocity, dtype=np.float64)
+    return period * float(np.abs(g).max(initial=0.0)) / 2.0 + period * float(np.abs(np.diff(g, 2)).sum()) / 12.0

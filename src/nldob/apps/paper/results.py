@@ -126,6 +126,65 @@ class Estimation:
 
 # ------------------------------------------------------------------ experiment 2
 @dataclass(frozen=True)
+class PortEnergy:
+    """The time-domain passivity observer on one simulated run (:func:`nldob.apps.paper.passivity.passivity_observer`).
+
+    Attributes:
+        stiffness: Wall stiffness of the run [N/m].
+        vibrated: Whether the run ended in a sustained vibration.
+        lowest_j: The most negative observed energy E_obs over the run (0 if it never falls below zero) [J].
+        allowance_j: What quantization and the sampled sum can account for, at most (``observer_allowance``) [J].
+    """
+
+    stiffness: float
+    vibrated: bool
+    lowest_j: float
+    allowance_j: float
+
+    @property
+    def active(self) -> bool:
+        """Whether the port was active: E_obs fell below minus the allowance at some sample."""
+        return self.lowest_j < -self.allowance_j
+
+
+@dataclass(frozen=True)
+class ObserverTally:
+    """The passivity observer over a set of runs, and its consistency with a passivity bound.
+
+    Attributes:
+        runs: Number of runs.
+        active: Runs whose port was active (E_obs below minus its allowance at some sample).
+        negative: Runs whose E_obs fell below zero at some sample (Hannaford & Ryu's threshold of zero).
+        lowest_j: The most negative E_obs over the runs (0 if none fell below zero) [J].
+        below_bound: Runs at a stiffness below the passivity bound.
+        below_bound_active: Of those, the runs that were active (0 if the bound holds).
+        below_bound_margin_j: Over those, the smallest E_obs + allowance (>= 0 if the bound holds; NaN if none) [J].
+    """
+
+    runs: int
+    active: int
+    negative: int
+    lowest_j: float
+    below_bound: int
+    below_bound_active: int
+    below_bound_margin_j: float
+
+    @classmethod
+    def of(cls, energies: tuple[PortEnergy, ...], bound: float) -> ObserverTally:
+        """Tally ``energies`` against the passivity ``bound`` [N/m]."""
+        below = [e for e in energies if e.stiffness < bound]
+        return cls(
+            runs=len(energies),
+            active=sum(e.active for e in energies),
+            negative=sum(e.lowest_j < 0.0 for e in energies),
+            lowest_j=min((e.lowest_j for e in energies), default=0.0),
+            below_bound=len(below),
+            below_bound_active=sum(e.active for e in below),
+            below_bound_margin_j=min((e.lowest_j + e.allowance_j for e in below), default=math.nan),
+        )
+
+
+@dataclass(frozen=True)
 class NonlinearSearch:
     """A search for the smallest stiffness with a sustained vibration in the nonlinear loop.
 
@@ -133,10 +192,12 @@ class NonlinearSearch:
         limit: The limit [N/m]: ``inf`` if none in the searched range, 0 if the loop vibrates already at the
             lowest stiffness searched.
         tried: ``(stiffness, whether it vibrated)`` of every run, by stiffness.
+        energies: The passivity observer on every run, by stiffness.
     """
 
     limit: float
     tried: tuple[tuple[float, bool], ...]
+    energies: tuple[PortEnergy, ...] = ()
 
     @property
     def quiet_above(self) -> float:
@@ -236,6 +297,16 @@ class Stability:
     def headline_linear(self) -> PerController[float]:
         """The linearised limits of the headline hand."""
         return self.linear[self.vibration.hand]
+
+    @property
+    def observer(self) -> PerController[dict[str, ObserverTally]]:
+        """The passivity observer on every nonlinear search's runs, per controller and hand."""
+        return PerController.build(
+            lambda kind: {
+                hand: ObserverTally.of(searches[kind].energies, self.passivity[kind])
+                for hand, searches in self.nonlinear.items()
+            }
+        )
 
     @property
     def lowest(self) -> PerController[float]:

@@ -32,7 +32,7 @@ from nldob.apps.paper.controllers import ControllerKind, make_controller
 from nldob.apps.paper.operators import ExcitingOperator
 from nldob.apps.paper.parameters import FU_CAVUSOGLU_GRIP_RANGE, NO_HAND, Hand, Parameters
 from nldob.apps.paper.resolution import Progress, Resolution
-from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, Stability, VibrationMap
+from nldob.apps.paper.results import Checks, NonlinearSearch, PerController, PortEnergy, Stability, VibrationMap
 
 #: A vibration is sustained if, in the operator's final quiet second, the part of the handle's motion or of the
 #: command above this corner [Hz] keeps, over the last half second, this fraction of its RMS over the half
@@ -72,7 +72,7 @@ def _halves(signal_: np.ndarray, t: np.ndarray) -> tuple[float, float]:
     return early, float(np.sqrt(np.mean(signal_[last] ** 2)))
 
 
-def vibrates(
+def exciting_run(
     params: Parameters,
     kind: ControllerKind,
     stiffness: float,
@@ -82,27 +82,38 @@ def vibrates(
     push: float = 1.0,
     tap: float = 1.0,
     seed: int = 0,
-) -> bool:
-    """Whether an exciting-operator run with ``hand`` (``push``, ``tap`` [N]) ends in a sustained vibration.
+) -> loop.Log:
+    """One exciting-operator run with ``hand`` (``push``, ``tap`` [N]); ``seed`` is added to the parameters' seed."""
+    T = params.control.period
+    operator = ExcitingOperator(hand, duration, T, push=push, tap=tap)
+    controller = make_controller(kind, stiffness, params, gain)
+    return loop.run(params, controller, operator, np.random.default_rng(params.seed + seed))
 
-    ``seed`` is added to the parameters' seed for the force-sensor noise.
+
+def sustained(params: Parameters, log: loop.Log) -> bool:
+    """Whether an exciting run's log ends in a sustained vibration.
 
     The parts of the handle position and of the command above :data:`VIBRATION_CORNER_HZ` (2nd-order
     Butterworth high-pass, ``sosfiltfilt``) are compared over the two halves of the operator's final quiet
     second; a vibration is sustained if the motion exceeds :data:`SUSTAINED_COUNTS` encoder counts RMS or the
     command :data:`SUSTAINED_COMMAND_N` RMS, and keeps at least :data:`SUSTAINED_RATIO` of its first half's RMS.
     """
-    T = params.control.period
-    operator = ExcitingOperator(hand, duration, T, push=push, tap=tap)
-    controller = make_controller(kind, stiffness, params, gain)
-    log = loop.run(params, controller, operator, np.random.default_rng(params.seed + seed))
-    sos = signal.butter(2, VIBRATION_CORNER_HZ, btype="highpass", fs=1.0 / T, output="sos")
+    sos = signal.butter(2, VIBRATION_CORNER_HZ, btype="highpass", fs=1.0 / params.control.period, output="sos")
     thresholds = (SUSTAINED_COUNTS * params.sensors.encoder_resolution, SUSTAINED_COMMAND_N)
     for record, threshold in zip((log.x, log.command), thresholds, strict=True):
         early, late = _halves(signal.sosfiltfilt(sos, record), log.t)
         if late > threshold and late >= SUSTAINED_RATIO * early:
             return True
     return False
+
+
+def port_energy(
+    params: Parameters, kind: ControllerKind, stiffness: float, gain: float, log: loop.Log, vibrated: bool
+) -> PortEnergy:
+    """The passivity observer on a run's port (the hand's force on the handle, the handle's velocity)."""
+    energy = passivity.passivity_observer(log.force, log.v, params.control.period)
+    allowance = passivity.observer_allowance(params, kind, stiffness, log.force, log.v, gain)
+    return PortEnergy(stiffness, vibrated, min(0.0, float(energy.min())), allowance)
 
 
 def nonlinear_limit(
@@ -120,10 +131,13 @@ def nonlinear_limit(
     """
     low, high = resolution.stability_range
     tried: list[tuple[float, bool]] = []
+    energies: list[PortEnergy] = []
 
     def unstable(K: float) -> bool:
-        found = vibrates(params, kind, K, gain, resolution.stability_s, hand)
+        log = exciting_run(params, kind, K, gain, resolution.stability_s, hand)
+        found = sustained(params, log)
         tried.append((K, found))
+        energies.append(port_energy(params, kind, K, gain, log, found))
         return found
 
     previous: float | None = None
@@ -142,7 +156,8 @@ def nonlinear_limit(
                 limit = hi
             break
         previous = K
-    return NonlinearSearch(limit=limit, tried=tuple(sorted(tried)))
+    ordered = tuple(sorted(energies, key=lambda e: e.stiffness))
+    return NonlinearSearch(limit=limit, tried=tuple(sorted(tried)), energies=ordered)
 
 
 def nonlinear_by_hand(
@@ -195,10 +210,11 @@ def vibration_map(params: Parameters, gain: float, resolution: Resolution, hand:
     stiffnesses = tuple(float(K) for K in np.geomspace(*resolution.stability_range, resolution.protocol_points))
     cases = list(itertools.product(resolution.protocol_pushes, resolution.protocol_taps, resolution.protocol_seeds))
     chosen = params.hands.named()[hand]
+    duration = resolution.stability_s
 
     def fractions(kind: ControllerKind) -> tuple[float, ...]:
         counts = [
-            sum(vibrates(params, kind, K, gain, resolution.stability_s, chosen, p, t, s) for p, t, s in cases)
+            sum(sustained(params, exciting_run(params, kind, K, gain, duration, chosen, p, t, s)) for p, t, s in cases)
             for K in stiffnesses
         ]
         return tuple(count / len(cases) for count in counts)

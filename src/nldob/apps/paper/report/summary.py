@@ -23,7 +23,11 @@ fraction of the protocol's runs that vibrate}}), ``vibration_first_n_per_m``
 (the lowest K at which any does), ``vibration_protocol_hand``, ``van_beek_grip_sweep_n_per_m`` ({k1:
 {controller: linearised limit}} of van Beek's arm behind a grip k1), ``transparency_by_observer_gain_hz`` ({c:
 {median, low, high}} of the observer-based bandwidth over the runs),
-``analytic_open_loop_transparency_hz``.
+``analytic_open_loop_transparency_hz``, ``passivity_observer`` ({controller: {hand: {runs, active_runs,
+active_fraction, negative_runs, lowest_energy_j, below_bound_runs, below_bound_active_runs,
+below_bound_margin_j}}}: Hannaford & Ryu's observer on every run of the nonlinear searches; ``active`` beyond
+the quantization and sampling allowance, ``negative`` below zero at all; the margin, E_obs + allowance at its
+lowest over the runs below ``passivity_bound_n_per_m``, is >= 0 where the bound holds, null without such runs).
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from typing import Any
 from nldob.apps.paper.controllers import CONTROLLERS
 from nldob.apps.paper.experiments.stability import grid_interval
 from nldob.apps.paper.parameters import CONSISTENT_TIMING
-from nldob.apps.paper.results import PerController, Results
+from nldob.apps.paper.results import ObserverTally, PerController, Results
 from nldob.io.writers import write_text
 
 #: The paper's results (Gupta & O'Malley 2011, Sec. 4), quoted for comparison only.
@@ -101,6 +105,24 @@ def summary(results: Results) -> dict[str, Any]:
         "vibration_protocol_hand": stab.vibration.hand,
         "van_beek_grip_sweep_n_per_m": {f"{k1:.0f}": per_controller(v) for k1, v in stab.grip_sweep.items()},
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
+        "passivity_observer": {
+            kind: {hand: observer_entry(tally) for hand, tally in tallies.items()}
+            for kind, tallies in stab.observer.items()
+        },
+    }
+
+
+def observer_entry(tally: ObserverTally) -> dict[str, float | int | None]:
+    """One ``passivity_observer`` entry of ``report.json``."""
+    return {
+        "runs": tally.runs,
+        "active_runs": tally.active,
+        "active_fraction": tally.active / tally.runs if tally.runs else None,
+        "negative_runs": tally.negative,
+        "lowest_energy_j": tally.lowest_j,
+        "below_bound_runs": tally.below_bound,
+        "below_bound_active_runs": tally.below_bound_active,
+        "below_bound_margin_j": finite(tally.below_bound_margin_j),
     }
 
 
