@@ -83,6 +83,8 @@ def test_json_has_exactly_its_keys(base):
         "van_beek_grip_sweep_n_per_m",
         "transparency_by_observer_gain_hz",
         "passivity_observer",
+        "transparency_saturation",
+        "transparency_hand",
     }
     for key in ("stability_n_per_m", "transparency_hz", "linear_device_alone_n_per_m", "paper_grid_interval_n_per_m"):
         assert set(data[key]) == CONTROLLER_KEYS
@@ -103,9 +105,14 @@ def test_json_has_exactly_its_keys(base):
     assert data["vibration_protocol_hand"] in data["stability_by_hand_n_per_m"]
     assert data["transparency_by_observer_gain_hz"]
     for spread in data["transparency_by_observer_gain_hz"].values():
-        assert spread["low"] <= spread["median"] <= spread["high"]
+        assert spread["median"] is None or spread["low"] <= spread["median"] <= spread["high"]
     assert data["analytic_open_loop_transparency_hz"] == pytest.approx(3.777, abs=1e-3)
     assert data["transparency_closed_loop_kf"] == 2.0
+    assert data["transparency_hand"]["name"] in data["transparency_hand"]["closed_loop_saturated_runs"]
+    for kind, entry in data["transparency_saturation"].items():
+        assert len(entry["saturated_samples_by_run"]) == entry["runs"]
+        assert entry["valid_runs"] == sum(count == 0 for count in entry["saturated_samples_by_run"])
+        assert (data["transparency_hz"][kind] is None) == (entry["valid_runs"] == 0)
     assert set(data["passivity_observer"]) == CONTROLLER_KEYS
     for by_hand in data["passivity_observer"].values():
         assert set(by_hand) == set(Parameters().hands.named())

@@ -124,16 +124,43 @@ def test_one_dof_observer_is_the_first_order_low_pass_c_over_m():
 
 
 @pytest.mark.slow
-def test_transparency_hand_is_the_heaviest_stable_under_the_papers_force_gain():
-    """The chosen hand's force-feedback loop is stable beyond the paper's Kf; every heavier hand's is not."""
+def test_transparency_hand_is_the_candidate_with_the_most_unsaturated_closed_loop_runs():
+    """Each candidate's count is its closed-loop runs that reach the amplifier's limit; the chosen has the fewest.
+
+    At 0.5 N of random force the force loop's command (2 N of preload plus 1 + Kf = 3 times the force error) reaches
+    the 4 N limit with Fu & Cavusoglu's X grasp (checked on its own run's command); with an amplifier 100 times
+    larger nothing saturates and the first candidate, the headline grasp, is kept (ties go to the first).
+    """
     p = Parameters()
-    K, kf = p.control.wall_stiffness, p.control.closed_loop_force_gain
-    name = experiment.transparency_hand(p, K, 15.0)
-    hands = p.hands.named()
-    assert experiment.closed_loop_gain_for(p, hands[name], K, 15.0)[0] > kf
-    for other, hand in hands.items():
-        if hand.mass > hands[name].mass:
-            assert experiment.closed_loop_gain_for(p, hand, K, 15.0)[0] <= kf, other
+    name, _, kf, runs, saturated = experiment.choose_hand(p, 15.0, 8.0, 1, (0.5,))
+    assert set(saturated) == set(experiment.CANDIDATES) and kf == p.control.closed_loop_force_gain
+    assert saturated[name] == min(saturated.values())
+    assert saturated[name] == sum(np.abs(log.command[keep]).max() >= 4.0 for _, log, keep in runs)
+    x_runs = experiment._runs(p, "closed_loop", p.hands.fu_cavusoglu_x, 15.0, 8.0, 1, (0.5,), kf)
+    assert saturated["fu_cavusoglu_x"] == 1 and np.abs(x_runs[0][1].command).max() >= 4.0
+    large = p.replace(**{"sensors.saturation": 400.0})
+    name, _, _, _, saturated = experiment.choose_hand(large, 15.0, 8.0, 1, (0.5,))
+    assert name == experiment.CANDIDATES[0] and set(saturated.values()) == {0}
+
+
+def test_valid_spread_leaves_out_every_run_that_saturates():
+    """The median and range are over the runs whose command never reaches the limit; none valid gives NaN."""
+    p = Parameters()
+    n = 5000
+    keep = np.ones(n, dtype=bool)
+
+    def run(bandwidth: float, peak: float) -> experiment.Run:
+        command = np.zeros(n)
+        command[10] = peak
+        log = loop.Log(*(np.zeros(n) for _ in range(7)), command, np.zeros(n), attached=keep)
+        estimate = transparency.Transparency(np.zeros(1), np.zeros(1), np.zeros(1), bandwidth)
+        return estimate, log, keep
+
+    runs = [run(5.0, 1.0), run(1.2, -4.0), run(7.0, 3.9), run(2.0, 4.0)]
+    assert [experiment.saturated_samples(p, r) for r in runs] == [0, 1, 0, 1]
+    spread = experiment.valid_spread(p, runs)
+    assert (spread.median, spread.low, spread.high) == (6.0, 5.0, 7.0)
+    assert np.isnan(experiment.valid_spread(p, runs[1::2]).median)
 
 
 @pytest.mark.slow

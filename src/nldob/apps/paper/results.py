@@ -420,11 +420,13 @@ class TransparencyRun:
     """The transparency of one controller.
 
     Attributes:
-        bandwidth_hz: Median bandwidth over the excitation levels and independent intents [Hz].
+        bandwidth_hz: Median bandwidth over the excitation levels and independent intents whose runs never
+            saturate the amplifier (NaN if every run does) [Hz].
         bandwidths_hz: Bandwidth of each run [Hz].
+        saturated_samples: Samples of each run (after settling) at which the amplifier clipped the command.
         excitations_n: RMS of each run's random force [N].
         frequency: Frequencies of the curve shown [Hz].
-        ratio: T(jω) of the run giving the median (complex).
+        ratio: T(jω) of the valid run nearest the median (complex).
         coherence: Its coherence.
         coherence_at_bandwidth: Coherence at the bandwidth.
         min_coherence_below: Lowest coherence between the search's start and the bandwidth.
@@ -434,6 +436,7 @@ class TransparencyRun:
 
     bandwidth_hz: float
     bandwidths_hz: tuple[float, ...]
+    saturated_samples: tuple[int, ...]
     excitations_n: tuple[float, ...]
     frequency: Vector
     ratio: np.ndarray
@@ -442,6 +445,16 @@ class TransparencyRun:
     min_coherence_below: float
     contact_fraction: float
     saturated_fraction: float
+
+    @property
+    def valid(self) -> tuple[bool, ...]:
+        """Whether each run is a linear measurement: the amplifier never clipped."""
+        return tuple(count == 0 for count in self.saturated_samples)
+
+    @property
+    def valid_bandwidths_hz(self) -> tuple[float, ...]:
+        """The bandwidths of the runs that never saturate [Hz]."""
+        return tuple(b for b, ok in zip(self.bandwidths_hz, self.valid, strict=True) if ok)
 
 
 @dataclass(frozen=True)
@@ -465,13 +478,15 @@ class Transparency:
 
     Attributes:
         runs: Each controller's transparency.
-        hand: Name of the hand used: the heaviest whose force-feedback loop at the paper's Kf is stable.
+        hand: Name of the hand used: of the candidates, the one with the most closed-loop runs that never saturate
+            (:func:`nldob.apps.paper.experiments.transparency.choose_hand`).
         closed_loop_force_gain: Kf used by the force-sensor controller (the paper's, if stable with the hand).
         closed_loop_largest_stable_gain: Largest Kf keeping the linearised loop with this hand stable.
         observer_model_hz: Bandwidth of the continuous-time low-pass observer model [Hz].
         analytic_hz: √((1 − 1/√2) K/m)/2π [Hz].
         analytic_damped_hz: The same with the device's damping [Hz].
         observer_by_gain: The observer-based bandwidth's median and range over the runs, by observer gain [Hz].
+        saturated_runs_by_hand: Closed-loop runs that saturated with each candidate hand.
     """
 
     runs: PerController[TransparencyRun]
@@ -482,6 +497,7 @@ class Transparency:
     analytic_hz: float
     analytic_damped_hz: float
     observer_by_gain: dict[float, Spread] = field(default_factory=dict)
+    saturated_runs_by_hand: dict[str, int] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ experiment 4

@@ -105,9 +105,12 @@ def transparency_figure(results: Results, path: Path) -> None:
             analytic = rigid_open_loop(f[keep], device.mass, device.viscous, K)
             ax.semilogx(f[keep], 20 * np.log10(np.abs(analytic)), "k:", label="analytic rigid device")
         ax.axhspan(-3, 3, color="0.9", zorder=0, label="±3 dB")
-        ax.axvline(run.bandwidth_hz, color="C3", lw=1, label=f"bandwidth {run.bandwidth_hz:.2f} Hz (median)")
-        if len(run.bandwidths_hz) > 1:
-            low, high = min(run.bandwidths_hz), max(run.bandwidths_hz)
+        valid = run.valid_bandwidths_hz
+        if math.isfinite(run.bandwidth_hz):
+            label = f"bandwidth {run.bandwidth_hz:.2f} Hz (median of {len(valid)} unsaturated)"
+            ax.axvline(run.bandwidth_hz, color="C3", lw=1, label=label)
+        if len(valid) > 1:
+            low, high = min(valid), max(valid)
             ax.axvspan(low, high, color="C3", alpha=0.12, label=f"runs {low:.2f}-{high:.2f} Hz")
         if kind == "closed_loop":
             ideal = trans.analytic_hz * math.sqrt(1.0 + trans.closed_loop_force_gain)

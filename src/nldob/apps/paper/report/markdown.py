@@ -113,8 +113,9 @@ def summary_section(results: Results) -> list[str]:
         "|---|---:|---:|---:|---:|",
     ]
     for kind in CONTROLLERS:
-        bandwidths = trans.runs[kind].bandwidths_hz
+        bandwidths = trans.runs[kind].valid_bandwidths_hz
         spread = f" (runs {min(bandwidths):.2f}-{max(bandwidths):.2f})" if len(bandwidths) > 1 else ""
+        spread += f", {len(bandwidths)} of {len(trans.runs[kind].bandwidths_hz)} runs unsaturated"
         paper_bw = PAPER["transparency_hz"][kind]
         lines.append(
             row(
@@ -178,6 +179,10 @@ def transparency_section(results: Results) -> list[str]:
     ideal_cl = trans.analytic_hz * math.sqrt(1 + kf_cl)
     ideal_do = trans.analytic_hz * math.sqrt(1 + kf_do)
     res = results.resolution
+    candidates = ", ".join(
+        f"{HAND_LABELS[name]} {count} of {len(trans.runs.closed_loop.bandwidths_hz)}"
+        for name, count in trans.saturated_runs_by_hand.items()
+    )
     lines = [
         "## Transparency bandwidth (Fig. 4)",
         "",
@@ -186,7 +191,7 @@ def transparency_section(results: Results) -> list[str]:
         f"{', '.join(f'{level:g}' for level in res.excitations)} N RMS, {res.repeats} intent(s) of "
         f"{res.transparency_s:g} s each. Z_cl = Φ_VF/Φ_VV (Welch, Hann, 4096 samples, 50 % overlap) from the "
         f"encoder velocity and the force sensor, T = Z_cl/Z_d with Z_d = K/(jω); the bandwidth is the first exit "
-        f"of |T| from ±3 dB above {F_MIN:g} Hz, the median over the runs.",
+        f"of |T| from ±3 dB above {F_MIN:g} Hz, the median over the runs that never saturate the amplifier.",
         "",
         row(
             "controller",
@@ -195,7 +200,7 @@ def transparency_section(results: Results) -> list[str]:
             "each run [Hz] (excitation [N])",
             "coherence there",
             "contact",
-            "saturated",
+            "saturated samples, each run",
         ),
         "|---|---:|---:|---|---:|---:|---:|",
     ]
@@ -210,16 +215,16 @@ def transparency_section(results: Results) -> list[str]:
                 each,
                 f"{run.coherence_at_bandwidth:.2f}",
                 f"{100 * run.contact_fraction:.1f} %",
-                f"{100 * run.saturated_fraction:.1f} %",
+                ", ".join(str(count) for count in run.saturated_samples),
             )
         )
     runs = trans.runs
-    spread = max(max(r.bandwidths_hz) - min(r.bandwidths_hz) for _, r in runs.items())
+    spread = max(max(r.bandwidths_hz) - min(r.bandwidths_hz) for _, r in runs.items())  # every run, for the spread
     ol = runs.open_loop
     if len(ol.bandwidths_hz) > 1:
         moves = (
             f"Across excitation levels and intents a controller's bandwidth moves by up to {spread:.1f} Hz (open "
-            f"loop: median {ol.bandwidth_hz:.2f} Hz against the rigid device's {trans.analytic_hz:.2f}, single "
+            f"loop: median {number(ol.bandwidth_hz, 2)} Hz against the rigid device's {trans.analytic_hz:.2f}, single "
             f"runs {min(ol.bandwidths_hz):.2f}-{max(ol.bandwidths_hz):.2f} Hz): "
         )
     else:
@@ -235,9 +240,13 @@ def transparency_section(results: Results) -> list[str]:
         f"**The hand.** Force feedback at Kf is unstable at every stiffness once the hand mass outside the sensor "
         f"exceeds m/(Kf − 1) = {results.stability.checks.hand_mass_limit:.3f} kg at Kf = "
         f"{p.control.closed_loop_force_gain:g} (the sensed force then carries −Kf m_h/(m + m_h) times the last "
-        f"command: a recursion at the sampling frequency). The arm ({p.hands.arm.mass:g} kg) is beyond it, so the "
-        f"paper's stable Kf = 2 run implies a lighter hand; the {HAND_LABELS[trans.hand]} is the heaviest of ours "
-        f"that keeps Kf = {kf_cl:g} stable (linearised: up to Kf = {trans.closed_loop_largest_stable_gain:.2f}).",
+        f"command: a recursion at the sampling frequency), and a run measures a linear transparency only if the "
+        f"amplifier never clips: the force loop's command is the {PRELOAD:g} N preload plus 1 + Kf times the force "
+        f"error, within ±{p.sensors.saturation:g} N. Of the hands sourced whole, the one with the most closed-loop "
+        f"runs that never saturate is used (closed-loop runs that saturated, per hand: {candidates}); the "
+        f"{HAND_LABELS[trans.hand]} keeps Kf = {kf_cl:g} stable (linearised: up to Kf = "
+        f"{trans.closed_loop_largest_stable_gain:.2f}). Each bandwidth is the median over the runs that never "
+        "saturate; a controller with none has no bandwidth (-).",
         "",
         f"**What the bandwidths support.** {moves}Coulomb friction (describing-function damping 4f_c/(πV), "
         "amplitude-dependent), the amplifier's saturation under force feedback and the observer's friction "

@@ -23,7 +23,10 @@ fraction of the protocol's runs that vibrate}}), ``vibration_first_n_per_m``
 (the lowest K at which any does), ``vibration_protocol_hand``, ``van_beek_grip_sweep_n_per_m`` ({k1:
 {controller: linearised limit}} of van Beek's arm behind a grip k1), ``transparency_by_observer_gain_hz`` ({c:
 {median, low, high}} of the observer-based bandwidth over the runs),
-``analytic_open_loop_transparency_hz``, ``passivity_observer`` ({controller: {hand: {runs, active_runs,
+``analytic_open_loop_transparency_hz``, ``transparency_saturation`` ({controller: {saturated_samples_by_run,
+valid_runs, runs}}: ``transparency_hz`` is the median over the valid runs, those that never saturate the
+amplifier, and null if there are none), ``transparency_hand`` ({name, closed_loop_saturated_runs: {candidate
+hand: runs that saturated}}), ``passivity_observer`` ({controller: {hand: {runs, active_runs,
 active_fraction, negative_runs, lowest_energy_j, below_bound_runs, below_bound_active_runs,
 below_bound_margin_j}}}: Hannaford & Ryu's observer on every run of the nonlinear searches; ``active`` beyond
 the quantization and sampling allowance, ``negative`` below zero at all; the margin, E_obs + allowance at its
@@ -105,6 +108,15 @@ def summary(results: Results) -> dict[str, Any]:
         "vibration_protocol_hand": stab.vibration.hand,
         "van_beek_grip_sweep_n_per_m": {f"{k1:.0f}": per_controller(v) for k1, v in stab.grip_sweep.items()},
         "analytic_open_loop_transparency_hz": trans.analytic_hz,
+        "transparency_saturation": {
+            kind: {
+                "saturated_samples_by_run": list(trans.runs[kind].saturated_samples),
+                "valid_runs": len(trans.runs[kind].valid_bandwidths_hz),
+                "runs": len(trans.runs[kind].bandwidths_hz),
+            }
+            for kind in CONTROLLERS
+        },
+        "transparency_hand": {"name": trans.hand, "closed_loop_saturated_runs": dict(trans.saturated_runs_by_hand)},
         "passivity_observer": {
             kind: {hand: observer_entry(tally) for hand, tally in tallies.items()}
             for kind, tallies in stab.observer.items()
