@@ -57,23 +57,26 @@ class Resolution:
 
 
 FULL = Resolution()
+#: A look in well under a minute: one run where the full report repeats (one intent, one push of the protocol, one
+#: more observer gain, the identified friction level and Dahl's), coarser grids and shorter runs. The full run's
+#: settings are ``FULL``'s alone.
 QUICK = Resolution(
     name="quick",
     estimation_s=8.0,
-    transparency_s=30.0,
+    transparency_s=20.0,
     excitations=(0.35,),
     stability_s=2.0,
     alignment_s=2.0,
-    stability_points=7,
+    stability_points=5,
     bisections=2,
     gains=9,
     sweep_points=5,
     repeats=1,
-    coulomb_levels=(0.0, 0.24),
+    coulomb_levels=(0.24,),
     hand_grid=(3, 3, 2),
-    grid_gains=(15.0, 83.0),
+    grid_gains=(83.0,),
     protocol_points=5,
-    protocol_pushes=(1.0, 2.0),
+    protocol_pushes=(2.0,),
     protocol_taps=(1.0,),
     protocol_seeds=(0,),
 )

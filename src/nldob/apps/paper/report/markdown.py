@@ -34,7 +34,7 @@ def quick_warning(results: Results) -> list[str]:
         "the ±3 dB exit moves by more than the controllers differ across excitation levels), the nonlinear "
         f"limits ({res.stability_points}-point grid, {res.bisections} bisections, {res.stability_s:g} s runs: "
         f"steps of {step:.0f} % "
-        f"before bisection), the friction sweep ({len(res.coulomb_levels)} levels), the hand-grid counts "
+        f"before bisection), the friction sweep ({len(res.coulomb_levels)} level(s)), the hand-grid counts "
         f"({math.prod(res.hand_grid)} hand models), and the estimation errors and gain ({res.estimation_s:g} s "
         f"logs, {res.gains} gains). Run `nldob paper` without `--quick` for those.",
         "",
