@@ -167,11 +167,12 @@ def test_valid_spread_leaves_out_every_run_that_saturates():
 def test_observer_bandwidth_by_gain_falls_with_c_as_the_low_pass_model_does():
     """The observer-based bandwidth at c = 15 exceeds that at c = 500, as in the low-pass observer model.
 
-    Ideal device (no friction, quantization, noise or lag), the same two intents at both gains: the spread is
-    ordered (low <= median <= high) and the slow observer's wider |T| band (the magnitude-only metric shaped by
+    Ideal device (no friction, quantization, noise or lag, and an amplifier that does not clip: with the 4 N one
+    the X grasp's runs saturate, and saturated runs are left out), the same two intents at both gains: the spread
+    is ordered (low <= median <= high) and the slow observer's wider |T| band (the magnitude-only metric shaped by
     the estimate's lag) is reproduced in the direction the model gives (6.76 vs 5.34 Hz).
     """
-    p = ideal_device()
+    p = ideal_device().replace(**{"sensors.saturation": 400.0})
     found = experiment.by_observer_gain(p, "fu_cavusoglu_x", (15.0, 500.0), 20.0, repeats=2)
     grid = np.linspace(0.05, 50.0, 20000)
     model = {
