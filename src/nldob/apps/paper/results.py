@@ -126,6 +126,65 @@ class Estimation:
 
 # ------------------------------------------------------------------ experiment 2
 @dataclass(frozen=True)
+class PortEnergy:
+    """The time-domain passivity observer on one simulated run (:func:`nldob.apps.paper.passivity.passivity_observer`).
+
+    Attributes:
+        stiffness: Wall stiffness of the run [N/m].
+        vibrated: Whether the run ended in a sustained vibration.
+        lowest_j: The most negative observed energy E_obs over the run (0 if it never falls below zero) [J].
+        allowance_j: What quantization and the sampled sum can account for, at most (``observer_allowance``) [J].
+    """
+
+    stiffness: float
+    vibrated: bool
+    lowest_j: float
+    allowance_j: float
+
+    @property
+    def active(self) -> bool:
+        """Whether the port was active: E_obs fell below minus the allowance at some sample."""
+        return self.lowest_j < -self.allowance_j
+
+
+@dataclass(frozen=True)
+class ObserverTally:
+    """The passivity observer over a set of runs, and its consistency with a passivity bound.
+
+    Attributes:
+        runs: Number of runs.
+        active: Runs whose port was active (E_obs below minus its allowance at some sample).
+        negative: Runs whose E_obs fell below zero at some sample (Hannaford & Ryu's threshold of zero).
+        lowest_j: The most negative E_obs over the runs (0 if none fell below zero) [J].
+        below_bound: Runs at a stiffness below the passivity bound.
+        below_bound_active: Of those, the runs that were active (0 if the bound holds).
+        below_bound_margin_j: Over those, the smallest E_obs + allowance (>= 0 if the bound holds; NaN if none) [J].
+    """
+
+    runs: int
+    active: int
+    negative: int
+    lowest_j: float
+    below_bound: int
+    below_bound_active: int
+    below_bound_margin_j: float
+
+    @classmethod
+    def of(cls, energies: tuple[PortEnergy, ...], bound: float) -> ObserverTally:
+        """Tally ``energies`` against the passivity ``bound`` [N/m]."""
+        below = [e for e in energies if e.stiffness < bound]
+        return cls(
+            runs=len(energies),
+            active=sum(e.active for e in energies),
+            negative=sum(e.lowest_j < 0.0 for e in energies),
+            lowest_j=min((e.lowest_j for e in energies), default=0.0),
+            below_bound=len(below),
+            below_bound_active=sum(e.active for e in below),
+            below_bound_margin_j=min((e.lowest_j + e.allowance_j for e in below), default=math.nan),
+        )
+
+
+@dataclass(frozen=True)
 class NonlinearSearch:
     """A search for the smallest stiffness with a sustained vibration in the nonlinear loop.
 
@@ -133,10 +192,12 @@ class NonlinearSearch:
         limit: The limit [N/m]: ``inf`` if none in the searched range, 0 if the loop vibrates already at the
             lowest stiffness searched.
         tried: ``(stiffness, whether it vibrated)`` of every run, by stiffness.
+        energies: The passivity observer on every run, by stiffness.
     """
 
     limit: float
     tried: tuple[tuple[float, bool], ...]
+    energies: tuple[PortEnergy, ...] = ()
 
     @property
     def quiet_above(self) -> float:
@@ -236,6 +297,16 @@ class Stability:
     def headline_linear(self) -> PerController[float]:
         """The linearised limits of the headline hand."""
         return self.linear[self.vibration.hand]
+
+    @property
+    def observer(self) -> PerController[dict[str, ObserverTally]]:
+        """The passivity observer on every nonlinear search's runs, per controller and hand."""
+        return PerController.build(
+            lambda kind: {
+                hand: ObserverTally.of(searches[kind].energies, self.passivity[kind])
+                for hand, searches in self.nonlinear.items()
+            }
+        )
 
     @property
     def lowest(self) -> PerController[float]:
@@ -349,11 +420,13 @@ class TransparencyRun:
     """The transparency of one controller.
 
     Attributes:
-        bandwidth_hz: Median bandwidth over the excitation levels and independent intents [Hz].
+        bandwidth_hz: Median bandwidth over the excitation levels and independent intents whose runs never
+            saturate the amplifier (NaN if every run does) [Hz].
         bandwidths_hz: Bandwidth of each run [Hz].
+        saturated_samples: Samples of each run (after settling) at which the amplifier clipped the command.
         excitations_n: RMS of each run's random force [N].
         frequency: Frequencies of the curve shown [Hz].
-        ratio: T(jω) of the run giving the median (complex).
+        ratio: T(jω) of the valid run nearest the median (complex).
         coherence: Its coherence.
         coherence_at_bandwidth: Coherence at the bandwidth.
         min_coherence_below: Lowest coherence between the search's start and the bandwidth.
@@ -363,6 +436,7 @@ class TransparencyRun:
 
     bandwidth_hz: float
     bandwidths_hz: tuple[float, ...]
+    saturated_samples: tuple[int, ...]
     excitations_n: tuple[float, ...]
     frequency: Vector
     ratio: np.ndarray
@@ -371,6 +445,16 @@ class TransparencyRun:
     min_coherence_below: float
     contact_fraction: float
     saturated_fraction: float
+
+    @property
+    def valid(self) -> tuple[bool, ...]:
+        """Whether each run is a linear measurement: the amplifier never clipped."""
+        return tuple(count == 0 for count in self.saturated_samples)
+
+    @property
+    def valid_bandwidths_hz(self) -> tuple[float, ...]:
+        """The bandwidths of the runs that never saturate [Hz]."""
+        return tuple(b for b, ok in zip(self.bandwidths_hz, self.valid, strict=True) if ok)
 
 
 @dataclass(frozen=True)
@@ -394,13 +478,15 @@ class Transparency:
 
     Attributes:
         runs: Each controller's transparency.
-        hand: Name of the hand used: the heaviest whose force-feedback loop at the paper's Kf is stable.
+        hand: Name of the hand used: of the candidates, the one with the most closed-loop runs that never saturate
+            (:func:`nldob.apps.paper.experiments.transparency.choose_hand`).
         closed_loop_force_gain: Kf used by the force-sensor controller (the paper's, if stable with the hand).
         closed_loop_largest_stable_gain: Largest Kf keeping the linearised loop with this hand stable.
         observer_model_hz: Bandwidth of the continuous-time low-pass observer model [Hz].
         analytic_hz: √((1 − 1/√2) K/m)/2π [Hz].
         analytic_damped_hz: The same with the device's damping [Hz].
         observer_by_gain: The observer-based bandwidth's median and range over the runs, by observer gain [Hz].
+        saturated_runs_by_hand: Closed-loop runs that saturated with each candidate hand.
     """
 
     runs: PerController[TransparencyRun]
@@ -411,6 +497,7 @@ class Transparency:
     analytic_hz: float
     analytic_damped_hz: float
     observer_by_gain: dict[float, Spread] = field(default_factory=dict)
+    saturated_runs_by_hand: dict[str, int] = field(default_factory=dict)
 
 
 # ------------------------------------------------------------------ experiment 4
