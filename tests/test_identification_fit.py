@@ -23,8 +23,8 @@ from _identification import (
 )
 
 import nldob
+from nldob import inertial
 from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, UnknownRobotError
-from nldob.identification import inertial
 
 
 def test_payload_only_recovers_the_payload():

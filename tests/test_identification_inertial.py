@@ -1,4 +1,4 @@
-"""Tests of nldob.identification.inertial and .payload: the ten parameters, consistency, and a payload at a frame."""
+"""Tests of nldob.inertial and .payload: the ten parameters, consistency, and a payload at a frame."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 import nldob
+from nldob import inertial
 from nldob.exceptions import InvalidParameterError, UnknownRobotError
-from nldob.identification import inertial
 from nldob.payload import make_payload
 
 GRAVITY = 9.81

@@ -35,6 +35,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
         (
             "nldob.model",
             "nldob.robots",
+            "nldob.robot_variants",
+            "nldob.inertial",
             "nldob.payload",
             "nldob.wrench",
             "nldob.friction",

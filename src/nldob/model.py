@@ -41,6 +41,7 @@ import pinocchio as pin
 from nldob import _checks
 from nldob import payload as payloads
 from nldob.exceptions import DimensionError, InvalidParameterError, RobotFileError, UnknownRobotError
+from nldob.robot_variants import RobotVariant
 from nldob.typing import ArrayLike, Matrix, Vector
 
 _UNIT_NORM_TOLERANCE = 1e-3  # quaternions and (cos, sin) pairs as logged in float32 pass
@@ -66,6 +67,9 @@ class RobotModel:
             joint first when ``floating_base``), without ``"universe"``.
         dof_names: One label per velocity coordinate (``nv`` of them): the joint
             name for one-dimensional joints, ``"<joint>.<k>"`` for the others.
+        variant: How the URDF's robot was changed on loading (joints locked, subtrees
+            removed, inertias repaired; :mod:`nldob.robot_variants`).
+        notes: What was done on loading, one sentence each (joints locked, the repair table).
     """
 
     model: pin.Model
@@ -75,6 +79,8 @@ class RobotModel:
     floating_base: bool
     joint_names: tuple[str, ...]
     dof_names: tuple[str, ...]
+    variant: RobotVariant
+    notes: tuple[str, ...]
 
     def __init__(self, model: pin.Model, source: Path, name: str | None = None, floating_base: bool = False) -> None:
         """Wrap a Pinocchio model; prefer :func:`nldob.load_robot`."""
@@ -85,6 +91,8 @@ class RobotModel:
         self.name = name or model.name
         self.source = source
         self.floating_base = floating_base
+        self.variant = RobotVariant()
+        self.notes = ()
         joints = list(model.joints)[1:]
         self.joint_names = tuple(model.names[1:])
         dof_names: list[str] = []
@@ -321,6 +329,7 @@ class RobotModel:
         payload = payloads.make_payload(frame, mass, com, inertia)
         out = RobotModel(payloads.attach(self.model, payload), self.source, self.name, self.floating_base)
         out.set_friction(viscous=self._viscous, coulomb=self._coulomb)
+        out.variant, out.notes = self.variant, self.notes
         return out
 
     @property

@@ -9,11 +9,27 @@ One parse: the URDF is read once, as text; that text is checked
 check refuses, in one line naming the link or joint: a DOCTYPE (its entities
 would be expanded by one parser and dropped by the other), a number that is
 not one finite float, or not as many as the attribute takes (``value="1 2"``,
-which urdfdom drops, leaving the body massless). A ``<mimic>`` joint is
-loaded as an independent joint (as urdfdom does) with a
-:class:`~nldob.exceptions.RobotWarning` naming it, never silently. What urdfdom
+which urdfdom drops, leaving the body massless), or a negative ``<dynamics>``
+friction or damping (which Pinocchio would refuse naming no joint). What urdfdom
 writes on standard error while parsing is caught: folded into the one-line
 error when it fails, passed on when it succeeds.
+
+Variants (:mod:`nldob.robot_variants`): a subtree removed from that XML tree
+before Pinocchio parses it, joints locked on Pinocchio's reduced model,
+inconsistent bodies repaired on request; :func:`lock_missing` locks the joints
+a log lacks.
+
+``<mimic>`` joints. Pinocchio can load a mimic joint (``mimic=True``), but its
+forward dynamics (ABA), which the observers and the simulation use, refuse
+one; loaded as an independent joint (as urdfdom does), it would be estimated
+as if it were driven on its own. So a mimic joint is locked where the joint it
+follows is locked (at ``multiplier * value + offset``), and a URDF file whose
+mimic joint follows a free joint is refused, naming both and the way out. For a
+built-in or example-robot-data name the joints that mimic joints follow are
+locked at the neutral position by default, with a note: ``"panda"`` is the
+7-joint arm carrying its hand, fingers closed (``--lock-joint
+panda_finger_joint1=0.04`` opens them; ``--remove-subtree panda_hand`` drops
+the hand).
 """
 
 from __future__ import annotations
@@ -23,8 +39,7 @@ import math
 import os
 import sys
 import tempfile
-import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from xml.etree import ElementTree
@@ -32,14 +47,17 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
+from nldob import robot_variants
 from nldob.exceptions import (
     InvalidParameterError,
     RobotFileError,
     RobotFileNotFoundError,
-    RobotWarning,
     UnknownRobotError,
 )
+from nldob.io.bag import DEFAULT_TOPIC
+from nldob.io.chunked import open_chunks
 from nldob.model import RobotModel
+from nldob.robot_variants import RobotVariant
 
 #: Robots shipped with nldob, by name, with the file under ``robots/``.
 BUILTIN_ROBOTS: dict[str, str] = {"slider": "slider_1dof.urdf"}
@@ -54,8 +72,15 @@ def example_robot_names() -> list[str]:
     return sorted(name for name, loader in robots_loader.ROBOTS.items() if getattr(loader, "urdf_filename", ""))
 
 
-def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> RobotModel:
-    """Load a robot from a URDF file, a built-in name or an example-robot-data name.
+def load_robot(
+    source: str | os.PathLike[str],
+    floating_base: bool = False,
+    *,
+    lock_joints: Mapping[str, float] | None = None,
+    remove_subtrees: Iterable[str] = (),
+    repair_inertia: bool = False,
+) -> RobotModel:
+    """Load a robot from a URDF file, a built-in name or an example-robot-data name, as it is mounted.
 
     Args:
         source: A path to a ``.urdf`` file; ``"slider"`` (the paper's 1-DOF
@@ -65,37 +90,123 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
             are read; meshes are not loaded.
         floating_base: Add a free-flyer root joint (``nq = nv + 1``); the
             observers then also estimate the external wrench on the base.
+        lock_joints: Joints fixed at a value, in the joint's unit (rad or m):
+            their bodies stay, merged into their parents (:mod:`nldob.robot_variants`).
+        remove_subtrees: Links removed with every link below them (a hand or tool
+            that is not mounted): their mass is gone.
+        repair_inertia: Replace each body no rigid body can have by the nearest
+            consistent one (a table of the changes in :attr:`RobotModel.notes`);
+            ``False``: such a body is refused.
 
     Returns:
-        The robot model.
+        The robot model; :attr:`RobotModel.variant` records the three options, and
+        :attr:`RobotModel.notes` what was done.
 
     Raises:
-        UnknownRobotError: ``source`` is neither an existing file nor a known name.
-        RobotFileError: The file is missing, malformed or has no movable joint.
+        UnknownRobotError: ``source`` is neither an existing file nor a known name, or a joint
+            or link to lock or remove that the robot does not have.
+        RobotFileError: The file is missing, malformed, has no movable joint, an inconsistent
+            body (without ``repair_inertia``), or a ``<mimic>`` joint that is not locked or removed.
+        InvalidParameterError: A lock outside the joint's limits, or a bad option.
     """
     if not isinstance(source, str | os.PathLike):
         kind = type(source).__name__
         raise UnknownRobotError(f"robot source must be a URDF path or a robot name, got {kind} {source!r:.80}")
     if not isinstance(floating_base, bool | np.bool_):
         raise InvalidParameterError(f"floating_base must be True or False, got {floating_base!r}")
+    variant = RobotVariant.of(lock_joints, remove_subtrees, repair_inertia)
+    path, name = robot_path(source)
+    text = read_urdf(path)
+    root = check_urdf_text(text, path)  # before Pinocchio: urdfdom drops an unparsable number with a note on stderr
+    notes: list[str] = []
+    if variant.remove_subtrees:
+        gone = robot_variants.remove_subtrees(root, variant.remove_subtrees, os.fspath(path))
+        text = ElementTree.tostring(root, encoding="unicode")  # elements deleted: every number left was checked
+        notes.append(f"removed {', '.join(variant.remove_subtrees)} and everything below (joints {', '.join(gone)})")
+    model = _build(text, path, bool(floating_base))
+    bad = check_bodies(model, path, refuse=not variant.repair_inertia)
+    if bad:
+        repairs = robot_variants.repair_bodies(model, bad, {joint: _link(model, joint) for joint in bad})
+        notes.append("repaired inertias (nearest consistent body): " + "; ".join(r.line() for r in repairs))
+    locks = _mimic_locks(root, dict(variant.lock_joints), model, path, builtin=name is not None, notes=notes)
+    model = robot_variants.lock(model, locks, os.fspath(path))
+    robot = RobotModel(model, path, name=name, floating_base=bool(floating_base))
+    robot.variant, robot.notes = variant, tuple(notes)
+    return robot
+
+
+def robot_path(source: str | os.PathLike[str]) -> tuple[Path, str | None]:
+    """The URDF file of a robot source, and its name when it is a built-in or example-robot-data name.
+
+    Raises:
+        UnknownRobotError: Neither an existing file nor a known name.
+        RobotFileNotFoundError: A ``.urdf`` path that does not exist.
+    """
     text = os.fspath(source)
-    name: str | None = None
     if text in BUILTIN_ROBOTS:
-        path, name = _builtin_path(BUILTIN_ROBOTS[text]), text
-    elif text in example_robot_names():
-        path, name = _example_robot_path(text), text
-    elif text.lower().endswith(".urdf") or os.sep in text or Path(text).exists():
+        return _builtin_path(BUILTIN_ROBOTS[text]), text
+    if text in example_robot_names():
+        return _example_robot_path(text), text
+    if text.lower().endswith(".urdf") or os.sep in text or Path(text).exists():
         path = Path(text)
         if not path.is_file():
             raise RobotFileNotFoundError(f"URDF file not found: {path}")
-    else:
-        known = ", ".join(sorted(BUILTIN_ROBOTS))
-        examples = example_robot_names()
-        extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
-        raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
-    text = read_urdf(path)
-    check_urdf_text(text, path)  # before Pinocchio: urdfdom drops an unparsable number with a note on stderr
-    root = pin.JointModelFreeFlyer() if bool(floating_base) else None
+        return path, None
+    known = ", ".join(sorted(BUILTIN_ROBOTS))
+    examples = example_robot_names()
+    extra = f"; example-robot-data: {', '.join(examples)}" if examples else " (install example-robot-data for more)"
+    raise UnknownRobotError(f"unknown robot {text!r}: give a .urdf path, a built-in name ({known}){extra}")
+
+
+def lock_missing(robot: RobotModel, log_joints: Sequence[str]) -> RobotModel:
+    """``robot`` with the joints that ``log_joints`` lacks locked at the neutral position (``--lock-missing``).
+
+    The robot itself when the log has every joint (or none of them: the log reader then says it is
+    a log of another robot). The friction set on ``robot`` is kept for the joints left; a note in
+    :attr:`RobotModel.notes` names the joints locked.
+
+    Raises:
+        InvalidParameterError: A missing joint that cannot be locked (more than one coordinate).
+    """
+    have = set(log_joints)
+    missing = [name for name in robot.joint_names if name not in have]
+    if not missing or len(missing) == len(robot.joint_names):
+        return robot
+    neutral = robot.neutral()
+    model = robot.model
+    locks = {name: float(neutral[model.joints[model.getJointId(name)].idx_q]) for name in missing}
+    reduced = robot_variants.lock(model, locks, robot.name)
+    out = RobotModel(reduced, robot.source, robot.name, robot.floating_base)
+    kept = [k for k, name in enumerate(robot.dof_names) if name in out.dof_names]
+    names = [robot.dof_names[k] for k in kept]
+    out.set_friction(
+        viscous=dict(zip(names, robot.viscous[kept].tolist(), strict=True)),
+        coulomb=dict(zip(names, robot.coulomb[kept].tolist(), strict=True)),
+    )
+    shown = ", ".join(f"{name} = {value:g}" for name, value in locks.items())
+    out.variant = robot.variant.with_locks(locks)
+    out.notes = (*robot.notes, f"locked the joints the log lacks at the neutral position: {shown} (--lock-missing)")
+    return out
+
+
+def lock_missing_in(
+    robot: RobotModel, logs: Iterable[str | os.PathLike[str]], topic: str = DEFAULT_TOPIC
+) -> RobotModel:
+    """:func:`lock_missing` for the joints that any of ``logs`` lacks (their headers read, not their rows).
+
+    Raises:
+        LogFileNotFoundError, LogFormatError: A log that cannot be opened.
+    """
+    have: set[str] | None = None
+    for path in logs:
+        names = set(open_chunks(path, None, robot.name, "ignore", topic).joint_names)
+        have = names if have is None else have & names
+    return robot if have is None else lock_missing(robot, sorted(have))
+
+
+def _build(text: str, path: Path, floating_base: bool) -> pin.Model:
+    """Pinocchio's model of the checked URDF ``text``; urdfdom's standard error folded into the one-line error."""
+    root = pin.JointModelFreeFlyer() if floating_base else None
     with _stderr_caught() as said:
         try:
             model = pin.buildModelFromXML(text, root) if root is not None else pin.buildModelFromXML(text)
@@ -109,8 +220,46 @@ def load_robot(source: str | os.PathLike[str], floating_base: bool = False) -> R
         raise RobotFileError(f"cannot read URDF {path}: {reason}" + (f" (urdfdom: {first})" if first else ""))
     if said():
         sys.stderr.write("".join(said()))
-    check_bodies(model, path)
-    return RobotModel(model, path, name=name, floating_base=bool(floating_base))
+    return model
+
+
+def _mimic_locks(
+    root: ElementTree.Element,
+    locks: dict[str, float],
+    model: pin.Model,
+    path: Path,
+    builtin: bool,
+    notes: list[str],
+) -> dict[str, float]:
+    """``locks`` with each ``<mimic>`` joint locked where the joint it follows is (see the module docstring).
+
+    Raises:
+        RobotFileError: A mimic joint whose leader is neither locked nor removed (a file;
+            a built-in name has its leaders locked at the neutral position, with a note).
+    """
+    neutral = pin.neutral(model)
+    locked_by_default = []
+    for joint in root.findall("joint"):
+        mimic = joint.find("mimic")
+        name, leader = str(joint.get("name")), str(None if mimic is None else mimic.get("joint"))
+        if mimic is None or (name in locks and leader in locks) or not model.existJointName(name):
+            continue
+        if leader not in locks and model.existJointName(leader) and builtin:
+            locks[leader] = float(neutral[model.joints[model.getJointId(leader)].idx_q])
+            locked_by_default.append(leader)
+        if leader not in locks:
+            raise RobotFileError(
+                f"{path}: joint {name!r} mimics {leader!r}, which Pinocchio's forward dynamics cannot couple: "
+                f"lock {leader!r} (--lock-joint {leader}=VALUE; {name!r} follows) or remove both (--remove-subtree)"
+            )
+        multiplier, offset = (float(mimic.get(key, default)) for key, default in (("multiplier", 1), ("offset", 0)))
+        locks.setdefault(name, multiplier * locks[leader] + offset)
+    if locked_by_default:
+        notes.append(
+            f"locked {', '.join(locked_by_default)} at the neutral position and the joints mimicking them "
+            "(a <mimic> joint cannot be simulated; give --lock-joint to choose the position)"
+        )
+    return locks
 
 
 #: Largest URDF read, in bytes (a robot's kinematics and inertias fit in far less).
@@ -127,6 +276,7 @@ _JOINT = (
     ("axis", ("xyz",), 3),
     ("limit", ("lower", "upper", "effort", "velocity"), 1),
     ("dynamics", ("damping", "friction"), 1),
+    ("mimic", ("multiplier", "offset"), 1),
 )
 
 
@@ -149,12 +299,16 @@ def read_urdf(path: str | os.PathLike[str]) -> str:
         raise RobotFileError(f"cannot read URDF {os.fspath(path)}: not UTF-8 (byte {error.start})") from error
 
 
-def check_urdf_text(text: str, path: str | os.PathLike[str]) -> None:
+def check_urdf_text(text: str, path: str | os.PathLike[str]) -> ElementTree.Element:
     """Refuse a URDF text Pinocchio would load differently from what it says (see the module docstring).
 
+    Returns:
+        The parsed XML tree (what :func:`load_robot` edits to remove a subtree).
+
     Raises:
-        RobotFileError: A DOCTYPE or entity, malformed XML, or the first bad number
-            (not a finite float, or not as many as its attribute takes), naming the link or joint.
+        RobotFileError: A DOCTYPE or entity, malformed XML, the first bad number (not a finite
+            float, or not as many as its attribute takes), or a negative ``<dynamics>`` friction
+            or damping, naming the link or joint.
     """
     where = os.fspath(path)
     if "<!DOCTYPE" in text.upper() or "<!ENTITY" in text.upper():
@@ -172,14 +326,13 @@ def check_urdf_text(text: str, path: str | os.PathLike[str]) -> None:
             _check_numbers(inertial, _INERTIAL, f"{where}: link {link.get('name')!r}: inertial")
     for joint in root.iter("joint"):
         name = f"{where}: joint {joint.get('name')!r}:"
-        if joint.find("mimic") is not None:
-            warnings.warn(
-                f"{name} its <mimic> is not honoured: the joint is loaded as an independent joint, "
-                "estimated from its own column of the log",
-                RobotWarning,
-                stacklevel=3,
-            )
         _check_numbers(joint, _JOINT, name)
+        dynamics = joint.find("dynamics")
+        for key in ("damping", "friction"):
+            value = None if dynamics is None else dynamics.get(key)
+            if value is not None and float(value) < 0.0:
+                raise RobotFileError(f"{name} dynamics {key}={value!r:.80} is negative; a {key} coefficient is >= 0")
+    return root
 
 
 def _check_numbers(
@@ -224,7 +377,7 @@ def _stderr_caught() -> Iterator[Callable[[], list[str]]]:
             lines.extend(spool.read(1 << 16).decode("utf-8", "replace").splitlines(keepends=True))
 
 
-def check_bodies(model: pin.Model, source: str | os.PathLike[str]) -> None:
+def check_bodies(model: pin.Model, source: str | os.PathLike[str], refuse: bool = True) -> list[int]:
     r"""Refuse a moving body whose mass and inertia no rigid body can have, naming its link.
 
     For each body a joint moves (Pinocchio merges the links fixed to it, by
@@ -239,9 +392,19 @@ def check_bodies(model: pin.Model, source: str | os.PathLike[str]) -> None:
     holder); the joint-space inertia check of :class:`~nldob.model.RobotModel`
     refuses it if it leaves a joint without inertia.
 
+    Args:
+        model: The model.
+        source: The URDF, for messages.
+        refuse: Raise on the first offending body; ``False``: return them all (to repair).
+
+    Returns:
+        The indices of the joints whose bodies are inconsistent (``[]`` when ``refuse``).
+
     Raises:
-        RobotFileError: The first offending body, by its link name.
+        RobotFileError: With ``refuse``, the first offending body, by its link name, and the way
+            out (``--repair-inertia``).
     """
+    bad = []
     for joint in range(1, model.njoints):
         inertia = model.inertias[joint]
         mass = float(inertia.mass)
@@ -258,13 +421,22 @@ def check_bodies(model: pin.Model, source: str | os.PathLike[str]) -> None:
                 f"principal moments {_moments(moments)} violate the triangle inequality I1 + I2 >= I3 "
                 f"({moments[0] + moments[1]:.6g} < {moments[2]:.6g}): no rigid body has them"
             )
-        if problem is not None:
+        if problem is not None and refuse:
             links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == joint]
             merged = f" (with {', '.join(links[1:])} fixed to it)" if len(links) > 1 else ""
-            link = links[0] if links else model.names[joint]
             raise RobotFileError(
-                f"{os.fspath(source)}: link {link!r}{merged}, moved by joint {model.names[joint]!r}: {problem}"
+                f"{os.fspath(source)}: link {_link(model, joint)!r}{merged}, moved by joint {model.names[joint]!r}: "
+                f"{problem} (--repair-inertia, repair_inertia=True: use the nearest consistent body)"
             )
+        if problem is not None:
+            bad.append(joint)
+    return bad
+
+
+def _link(model: pin.Model, joint: int) -> str:
+    """The first link a joint moves (its body's name), or the joint's name."""
+    links = [f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint == joint]
+    return str(links[0]) if links else str(model.names[joint])
 
 
 def _moments(moments: np.ndarray) -> str:

@@ -44,6 +44,7 @@ from nldob.apps.vocabulary import (
     add_robot,
     add_velocity,
     missing_output,
+    robot_for_logs,
 )
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
@@ -126,8 +127,8 @@ def _os_error(command: str, error: OSError) -> int:
 
 
 def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
-    """Load ``--robot`` and read the log aligned to it; print the log's notes."""
-    robot = load_robot(args.robot)
+    """Load ``--robot`` (as mounted) and read the log aligned to it; print the log's notes."""
+    robot = robot_for_logs(args, [args.log])
     log = read_log(args.log, robot, topic=args.topic, extra_joints=_extra_joints(args))
     for note in log.notes:
         print(f"note: {note}", file=sys.stderr)
@@ -207,7 +208,7 @@ def _stream_estimate(args: argparse.Namespace) -> int:
     """``nldob estimate`` in bounded memory: the log read chunk by chunk, the table written as it comes."""
     try:
         with one_line_warnings("estimate"):
-            robot = load_robot(args.robot)
+            robot = robot_for_logs(args, [args.log])
             scanned = scan_log(args.log, robot, args.topic, _extra_joints(args))
             rows = progress_rows(scanned.timeline.samples)  # the bar moves in steps however short the log
             if rows != scanned.rows:  # the same log, its timeline known: not read again

@@ -19,7 +19,14 @@ from typing import TYPE_CHECKING, Any
 
 from nldob.apps.console import one_line_warnings
 from nldob.apps.gain_options import add_gain_arguments
-from nldob.apps.vocabulary import add_discretization, add_friction, add_log_reading, add_output, add_robot
+from nldob.apps.vocabulary import (
+    add_discretization,
+    add_friction,
+    add_log_reading,
+    add_output,
+    add_robot,
+    robot_for_logs,
+)
 from nldob.exceptions import NldobError
 
 if TYPE_CHECKING:
@@ -77,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
     from nldob.friction import load_friction
     from nldob.io import read_log
     from nldob.plots import plot_format
-    from nldob.robots import load_robot
 
     event_format(args.out)  # bad extensions fail before the long part
     if args.plot:
@@ -85,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
     try:
         with one_line_warnings(COMMAND):
-            robot = load_robot(args.robot)
+            robot = robot_for_logs(args, [*args.calibrate, args.log])
             free = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.calibrate]
             log = read_log(args.log, robot, topic=args.topic, extra_joints=extra)
             if args.friction is not None:  # as nldob estimate: the model's friction, its offsets off the effort

@@ -14,7 +14,7 @@ import sys
 from typing import TYPE_CHECKING
 
 from nldob.apps.console import one_line_warnings
-from nldob.apps.vocabulary import add_log_reading, add_output, add_robot, add_velocity
+from nldob.apps.vocabulary import add_log_reading, add_output, add_robot, add_velocity, robot_for_logs
 
 if TYPE_CHECKING:
     from nldob.io.log import ExtraJoints, JointLog
@@ -64,10 +64,9 @@ def run_identify(args: argparse.Namespace) -> int:
     from nldob.identification.identify import identify_dynamics
     from nldob.io import read_log
     from nldob.io.writers import check_output, write_text
-    from nldob.robots import load_robot
 
-    robot = load_robot(args.robot)
     with one_line_warnings("identify"):
+        robot = robot_for_logs(args, args.logs)
         extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
         logs = [read_log(path, robot, topic=args.topic, extra_joints=extra) for path in args.logs]
         scheme = velocity_scheme(args.velocity, logs)

@@ -8,6 +8,9 @@ checked by ``tests/test_cli_vocabulary.py``):
 - ``--out-dir DIR``: the folder a command writes its files into;
 - ``--robot``, ``--topic``, ``--ignore-extra-joints``, ``--friction``, ``--velocity``,
   ``--discretization``: the robot, the log's reading and the model, worded once;
+- ``--lock-joint NAME=VALUE``, ``--lock-missing``, ``--remove-subtree LINK``, ``--repair-inertia``:
+  the robot as it is mounted (:mod:`nldob.robot_variants`), on every command that reads a log
+  (:func:`add_robot_variant`, loaded by :func:`robot_of` and :func:`robot_for_logs`);
 - ``--quiet``: no progress bar (it is drawn on standard error only when that is a terminal).
 
 The spelling of 0.2, ``--out`` for either, stays for a release as a deprecated alias:
@@ -21,7 +24,10 @@ import sys
 from collections.abc import Sequence
 from typing import Any, get_args
 
+from nldob.exceptions import InvalidParameterError
+from nldob.model import RobotModel
 from nldob.observers.registry import OBSERVERS
+from nldob.robots import load_robot, lock_missing_in
 from nldob.timing import VELOCITY_SCHEMES
 from nldob.typing import Discretization
 
@@ -110,9 +116,87 @@ def add_robot(parser: argparse.ArgumentParser, help: str = ROBOT_HELP) -> None:
 
 
 def add_log_reading(parser: argparse.ArgumentParser) -> None:
-    """Add how logs are read: ``--topic`` (bags) and ``--ignore-extra-joints``."""
+    """Add how logs are read: ``--topic`` (bags), ``--ignore-extra-joints`` and the robot's variant."""
     parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
     parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    add_robot_variant(parser)
+
+
+def add_robot_variant(parser: argparse.ArgumentParser) -> None:
+    """Add the robot as mounted: ``--lock-joint``, ``--lock-missing``, ``--remove-subtree``, ``--repair-inertia``."""
+    group = parser.add_argument_group("robot variant (the URDF as mounted, without editing it)")
+    group.add_argument(
+        "--lock-joint",
+        action="append",
+        default=[],
+        type=_lock,
+        metavar="NAME=VALUE",
+        help="fix a joint at VALUE (rad or m, the joint's unit); its body stays (repeatable)",
+    )
+    group.add_argument(
+        "--lock-missing", action="store_true", help="lock the joints the log lacks at the neutral position"
+    )
+    group.add_argument(
+        "--remove-subtree",
+        action="append",
+        default=[],
+        metavar="LINK",
+        help="remove LINK and everything below it, mass included (a hand or tool not mounted; repeatable)",
+    )
+    group.add_argument(
+        "--repair-inertia",
+        action="store_true",
+        help="replace inertias no rigid body can have by the nearest consistent ones (a table is printed)",
+    )
+
+
+def _lock(text: str) -> tuple[str, float]:
+    """``--lock-joint``'s ``NAME=VALUE``."""
+    name, equals, value = text.partition("=")
+    try:
+        number = float(value)
+    except ValueError:
+        number = float("nan")
+    if not equals or not name or number != number or number in (float("inf"), -float("inf")):
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE with a finite VALUE in rad or m, got {text!r:.80}")
+    return name, number
+
+
+def robot_of(args: argparse.Namespace, floating_base: bool = False) -> RobotModel:
+    """``--robot`` loaded with the variant options; what was done printed as notes on standard error.
+
+    Raises:
+        InvalidParameterError: A joint locked twice.
+    """
+    locks: dict[str, float] = {}
+    for name, value in getattr(args, "lock_joint", []):
+        if name in locks:
+            raise InvalidParameterError(f"--lock-joint {name} is given twice")
+        locks[name] = value
+    robot = load_robot(
+        args.robot,
+        floating_base=floating_base,
+        lock_joints=locks,
+        remove_subtrees=getattr(args, "remove_subtree", []),
+        repair_inertia=getattr(args, "repair_inertia", False),
+    )
+    _notes(robot.notes)
+    return robot
+
+
+def robot_for_logs(args: argparse.Namespace, logs: Sequence[str]) -> RobotModel:
+    """:func:`robot_of`, with the joints ``logs`` lack locked under ``--lock-missing``."""
+    robot = robot_of(args)
+    if not getattr(args, "lock_missing", False):
+        return robot
+    locked = lock_missing_in(robot, logs, args.topic)
+    _notes(locked.notes[len(robot.notes) :])
+    return locked
+
+
+def _notes(notes: Sequence[str]) -> None:
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
 
 
 def add_friction(parser: argparse.ArgumentParser) -> None:

@@ -1,6 +1,6 @@
 """Identification of a robot's dynamics and payload from contact-free logs.
 
-- :mod:`~nldob.identification.inertial`: a body's ten inertial parameters,
+- :mod:`~nldob.inertial`: a body's ten inertial parameters,
   their physical consistency (the pseudo-inertia matrix);
 - :mod:`~nldob.payload`: a rigid payload at a frame
   (:meth:`nldob.RobotModel.with_payload`);

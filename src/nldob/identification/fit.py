@@ -50,8 +50,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from nldob.exceptions import InvalidParameterError
-from nldob.identification.inertial import PSEUDO_INERTIA_BASIS, nearest_consistent
 from nldob.identification.regressor import BaseParameters, condition_number, friction_regressor
+from nldob.inertial import PSEUDO_INERTIA_BASIS, nearest_consistent
 from nldob.typing import Matrix, Vector
 
 #: A parameter is unexcited when the logs leave more than this fraction of its prior standard deviation.

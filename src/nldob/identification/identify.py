@@ -7,7 +7,7 @@ r"""Identify a robot's dynamics, or only its payload, from contact-free logs.
 2. Pinocchio's joint-torque regressor of the bodies identified: every moving
    body, or (``only_payload``) only a payload at a frame, whose columns are
    those of its joint's body moved by the frame's placement, :math:`Y_j A(X)`
-   (:func:`nldob.identification.inertial.transform`); the bodies kept as
+   (:func:`nldob.inertial.transform`); the bodies kept as
    they are contribute their torque :math:`Y\pi^0` as known;
 3. the base parameters of those columns (:mod:`nldob.identification.regressor`);
 4. the physically consistent fit with friction and offsets, regularized
@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from nldob import _checks
+from nldob import _checks, inertial
 from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
 from nldob.friction import DEFAULT_CUTOFF_HZ, DEFAULT_MIN_SPEED, FrictionModel
-from nldob.identification import inertial, regressor
+from nldob.identification import regressor
 from nldob.identification.fit import BodyPrior, Fit, Problem, solve
 from nldob.identification.samples import Samples, concatenate, log_samples
 from nldob.identification.urdf import write_urdf

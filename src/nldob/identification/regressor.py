@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from nldob.identification.inertial import PARAMETER_NAMES
+from nldob.inertial import PARAMETER_NAMES
 from nldob.model import RobotModel
 from nldob.typing import Matrix
 
