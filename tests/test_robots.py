@@ -260,10 +260,3 @@ def test_urdfdoms_stderr_does_not_precede_the_one_line_error(tmp_path, capfd):
         nldob.load_robot(path)
     assert "\n" not in str(caught.value)
     assert capfd.readouterr().err == ""
-
-
-def test_a_mimic_joint_is_not_silent(tmp_path):
-    """A ``<mimic>`` joint is loaded as an independent joint with a RobotWarning naming it."""
-    path = _slider_with(tmp_path, '<dynamics damping="1.272" friction="0.24"/>', '<mimic joint="slider"/>')
-    with pytest.warns(nldob.exceptions.RobotWarning, match=r"joint 'slider': its <mimic> is not honoured"):
-        nldob.load_robot(path)

@@ -21,9 +21,11 @@ Three edits, made once, by :func:`nldob.robots.load_robot` (and
   not positive semi-definite, or breaking the triangle inequality) is replaced
   by the nearest consistent one, :func:`nldob.inertial.nearest_consistent`: the
   pseudo-inertia :math:`J(\pi)` of the body, in its joint's frame, with its
-  eigenvalues raised to :math:`10^{-6}\lambda_{\max}`, which is the consistent
-  body nearest to it in the Frobenius norm of :math:`J`
-  (Wensing, Kim & Slotine 2018). Consistent bodies are untouched.
+  eigenvalues raised to the margin :math:`\varepsilon = 10^{-6}\lambda_{\max}(J)`:
+  of the bodies with :math:`J \succeq \varepsilon I` (strictly consistent) the
+  nearest in the Frobenius norm of :math:`J` (Wensing, Kim & Slotine 2018), and
+  within :math:`2\varepsilon` of the nearest :math:`J \succeq 0`. Consistent
+  bodies are untouched.
 
 :class:`RobotVariant` records what was asked, so that a loaded robot can be
 loaded again the same way (the batch's workers do) and a resume can key on it.
