@@ -1,5 +1,4 @@
-"""Robot variants (nldob.robot_variants through nldob.load_robot): locked joints, removed subtrees, mimic joints,
-repaired inertias, and the URDF dynamics tags refused in one line."""
+"""Robot variants (nldob.robot_variants via load_robot): locks, removed subtrees, mimics, repairs, dynamics tags."""
 
 from __future__ import annotations
 
@@ -250,8 +249,10 @@ def _repaired_forearm() -> tuple[np.ndarray, np.ndarray]:
 @given(st.integers(0, 2**31))
 @FAST
 def test_the_repair_is_the_nearest_consistent_body(seed):
-    """No body whose pseudo-inertia J has every eigenvalue >= the margin 1e-6 lambda_max is nearer, in the
-    Frobenius norm of J (the stated metric), than the repair; and that margin costs at most 2 margins of distance."""
+    """No body with J >= the margin 1e-6 lambda_max is nearer than the repair in J's Frobenius norm (the metric).
+
+    And the margin costs at most two margins of distance to the nearest J >= 0.
+    """
     target, repaired = _repaired_forearm()
     distance = np.linalg.norm(repaired - target)
     eigenvalues = np.linalg.eigvalsh(target)
@@ -269,8 +270,10 @@ def test_the_repair_is_the_nearest_consistent_body(seed):
 
 
 def test_a_bare_arm_log_runs_with_the_hand_removed_and_reads_no_torque(tmp_path, capsys):
-    """Done-when of issue 21: a contact-free log of the bare 7-joint arm, estimated with
-    ``--robot panda --remove-subtree panda_hand --lock-missing``, reads ~0; with the hand kept it does not."""
+    """A contact-free bare-arm log read with the hand removed reads ~0; with the hand kept it does not.
+
+    Issue 21's done-when: ``--robot panda --remove-subtree panda_hand --lock-missing``, no URDF edited.
+    """
     arm = nldob.load_robot(_bare_arm_urdf(tmp_path))
     posture = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
     omega = 2 * math.pi * 3
