@@ -7,7 +7,8 @@ import pinocchio as pin
 import pytest
 
 import nldob
-from nldob.identification import inertial, regressor
+from nldob import inertial
+from nldob.identification import regressor
 
 
 @pytest.mark.parametrize("name", ["ur5", "panda", "double_pendulum_continuous"])

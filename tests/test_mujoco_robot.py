@@ -44,7 +44,7 @@ def test_fixed_base_dynamics_agree(mujoco, name):
 
 
 def test_urdf_damping_is_carried(mujoco):
-    """MuJoCo reads the Panda's <dynamics damping> (0.003 arm, 0.3 fingers); a friction override is copied too."""
+    """MuJoCo reads the Panda's <dynamics damping> (0.003 arm; fingers locked); a friction override is copied too."""
     robot = nldob.load_robot("panda")
     np.testing.assert_array_equal(MujocoRobot(robot).model.dof_damping, robot.viscous)
     robot.set_friction(viscous={"panda_joint4": 0.5})

@@ -157,7 +157,9 @@ def test_a_mimic_joint_follows_its_locked_leader(tmp_path):
     pin.framesForwardKinematics(robot.model, data, robot.neutral())
     position = data.oMf[robot.model.getFrameId("b_link")].translation
     assert position[0] == pytest.approx(-2 * 0.2 + 0.01, abs=1e-12)
-    assert robot.variant.lock_joints == (("a", 0.2),)
+    assert robot.variant.lock_joints == (("a", 0.2), ("b", -2 * 0.2 + 0.01))  # every lock made, to load it again
+    again = nldob.load_robot(robot.source, lock_joints=dict(robot.variant.lock_joints), floating_base=True)
+    np.testing.assert_array_equal(again.inertia(again.neutral()), robot.inertia(robot.neutral()))
 
 
 def test_the_panda_by_name_loads_without_a_warning_as_the_arm_with_its_hand():

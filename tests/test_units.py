@@ -7,6 +7,7 @@ import xml.etree.ElementTree as ET
 import pytest
 from _robots import robot
 
+import nldob
 from nldob.exceptions import InvalidParameterError
 from nldob.units import dof_kinds, effort_units, gain_unit
 
@@ -35,7 +36,8 @@ def test_gain_units():
     """The NDOB's c is in N m s/rad on revolute arms, N s/m on the slider, both on the Panda; K in 1/s."""
     assert gain_unit(robot("ur5"), "ndob") == "N m s/rad"
     assert gain_unit(robot("slider"), "ndob") == "N s/m"
-    assert gain_unit(robot("panda"), "ndob") == "N m s/rad (N s/m on linear joints)"
+    fingered = nldob.load_robot("panda", remove_subtrees=["panda_rightfinger"])  # the mimic finger gone: one is free
+    assert gain_unit(fingered, "ndob") == "N m s/rad (N s/m on linear joints)"
     assert {gain_unit(robot(name), "momentum") for name in ("ur5", "slider", "panda")} == {"1/s"}
     with pytest.raises(InvalidParameterError, match="observer 'luenberger'"):
         gain_unit(robot("ur5"), "luenberger")

@@ -131,8 +131,20 @@ def load_robot(
     locks = _mimic_locks(root, dict(variant.lock_joints), model, path, builtin=name is not None, notes=notes)
     model = robot_variants.lock(model, locks, os.fspath(path))
     robot = RobotModel(model, path, name=name, floating_base=bool(floating_base))
-    robot.variant, robot.notes = variant, tuple(notes)
+    # the locks made, the mimic ones included: the file loaded with this variant is this robot (batch workers)
+    robot.variant, robot.notes = variant.with_locks(locks), tuple(notes)
     return robot
+
+
+def load_variant(source: str | os.PathLike[str], variant: RobotVariant, floating_base: bool = False) -> RobotModel:
+    """:func:`load_robot` of ``source`` as ``variant`` (a robot's :attr:`~nldob.model.RobotModel.variant`)."""
+    return load_robot(
+        source,
+        floating_base,
+        lock_joints=dict(variant.lock_joints),
+        remove_subtrees=variant.remove_subtrees,
+        repair_inertia=variant.repair_inertia,
+    )
 
 
 def robot_path(source: str | os.PathLike[str]) -> tuple[Path, str | None]:

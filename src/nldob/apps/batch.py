@@ -18,7 +18,15 @@ from typing import Any
 
 from nldob.apps.gain_options import add_gain_arguments
 from nldob.apps.progress_bar import ProgressBar
-from nldob.apps.vocabulary import add_discretization, add_friction, add_out_dir, add_quiet, add_robot
+from nldob.apps.vocabulary import (
+    add_discretization,
+    add_friction,
+    add_log_reading,
+    add_out_dir,
+    add_quiet,
+    add_robot,
+    robot_of,
+)
 from nldob.io.chunks import CHUNK_ROWS
 
 
@@ -36,8 +44,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     add_discretization(parser)
     add_friction(parser)
     parser.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
-    parser.add_argument("--topic", default="/joint_states", help="JointState topic of bags (default: %(default)s)")
-    parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
+    add_log_reading(parser)
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     parser.add_argument(
         "--scheduler", default=None, metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT"
@@ -84,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         summary = batch.estimate_many(
             args.inputs,
-            args.robot,
+            robot_of(args),
             args.gain,
             out=args.out,
             bandwidth=args.bandwidth,
@@ -94,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
             frame=args.frame,
             topic=args.topic,
             extra_joints="ignore" if args.ignore_extra_joints else None,
+            lock_missing=args.lock_missing,
             scheduler=args.scheduler,
             workers=args.workers,
             segments=args.segments,

@@ -38,7 +38,7 @@ from nldob.io.chunks import CHUNK_ROWS
 from nldob.io.log import ExtraJoints
 from nldob.io.writers import check_output
 from nldob.model import RobotModel
-from nldob.robots import load_robot
+from nldob.robots import load_robot, load_variant, lock_missing_in
 from nldob.typing import Discretization, ObserverName
 from nldob.wrench import frame_id
 
@@ -63,6 +63,7 @@ def estimate_many(
     frame: str | None = None,
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
+    lock_missing: bool = False,
     client: Client | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -77,7 +78,8 @@ def estimate_many(
     Args:
         inputs: Log files, directories (searched recursively) or glob patterns.
         robot: URDF path or robot name (loaded again on each worker; a
-            :class:`~nldob.RobotModel` stands for its URDF, without friction set on the object).
+            :class:`~nldob.RobotModel` stands for its URDF and its variant, :attr:`~nldob.RobotModel.variant`:
+            the joints locked, subtrees removed, inertias repaired; not the friction set on the object).
         gain: The observer gain (or give ``bandwidth``).
         out: The output directory (created; reruns skip what is done).
         bandwidth: The wanted bandwidth in Hz instead of a gain: the NDOB gain of
@@ -88,6 +90,8 @@ def estimate_many(
         frame: A frame for the contact wrench (adds ``force.*`` and ``torque.*`` columns).
         topic: The JointState topic of bags.
         extra_joints: ``"ignore"``: drop the logs' joints the robot does not have (as ``read_log``).
+        lock_missing: Lock the robot's joints that any log lacks at the neutral position
+            (:func:`nldob.robots.lock_missing_in`, once for the batch: every log has the same columns).
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
         workers: Processes of the local cluster (default: the machine's cores; at most
@@ -119,6 +123,10 @@ def estimate_many(
     if workers is not None:
         count("workers", workers, minimum=1, maximum=WORKERS_PER_CORE * (os.cpu_count() or 1))
     friction_path = None if friction is None else str(Path(friction).resolve())
+    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
+    if lock_missing:
+        model = lock_missing_in(model, [log.path for log in logs], topic)
+    variant = model.variant
     parameters: dict[str, Any] = {
         "robot": _content(model.source),
         "gain": chosen,
@@ -131,8 +139,8 @@ def estimate_many(
         "tolerance": float(tolerance) if segments > 1 else None,
         "nldob": installed_version(),
         **({"extra_joints": extra_joints} if extra_joints is not None else {}),  # old manifests keep matching
+        **({"variant": variant.options()} if variant.options() else {}),
     }
-    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
     planned = OutputDirectory(out)
     for target in (planned.root / SUMMARY, planned.root / MANIFEST, *(planned.output(log.name) for log in logs)):
@@ -168,6 +176,7 @@ def estimate_many(
                     str(directory.staging.resolve()),
                     protected,
                     extra_joints,
+                    variant,
                 )
             )
             places.append(index)
@@ -197,11 +206,11 @@ def estimate_many(
 
 
 def _robot(robot: str | os.PathLike[str] | RobotModel) -> tuple[RobotModel, str]:
-    """The robot loaded here, and the source the workers load (an existing path made absolute)."""
+    """The robot loaded here (a RobotModel's variant kept), and the source the workers load (a path made absolute)."""
     if isinstance(robot, RobotModel):
         if robot.floating_base:
             raise InvalidParameterError("joint logs give one angle per joint: a floating-base robot cannot be batched")
-        return load_robot(robot.source), str(Path(robot.source).resolve())
+        return load_variant(robot.source, robot.variant), str(Path(robot.source).resolve())
     model = load_robot(robot)
     text = os.fspath(robot)
     return model, str(Path(text).resolve()) if Path(text).is_file() else text

@@ -39,7 +39,8 @@ from nldob.io.log import ExtraJoints, JointLog
 from nldob.io.timeline import Timeline
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
-from nldob.robots import load_robot
+from nldob.robot_variants import RobotVariant
+from nldob.robots import load_variant
 from nldob.streaming import open_stream, stream_estimate
 from nldob.streaming.estimate import WrenchWarnings
 from nldob.streaming.writers import EstimateWriter, open_writer
@@ -70,6 +71,7 @@ class Job:
         staging: The run's staging folder (:mod:`nldob.batch.outdir`), where unfinished files are written.
         inputs: Every file the batch reads, which no output may replace.
         extra_joints: ``"ignore"``: drop the log's joints the robot does not have (as ``read_log``).
+        variant: The robot's variant (joints locked, subtrees removed, inertias repaired).
     """
 
     log: str
@@ -88,6 +90,7 @@ class Job:
     staging: str = ""
     inputs: tuple[str, ...] = ()
     extra_joints: ExtraJoints | None = None
+    variant: RobotVariant = field(default_factory=RobotVariant)
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -179,14 +182,15 @@ class SegmentPart:
     warnings: tuple[str, ...] = ()
 
 
-def robot_for(source: str) -> RobotModel:
-    """The robot of ``source``, loaded once per worker thread (a stream changes its friction while open)."""
-    cache: dict[str, RobotModel] | None = getattr(_local, "robots", None)
+def robot_for(source: str, variant: RobotVariant | None = None) -> RobotModel:
+    """The robot of ``source`` as ``variant``, loaded once per worker thread (a stream changes its friction)."""
+    variant = variant if variant is not None else RobotVariant()
+    cache: dict[tuple[str, RobotVariant], RobotModel] | None = getattr(_local, "robots", None)
     if cache is None:
         cache = _local.robots = {}
-    if source not in cache:
-        cache[source] = load_robot(source)
-    return cache[source]
+    if (source, variant) not in cache:
+        cache[source, variant] = load_variant(source, variant)
+    return cache[source, variant]
 
 
 def estimate_file(job: Job) -> Outcome:
@@ -195,7 +199,7 @@ def estimate_file(job: Job) -> Outcome:
     with _warnings_as_lines(job) as lines:
         try:
             source = Fingerprint.of(Path(job.log))
-            robot = robot_for(job.robot)
+            robot = robot_for(job.robot, job.variant)
             staged = job.staged()
             check_output(job.output, job.inputs)  # before the long part
             result = stream_estimate(
@@ -216,7 +220,7 @@ def plan_segments(job: Job, count: int, tolerance: float) -> SegmentPlan | Outco
     with _warnings_as_lines(job) as lines:
         try:
             source = Fingerprint.of(Path(job.log))
-            robot = robot_for(job.robot)
+            robot = robot_for(job.robot, job.variant)
             with open_stream(job.log, robot, job.settings(), job.topic, job.extra_joints, job.rows) as stream:
                 warmup = warm_up(robot, stream.observer, stream.observer.dt, tolerance)
                 segments = plan(stream.log, stream.timeline.samples, count, warmup.seconds)
@@ -236,7 +240,7 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
     if isinstance(segment_plan, Outcome) or index >= len(segment_plan.segments):
         return None
     segment = segment_plan.segments[index]
-    robot = robot_for(job.robot)
+    robot = robot_for(job.robot, job.variant)
     part = job.staged(f".part-{index}.parquet")
     nv = robot.nv
     peak, squares, factor = np.zeros(nv), np.zeros(nv), 1.0

@@ -9,7 +9,7 @@ Model, per sample :math:`s` and joint :math:`j` (no contact):
 
 with :math:`\pi` the parameters of the bodies being identified, each
 physically consistent (its pseudo-inertia :math:`J(\pi_i) \succ 0`,
-:mod:`nldob.identification.inertial`), :math:`y^{known}` the torque of the
+:mod:`nldob.inertial`), :math:`y^{known}` the torque of the
 bodies kept as they are, and per joint a viscous
 :math:`b_j \ge 0`, a Coulomb :math:`f_{c,j} \ge 0` and an offset :math:`o_j`.
 The fit is a maximum a posteriori estimate with Gaussian errors and a
@@ -72,7 +72,7 @@ class BodyPrior:
 
     Attributes:
         name: The body (its URDF link, or ``"payload"``).
-        parameters: Prior mean, the ten inertial parameters (:mod:`~nldob.identification.inertial`).
+        parameters: Prior mean, the ten inertial parameters (:mod:`~nldob.inertial`).
         scale: Typical size of each parameter (10,).
         uncertainty: Relative standard deviation of the prior.
     """
@@ -248,7 +248,7 @@ def _barrier_minimize(
 
     whose gradient and Hessian for a body are :math:`-\operatorname{tr}(J^{-1}E_k)`
     and :math:`\operatorname{tr}(J^{-1}E_k J^{-1}E_l)`, with :math:`J = \sum_k \pi_k E_k`
-    (:data:`~nldob.identification.inertial.PSEUDO_INERTIA_BASIS`). :math:`t`
+    (:data:`~nldob.inertial.PSEUDO_INERTIA_BASIS`). :math:`t`
     grows tenfold until the duality gap :math:`m/t` (:math:`m = 4B + 2n` the
     barrier's degree) is below :data:`DUALITY_GAP` (Boyd & Vandenberghe 2004,
     Sec. 11.3). The objective is half a chi-square, so a gap of 1e-3 moves no

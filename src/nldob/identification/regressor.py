@@ -1,7 +1,7 @@
 r"""Pinocchio's joint-torque regressor and the base parameters a motion can identify.
 
 The rigid-body torque is linear in the bodies' inertial parameters
-(:mod:`nldob.identification.inertial`),
+(:mod:`nldob.inertial`),
 
 .. math::
 

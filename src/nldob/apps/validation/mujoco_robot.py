@@ -53,6 +53,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError, RobotFileError, UnknownRobotError
 from nldob.model import RobotModel
+from nldob.robot_variants import RobotVariant, remove_subtrees
 from nldob.simulation import TorqueLaw
 from nldob.typing import ArrayLike, Matrix, Vector
 
@@ -69,12 +70,28 @@ def import_mujoco() -> Any:
     return mujoco
 
 
-def urdf_for_mujoco(text: str) -> str:
-    """The URDF ``text`` without visuals and collisions, with the MuJoCo compiler options added."""
+def urdf_for_mujoco(text: str, variant: RobotVariant | None = None) -> str:
+    """The URDF ``text`` without visuals and collisions, with the MuJoCo compiler options added.
+
+    With a robot's ``variant``, its subtrees are removed (as :func:`nldob.load_robot` does) and its
+    locked joints made fixed, which is the same robot for joints locked at 0 (others are refused).
+    """
     try:
         root = ET.fromstring(text)
     except ET.ParseError as error:
         raise RobotFileError(f"cannot parse the URDF for MuJoCo: {error}") from error
+    if variant is not None:
+        remove_subtrees(root, variant.remove_subtrees, "the URDF for MuJoCo")
+        locks = dict(variant.lock_joints)
+        for joint in root.iter("joint"):
+            name = joint.get("name")
+            if name in locks and locks[name] != 0.0:
+                raise InvalidParameterError(f"the MuJoCo model cannot lock joint {name!r} away from 0")
+            if name in locks:
+                joint.set("type", "fixed")
+                for tag in ("mimic", "axis", "limit", "dynamics"):
+                    for element in joint.findall(tag):
+                        joint.remove(element)
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for element in link.findall(tag):
@@ -124,7 +141,7 @@ class MujocoRobot:
         self.mujoco = mujoco = import_mujoco()
         self.robot = robot
         text = robot.source.read_text()
-        spec = mujoco.MjSpec.from_string(urdf_for_mujoco(text))
+        spec = mujoco.MjSpec.from_string(urdf_for_mujoco(text, robot.variant))
         if robot.floating_base:
             name = _root_link(text)
             body = spec.body(name) if hasattr(spec, "body") else spec.find_body(name)
