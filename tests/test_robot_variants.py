@@ -293,8 +293,8 @@ def test_a_bare_arm_log_runs_with_the_hand_removed_and_reads_no_torque(tmp_path,
         estimate = np.loadtxt(out, delimiter=",", comments="#", skiprows=2)[:, 1:]
         peaks[label] = float(np.abs(estimate).max())
     assert "note: removed panda_hand" in capsys.readouterr().err
-    assert peaks["removed"] < 1e-2  # the model is the plant: discretization error only (1.5e-4 N m seen)
-    assert peaks["kept"] > 1.0  # the hand's 0.73 kg weighs on the shoulder and elbow (about 5 N m seen)
+    assert peaks["removed"] < 1e-2  # the model is the plant: discretization error only
+    assert peaks["kept"] > 1.0  # the hand's 0.73 kg weighs on the shoulder and elbow
 
 
 def test_lock_missing_on_the_command_line(tmp_path, capsys):
