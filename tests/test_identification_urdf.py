@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import shutil
 import xml.etree.ElementTree as ET
+from collections import Counter
+from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from _identification import PAYLOAD_COM, PAYLOAD_INERTIA, PAYLOAD_MASS, nominal, perturbed_links
 
 import nldob
+import nldob.robots
+from nldob.contact.geometry import CollisionGeometry, load_collision_model
 from nldob.exceptions import NonFiniteError, RobotFileError
 from nldob.identification.urdf import write_urdf
 from nldob.payload import make_payload
@@ -107,3 +114,107 @@ def test_a_non_finite_number_is_never_written(tmp_path, where):
     with pytest.raises(NonFiniteError, match=rf"not writing .*out\.urdf: {expected}\["):
         write_urdf(tmp_path / "out.urdf", robot, payload)
     assert list(tmp_path.iterdir()) == []
+
+
+def _frames(robot: nldob.RobotModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    """Every frame's placement (4x4) at ``q``, by name."""
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return {frame.name: data.oMf[k].homogeneous for k, frame in enumerate(robot.model.frames)}
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [
+        {"lock_joints": {"panda_joint7": 0.3, "panda_finger_joint1": 0.03}},
+        {"remove_subtrees": ["panda_hand"], "lock_joints": {"panda_joint2": -0.4}},
+    ],
+    ids=["locked", "hand-removed"],
+)
+def test_a_variant_is_written_as_the_robot_it_loads(tmp_path, rng, variant):
+    """A variant written (links rewritten or kept) loads with no option as the same robot: joints, dynamics, frames.
+
+    The locked joints are fixed in the file at their values, so every frame after them (the hand's and
+    fingers' at the locked opening) is where the variant puts it, and urdfdom's lumping of the fixed
+    links gives the bodies Pinocchio's reduced model merged (to rounding: 1e-12 on D, 1e-11 N m on h).
+    """
+    robot = nldob.load_robot("panda", **variant)
+    robot.set_friction(viscous=0.4, coulomb=0.7)
+    for rewrite in (True, None):
+        back = nldob.load_robot(write_urdf(tmp_path / f"{rewrite}.urdf", robot, rewrite_links=rewrite))
+        assert back.joint_names == robot.joint_names
+        _same_dynamics(robot, back, rng)
+        q = robot.random_configuration(rng)
+        ours, theirs = _frames(robot, q), _frames(back, q)
+        assert set(theirs) == set(ours)
+        for name, placement in ours.items():
+            np.testing.assert_allclose(theirs[name], placement, rtol=0, atol=1e-12, err_msg=name)
+    assert "panda_hand" not in _frames(back, q) or "remove_subtrees" not in variant
+
+
+def test_a_variant_not_recorded_is_refused(tmp_path):
+    """A reduced model whose variant was not recorded is not written as if its locked joints moved."""
+    robot = nldob.load_robot("panda", lock_joints={"panda_joint7": 0.3})
+    stripped = nldob.RobotModel(robot.model, robot.source, robot.name)
+    with pytest.raises(RobotFileError, match="moves joint 'panda_joint7'"):
+        write_urdf(tmp_path / "out.urdf", stripped)
+
+
+def _mesh_urdf(path: Path, filenames: list[str]) -> Path:
+    """A two-joint URDF with one collision mesh per filename (on the second link) at ``path``."""
+    collisions = "".join(f'<collision><geometry><mesh filename="{name}"/></geometry></collision>' for name in filenames)
+    inertial = '<inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial>'
+    limit = '<limit lower="-1" upper="1" effort="1" velocity="1"/>'
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(
+        f'<robot name="m"><link name="base"/><link name="a">{inertial}</link><link name="b">{inertial}{collisions}'
+        f'</link><joint name="j1" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>{limit}'
+        f'</joint><joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>{limit}'
+        "</joint></robot>"
+    )
+    return path
+
+
+def _mesh_files(robot: nldob.RobotModel) -> list[str]:
+    """The real path of every collision mesh Pinocchio loads for ``robot``."""
+    return [os.path.realpath(obj.meshPath) for obj in load_collision_model(robot).geometryObjects]
+
+
+def test_mesh_paths_resolve_from_the_written_urdf(tmp_path):
+    """Relative paths are made relative to the new folder, package:// kept where it still resolves, else absolute.
+
+    The same three meshes load from the written URDF as from the source; moving the written URDF's
+    folder tree elsewhere would break the absolute one only where the source's own folder moved.
+    """
+    stl = Path(nldob.robots.robot_path("panda")[0]).parents[1] / "meshes" / "collision" / "link1.stl"
+    workspace = tmp_path / "ws"
+    (workspace / "pkg" / "meshes").mkdir(parents=True)
+    shutil.copy(stl, workspace / "pkg" / "meshes" / "one.stl")
+    shutil.copy(stl, workspace / "pkg" / "meshes" / "two.stl")
+    names = ["../meshes/one.stl", "package://pkg/meshes/two.stl", "package://pkg/meshes/missing.stl"]
+    source = _mesh_urdf(workspace / "pkg" / "urdf" / "m.urdf", names[:2])
+    robot = nldob.load_robot(source)
+    for target in (workspace / "out" / "near.urdf", tmp_path / "far" / "far.urdf"):
+        target.parent.mkdir()
+        back = nldob.load_robot(write_urdf(target, robot))
+        assert _mesh_files(back) == _mesh_files(robot)
+        written = [mesh.get("filename") for mesh in ET.parse(target).getroot().iter("mesh")]
+        assert written[0] == os.path.relpath(workspace / "pkg" / "meshes" / "one.stl", target.parent)
+        inside = target.parent.parent == workspace
+        assert written[1] == (names[1] if inside else str(workspace / "pkg" / "meshes" / "two.stl"))
+    unresolved = _mesh_urdf(workspace / "pkg" / "urdf" / "bad.urdf", names[2:])
+    out = write_urdf(tmp_path / "bad.urdf", nldob.load_robot(unresolved))
+    assert [mesh.get("filename") for mesh in ET.parse(out).getroot().iter("mesh")] == names[2:]
+
+
+@pytest.mark.parametrize("variant", [{}, {"remove_subtrees": ["panda_hand"]}], ids=["as-loaded", "hand-removed"])
+def test_the_written_panda_keeps_its_collision_geometry(tmp_path, variant):
+    """example-robot-data's panda written elsewhere: its contact geometry loads, link for link, as the source's."""
+    robot = nldob.load_robot("panda", **variant)
+    (tmp_path / "elsewhere").mkdir()
+    back = nldob.load_robot(write_urdf(tmp_path / "elsewhere" / "panda.urdf", robot))
+    ours, theirs = CollisionGeometry(robot, spacing=0.05), CollisionGeometry(back, spacing=0.05)
+    assert not theirs.notes
+    assert Counter(s.link for s in theirs.surfaces) == Counter(s.link for s in ours.surfaces)
+    assert len(theirs.surfaces) == (17 if not variant else 8)  # 17: 8 arm links, hand, 2 fingers x 4 capsules
+    assert _mesh_files(back) == _mesh_files(robot)

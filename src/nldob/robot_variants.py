@@ -29,6 +29,10 @@ Three edits, made once, by :func:`nldob.robots.load_robot` (and
 
 :class:`RobotVariant` records what was asked, so that a loaded robot can be
 loaded again the same way (the batch's workers do) and a resume can key on it.
+:func:`fix_joints` writes the locks into the URDF's tree (each locked joint
+``fixed``, its origin moved by the joint's motion at the locked value), so that
+a URDF written from a variant (:func:`nldob.robots.urdf_as_loaded`) loads as
+that variant with no option.
 """
 
 from __future__ import annotations
@@ -158,7 +162,61 @@ def remove_subtrees(root: ElementTree.Element, links: Iterable[str], where: str)
         elif child is not None and child.get("link") in removed:
             joints.append(str(element.get("name")))
             root.remove(element)
+    for transmission in root.findall("transmission"):  # urdfdom ignores them; ROS tools would miss the joint
+        if any(element.get("name") in joints for element in transmission.findall("joint")):
+            root.remove(transmission)
     return joints
+
+
+#: Elements of a ``<joint>`` that only a moving joint has, dropped when it is fixed.
+_MOVING_ONLY = ("axis", "limit", "dynamics", "mimic", "calibration", "safety_controller")
+
+
+def fix_joints(root: ElementTree.Element, locks: Mapping[str, float], where: str) -> None:
+    r"""Make each joint of ``locks`` a fixed joint at its value in the URDF tree ``root``, in place.
+
+    A revolute joint locked at :math:`q` about its unit axis :math:`a` becomes a fixed
+    joint with origin :math:`{}^pT_j\,\mathrm{Rot}(a, q)`, a prismatic one
+    :math:`{}^pT_j\,\mathrm{Trans}(q a)`; its axis, limits, dynamics and mimic are dropped,
+    and so are the ``<transmission>`` elements driving it. Loading the tree then gives the
+    model :func:`lock` gives: urdfdom lumps the fixed child link into its parent body as
+    ``buildReducedModel`` does.
+
+    Raises:
+        UnknownRobotError: A joint the tree does not have.
+        InvalidParameterError: A joint that is neither revolute nor prismatic.
+    """
+    joints = {str(joint.get("name")): joint for joint in root.findall("joint")}
+    for name, value in locks.items():
+        joint = joints.get(name)
+        if joint is None:
+            raise UnknownRobotError(f"{where} has no joint {name!r} to fix; it has {_short(list(joints))}")
+        kind = joint.get("type")
+        if kind not in ("revolute", "prismatic"):
+            raise InvalidParameterError(f"{where}: joint {name!r} is {kind!r}; only revolute and prismatic joints lock")
+        axis_element = joint.find("axis")
+        words = (axis_element.get("xyz") if axis_element is not None else None) or "1 0 0"
+        axis = np.array([float(word) for word in words.split()], dtype=np.float64)
+        axis /= np.linalg.norm(axis)
+        if kind == "revolute":
+            motion = pin.SE3(pin.exp3(axis * value), np.zeros(3))
+        else:
+            motion = pin.SE3(np.eye(3), axis * value)
+        origin_element = joint.find("origin")
+        if origin_element is None:
+            origin_element = ElementTree.SubElement(joint, "origin")
+        xyz = [float(word) for word in (origin_element.get("xyz") or "0 0 0").split()]
+        rpy = [float(word) for word in (origin_element.get("rpy") or "0 0 0").split()]
+        placement = pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz)) * motion
+        origin_element.set("xyz", " ".join(repr(float(x)) for x in placement.translation))
+        origin_element.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(placement.rotation)))
+        joint.set("type", "fixed")
+        for tag in _MOVING_ONLY:
+            for element in joint.findall(tag):
+                joint.remove(element)
+    for transmission in root.findall("transmission"):
+        if any(element.get("name") in locks for element in transmission.findall("joint")):
+            root.remove(transmission)
 
 
 def lock(model: pin.Model, locks: Mapping[str, float], where: str) -> pin.Model:

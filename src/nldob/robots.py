@@ -216,6 +216,94 @@ def lock_missing_in(
     return robot if have is None else lock_missing(robot, sorted(have))
 
 
+def urdf_as_loaded(
+    source: str | os.PathLike[str], variant: RobotVariant, written_at: str | os.PathLike[str] | None = None
+) -> ElementTree.Element:
+    """The URDF tree of ``source`` as ``variant`` loads it, its mesh paths resolvable from ``written_at``.
+
+    The tree (comments kept) with the variant's subtrees removed and its locked joints fixed at their
+    values (:func:`nldob.robot_variants.fix_joints`), so that loading the tree with no option gives
+    the robot :func:`load_variant` gives (inertias as the source's: a repair is not applied). Every
+    ``filename`` attribute (meshes, textures) that resolves from ``source`` (:func:`resolve_resource`)
+    is rewritten to resolve to the same file from a URDF at ``written_at``: a ``package://`` path is kept
+    when it resolves to that file from there, a relative path is made relative to ``written_at``'s
+    folder; otherwise (and when ``written_at`` is ``None``) the path is made absolute. A filename that
+    does not resolve from ``source`` is kept as written.
+
+    Raises:
+        RobotFileError: ``source`` unreadable or malformed (as :func:`load_robot`).
+        UnknownRobotError: A link or joint of the variant that ``source`` does not have.
+    """
+    path = Path(source)
+    text = read_urdf(path)
+    check_urdf_text(text, path)
+    root = ElementTree.fromstring(text, ElementTree.XMLParser(target=ElementTree.TreeBuilder(insert_comments=True)))
+    robot_variants.remove_subtrees(root, variant.remove_subtrees, os.fspath(path))
+    robot_variants.fix_joints(root, dict(variant.lock_joints), os.fspath(path))
+    here = package_directories(path)
+    there = package_directories(Path(written_at)) if written_at is not None else None
+    for element in root.iter():
+        name = element.get("filename")
+        found = resolve_resource(name, here) if name is not None else None
+        if name is not None and found is not None:
+            element.set("filename", _resolvable(name, found, written_at, there))
+    return root
+
+
+def package_directories(urdf: str | os.PathLike[str]) -> list[str]:
+    """Every directory above the URDF file (symbolic links resolved): where mesh paths are looked up.
+
+    ``package://PKG/PATH`` and relative paths are found, as Pinocchio finds them, in the first of
+    these directories that holds them: the URDF's own folder first, then each folder above it, where
+    example-robot-data and a ROS workspace keep their packages.
+    """
+    real = Path(os.path.realpath(urdf))
+    return [str(parent) for parent in real.parents]
+
+
+def resolve_resource(filename: str, directories: Sequence[str]) -> Path | None:
+    """The file a URDF ``filename`` names, looked up as Pinocchio does; ``None`` if it is not found.
+
+    ``package://PKG/PATH`` and relative paths in the first of ``directories`` that has them; an
+    absolute path or ``file://`` URI as it is; any other URI scheme is not resolved (``None``).
+    """
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    elif filename.startswith("package://"):
+        filename = filename[len("package://") :]
+        if os.path.isabs(filename):
+            return None
+    elif "://" in filename:
+        return None
+    if os.path.isabs(filename):
+        return Path(filename) if os.path.isfile(filename) else None
+    for directory in directories:
+        candidate = os.path.join(directory, filename)
+        if os.path.isfile(candidate):
+            return Path(os.path.normpath(candidate))
+    return None
+
+
+def _resolvable(name: str, found: Path, written_at: str | os.PathLike[str] | None, there: list[str] | None) -> str:
+    """``name`` (which resolves to ``found`` from the source) as a filename that resolves to it from ``written_at``."""
+    if there is None or written_at is None:
+        return str(found)
+    if name.startswith("package://"):
+        again = resolve_resource(name, there)
+        if again is not None and os.path.samefile(again, found):
+            return name
+    elif "://" not in name and not os.path.isabs(name):
+        try:
+            relative = os.path.relpath(os.path.realpath(found), there[0])
+        except ValueError:  # another drive (Windows)
+            return str(found)
+        again = resolve_resource(relative, there)
+        if again is not None and os.path.samefile(again, found):
+            return relative
+        return str(found)
+    return str(found) if not name.startswith("file://") else name
+
+
 def _build(text: str, path: Path, floating_base: bool) -> pin.Model:
     """Pinocchio's model of the checked URDF ``text``; urdfdom's standard error folded into the one-line error."""
     root = pin.JointModelFreeFlyer() if floating_base else None

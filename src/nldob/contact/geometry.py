@@ -2,9 +2,11 @@ r"""The robot's collision surfaces: the URDF's ``<collision>`` elements as trian
 
 Pinocchio reads the ``<collision>`` elements into a ``pinocchio.GeometryModel``
 (``pinocchio.buildGeomFromUrdf`` with ``GeometryType.COLLISION``; meshes are
-loaded by coal, which ships with ``pin``). ``package://`` mesh paths are
-resolved against every directory above the URDF file, which is where
-example-robot-data and a ROS workspace keep their packages. Each geometry is
+loaded by coal, which ships with ``pin``). ``package://`` and relative mesh
+paths are resolved against every directory above the URDF file, which is where
+example-robot-data and a ROS workspace keep their packages
+(:func:`nldob.robots.package_directories`); the URDF is read as the robot was
+loaded, with its variant's subtrees removed and locked joints fixed. Each geometry is
 turned into triangles in the frame of the joint that moves it (the
 geometry's ``placement`` is relative to its parent joint):
 
@@ -26,11 +28,10 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -38,6 +39,7 @@ import pinocchio as pin
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
+from nldob.robots import package_directories, urdf_as_loaded
 from nldob.typing import Matrix
 
 #: Default distance between surface samples (m).
@@ -130,16 +132,15 @@ class CollisionGeometry:
         return f"CollisionGeometry({self.robot.name!r}, {len(self.surfaces)} surfaces, {points} samples)"
 
 
-def package_directories(urdf: Path) -> list[str]:
-    """Every directory above the URDF file (symbolic links resolved): where ``package://`` paths are looked up."""
-    real = Path(os.path.realpath(urdf))
-    return [str(parent) for parent in real.parents]
-
-
 def load_collision_model(robot: RobotModel) -> Any:
-    """The ``pinocchio.GeometryModel`` of the URDF's ``<collision>`` elements (raises if a mesh is missing)."""
-    return pin.buildGeomFromUrdf(
-        robot.model, str(robot.source), pin.GeometryType.COLLISION, package_dirs=package_directories(robot.source)
+    """The ``pinocchio.GeometryModel`` of the URDF's ``<collision>`` elements (raises if a mesh is missing).
+
+    Read from the URDF as the robot was loaded (:func:`nldob.robots.urdf_as_loaded`: removed subtrees
+    gone, locked joints fixed), its mesh paths made absolute where they resolve from the source.
+    """
+    text = ElementTree.tostring(urdf_as_loaded(robot.source, robot.variant), encoding="unicode")
+    return pin.buildGeomFromUrdfString(
+        robot.model, text, pin.GeometryType.COLLISION, package_dirs=package_directories(robot.source)
     )
 
 

@@ -214,6 +214,7 @@ def _result(
     model.damping = fit.viscous.copy()
     model.friction = fit.coulomb.copy()
     links = RobotModel(model, robot.source, name=robot.name, floating_base=False)
+    links.variant = robot.variant  # the URDF written is the variant's (nldob.robots.urdf_as_loaded)
     payload = None
     identified = links
     if payload_frame is not None:

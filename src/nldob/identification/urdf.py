@@ -1,7 +1,13 @@
 """Write a robot's URDF with its inertial parameters and joint friction replaced, and a payload link added.
 
 The kinematics (links, joints, origins, axes, limits), visuals, collisions
-and every other element of the source URDF are kept. What is written:
+and every other element of the source URDF are kept, as the robot was loaded
+(:func:`nldob.robots.urdf_as_loaded`): the subtrees its variant removed are
+gone and the joints it locked are fixed at their values, so that the file
+loads as that robot with no option; every mesh path that resolved from the
+source resolves to the same file from the written URDF (a ``package://`` path
+kept where it still resolves, a relative path made relative to the new folder,
+else an absolute path). What is written:
 
 - ``<inertial>`` of each moving link, when the links are rewritten: the
   whole body of its joint (Pinocchio merges links fixed to a joint into one
@@ -30,6 +36,7 @@ from nldob.exceptions import RobotFileError, UnknownRobotError
 from nldob.io.writers import Inputs, atomic_path, check_finite_output
 from nldob.model import RobotModel
 from nldob.payload import Payload, frame_placement
+from nldob.robots import urdf_as_loaded
 from nldob.typing import Matrix, Vector
 
 
@@ -65,15 +72,18 @@ def write_urdf(
     """
     _check_finite(path, robot, payload)
     origin = Path(source if source is not None else robot.source)
+    try:
+        root = urdf_as_loaded(origin, robot.variant, path)
+    except UnknownRobotError as error:
+        raise RobotFileError(f"{origin} is not {robot.name}'s URDF: {error}") from error
+    if root.tag != "robot":
+        raise RobotFileError(f"{origin} is not a URDF (no <robot> element)")
     if not rewrite_links:
-        same = _same_links(origin, robot.model)
+        same = _same_links(ET.tostring(root, encoding="unicode"), robot.model)
         if rewrite_links is False and not same:
             raise RobotFileError(f"{robot.name}'s links are not those of {origin}: write them (rewrite_links=True)")
         rewrite_links = not same
-    tree = _parse(origin)
-    root = tree.getroot()
-    if root is None or root.tag != "robot":
-        raise RobotFileError(f"{source or robot.source} is not a URDF (no <robot> element)")
+    tree = ET.ElementTree(root)
     joints = {element.get("name"): element for element in root.findall("joint")}  # not <transmission>s
     links = {element.get("name"): element for element in root.findall("link")}
     model = robot.model
@@ -93,6 +103,13 @@ def write_urdf(
                 if frame.type == pin.FrameType.BODY and frame.parentJoint == index and frame.name != child:
                     for inertial in links[frame.name].findall("inertial") if frame.name in links else []:
                         links[frame.name].remove(inertial)
+    moving = [str(j.get("name")) for j in root.findall("joint") if j.get("type", "fixed") != "fixed"]
+    extra = [name for name in moving if not robot.model.existJointName(name)]
+    if extra:
+        raise RobotFileError(
+            f"{origin} moves joint {extra[0]!r}, which {robot.name} does not have: not its URDF "
+            "(or a variant not recorded in RobotModel.variant)"
+        )
     if payload is not None:
         _add_payload(root, links, model, payload)
     if comment:
@@ -116,22 +133,12 @@ def _check_finite(path: str | os.PathLike[str], robot: RobotModel, payload: Payl
         check_finite_output(target, "the payload's inertia", parameters)
 
 
-def _parse(path: Path) -> ET.ElementTree[ET.Element]:
+def _same_links(text: str, model: pin.Model) -> bool:
+    """Whether the URDF ``text`` gives ``model``'s body inertias (to 1e-12 relative)."""
     try:
-        tree: ET.ElementTree[ET.Element] = ET.parse(
-            path, parser=ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
-        )
-    except (OSError, ET.ParseError) as error:
-        raise RobotFileError(f"cannot read URDF {path}: {error}") from error
-    return tree
-
-
-def _same_links(path: Path, model: pin.Model) -> bool:
-    """Whether the URDF at ``path`` gives ``model``'s body inertias (to 1e-12 relative)."""
-    try:
-        written = pin.buildModelFromUrdf(str(path))
+        written = pin.buildModelFromXML(text)
     except (ValueError, RuntimeError, OSError) as error:
-        raise RobotFileError(f"cannot read URDF {path}: {error}") from error
+        raise RobotFileError(f"cannot read URDF: {error}") from error
     if written.njoints != model.njoints:
         return False
     for a, b in zip(list(written.inertias)[1:], list(model.inertias)[1:], strict=True):
