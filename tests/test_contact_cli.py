@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
+import json
 from pathlib import Path
 
 import _contact_logs as logs
@@ -12,6 +14,10 @@ from _logs import joint_state_csv
 
 from nldob.apps.cli import main
 from nldob.contact import ContactDetector
+from nldob.friction import FrictionModel, friction_yaml
+from nldob.identification.urdf import write_urdf
+from nldob.io import read_log
+from nldob.robots import load_robot
 
 
 def _csv(path: Path, log) -> Path:
@@ -118,3 +124,92 @@ def test_bad_output_extension_and_missing_log(files: dict[str, Path], tmp_path: 
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nothing.csv" in err[0]
+
+
+def _friction_logs(files: dict[str, Path], folder: Path, friction) -> dict[str, Path]:
+    """The logs of ``files`` with ``friction``'s torque F(v) = b v + f_c sgn(v) + o added to the effort."""
+    out = {"folder": folder}
+    for key in ("free0", "free1", "pushed"):
+        log = read_log(files[key], load_robot("ur5"))
+        added = friction.viscous * log.velocity + friction.coulomb * np.sign(log.velocity) + friction.offset
+        out[key] = _csv(folder / files[key].name, dataclasses.replace(log, effort=log.effort + added))
+    return out
+
+
+def _thresholds(printed: str) -> np.ndarray:
+    """The thresholds table ``nldob events`` prints, (nv, 3): a, b, c per joint."""
+    lines = printed.split("thresholds T = ")[1].splitlines()[2:8]
+    return np.array([[float(word) for word in line.split()[1:]] for line in lines])
+
+
+@pytest.mark.slow
+def test_events_friction_yaml_removes_the_friction_it_describes(files: dict[str, Path], tmp_path: Path, capsys):
+    """--friction with a YAML as identify writes it: logs with that friction added give the plain logs' events.
+
+    A viscous friction (0.3-1 N m s/rad) and an offset (up to 1 N m) per joint are added to every
+    log's effort. With --friction the model carries them and the offsets come off the effort, so the
+    residuals are the plain logs' up to the observer's discretization (it evaluates the friction at the
+    mid-step velocity: 3.6e-3 N m at most here, against thresholds of 0.2-1.6 N m): the same event, and
+    thresholds in the same proportions to 3 % (their common calibrated scale, extrapolated from a count of
+    tail events, may move by a few %). Without --friction the friction left in the residual changes each
+    joint's threshold by its own amount: the proportions change by more than 10 % (2.2 here). No Coulomb
+    term: added sample by sample, its sign law differs from the mid-step one by up to 2 f_c at each of the
+    noisy zero crossings, a property of the observer, not of --friction.
+    """
+    names = load_robot("ur5").dof_names
+    rng = np.random.default_rng(7)
+    friction = FrictionModel(
+        joint_names=names,
+        viscous=rng.uniform(0.3, 1.0, 6),
+        coulomb=np.zeros(6),
+        offset=rng.uniform(-1.0, 1.0, 6),
+        r2=np.full(6, np.nan),
+        rms=np.full(6, np.nan),
+        samples=(0,) * 6,
+        robot="ur5",
+    )
+    yaml = tmp_path / "friction.yaml"
+    yaml.write_text(friction_yaml(friction, yaml))
+    with_friction = _friction_logs(files, tmp_path, friction)
+    plain, applied = tmp_path / "plain.json", tmp_path / "applied.json"
+    assert _events(files, plain) == 0
+    expected = _thresholds(capsys.readouterr().out)
+    assert _events(with_friction, applied, "--friction", str(yaml)) == 0
+    used = _thresholds(capsys.readouterr().out)
+    ratio = used[:, 0] / expected[:, 0]  # the calibration's common scale moves with its tail count
+    assert np.ptp(ratio) < 0.03 and abs(ratio.mean() - 1.0) < 0.05, ratio
+    assert _events(with_friction, tmp_path / "ignored.json") == 0
+    ignored = _thresholds(capsys.readouterr().out)[:, 0] / expected[:, 0]
+    assert np.ptp(ignored) > 0.1, ignored
+    ours, theirs = json.loads(plain.read_text()), json.loads(applied.read_text())
+    assert len(ours) == len(theirs) >= 1
+    for event, other in zip(ours, theirs, strict=True):
+        assert (event["kind"], event["link"]) == (other["kind"], other["link"])
+        assert other["start"] == pytest.approx(event["start"], abs=0.01)
+        assert other["peak_force"] == pytest.approx(event["peak_force"], rel=0.05)
+
+
+@pytest.mark.slow
+def test_events_finds_the_meshes_of_a_urdf_written_elsewhere(files: dict[str, Path], tmp_path: Path, capsys):
+    """The UR5 written by the URDF writer into another folder: events load its meshes and match the source's.
+
+    example-robot-data's package:// paths do not resolve from a temporary folder; the writer makes them
+    absolute, so the contact geometry loads (no warning) and the events, localized on the surfaces, are
+    those of --robot ur5.
+    """
+    folder = tmp_path / "elsewhere"
+    folder.mkdir()
+    urdf = write_urdf(folder / "ur5.urdf", load_robot("ur5"))
+    source, written = tmp_path / "source.json", tmp_path / "written.json"
+    assert _events(files, source) == 0
+    capsys.readouterr()
+    arguments = ["events", str(files["pushed"]), "--robot", str(urdf), "--calibrate", str(files["free0"])]
+    arguments += [str(files["free1"]), "--bandwidth", "10", "--false-alarm-rate", "1", "-o", str(written)]
+    assert main(arguments) == 0
+    assert "not loaded" not in capsys.readouterr().err
+    ours, theirs = json.loads(source.read_text()), json.loads(written.read_text())
+    assert len(ours) == len(theirs) >= 1
+    for event, other in zip(ours, theirs, strict=True):
+        assert event["link"] == other["link"]
+        assert event["point"] is not None
+        np.testing.assert_allclose(other["point"], event["point"], rtol=0, atol=1e-9)

@@ -224,7 +224,7 @@ def urdf_as_loaded(
     The tree (comments kept) with the variant's subtrees removed and its locked joints fixed at their
     values (:func:`nldob.robot_variants.fix_joints`), so that loading the tree with no option gives
     the robot :func:`load_variant` gives (inertias as the source's: a repair is not applied). Every
-    ``filename`` attribute (meshes, textures) that resolves from ``source`` (:func:`resolve_resource`)
+    ``<mesh>`` and ``<texture>`` filename that resolves from ``source`` (:func:`resolve_resource`)
     is rewritten to resolve to the same file from a URDF at ``written_at``: a ``package://`` path is kept
     when it resolves to that file from there, a relative path is made relative to ``written_at``'s
     folder; otherwise (and when ``written_at`` is ``None``) the path is made absolute. A filename that
@@ -242,7 +242,7 @@ def urdf_as_loaded(
     robot_variants.fix_joints(root, dict(variant.lock_joints), os.fspath(path))
     here = package_directories(path)
     there = package_directories(Path(written_at)) if written_at is not None else None
-    for element in root.iter():
+    for element in (*root.iter("mesh"), *root.iter("texture")):  # not a <plugin filename>: a library
         name = element.get("filename")
         found = resolve_resource(name, here) if name is not None else None
         if name is not None and found is not None:
