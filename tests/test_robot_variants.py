@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 import nldob
 from nldob import inertial
 from nldob.apps.cli import main
+from nldob.estimation.source import LogSource
 from nldob.exceptions import InvalidParameterError, LogFormatError, RobotFileError, UnknownRobotError
 from nldob.robots import lock_missing
 
@@ -310,3 +311,71 @@ def test_lock_missing_on_the_command_line(tmp_path, capsys):
     assert "wrist_3_joint = 0 (--lock-missing)" in capsys.readouterr().err
     with pytest.raises(LogFormatError):
         nldob.read_log(log, nldob.load_robot("ur5"))
+
+
+def _panda_log_with_fingers(tmp_path: Path, opening: float) -> tuple[Path, nldob.JointLog]:
+    """A short panda log at rest (gravity held) with both finger columns at ``opening`` [m], and its arm part."""
+    panda = nldob.load_robot("panda")
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    run = nldob.simulate(panda, lambda t, q, v: panda.gravity(q), lambda t: np.zeros(7), q0, np.zeros(7), 0.1)
+    arm = run.to_log(panda)
+    fingers = np.full((len(arm), 2), opening)
+    log = nldob.JointLog(
+        arm.t,
+        np.hstack([arm.position, fingers]),
+        np.hstack([arm.velocity, np.zeros_like(fingers)]),
+        np.hstack([arm.effort, np.zeros_like(fingers)]),
+        (*arm.joint_names, "panda_finger_joint1", "panda_finger_joint2"),
+    )
+    return nldob.write_log(tmp_path / f"fingers{opening:g}.csv", log), arm
+
+
+@pytest.mark.parametrize("opening", [0.0, 0.03])
+def test_a_locked_joints_column_is_dropped_and_checked_against_the_lock(tmp_path, opening):
+    """The panda's locked fingers in a log: dropped without --ignore-extra-joints, warned of off the lock.
+
+    The fingers are locked closed (0 m); a log with them at 0 reads as the arm's log with a note, one
+    with them open 3 cm (more than LOCK_TOLERANCE) also warns, naming each joint. The chunked reader
+    of nldob estimate (LogSource.open, 16-row chunks here) drops them and warns alike.
+    """
+    path, arm = _panda_log_with_fingers(tmp_path, opening)
+    panda = nldob.load_robot("panda")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = nldob.read_log(path, panda)
+    said = [str(w.message) for w in caught if issubclass(w.category, nldob.LogWarning)]
+    if opening:
+        assert len(said) == 2 and all("--lock-joint" in message for message in said)
+        assert "'panda_finger_joint1' is locked at 0 in panda, but the log has it at 0.03" in said[0]
+        assert "'panda_finger_joint2' is locked at 0" in said[1]
+    else:
+        assert not said
+    assert log.joint_names == panda.dof_names
+    np.testing.assert_allclose(log.position, arm.position, rtol=1e-8, atol=1e-12)  # write_log: 10 digits
+    np.testing.assert_allclose(log.effort, arm.effort, rtol=1e-8, atol=1e-12)
+    assert any("panda_finger_joint2 (locked at 0)" in note for note in log.notes)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        opened = LogSource.open(path, panda, rows=16)
+    assert [str(w.message) for w in caught if issubclass(w.category, nldob.LogWarning)] == said
+    assert opened.joint_names == panda.dof_names
+    assert any("panda_finger_joint1 (locked at 0)" in note for note in opened.notes)
+    assert not any(note.startswith("ignored joints") for note in opened.notes)
+
+
+def test_nldob_estimate_reads_a_log_with_the_locked_fingers(tmp_path, capsys):
+    """``nldob estimate --robot panda`` on a log with finger columns: estimated with a note, no option needed."""
+    path, _ = _panda_log_with_fingers(tmp_path, 0.0)
+    out = tmp_path / "out.csv"
+    assert main(["estimate", str(path), "--robot", "panda", "--bandwidth", "10", "-o", str(out)]) == 0
+    assert "note: dropped the columns of joints panda has locked: panda_finger_joint1" in capsys.readouterr().err
+    assert np.loadtxt(out, delimiter=",", comments="#", skiprows=2).shape[1] == 1 + 7
+
+
+def test_an_unlocked_extra_joint_is_still_refused(tmp_path):
+    """A column of a joint the robot neither has nor locked is refused as before, naming that joint."""
+    path, _ = _panda_log_with_fingers(tmp_path, 0.0)
+    panda = nldob.load_robot("panda", remove_subtrees=["panda_hand"])  # fingers removed, not locked
+    with pytest.raises(LogFormatError, match="'panda_finger_joint1' is not a joint of panda"):
+        nldob.read_log(path, panda)
+    assert nldob.read_log(path, panda, extra_joints="ignore").joint_names == panda.dof_names

@@ -113,6 +113,11 @@ class RobotModel:
         self._check_inertia()
 
     @property
+    def locked_joints(self) -> dict[str, float]:
+        """The joints locked on loading, with their values in rad or m (:attr:`variant`; read by ``read_log``)."""
+        return dict(self.variant.lock_joints)
+
+    @property
     def nq(self) -> int:
         """Size of a Pinocchio configuration."""
         return int(self.model.nq)

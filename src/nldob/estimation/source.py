@@ -31,7 +31,15 @@ from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunked import open_chunks
 from nldob.io.chunks import CHUNK_ROWS, LogChunks
 from nldob.io.log import ExtraJoints, JointLog, check_aligned, derived_scheme
-from nldob.io.read import RobotJoints, read_log, warn_outside_limits
+from nldob.io.read import (
+    RobotJoints,
+    check_locked,
+    locked_columns,
+    locked_joints,
+    locked_note,
+    read_log,
+    warn_outside_limits,
+)
 from nldob.io.timeline import Timeline
 from nldob.timing import VelocityScheme
 from nldob.typing import Vector
@@ -95,11 +103,23 @@ class LogSource:
         """
         if not robot.accepts_joint_angles:
             read_log(path, robot)  # raises read_log's error for a robot with multi-DoF joints
+        locked = locked_columns(path, robot, topic)
+        if locked:  # not extra joints (nldob.io.read): checked against the lock, chunk by chunk, and dropped
+            locks = locked_joints(robot)
+            check_locked(open_chunks(path, locked, robot.name, "ignore", topic, rows).chunks(None), locks, robot.name)
+        if locked and extra_joints != "ignore":
+            names = open_chunks(path, None, robot.name, "ignore", topic).joint_names
+            if all(name in robot.dof_names or name in locked for name in names):
+                extra_joints = "ignore"
         log = open_chunks(path, robot.dof_names, robot.name, extra_joints, topic, rows)
+        notes = log.notes
+        if locked:
+            selection = f"ignored joints that {robot.name} does not have: {', '.join(locked)}"
+            notes = (*(n for n in notes if n != selection), locked_note({j: locks[j] for j in locked}, robot.name))
         known = timeline is not None
         timeline = timeline if timeline is not None else Timeline.of(log.times(), GAP_FACTOR)
         scheme = derived_scheme(len(log.differentiated), len(log.joint_names))
-        opened = cls(log.source, log.joint_names, log.notes, log.start_ns, scheme, timeline, rows, _file=log)
+        opened = cls(log.source, log.joint_names, notes, log.start_ns, scheme, timeline, rows, _file=log)
         if not known:
             warn_gap(opened.source, timeline)
         return opened

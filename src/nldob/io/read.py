@@ -9,12 +9,24 @@ reader (:func:`nldob.io.chunked.open_chunks`, :meth:`~nldob.io.chunks.LogChunks.
 Positions beyond the URDF's joint limits (by more than
 :data:`LIMIT_TOLERANCE`) raise a :class:`~nldob.exceptions.LogWarning`: a log
 of another robot with the same joint names would show that way.
+
+Locked joints. A robot loaded with joints locked (``--lock-joint``,
+``--lock-missing``, the mimic joints of a built-in robot; its
+``locked_joints``) has no column for them, but a log of the real robot often
+does (a gripper's fingers). Such columns are not extra joints: they are
+dropped without ``--ignore-extra-joints``, with a note naming them, and their
+logged positions are checked against the lock (by :func:`read_log` and by the
+chunked reading of :class:`nldob.estimation.source.LogSource` alike): a :class:`~nldob.exceptions.LogWarning`
+names each joint whose positions leave the locked value by more than
+:data:`LOCK_TOLERANCE` (the model's body is then not where the robot's was).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
@@ -30,6 +42,8 @@ if TYPE_CHECKING:
 
 #: Slack on the URDF position limits before warning [rad or m]: logged encoders overshoot a little.
 LIMIT_TOLERANCE = 0.05
+#: Largest distance of a locked joint's logged position from its lock before warning [rad or m].
+LOCK_TOLERANCE = 1e-3
 
 
 class RobotJoints(Protocol):
@@ -94,10 +108,76 @@ def read_log(
                 f"{robot.name} has multi-DoF joints (a floating base?); joint logs give one angle per joint"
             )
         joints, name = list(robot.dof_names), robot.name
-    log = open_chunks(file, joints, name, extra_joints, topic, in_memory=True).read()  # the format's chunks, joined
+    locks = locked_joints(robot)
+    locked = locked_columns(file, robot, topic) if robot is not None else []
+    wanted = None if joints is None else [*joints, *locked]
+    log = open_chunks(file, wanted, name, extra_joints, topic, in_memory=True).read()  # the format's chunks, joined
+    if locked:
+        log = drop_locked(log, {joint: locks[joint] for joint in locked}, name)
     if robot is not None:
         warn_outside_limits(log, robot)
     return log
+
+
+def locked_joints(robot: RobotJoints | None) -> dict[str, float]:
+    """The joints ``robot`` has locked, with their values (its ``locked_joints``; none for another object)."""
+    locks = getattr(robot, "locked_joints", None)
+    return {str(joint): float(value) for joint, value in dict(locks or {}).items()}
+
+
+def locked_columns(path: str | os.PathLike[str], robot: RobotJoints, topic: str = DEFAULT_TOPIC) -> list[str]:
+    """The joints of the log at ``path`` that ``robot`` has locked, in the log's order (its header read)."""
+    locks = locked_joints(robot)
+    if not locks:
+        return []
+    names = open_chunks(path, None, robot.name, "ignore", topic).joint_names
+    return [joint for joint in names if joint in locks and joint not in robot.dof_names]
+
+
+def locked_note(locks: dict[str, float], robot_name: str) -> str:
+    """The note of the columns dropped because ``robot_name`` has those joints locked."""
+    shown = ", ".join(f"{joint} (locked at {value:g})" for joint, value in locks.items())
+    return f"dropped the columns of joints {robot_name} has locked: {shown}"
+
+
+def drop_locked(log: JointLog, locks: dict[str, float], robot_name: str) -> JointLog:
+    """``log`` without the columns of ``locks``' joints, each checked against its locked value (module docstring)."""
+    check_locked([log], locks, robot_name)
+    keep = [k for k, joint in enumerate(log.joint_names) if joint not in locks]
+    return dataclasses.replace(
+        log,
+        position=log.position[:, keep],
+        velocity=log.velocity[:, keep],
+        effort=log.effort[:, keep],
+        joint_names=tuple(log.joint_names[k] for k in keep),
+        notes=(*log.notes, locked_note(locks, robot_name)),
+    )
+
+
+def check_locked(chunks: Iterable[JointLog], locks: dict[str, float], robot_name: str) -> None:
+    """Warn (``LogWarning``) of each joint of ``locks`` whose logged positions in ``chunks`` leave its lock.
+
+    One warning per joint, after the last chunk: the first sample farthest from the lock (in the chunk
+    where it is farthest) and how many samples are more than :data:`LOCK_TOLERANCE` away.
+    """
+    worst: dict[str, tuple[float, float, float, str]] = {}  # joint: distance, value, time, source
+    count = dict.fromkeys(locks, 0)
+    for chunk in chunks:
+        for joint, value in locks.items():
+            column = chunk.position[:, chunk.joint_names.index(joint)]
+            away = np.abs(column - value)
+            count[joint] += int((away > LOCK_TOLERANCE).sum())
+            k = int(np.argmax(away)) if away.size else 0
+            if away.size and away[k] > worst.get(joint, (LOCK_TOLERANCE,))[0]:
+                worst[joint] = (float(away[k]), float(column[k]), float(chunk.t[k]), chunk.source)
+    for joint, (_, logged, t, source) in worst.items():
+        warnings.warn(
+            f"{source}: joint {joint!r} is locked at {locks[joint]:g} in {robot_name}, but the log has it at "
+            f"{logged:.4g} at t = {t:.4g} s ({count[joint]} samples more than {LOCK_TOLERANCE:g} away); "
+            "lock it where the robot was (--lock-joint; a mimic follows its leader)",
+            LogWarning,
+            stacklevel=3,
+        )
 
 
 def warn_outside_limits(log: JointLog, robot: RobotJoints) -> None:
