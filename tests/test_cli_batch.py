@@ -6,9 +6,10 @@ import csv
 
 import numpy as np
 import pytest
-from _batch import corpus, dask_client_fixture  # noqa: F401 - a fixture
+from _batch import corpus, dask_client_fixture, pq  # noqa: F401 - a fixture
 from _logs import joint_state_csv, pushed_ur5, robot
 
+import nldob
 from nldob.apps.cli import main
 
 
@@ -111,3 +112,44 @@ def test_ignore_extra_joints_is_accepted_as_advised(tmp_path, dask_client, capsy
     assert "--ignore-extra-joints" in capsys.readouterr().err
     assert _batch(tmp_path / "logs", *common, "--ignore-extra-joints") == 0
     assert "1 logs: 1 ok, 0 skipped, 0 failed" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_variant_batch_is_nldob_estimate_with_its_options_and_resumes_by_variant(tmp_path, dask_client, capsys):
+    """A 5-joint UR5 log in batch with --lock-missing, then --remove-subtree: each is nldob estimate's.
+
+    The --lock-missing note is printed once (not once per worker or log); the rerun with the same
+    options skips the log, and the one with another variant (wrist_3_link removed: its mass gone,
+    not merged) redoes it, because the variant is in the manifest's parameters.
+    """
+    ur5 = nldob.load_robot("ur5", lock_joints={"wrist_3_joint": 0.0})
+    trajectory = pushed_ur5()
+    (tmp_path / "logs").mkdir()
+    log = joint_state_csv(
+        tmp_path / "logs" / "five.csv",
+        trajectory.t[:200],
+        ur5.dof_names,
+        trajectory.q[:200, :5],
+        None,
+        trajectory.tau[:200, :5],
+    )
+    scheduler = dask_client.scheduler.address
+    common = ["--robot", "ur5", "--gain", "300", "--out", tmp_path / "out", "--scheduler", scheduler]
+    results = {}
+    for label, variant in (("locked", ["--lock-missing"]), ("removed", ["--remove-subtree", "wrist_3_link"])):
+        assert _batch(tmp_path / "logs", *common, *variant) == 0
+        captured = capsys.readouterr()
+        assert "1 logs: 1 ok, 0 skipped, 0 failed" in captured.out
+        assert captured.err.count("locked the joints the log lacks") == (label == "locked")
+        (output,) = (tmp_path / "out" / "estimates").glob("*.parquet")
+        table = pq.read_table(output)
+        batch = np.column_stack([table.column(f"external_effort.{j}").to_numpy() for j in ur5.dof_names])
+        single = tmp_path / f"{label}.csv"
+        assert main(["estimate", str(log), "--robot", "ur5", *variant, "--gain", "300", "-o", str(single)]) == 0
+        estimate = np.loadtxt(single, delimiter=",", comments="#", skiprows=2)[:, 1:]
+        np.testing.assert_allclose(batch, estimate, rtol=1e-9, atol=1e-9)  # the CSV's digits
+        results[label] = batch
+        if label == "locked":
+            assert _batch(tmp_path / "logs", *common, *variant) == 0
+            assert "1 logs: 0 ok, 1 skipped, 0 failed" in capsys.readouterr().out
+    assert np.abs(results["locked"] - results["removed"]).max() > 0.05  # the wrist_3 link's weight

@@ -109,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
             rows=args.chunk_rows,
             progress=bar,
             report=report,
+            note=lambda line: print(f"note: {line}", file=sys.stderr),
         )
     except OSError as error:
         print(f"nldob batch: error: {error}", file=sys.stderr)

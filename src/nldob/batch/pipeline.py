@@ -72,6 +72,7 @@ def estimate_many(
     rows: int = CHUNK_ROWS,
     progress: Callable[[int, int], None] | None = None,
     report: Callable[[Outcome], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> BatchSummary:
     """Estimate every log of ``inputs`` into ``out/estimates/NAME.parquet``; return the summary.
 
@@ -102,6 +103,8 @@ def estimate_many(
         rows: Samples per chunk.
         progress: Called with (logs done, logs in all) as logs complete (skipped ones first).
         report: Called with each log's outcome as it completes (its warnings, its failure).
+        note: Called once, before the logs are estimated, with each note of what ``lock_missing`` locked
+            (the same for every log; the workers do not repeat it).
 
     Returns:
         The summary (also written to ``out/summary.csv``); ``exit_code`` is 1 if any log failed.
@@ -125,7 +128,10 @@ def estimate_many(
     friction_path = None if friction is None else str(Path(friction).resolve())
     logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     if lock_missing:
+        before = len(model.notes)
         model = lock_missing_in(model, [log.path for log in logs], topic)
+        for line in model.notes[before:] if note is not None else ():
+            note(line)
     variant = model.variant
     parameters: dict[str, Any] = {
         "robot": _content(model.source),
