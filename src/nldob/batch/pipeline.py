@@ -130,8 +130,9 @@ def estimate_many(
     if lock_missing:
         before = len(model.notes)
         model = lock_missing_in(model, [log.path for log in logs], topic)
-        for line in model.notes[before:] if note is not None else ():
-            note(line)
+        for line in model.notes[before:]:
+            if note is not None:
+                note(line)
     variant = model.variant
     parameters: dict[str, Any] = {
         "robot": _content(model.source),
