@@ -147,3 +147,23 @@ def test_identify_refuses_a_log_at_rest(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no joint of ur5 moves faster than 0.05" in err[0] and "from no motion" in err[0]
     assert not out.exists()
+
+
+def test_excitation_takes_the_robots_variant(tmp_path, capsys):
+    """Nldob excitation --lock-joint / --remove-subtree: the trajectory moves only the joints left, as mounted.
+
+    asr_twodof has two joints: locking one leaves a 1-joint trajectory (t, q, v, a of one joint);
+    --lock-missing, which needs a log, is not offered.
+    """
+    out = tmp_path / "traj.csv"
+    argv = ["excitation", "--robot", "asr_twodof", "--duration", "10", "--iterations", "0", "-o", str(out)]
+    robot = nldob.load_robot("asr_twodof")
+    locked, free = robot.dof_names
+    assert main([*argv, "--lock-joint", f"{locked}=0.1"]) == 0
+    with out.open() as handle:
+        header = handle.readline().strip().split(",")
+    assert header == ["t", f"position.{free}", f"velocity.{free}", f"acceleration.{free}"]
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main([*argv, "--lock-missing"])
+    assert "unrecognized arguments: --lock-missing" in capsys.readouterr().err

@@ -14,7 +14,15 @@ import sys
 from typing import TYPE_CHECKING
 
 from nldob.apps.console import one_line_warnings
-from nldob.apps.vocabulary import add_log_reading, add_output, add_robot, add_velocity, robot_for_logs
+from nldob.apps.vocabulary import (
+    add_log_reading,
+    add_output,
+    add_robot,
+    add_robot_variant,
+    add_velocity,
+    robot_for_logs,
+    robot_of,
+)
 
 if TYPE_CHECKING:
     from nldob.io.log import ExtraJoints, JointLog
@@ -44,6 +52,7 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "excitation", help="a Fourier-series excitation trajectory within the limits, for identification: CSV"
     )
     add_robot(excitation)
+    add_robot_variant(excitation, logs=False)
     excitation.add_argument("--duration", type=float, required=True, help="length [s], whole periods")
     excitation.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default: %(default)s)")
     excitation.add_argument("--period", type=float, default=None, help="period [s] (default: <= 10 s)")
@@ -139,9 +148,8 @@ def run_excitation(args: argparse.Namespace) -> int:
 
     from nldob.exceptions import InvalidParameterError
     from nldob.identification.excitation import optimize_excitation
-    from nldob.robots import load_robot
 
-    robot = load_robot(args.robot)
+    robot = robot_of(args)  # as mounted: the excitation moves only the joints left free
     center = None
     if args.center is not None:
         try:

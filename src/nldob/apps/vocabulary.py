@@ -122,8 +122,13 @@ def add_log_reading(parser: argparse.ArgumentParser) -> None:
     add_robot_variant(parser)
 
 
-def add_robot_variant(parser: argparse.ArgumentParser) -> None:
-    """Add the robot as mounted: ``--lock-joint``, ``--lock-missing``, ``--remove-subtree``, ``--repair-inertia``."""
+def add_robot_variant(parser: argparse.ArgumentParser, logs: bool = True) -> None:
+    """Add the robot as mounted: ``--lock-joint``, ``--lock-missing``, ``--remove-subtree``, ``--repair-inertia``.
+
+    Args:
+        parser: The command's parser.
+        logs: Whether the command reads logs (``False``: no ``--lock-missing``, which needs one).
+    """
     group = parser.add_argument_group("robot variant (the URDF as mounted, without editing it)")
     group.add_argument(
         "--lock-joint",
@@ -133,9 +138,10 @@ def add_robot_variant(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=VALUE",
         help="fix a joint at VALUE (rad or m, the joint's unit); its body stays (repeatable)",
     )
-    group.add_argument(
-        "--lock-missing", action="store_true", help="lock the joints the log lacks at the neutral position"
-    )
+    if logs:
+        group.add_argument(
+            "--lock-missing", action="store_true", help="lock the joints the log lacks at the neutral position"
+        )
     group.add_argument(
         "--remove-subtree",
         action="append",
