@@ -4,7 +4,8 @@ The robots cover the joint types the library must handle:
 
 - ``slider``: the paper's device, one prismatic joint with viscous and Coulomb friction;
 - ``ur5``: six revolute joints (bounded), no friction in its URDF;
-- ``panda``: seven revolute joints plus two prismatic fingers, with URDF damping;
+- ``panda``: seven revolute joints carrying the hand, its fingers (a ``<mimic>`` pair) locked closed
+  by :func:`nldob.load_robot`, with URDF damping (prismatic joints: the slider);
 - ``double_pendulum_continuous``: continuous joints (nq = 4, nv = 2);
 - ``solo12_floating``: a free-flyer base (nq = nv + 1) with twelve revolute joints.
 

@@ -10,7 +10,7 @@ The gains have different units for the observers (each observer's spec,
 disturbance observer's error decays as :math:`\dot e = -c\,D(q)^{-1} e`,
 so :math:`c` has the units of :math:`D` per second: N m s/rad on angular
 degrees of freedom (kg m²/s), N s/m on linear ones (kg/s). On a robot with
-both (a Panda's fingers, a floating base) the one number :math:`c` is read in
+both (a prismatic axis, a floating base) the one number :math:`c` is read in
 each direction's own unit. The momentum observer's residual obeys
 :math:`\dot r = K (d - r)`, so :math:`K` is a rate in 1/s on every joint.
 """
