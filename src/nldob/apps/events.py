@@ -29,6 +29,7 @@ from nldob.apps.vocabulary import (
     add_output,
     add_quiet,
     add_robot,
+    robot_for_logs,
 )
 from nldob.exceptions import NldobError
 
@@ -95,7 +96,6 @@ def run(args: argparse.Namespace) -> int:
     from nldob.io import read_log
     from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
     from nldob.plots import plot_format
-    from nldob.robots import load_robot
     from nldob.units import gain_unit
 
     event_format(args.out)  # bad extensions fail before the long part
@@ -105,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     bar = StageBar(COMMAND, len(args.calibrate) + 4, quiet=args.quiet)
     try:
         with one_line_warnings(COMMAND), contextlib.closing(bar):
-            robot = load_robot(args.robot)
+            robot = robot_for_logs(args, [*args.calibrate, args.log])
             free = []
             for path in args.calibrate:
                 bar.begin(f"read {Path(path).name}")

@@ -16,7 +16,16 @@ from typing import TYPE_CHECKING
 
 from nldob.apps.console import one_line_warnings
 from nldob.apps.progress_bar import ProgressBar, StageBar
-from nldob.apps.vocabulary import add_log_reading, add_output, add_quiet, add_robot, add_velocity
+from nldob.apps.vocabulary import (
+    add_log_reading,
+    add_output,
+    add_quiet,
+    add_robot,
+    add_robot_variant,
+    add_velocity,
+    robot_for_logs,
+    robot_of,
+)
 
 if TYPE_CHECKING:
     from nldob.io.log import ExtraJoints, JointLog
@@ -47,6 +56,7 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         "excitation", help="a Fourier-series excitation trajectory within the limits, for identification: CSV"
     )
     add_robot(excitation)
+    add_robot_variant(excitation, logs=False)
     excitation.add_argument("--duration", type=float, required=True, help="length [s], whole periods")
     excitation.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (default: %(default)s)")
     excitation.add_argument("--period", type=float, default=None, help="period [s] (default: <= 10 s)")
@@ -68,9 +78,8 @@ def run_identify(args: argparse.Namespace) -> int:
     from nldob.identification.identify import identify_dynamics
     from nldob.io import read_log
     from nldob.io.writers import check_output, write_text
-    from nldob.robots import load_robot
 
-    robot = load_robot(args.robot)
+    robot = robot_for_logs(args, args.logs)
     bar = StageBar("identify", len(args.logs) + 1, quiet=args.quiet)
     with one_line_warnings("identify"), contextlib.closing(bar):
         extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
@@ -150,9 +159,8 @@ def run_excitation(args: argparse.Namespace) -> int:
 
     from nldob.exceptions import InvalidParameterError
     from nldob.identification.excitation import optimize_excitation
-    from nldob.robots import load_robot
 
-    robot = load_robot(args.robot)
+    robot = robot_of(args)  # as mounted: the excitation moves only the joints left free
     center = None
     if args.center is not None:
         try:

@@ -44,7 +44,7 @@ from nldob.io.log import ExtraJoints
 from nldob.io.writers import check_output
 from nldob.model import RobotModel
 from nldob.observers.registry import observer_spec
-from nldob.robots import load_robot
+from nldob.robots import load_robot, load_variant, lock_missing_in
 from nldob.typing import Discretization, ObserverName
 from nldob.wrench import frame_id
 
@@ -71,6 +71,7 @@ def estimate_many(
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
     clock: Clock = "auto",
+    lock_missing: bool = False,
     client: Client | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
@@ -79,13 +80,15 @@ def estimate_many(
     rows: int = CHUNK_ROWS,
     progress: Callable[[int, int], None] | None = None,
     report: Callable[[Outcome], None] | None = None,
+    note: Callable[[str], None] | None = None,
 ) -> BatchSummary:
     """Estimate every log of ``inputs`` into ``out/estimates/NAME.parquet``; return the summary.
 
     Args:
         inputs: Log files, directories (searched recursively) or glob patterns.
         robot: URDF path or robot name (loaded again on each worker; a
-            :class:`~nldob.RobotModel` stands for its URDF, without friction set on the object).
+            :class:`~nldob.RobotModel` stands for its URDF and its variant, :attr:`~nldob.RobotModel.variant`:
+            the joints locked, subtrees removed, inertias repaired; not the friction set on the object).
         gain: The observer gain (or give ``bandwidth``); ``None`` for the Kalman and sliding-mode
             observers, which have none (their figures are in ``options``).
         out: The output directory (created; reruns skip what is done).
@@ -100,6 +103,8 @@ def estimate_many(
         topic: The JointState topic of bags.
         extra_joints: ``"ignore"``: drop the logs' joints the robot does not have (as ``read_log``).
         clock: How the logs' stamps become times (as ``read_log``).
+        lock_missing: Lock the robot's joints that any log lacks at the neutral position
+            (:func:`nldob.robots.lock_missing_in`, once for the batch: every log has the same columns).
         client: A ``distributed.Client`` to use (left open).
         scheduler: Address of an existing scheduler, ``tcp://HOST:PORT`` (the cluster is not shut down).
         workers: Processes of the local cluster (default: the machine's cores; at most
@@ -111,6 +116,8 @@ def estimate_many(
         rows: Samples per chunk.
         progress: Called with (logs done, logs in all) as logs complete (skipped ones first).
         report: Called with each log's outcome as it completes (its warnings, its failure).
+        note: Called once, before the logs are estimated, with each note of what ``lock_missing`` locked
+            (the same for every log; the workers do not repeat it).
 
     Returns:
         The summary (also written to ``out/summary.csv``); ``exit_code`` is 1 if any log failed.
@@ -140,6 +147,14 @@ def estimate_many(
     friction_path = None if friction is None else str(Path(friction).resolve())
     if friction_path is not None:  # as the workers will: a bad file is refused here, not once per log
         load_friction(friction_path).offsets(model)
+    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
+    if lock_missing:
+        before = len(model.notes)
+        model = lock_missing_in(model, [log.path for log in logs], topic)
+        for line in model.notes[before:]:
+            if note is not None:
+                note(line)
+    variant = model.variant
     parameters: dict[str, Any] = {
         "robot": _content(model.source),
         "gain": chosen,
@@ -154,8 +169,8 @@ def estimate_many(
         "nldob": installed_version(),
         **({"extra_joints": extra_joints} if extra_joints is not None else {}),  # old manifests keep matching
         **({"clock": check_clock(clock)} if clock != "auto" else {}),
+        **({"variant": variant.options()} if variant.options() else {}),
     }
-    logs = discover(inputs, exclude=Path(out))  # a refusal here leaves nothing behind
     protected = (*(str(log.path) for log in logs), str(model.source), *([friction_path] if friction_path else []))
     planned = OutputDirectory(out)
     for target in (planned.root / SUMMARY, planned.root / MANIFEST, *(planned.output(log.name) for log in logs)):
@@ -196,6 +211,7 @@ def estimate_many(
                     extra_joints,
                     clock,
                     options,
+                    variant,
                 )
             )
             places.append(index)
@@ -226,11 +242,11 @@ def estimate_many(
 
 
 def _robot(robot: str | os.PathLike[str] | RobotModel) -> tuple[RobotModel, str]:
-    """The robot loaded here, and the source the workers load (an existing path made absolute)."""
+    """The robot loaded here (a RobotModel's variant kept), and the source the workers load (a path made absolute)."""
     if isinstance(robot, RobotModel):
         if robot.floating_base:
             raise InvalidParameterError("joint logs give one angle per joint: a floating-base robot cannot be batched")
-        return load_robot(robot.source), str(Path(robot.source).resolve())
+        return load_variant(robot.source, robot.variant), str(Path(robot.source).resolve())
     model = load_robot(robot)
     text = os.fspath(robot)
     return model, str(Path(text).resolve()) if Path(text).is_file() else text

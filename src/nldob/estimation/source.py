@@ -32,7 +32,7 @@ from nldob.io.bag import DEFAULT_TOPIC
 from nldob.io.chunked import open_chunks
 from nldob.io.chunks import CHUNK_ROWS, LogChunks
 from nldob.io.log import ExtraJoints, JointLog, check_aligned, derived_scheme
-from nldob.io.read import RobotJoints, read_log, warn_outside_limits
+from nldob.io.read import RobotJoints, check_locked_columns, read_log, warn_outside_limits, with_locked_note
 from nldob.io.timeline import Timeline
 from nldob.timing import VelocityScheme
 from nldob.typing import Vector
@@ -99,11 +99,13 @@ class LogSource:
         """
         if not robot.accepts_joint_angles:
             read_log(path, robot, clock=clock)  # raises read_log's error for a robot with multi-DoF joints
+        extra_joints, present = check_locked_columns(path, robot, topic, extra_joints, clock)
         log = open_chunks(path, robot.dof_names, robot.name, extra_joints, topic, rows, clock=clock)
+        notes = with_locked_note(log.notes, present, robot.name) if present else log.notes
         known = timeline is not None
         timeline = timeline if timeline is not None else Timeline.of(log.times(), GAP_FACTOR)
         scheme = derived_scheme(len(log.differentiated), len(log.joint_names))
-        opened = cls(log.source, log.joint_names, log.notes, log.start_ns, scheme, timeline, rows, _file=log)
+        opened = cls(log.source, log.joint_names, notes, log.start_ns, scheme, timeline, rows, _file=log)
         if not known:
             log.warn_frozen()
             warn_gap(opened.source, timeline)

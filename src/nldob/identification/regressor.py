@@ -1,7 +1,7 @@
 r"""Pinocchio's joint-torque regressor and the base parameters a motion can identify.
 
 The rigid-body torque is linear in the bodies' inertial parameters
-(:mod:`nldob.identification.inertial`),
+(:mod:`nldob.inertial`),
 
 .. math::
 
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from nldob.identification.inertial import PARAMETER_NAMES
+from nldob.inertial import PARAMETER_NAMES
 from nldob.model import RobotModel
 from nldob.typing import Matrix
 
