@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import nldob
@@ -60,15 +61,26 @@ def _with(array: np.ndarray, index, value: float) -> np.ndarray:
     return changed
 
 
+def _identity(t: np.ndarray) -> np.ndarray:
+    """One identity orientation per sample: the frame's axes are the world's."""
+    return np.repeat(np.eye(3)[None], len(t), axis=0)
+
+
 def _same_bits(actual, expected) -> None:
     np.testing.assert_array_equal(np.asarray(actual, dtype=np.float64).view(np.uint64), expected.view(np.uint64))
 
 
 @pytest.mark.parametrize(("name", "kind"), TARGETS)
 def test_estimate_round_trip(tmp_path, name, kind):
-    """Effort and wrench come back bit for bit, stamps are start + round(1e9 t) to the ns, names and frame_id kept."""
+    """Effort comes back bit for bit, the wrench exactly under identity rotations, stamps start + round(1e9 t).
+
+    Names and frame_id are kept. The wrench goes through R^T (the frame's axes, here R = I): its values are
+    exact, but a -0.0 may come back as 0.0 (1 * -0.0 + 0 * y + 0 * z), so it is compared by value.
+    """
     t, effort, wrench = _series()
-    path = write_ros_estimate(tmp_path / name, t, NAMES, effort, frame="tool0", wrench=wrench, start_ns=START_NS)
+    path = write_ros_estimate(
+        tmp_path / name, t, NAMES, effort, frame="tool0", wrench=wrench, rotation=_identity(t), start_ns=START_NS
+    )
     assert path == tmp_path / name and ros_format(path) == kind
     assert path.is_dir() == (kind == "ros2")
     topics = _read(path)
@@ -88,7 +100,7 @@ def test_estimate_round_trip(tmp_path, name, kind):
     assert {m.header.frame_id for _, m in wrenches} == {"tool0"}
     received = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z] for _, m in wrenches])
     received = np.hstack([received, [[m.wrench.torque.x, m.wrench.torque.y, m.wrench.torque.z] for _, m in wrenches]])
-    _same_bits(received, wrench)
+    np.testing.assert_array_equal(received, wrench)
     if kind == "ros1":  # ROS 1 headers number their messages
         assert [m.header.seq for _, m in joints] == list(range(len(t)))
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary left behind
@@ -100,7 +112,15 @@ def test_singular_flags_on_their_own_topic(tmp_path, name, kind):
     t, effort, wrench = _series(40)
     flags = np.random.default_rng(4).random(40) < 0.3
     path = write_ros_estimate(
-        tmp_path / name, t, NAMES, effort, frame="tool0", wrench=wrench, singular=flags, start_ns=START_NS
+        tmp_path / name,
+        t,
+        NAMES,
+        effort,
+        frame="tool0",
+        wrench=wrench,
+        rotation=_identity(t),
+        singular=flags,
+        start_ns=START_NS,
     )
     topics = _read(path)
     booleans = topics[f"{SINGULAR_TOPIC} std_msgs/msg/Bool"]
@@ -202,19 +222,27 @@ def test_bad_inputs(tmp_path):
         (InvalidParameterError, "start_ns must be an integer >= 0", dict(start_ns=-1)),
         (InvalidParameterError, "start_ns must be an integer >= 0", dict(start_ns=1.5e18)),
         (InvalidParameterError, "joint_names repeat elbow_joint", dict(joint_names=(*NAMES[:5], "elbow_joint"))),
-        (InvalidParameterError, "frame and wrench go together", dict(frame=None)),
+        (InvalidParameterError, "frame, wrench and rotation go together", dict(frame=None)),
+        (InvalidParameterError, "frame, wrench and rotation go together", dict(rotation=None)),
+        (DimensionError, r"rotation has shape \(9, 3, 3\), expected \(10, 3, 3\)", dict(rotation=_identity(t)[:9])),
         (InvalidParameterError, "frame must be a non-empty frame name", dict(frame="")),
         (InvalidParameterError, r"storage 'rosbag' is not one of", dict(storage="rosbag")),
         (DimensionError, r"singular has shape \(9,\), expected \(10,\)", dict(singular=np.zeros(9, dtype=bool))),
         (InvalidParameterError, "singular must hold booleans", dict(singular=np.full(10, 0.5))),
-        (InvalidParameterError, "give them with the frame", dict(singular=np.zeros(10, bool), frame=None, wrench=None)),
+        (
+            InvalidParameterError,
+            "give them with the frame",
+            dict(singular=np.zeros(10, bool), frame=None, wrench=None, rotation=None),
+        ),
     ]
     for error, message, change in cases:
-        arguments: dict[str, Any] = dict(t=t, joint_names=NAMES, external_effort=effort, frame="tool0", wrench=wrench)
+        arguments: dict[str, Any] = dict(
+            t=t, joint_names=NAMES, external_effort=effort, frame="tool0", wrench=wrench, rotation=_identity(t)
+        )
         with pytest.raises(error, match=message):
             write_ros_estimate(out, **{**arguments, **change})
-    with pytest.raises(InvalidParameterError, match="frame and wrench go together"):
-        write_ros_estimate(out, t, NAMES, effort, wrench=wrench)
+    with pytest.raises(InvalidParameterError, match="frame, wrench and rotation go together"):
+        write_ros_estimate(out, t, NAMES, effort, wrench=wrench, rotation=_identity(t))
     assert list(tmp_path.iterdir()) == []
 
 
@@ -238,3 +266,54 @@ def test_an_input_bag_is_never_replaced(tmp_path, name):
         write_ros_estimate(source, t, NAMES, effort)
     assert source.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([name, f"link{source.suffix}"])
+
+
+def test_wrench_stamped_is_in_the_axes_of_its_frame(tmp_path):
+    """Rotated back by the tool's orientation (Pinocchio's oMf, computed here), the messages give the world wrench.
+
+    A UR5 log with a nonzero external torque is estimated at tool0 (world-aligned wrench in the estimate) and
+    written as MCAP; each message's force and torque times R_world_tool of that sample, from an independent
+    forward kinematics, must equal the estimate's world-aligned wrench to round-off (1e-9 of its size).
+    The tool turns by up to about a radian over the log, so world-aligned values under frame_id=tool0 would fail.
+    """
+    robot = nldob.load_robot("ur5")
+    rng = np.random.default_rng(2)
+    n = 50
+    t = np.arange(n) * 1e-3
+    position = np.array([0.3, -1.2, 1.5, -1.0, -1.57, 0.0]) + np.linspace(0.0, 1.0, n)[:, None] * rng.uniform(
+        -1.0, 1.0, 6
+    )
+    log = nldob.JointLog(
+        t=t,
+        position=position,
+        velocity=np.zeros((n, 6)),
+        effort=np.array([robot.gravity(q) for q in position]) + rng.normal(0.0, 2.0, (n, 6)),
+        joint_names=robot.dof_names,
+        source="turning",
+    )
+    estimate = nldob.estimate_log(log, robot, gain=50.0, frame="tool0")
+    path = nldob.write_estimate(tmp_path / "est.mcap", estimate)
+    messages = [m for _, m in _read(path)[f"{WRENCH_TOPIC} geometry_msgs/msg/WrenchStamped"]]
+    assert {m.header.frame_id for m in messages} == {"tool0"}
+    local = np.array(
+        [
+            [
+                m.wrench.force.x,
+                m.wrench.force.y,
+                m.wrench.force.z,
+                m.wrench.torque.x,
+                m.wrench.torque.y,
+                m.wrench.torque.z,
+            ]
+            for m in messages
+        ]
+    )
+    data, frame = robot.model.createData(), robot.model.getFrameId("tool0")
+    back = np.empty_like(local)
+    for k, q in enumerate(position):
+        pin.forwardKinematics(robot.model, data, q)
+        rotation = pin.updateFramePlacement(robot.model, data, frame).rotation
+        back[k] = np.concatenate([rotation @ local[k, :3], rotation @ local[k, 3:]])
+    assert np.abs(estimate.wrench).max() > 1.0  # a wrench to rotate
+    np.testing.assert_allclose(back, estimate.wrench, rtol=0, atol=1e-9 * np.abs(estimate.wrench).max())
+    assert np.abs(local - estimate.wrench).max() > 0.1 * np.abs(estimate.wrench).max()  # the axes differ

@@ -40,6 +40,12 @@ those samples (``singular``), so that a damped value is not read as a measuremen
 With fewer than 6 joints, :math:`J^\top` has a null space of wrenches that no
 joint feels; the minimum-norm wrench is returned (components in that null
 space are zero, not estimated).
+
+The wrench is in world-aligned axes. :attr:`WrenchResult.rotation` is the
+frame's orientation :math:`R_{wf}` at each sample (``oMf`` of Pinocchio's
+forward kinematics), and :func:`nldob.io.ros_output.in_frame_axes` gives the same wrench in the
+frame's own axes, :math:`(R_{wf}^\top f, R_{wf}^\top m)`, as a
+``WrenchStamped`` with ``frame_id`` = the frame must carry it.
 """
 
 from __future__ import annotations
@@ -80,11 +86,15 @@ class WrenchResult:
             array of shape () or (N,)): the wrench there is a damped value, not the exact
             least-squares one, and its component along the badly observed direction is shrunk.
         sigma_min: The smallest singular value of the frame's Jacobian (shape () or (N,)).
+        rotation: The frame's orientation in the world, :math:`R_{wf}` (3, 3) or (N, 3, 3), at each sample
+            (``None`` where not known): :func:`nldob.io.ros_output.in_frame_axes` turns the wrench into the
+            frame's axes with it.
     """
 
     wrench: Vector | Matrix
     singular: Mask
     sigma_min: Vector
+    rotation: np.ndarray | None = None
 
 
 def contact_wrench(
@@ -140,23 +150,26 @@ def _result(
     fid = frame_id(robot, frame)
     D = np.asarray(d_hat, dtype=np.float64)
     if D.ndim == 1:
-        wrench, sigma = _solve(robot, robot.configuration(q), _checks.vector("d_hat", D, robot.nv), fid, eps, lam)
+        wrench, sigma, rotation = _solve(
+            robot, robot.configuration(q), _checks.vector("d_hat", D, robot.nv), fid, eps, lam
+        )
         _check_finite(wrench[None], D[None])
         _warn(robot, frame, [sigma], eps, stacklevel)
-        return WrenchResult(wrench, np.asarray(sigma < eps), np.asarray(sigma))
+        return WrenchResult(wrench, np.asarray(sigma < eps), np.asarray(sigma), rotation)
     D = _checks.samples("d_hat", D, robot.nv)
     Q = np.asarray(q, dtype=np.float64)
     if Q.ndim != 2 or Q.shape[0] != D.shape[0]:
         raise DimensionError(f"q has shape {Q.shape}, expected one row per row of d_hat ({D.shape[0]})")
     out = np.empty((D.shape[0], 6))
+    rotations = np.empty((D.shape[0], 3, 3))
     sigmas = []
     for k in range(D.shape[0]):
-        out[k], sigma = _solve(robot, robot.configuration(Q[k], name=f"q[{k}]"), D[k], fid, eps, lam)
+        out[k], sigma, rotations[k] = _solve(robot, robot.configuration(Q[k], name=f"q[{k}]"), D[k], fid, eps, lam)
         sigmas.append(sigma)
     _check_finite(out, D)
     _warn(robot, frame, sigmas, eps, stacklevel)
     smallest = np.array(sigmas, dtype=np.float64)
-    return WrenchResult(out, smallest < eps, smallest)
+    return WrenchResult(out, smallest < eps, smallest, rotations)
 
 
 def _check_finite(wrenches: Matrix, d_hat: Matrix) -> None:
@@ -180,14 +193,16 @@ def frame_jacobian(robot: RobotModel, q: Any, frame: str) -> Matrix:
     ).reshape(6, robot.nv)  # Pinocchio returns a 6 x 1 Jacobian as a vector
 
 
-def _solve(robot: RobotModel, q: Vector, d: Vector, fid: int, eps: float, lam: float) -> tuple[Vector, float]:
+def _solve(robot: RobotModel, q: Vector, d: Vector, fid: int, eps: float, lam: float) -> tuple[Vector, float, Matrix]:
+    """The damped least-squares wrench, the smallest singular value and the frame's orientation :math:`R_{wf}`."""
     J = pin.computeFrameJacobian(robot.model, robot.data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, robot.nv)
+    rotation = np.array(pin.updateFramePlacement(robot.model, robot.data, fid).rotation)  # oMi set by the Jacobian
     U, s, Vt = np.linalg.svd(J, full_matrices=False)
     smallest = float(s[-1])
     damping2 = 0.0 if smallest >= eps else lam**2 * (1.0 - (smallest / eps) ** 2)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # an overflow is raised by _check_finite
         gain = np.where(s > 0.0, s / (s**2 + damping2), 0.0)
-        return U @ (gain * (Vt @ d)), smallest
+        return U @ (gain * (Vt @ d)), smallest, rotation
 
 
 def _warn(robot: RobotModel, frame: str, sigmas: list[float], eps: float, stacklevel: int) -> None:

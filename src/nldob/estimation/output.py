@@ -15,7 +15,9 @@ come at once or a chunk at a time.
 **ROS** (``.mcap``, a ROS 1 ``.bag``, or a name without extension for a ROS 2
 bag directory): ``/external_effort`` (``sensor_msgs/msg/JointState``) and,
 with a frame, ``/external_wrench`` (``geometry_msgs/msg/WrenchStamped``) and
-``/external_wrench_singular`` (``std_msgs/msg/Bool``), stamped
+``/external_wrench_singular`` (``std_msgs/msg/Bool``), the wrench in the
+axes of its frame (:attr:`~nldob.estimation.pipeline.Estimate.frame_rotation`;
+the tables are world-aligned), stamped
 ``start_ns + round(1e9 t)`` so that they line up with the original bag;
 written by :func:`nldob.io.ros_output.write_ros_estimate`. The values are the
 estimate's float64 numbers, the same as the NPZ's.
@@ -29,6 +31,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 from typing import Literal
+
+import numpy as np
 
 from nldob.estimation.peaks import Peaks, describe
 from nldob.estimation.pipeline import Estimate
@@ -89,6 +93,7 @@ def write_estimate(
             estimate.external_effort,
             frame=estimate.frame if estimate.wrench is not None else None,
             wrench=estimate.wrench,
+            rotation=_rotation(path, estimate),
             singular=estimate.singular if estimate.wrench is not None else None,
             start_ns=estimate.start_ns,
             storage=storage,
@@ -124,6 +129,18 @@ def write_estimate(
             raise
         writer.close()
     return Path(path)
+
+
+def _rotation(path: str | os.PathLike[str], estimate: Estimate) -> np.ndarray | None:
+    """The frame's orientation per sample that a ROS wrench needs, or raise if the estimate lacks it."""
+    if estimate.wrench is None:
+        return None
+    if estimate.frame_rotation is None:
+        raise InvalidParameterError(
+            f"cannot write {os.fspath(path)}: a WrenchStamped is in the axes of its frame, and this estimate has "
+            "no frame_rotation (as estimate_log gives it: nldob.wrench.contact_wrench_result)"
+        )
+    return estimate.frame_rotation
 
 
 def estimate_peaks(estimate: Estimate) -> Peaks:

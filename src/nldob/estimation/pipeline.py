@@ -76,6 +76,8 @@ class Estimate:
             or ``()`` when not known.
         sources: The files the estimate was made from (the log's file, the URDF, a friction YAML), as
             :func:`estimate_log` records them: :func:`nldob.write_estimate` never writes over one of them.
+        frame_rotation: With a wrench, the frame's orientation in the world at each sample (N, 3, 3)
+            (:attr:`nldob.wrench.WrenchResult.rotation`): ROS outputs give the wrench in the frame's axes.
     """
 
     t: Vector
@@ -89,6 +91,7 @@ class Estimate:
     sigma_min: Vector | None = None
     effort_units: tuple[str, ...] = ()
     sources: tuple[str, ...] = ()
+    frame_rotation: np.ndarray | None = field(default=None, repr=False)
 
 
 def make_observer(
@@ -374,5 +377,10 @@ def estimate_log(
     result = contact_wrench_result(robot, log.position, external, frame)
     wrench = np.asarray(result.wrench)
     return dataclasses.replace(
-        estimate, frame=frame, wrench=wrench, singular=result.singular, sigma_min=result.sigma_min
+        estimate,
+        frame=frame,
+        wrench=wrench,
+        singular=result.singular,
+        sigma_min=result.sigma_min,
+        frame_rotation=result.rotation,
     )

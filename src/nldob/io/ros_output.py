@@ -8,7 +8,13 @@ original recording, :func:`write_ros_estimate` writes
   (``position`` and ``velocity`` left empty, as the message allows);
 - with a frame, ``/external_wrench``, ``geometry_msgs/msg/WrenchStamped``:
   ``header.frame_id`` = the frame, ``wrench.force`` and ``wrench.torque`` =
-  the first and last three columns of the wrench;
+  the first and last three columns of the wrench *in the frame's own axes*,
+  :math:`R_{wf}^\top f` and :math:`R_{wf}^\top m` with :math:`R_{wf}` the
+  frame's orientation at that sample (:func:`in_frame_axes`):
+  a ``WrenchStamped`` is read in the axes of its ``frame_id``, and RViz and
+  Foxglove draw it at that frame's origin rotated by that frame's
+  orientation, as they draw a force-torque sensor's. The estimate's tables
+  keep the world-aligned values;
 - with a frame and the flags of the damped samples, ``/external_wrench_singular``,
   ``std_msgs/msg/Bool``: ``data`` is true where the wrench's damped least
   squares was active (:func:`nldob.wrench.contact_wrench_result`), so a plot of
@@ -120,6 +126,7 @@ def write_ros_estimate(
     *,
     frame: str | None = None,
     wrench: Any = None,
+    rotation: Any = None,
     singular: Any = None,
     start_ns: int = 0,
     storage: Storage = "sqlite3",
@@ -133,7 +140,9 @@ def write_ros_estimate(
         joint_names: The joint of each column of ``external_effort`` (n names).
         external_effort: The estimated external joint torques (N, n).
         frame: The frame of ``wrench`` (its ``header.frame_id``); given together with ``wrench``.
-        wrench: Force and torque at ``frame`` (N, 6).
+        wrench: Force and torque at ``frame``, world-aligned axes (N, 6).
+        rotation: The frame's orientation in the world at each sample, :math:`R_{wf}` (N, 3, 3), given
+            with ``wrench``: the messages carry the wrench in the frame's axes (:func:`in_frame_axes`).
         singular: Where the wrench is damped (N,) booleans, written as ``/external_wrench_singular``;
             only with a wrench.
         start_ns: The epoch of ``t = 0`` in nanoseconds (the original log's first stamp).
@@ -153,18 +162,40 @@ def write_ros_estimate(
     effort = _checks.samples("external_effort", external_effort, len(names), len(stamps))
     empty = np.empty(0)
     streams = [_joint_states(EFFORT_TOPIC, names, lambda k: (empty, empty, effort[k]))]
-    if (frame is None) != (wrench is None):
-        raise InvalidParameterError("frame and wrench go together: give both (the wrench's frame) or neither")
+    if not (frame is None) == (wrench is None) == (rotation is None):
+        raise InvalidParameterError(
+            "frame, wrench and rotation go together: give all three (the wrench, its frame and the frame's "
+            "orientation per sample) or none"
+        )
     if frame is not None:
         if not isinstance(frame, str) or not frame:
             raise InvalidParameterError(f"frame must be a non-empty frame name, got {frame!r}")
-        forces = _checks.samples("wrench", wrench, 6, len(stamps))
+        forces = in_frame_axes(_checks.samples("wrench", wrench, 6, len(stamps)), rotation)
         streams.append(_wrench_stamped(WRENCH_TOPIC, frame, forces))
     if singular is not None:
         if frame is None:
             raise InvalidParameterError("singular flags the wrench's samples: give them with the frame and wrench")
         streams.append(_bools(SINGULAR_TOPIC, _flags("singular", singular, len(stamps))))
     return _write(path, stamps, streams, storage, inputs)
+
+
+def in_frame_axes(wrench: Any, rotation: Any) -> Matrix:
+    r"""World-aligned wrenches (N, 6) in the axes of their frame: :math:`(R_{wf}^\top f, R_{wf}^\top m)` per row.
+
+    Args:
+        wrench: ``(fx, fy, fz, mx, my, mz)`` per sample, world-aligned axes (N, 6).
+        rotation: The frame's orientation :math:`R_{wf}` at each sample (N, 3, 3).
+
+    Raises:
+        DimensionError: ``rotation`` is not one 3 x 3 matrix per row of ``wrench``.
+    """
+    W = _checks.samples("wrench", wrench, 6)
+    R = _checks.real_array("rotation", rotation)
+    if R.shape != (len(W), 3, 3):
+        raise DimensionError(f"rotation has shape {R.shape}, expected ({len(W)}, 3, 3): one per wrench sample")
+    force = np.einsum("nji,nj->ni", R, W[:, :3])
+    moment = np.einsum("nji,nj->ni", R, W[:, 3:])
+    return np.hstack([force, moment])
 
 
 def write_joint_states(
