@@ -217,3 +217,40 @@ def test_a_contact_in_the_calibration_logs_is_said() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", LogWarning)
         ContactDetector.calibrate(robot, free, bandwidth=10.0, false_alarm_rate=RATE, geometry=False)
+
+
+def test_events_list_their_candidates_and_point_status(tmp_path: Path) -> None:
+    """The CSV keeps its columns and adds candidates (';'-joined), point_status and point_spread; JSON mirrors them."""
+    open_event = ContactEvent(
+        1.0,
+        1.5,
+        "contact",
+        "panda_link6",
+        1.2,
+        30.0,
+        np.array([0.0, 0.0, -30.0]),
+        None,
+        1.01,
+        localization="none",
+        candidates=("panda_link6", "panda_hand"),
+        point_status="open",
+        point_spread=0.13,
+    )
+    write_events(tmp_path / "e.csv", [open_event])
+    header = (tmp_path / "e.csv").read_text().splitlines()[0].split(",")
+    assert header[-7:] == [
+        "detected",
+        "joints",
+        "fit_residual",
+        "localization",
+        "candidates",
+        "point_status",
+        "point_spread",
+    ]
+    row = next(csv.DictReader((tmp_path / "e.csv").open()))
+    assert row["candidates"] == "panda_link6;panda_hand" and row["point_status"] == "open"
+    assert float(row["point_spread"]) == 0.13 and row["point.x"] == ""
+    write_events(tmp_path / "e.json", [open_event])
+    data = json.loads((tmp_path / "e.json").read_text())[0]
+    assert data["candidates"] == ["panda_link6", "panda_hand"] and data["point_status"] == "open"
+    assert data["point_spread"] == 0.13

@@ -183,3 +183,83 @@ def test_without_geometry_the_point_is_on_the_line_of_action(setups) -> None:
     offset = found.point - world
     assert np.linalg.norm(offset - (offset @ direction) * direction) < 1e-6  # on the line through the true point
     assert np.linalg.norm(found.force - 25.0 * direction) < 1e-4
+
+
+def _joint_of(robot: nldob.RobotModel, link: str) -> int:
+    """The Pinocchio joint that moves ``link``."""
+    return int(robot.model.frames[robot.model.getFrameId(link)].parentJoint)
+
+
+def _flange_pushes(robot, geometry, rng, count: int):
+    """Pushes on the Panda's hand and link 7 (alternately) whose torque on joint 7 is below two thresholds.
+
+    These are the pushes the last joint hardly feels (a force nearly through its axis), where link 6 explains
+    the torques as well: yields (q, joint, world point, force, torque).
+    """
+    found = 0
+    while found < count:
+        q = robot.random_configuration(rng)
+        link = ("panda_hand", "panda_link7")[found % 2]
+        joint, local, world, direction, _ = _first_entry(robot, geometry, q, link, rng)
+        force = 30.0 * direction
+        tau = _torque(robot, q, joint, local, force)
+        if abs(tau[robot.model.idx_vs[joint]]) * WEIGHTS >= 2.0:
+            continue
+        found += 1
+        yield q, joint, world, force, tau
+
+
+@pytest.mark.slow
+def test_a_push_the_last_joint_hardly_feels_lists_the_true_body_and_gives_no_open_point(setups) -> None:
+    """Flange pushes through joint 7's axis (noise-free torques): never confidently on link 6.
+
+    The true body (joint 7's: link 7 and the hand) is always among the candidates; a proximal link is reported
+    only with more than one candidate; a point is given only where the candidates' points lie within
+    POINT_SPREAD of each other, and then it is within POINT_SPREAD plus one sample spacing of the true point
+    (the candidates include the true body, whose exact fit is the line's entry). Where the point is open the
+    force is the best fit's: the true body explains the noise-free torques exactly, so its force is the true one
+    (1e-4 relative: the polish and the finite-difference torques); where it is fixed the force is the proximal
+    candidate's, a fit within one threshold of misfit, within 25 % (20 % at most over these draws).
+    """
+    from nldob.contact.localization import POINT_SPREAD
+
+    robot, geometry, tree, localizer = setups["panda"]
+    statuses = set()
+    for q, joint, world, force, tau in _flange_pushes(robot, geometry, np.random.default_rng(0), 8):
+        found = localizer.localize(q, tau, np.full(robot.nv, WEIGHTS), tree.candidates(np.abs(tau) * WEIGHTS > 3.0))
+        assert found is not None
+        joints = {_joint_of(robot, link) for link in found.candidates}
+        assert joint in joints and found.candidates[0] == found.link
+        assert found.joint == joint or len(found.candidates) > 1
+        statuses.add(found.point_status)
+        if found.point_status == "fixed":
+            assert found.spread is not None and found.spread <= POINT_SPREAD
+            assert np.linalg.norm(found.point - world) <= POINT_SPREAD + geometry.spacing
+            assert np.linalg.norm(found.force - force) <= 0.25 * 30.0
+        else:
+            assert found.point_status == "open" and found.point is None and found.spread > POINT_SPREAD
+            assert np.linalg.norm(found.force - force) <= 1e-4 * 30.0
+    assert statuses == {"fixed", "open"}  # both cases drawn
+
+
+@pytest.mark.slow
+def test_noisy_flange_pushes_keep_the_true_body_among_the_candidates(setups) -> None:
+    """With 0.1 N m torque noise (a fifth of the 0.5 N m threshold), flange pushes keep the true body listed.
+
+    Over 12 pushes the true body is always a candidate, a given point is within POINT_SPREAD plus one sample
+    spacing of the truth, and the median force error is below 10 % of the 30 N push (the noise moves the line
+    of action; near-singular postures make single draws worse: 69 % at worst over 30 draws of seed 0).
+    """
+    from nldob.contact.localization import POINT_SPREAD
+
+    robot, geometry, tree, localizer = setups["panda"]
+    rng = np.random.default_rng(1)
+    errors = []
+    for q, joint, world, force, tau in _flange_pushes(robot, geometry, rng, 12):
+        noisy = tau + rng.normal(0.0, 0.1, robot.nv)
+        found = localizer.localize(q, noisy, np.full(robot.nv, WEIGHTS), tree.candidates(np.abs(noisy) * WEIGHTS > 3))
+        assert found is not None and joint in {_joint_of(robot, link) for link in found.candidates}
+        if found.point is not None:
+            assert np.linalg.norm(found.point - world) <= POINT_SPREAD + geometry.spacing
+        errors.append(np.linalg.norm(found.force - force) / 30.0)
+    assert np.median(errors) < 0.1

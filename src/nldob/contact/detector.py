@@ -21,7 +21,10 @@ The pipeline of Haddadin et al. 2017 on the observers' residual :math:`r`
    candidates, weighing each joint by its threshold.
 3. *Localization and identification.* The point on those links' collision
    surfaces and the force that best explain the residual at the event's peak
-   (:mod:`~nldob.contact.localization`).
+   (:mod:`~nldob.contact.localization`): every link from the most distal
+   significant joint's on is fitted; the event lists the links whose fits
+   explain the torques equally well (``candidates``) and gives a point only
+   where their points agree (``point_status``).
 
 :meth:`ContactDetector.events` runs 1–3 over a log; :meth:`ContactDetector.update`
 runs 1–2 sample by sample for a control loop (the link is the isolated one,
@@ -388,6 +391,7 @@ class ContactDetector:
             link = self.tree.links[candidates[0]]
             force = np.asarray(contact_wrench(self.robot, q, residual[k], link))[:3]
             point, fit_residual, method = None, None, "none"
+            listed, status, spread = tuple(self.tree.links[j] for j in candidates), "none", None
         else:
             link, force, point, fit_residual, method = (
                 found.link,
@@ -396,6 +400,8 @@ class ContactDetector:
                 found.residual,
                 found.method,
             )
+            listed, status = found.candidates, found.point_status
+            spread = found.spread if found.spread is not None and math.isfinite(found.spread) else None
         peak_force = float(np.linalg.norm(force))
         collision = episode.collision is not None or (
             self.collision_force is not None and peak_force >= self.collision_force
@@ -414,6 +420,9 @@ class ContactDetector:
             joints=tuple(names[j] for j in np.flatnonzero(significant)),
             fit_residual=fit_residual,
             localization=method,
+            candidates=listed,
+            point_status=status,
+            point_spread=spread,
         )
 
     # ------------------------------------------------------------------ live

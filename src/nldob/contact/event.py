@@ -7,8 +7,15 @@ CSV columns, in order: ``start``, ``end`` (s, log time), ``kind``
 ``force.x|y|z`` (N, world frame, at the peak), ``point.x|y|z`` (m, world
 frame; empty where the contact cannot be localized), then ``detected`` (s,
 when the event was declared), ``joints`` (the significant joints at the peak,
-separated by ``;``), ``fit_residual`` (the localization's relative residual)
-and ``localization`` (``surface``, ``line`` or ``none``).
+separated by ``;``), ``fit_residual`` (the localization's relative residual),
+``localization`` (``surface``, ``line`` or ``none``), ``candidates`` (the
+links whose fits explain the torques equally well, most proximal first,
+separated by ``;``: ``link`` is the first, and more than one means the
+torques cannot tell them apart), ``point_status`` (``fixed``: a point is
+given; ``open``: the candidates' points are more than
+:data:`nldob.contact.localization.POINT_SPREAD` apart, so none is; ``none``:
+the torques fix no point) and ``point_spread`` (m, the largest distance
+between the candidates' points; empty where a candidate has none).
 """
 
 from __future__ import annotations
@@ -48,6 +55,9 @@ COLUMNS: tuple[str, ...] = (
     "joints",
     "fit_residual",
     "localization",
+    "candidates",
+    "point_status",
+    "point_spread",
 )
 
 
@@ -68,6 +78,9 @@ class ContactEvent:
         joints: Joints above their threshold at the peak.
         fit_residual: Relative residual of the point-force fit (0: the torques are explained exactly).
         localization: ``"surface"``, ``"line"`` (line of action, no geometry) or ``"none"``.
+        candidates: The links the torques cannot tell apart, most proximal first (``link`` is the first).
+        point_status: ``"fixed"``, ``"open"`` or ``"none"`` (see the module docstring).
+        point_spread: Largest distance between the candidates' points (m), ``None`` where a candidate has none.
     """
 
     start: float
@@ -82,6 +95,9 @@ class ContactEvent:
     joints: tuple[str, ...] = ()
     fit_residual: float | None = None
     localization: str = "none"
+    candidates: tuple[str, ...] = ()
+    point_status: str = "none"
+    point_spread: float | None = None
 
     def row(self) -> dict[str, Any]:
         """The event as the CSV's columns (``None`` for an empty cell)."""
@@ -99,6 +115,9 @@ class ContactEvent:
             ";".join(self.joints),
             self.fit_residual,
             self.localization,
+            ";".join(self.candidates),
+            self.point_status,
+            self.point_spread,
         ]
         return dict(zip(COLUMNS, values, strict=True))
 
@@ -117,6 +136,9 @@ class ContactEvent:
             "joints": list(self.joints),
             "fit_residual": self.fit_residual,
             "localization": self.localization,
+            "candidates": list(self.candidates),
+            "point_status": self.point_status,
+            "point_spread": self.point_spread,
         }
 
 

@@ -46,17 +46,33 @@ solutions. The fit's residual is
    (other intersections of the line explain them just as well). Otherwise
    the body's point is its best refined sample. A body without a surface gets the point of the line of
    action nearest :math:`o_i` (``method="line"``), if the wrench is fixed.
-3. *The body* is the most proximal candidate whose fit explains the torques
-   as well as the best body's to within :data:`NOISE_ALLOWANCE` (in squared
-   thresholds: with :math:`W = 1/T`, a misfit of one threshold). A more
-   distal body seldom explains the torques worse (a six-joint wrist can
+3. *The body.* Every candidate body (the body of the most distal significant
+   joint and every body after it) is fitted, and those whose fit explains the
+   torques as well as the best body's to within :data:`NOISE_ALLOWANCE` (in
+   squared thresholds: with :math:`W = 1/T`, a misfit of one threshold) are
+   the *candidates* the torques cannot tell apart (:attr:`Localization.candidates`,
+   most proximal first). The reported link is the most proximal of them. A
+   more distal body seldom explains the torques worse (a six-joint wrist can
    produce almost any torque pattern with a suitable line of action), so the
    proximal preference keeps a push on the forearm from being put on the
    wrist because the wrist joints' small residuals are noise: the isolation
    rule of Haddadin et al. (the most distal significant joint) made
    quantitative. The comparison is made after the refinement, since a force
    of tens of newtons a centimetre off the true point misfits the torques by
-   several thresholds.
+   several thresholds. The reverse happens too: a force through the last
+   joint's axis puts no torque on it, and its parent body explains the
+   torques as well, at the point where the same line of action enters the
+   parent, or off the line with a larger force. So
+
+   - the *point* is given only where it is pinned down: the candidates'
+     points (on a line of action, its entries into the candidates' bodies)
+     lie within :data:`POINT_SPREAD` of each other (``point_status``
+     ``"fixed"``); otherwise the point is open along the line by the
+     candidates' spread (:attr:`Localization.spread`), more than that, and no
+     point is given (``"open"``);
+   - the *force* is then the best-fitting candidate's (the one whose torques
+     match the residual best), not the proximal one's.
+
 4. Where :math:`\rho \le 4` a curve or more of the surface explains the
    torques: no point is reported (``method="none"``) and the force is the
    smallest among the samples that explain the torques as well as the best
@@ -69,6 +85,8 @@ from outside reaches it first) or the best sample is taken.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -94,6 +112,8 @@ NOISE_ALLOWANCE = 1.0
 REFINE = 4
 #: Best coarse samples refined per surface.
 STARTS = 3
+#: Largest distance (m) between the candidate bodies' points for a point to be given (step 3).
+POINT_SPREAD = 0.05
 
 
 @dataclass(frozen=True)
@@ -108,6 +128,12 @@ class Localization:
         residual: :math:`\rho`, the weighted residual of the fit relative to the weighted torque (0: exact).
         method: ``"surface"`` (on the collision geometry), ``"line"`` (on the line of action, no geometry)
             or ``"none"`` (no point).
+        candidates: The links whose fits explain the torques equally well (within :data:`NOISE_ALLOWANCE`),
+            most proximal first; ``link`` is the first.
+        spread: Largest distance between the candidates' points (m): 0 for a single candidate, ``inf`` where
+            one of them fixes no point, ``None`` where none does.
+        point_status: ``"fixed"`` (a point is given), ``"open"`` (the candidates' points are more than
+            :data:`POINT_SPREAD` apart: no point) or ``"none"`` (the torques fix no point on the body).
     """
 
     link: str
@@ -116,6 +142,9 @@ class Localization:
     force: Vector
     residual: float
     method: str
+    candidates: tuple[str, ...] = ()
+    spread: float | None = None
+    point_status: str = "none"
 
 
 @dataclass(frozen=True)
@@ -185,8 +214,7 @@ class Localizer:
                 fits.append(found)
         if not fits:
             return None
-        good_enough = min(squared for squared, _ in fits) + NOISE_ALLOWANCE
-        return next(found for squared, found in fits if squared <= good_enough)
+        return _choose(fits)
 
     # ------------------------------------------------------------ one body
     def _on_body(self, frame: _Frame, reference: float) -> tuple[float, Localization] | None:
@@ -284,6 +312,35 @@ class Localizer:
             if squared[0] < fine.squared[best]:
                 return float(squared[0]), moved, forces[0], surface.link
         return float(fine.squared[best]), point, fine.forces[best], surface.link
+
+
+def _choose(fits: list[tuple[float, Localization]]) -> Localization:
+    """Step 3: the candidates among the bodies' fits (proximal first), the reported link, point and force."""
+    good_enough = min(squared for squared, _ in fits) + NOISE_ALLOWANCE
+    tied = [found for squared, found in fits if squared <= good_enough]
+    chosen, best = tied[0], min((item for item in fits if item[0] <= good_enough), key=lambda item: item[0])[1]
+    names = tuple(dict.fromkeys(found.link for found in tied))
+    points = [found.point for found in tied if found.point is not None]
+    if not points:
+        return dataclasses.replace(chosen, candidates=names, spread=None, point_status="none")
+    spread = math.inf if len(points) < len(tied) else _diameter(np.array(points))
+    if spread <= POINT_SPREAD:
+        return dataclasses.replace(chosen, candidates=names, spread=spread, point_status="fixed")
+    return dataclasses.replace(
+        chosen,
+        point=None,
+        force=best.force,
+        residual=best.residual,
+        method="none",
+        candidates=names,
+        spread=spread,
+        point_status="open",
+    )
+
+
+def _diameter(points: Matrix) -> float:
+    """Largest distance between two of the points (0 for one)."""
+    return float(np.linalg.norm(points[:, None] - points[None], axis=2).max())
 
 
 def _starts(fit: _Fit, geometry: CollisionGeometry | None) -> list[int]:
