@@ -41,6 +41,40 @@ With fewer than 6 joints, :math:`J^\top` has a null space of wrenches that no
 joint feels; the minimum-norm wrench is returned (components in that null
 space are zero, not estimated).
 
+**Observable directions.** Joint-torque noise of standard deviation
+:math:`\sigma_\tau` per joint maps onto the wrench along the left singular
+vector :math:`u_i` as :math:`\sigma_\tau/\sigma_i`. Direction :math:`u_i` is
+*observable* when that is at most a stated force noise :math:`f_n`,
+
+.. math::
+
+    \sigma_i \ge \sigma_\tau / f_n ,
+
+with defaults :data:`TORQUE_NOISE` :math:`\sigma_\tau` = 0.1 N m and
+:data:`FORCE_NOISE` :math:`f_n` = 5 N (:math:`\sigma_i \ge` 0.02 m per rad);
+directions missing altogether (fewer joints than wrench components) are
+unobservable. Choose :math:`\sigma_\tau` as the contact-free residual's
+standard deviation (the estimate over a log with nothing touching the robot)
+and :math:`f_n` as the smallest force that matters to you. An *axis* of the
+result (``fx`` ... ``mz``) is observable when at least :data:`AXIS_SHARE` of
+it (squared) lies in the span of the observable directions
+(:attr:`WrenchResult.observable`): a figure along an unobservable axis is
+noise, a damped value or, with fewer than six joints, the minimum-norm
+solution's guess, not a measurement. In the 6-D solve a moment direction's
+singular value is per radian and is compared with the same threshold (a
+moment read as the force at 1 m).
+
+**Force only** (``mode="force"``). With fewer than six joints the 6-D
+minimum-norm wrench spreads a pure force over force and moment components;
+if the contact is known to be a pure force at the frame's origin, solving
+:math:`\hat d = J_v^\top f` with the three linear rows only (the same damped
+least squares on :math:`J_v`'s singular values) recovers it wherever
+:math:`J_v` has rank 3, and its moment columns are reported as zero (and
+unobservable). A force direction no joint feels at all (a singular value
+below :data:`ZERO_SINGULAR` of the largest, e.g. normal to a planar arm's
+plane) is reported as zero and unobservable and takes no part in the
+damping rule, so the force in the plane stays the exact least-squares one.
+
 The wrench is in world-aligned axes. :attr:`WrenchResult.rotation` is the
 frame's orientation :math:`R_{wf}` at each sample (``oMf`` of Pinocchio's
 forward kinematics), and :func:`nldob.io.ros_output.in_frame_axes` gives the same wrench in the
@@ -66,6 +100,16 @@ from nldob.typing import Mask, Matrix, Vector
 SINGULAR_THRESHOLD = 0.01
 #: Damping at an exact singularity.
 MAX_DAMPING = 0.01
+#: Default joint-torque noise (N m, standard deviation) of the observability rule.
+TORQUE_NOISE = 0.1
+#: Default force noise (N) a direction may carry and still count as observable.
+FORCE_NOISE = 5.0
+#: Share (squared) of an axis that must lie in the observable directions for the axis to count as observable.
+AXIS_SHARE = 0.9
+#: Force only: singular values below this fraction of the largest are no joint's (a planar arm's normal force).
+ZERO_SINGULAR = 1e-12
+#: What :func:`contact_wrench` solves for: the 6-D wrench or the force alone.
+WRENCH_MODES: tuple[str, ...] = ("full", "force")
 
 
 def frame_id(robot: RobotModel, frame: str) -> int:
@@ -89,12 +133,15 @@ class WrenchResult:
         rotation: The frame's orientation in the world, :math:`R_{wf}` (3, 3) or (N, 3, 3), at each sample
             (``None`` where not known): :func:`nldob.io.ros_output.in_frame_axes` turns the wrench into the
             frame's axes with it.
+        observable: Per axis ``fx, fy, fz, mx, my, mz``, whether the joints observe it (6,) or (N, 6)
+            (see the module docstring; ``None`` where not computed).
     """
 
     wrench: Vector | Matrix
     singular: Mask
     sigma_min: Vector
     rotation: np.ndarray | None = None
+    observable: Mask | None = None
 
 
 def contact_wrench(
@@ -104,6 +151,9 @@ def contact_wrench(
     frame: str,
     threshold: float = SINGULAR_THRESHOLD,
     max_damping: float = MAX_DAMPING,
+    mode: str = "full",
+    torque_noise: float = TORQUE_NOISE,
+    force_noise: float = FORCE_NOISE,
 ) -> Vector | Matrix:
     r"""Force and torque at ``frame`` that explain the joint estimate ``d_hat``.
 
@@ -116,6 +166,9 @@ def contact_wrench(
         frame: Name of a frame of the robot's model (e.g. ``"tool0"``).
         threshold: :math:`\varepsilon`, see the module docstring.
         max_damping: :math:`\lambda_{\max}`, see the module docstring.
+        mode: ``"full"`` (the 6-D wrench) or ``"force"`` (the force alone, moments zero).
+        torque_noise: :math:`\sigma_\tau` of the observability rule (N m).
+        force_noise: :math:`f_n` of the observability rule (N).
 
     Returns:
         ``(fx, fy, fz, mx, my, mz)`` (6,), or (N, 6): force [N] and torque [N m]
@@ -124,7 +177,7 @@ def contact_wrench(
     Warns:
         SingularityWarning: Once per call, when J is within ``threshold`` of a singularity.
     """
-    return _result(robot, q, d_hat, frame, threshold, max_damping, stacklevel=4).wrench
+    return _result(robot, q, d_hat, frame, threshold, max_damping, mode, torque_noise, force_noise, 4).wrench
 
 
 def contact_wrench_result(
@@ -134,42 +187,58 @@ def contact_wrench_result(
     frame: str,
     threshold: float = SINGULAR_THRESHOLD,
     max_damping: float = MAX_DAMPING,
+    mode: str = "full",
+    torque_noise: float = TORQUE_NOISE,
+    force_noise: float = FORCE_NOISE,
 ) -> WrenchResult:
     """:func:`contact_wrench`, with the samples where the damping was active and the smallest singular values.
 
     Takes the arguments of :func:`contact_wrench` and warns as it does.
     """
-    return _result(robot, q, d_hat, frame, threshold, max_damping, stacklevel=4)
+    return _result(robot, q, d_hat, frame, threshold, max_damping, mode, torque_noise, force_noise, 4)
 
 
 def _result(
-    robot: RobotModel, q: Any, d_hat: Any, frame: str, threshold: float, max_damping: float, stacklevel: int
+    robot: RobotModel,
+    q: Any,
+    d_hat: Any,
+    frame: str,
+    threshold: float,
+    max_damping: float,
+    mode: str,
+    torque_noise: float,
+    force_noise: float,
+    stacklevel: int,
 ) -> WrenchResult:
     eps = _checks.positive("threshold", threshold)
     lam = _checks.positive("max_damping", max_damping)
+    rows = 3 if _checks.choice("mode", mode, WRENCH_MODES) == "force" else 6
+    floor = _checks.positive("torque_noise", torque_noise) / _checks.positive("force_noise", force_noise)
     fid = frame_id(robot, frame)
     D = np.asarray(d_hat, dtype=np.float64)
     if D.ndim == 1:
-        wrench, sigma, rotation = _solve(
-            robot, robot.configuration(q), _checks.vector("d_hat", D, robot.nv), fid, eps, lam
+        wrench, sigma, rotation, seen = _solve(
+            robot, robot.configuration(q), _checks.vector("d_hat", D, robot.nv), fid, eps, lam, rows, floor
         )
         _check_finite(wrench[None], D[None])
         _warn(robot, frame, [sigma], eps, stacklevel)
-        return WrenchResult(wrench, np.asarray(sigma < eps), np.asarray(sigma), rotation)
+        return WrenchResult(wrench, np.asarray(sigma < eps), np.asarray(sigma), rotation, seen)
     D = _checks.samples("d_hat", D, robot.nv)
     Q = np.asarray(q, dtype=np.float64)
     if Q.ndim != 2 or Q.shape[0] != D.shape[0]:
         raise DimensionError(f"q has shape {Q.shape}, expected one row per row of d_hat ({D.shape[0]})")
     out = np.empty((D.shape[0], 6))
     rotations = np.empty((D.shape[0], 3, 3))
+    observable = np.empty((D.shape[0], 6), dtype=bool)
     sigmas = []
     for k in range(D.shape[0]):
-        out[k], sigma, rotations[k] = _solve(robot, robot.configuration(Q[k], name=f"q[{k}]"), D[k], fid, eps, lam)
+        configuration = robot.configuration(Q[k], name=f"q[{k}]")
+        out[k], sigma, rotations[k], observable[k] = _solve(robot, configuration, D[k], fid, eps, lam, rows, floor)
         sigmas.append(sigma)
     _check_finite(out, D)
     _warn(robot, frame, sigmas, eps, stacklevel)
     smallest = np.array(sigmas, dtype=np.float64)
-    return WrenchResult(out, smallest < eps, smallest, rotations)
+    return WrenchResult(out, smallest < eps, smallest, rotations, observable)
 
 
 def _check_finite(wrenches: Matrix, d_hat: Matrix) -> None:
@@ -193,16 +262,27 @@ def frame_jacobian(robot: RobotModel, q: Any, frame: str) -> Matrix:
     ).reshape(6, robot.nv)  # Pinocchio returns a 6 x 1 Jacobian as a vector
 
 
-def _solve(robot: RobotModel, q: Vector, d: Vector, fid: int, eps: float, lam: float) -> tuple[Vector, float, Matrix]:
-    """The damped least-squares wrench, the smallest singular value and the frame's orientation :math:`R_{wf}`."""
+def _solve(
+    robot: RobotModel, q: Vector, d: Vector, fid: int, eps: float, lam: float, rows: int, floor: float
+) -> tuple[Vector, float, Matrix, Mask]:
+    """The damped least-squares wrench on the Jacobian's first ``rows`` rows (6, or 3: the force alone).
+
+    Also returns the smallest singular value, the frame's orientation :math:`R_{wf}` and the observable axes.
+    """
     J = pin.computeFrameJacobian(robot.model, robot.data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, robot.nv)
     rotation = np.array(pin.updateFramePlacement(robot.model, robot.data, fid).rotation)  # oMi set by the Jacobian
-    U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    smallest = float(s[-1])
+    U, s, Vt = np.linalg.svd(J[:rows], full_matrices=False)
+    felt = s > ZERO_SINGULAR * s[0] if rows == 3 else np.ones(len(s), dtype=bool)  # force only: see the docstring
+    smallest = float(s[felt][-1]) if felt.any() else 0.0
     damping2 = 0.0 if smallest >= eps else lam**2 * (1.0 - (smallest / eps) ** 2)
+    seen = U[:, s >= floor]
+    observable = np.zeros(6, dtype=bool)
+    observable[:rows] = np.einsum("ki,ki->k", seen, seen) >= AXIS_SHARE
+    wrench = np.zeros(6)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # an overflow is raised by _check_finite
         gain = np.where(s > 0.0, s / (s**2 + damping2), 0.0)
-        return U @ (gain * (Vt @ d)), smallest, rotation
+        wrench[:rows] = U @ (gain * (Vt @ d))
+    return wrench, smallest, rotation, observable
 
 
 def _warn(robot: RobotModel, frame: str, sigmas: list[float], eps: float, stacklevel: int) -> None:
