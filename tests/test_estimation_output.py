@@ -20,11 +20,25 @@ def _estimate(frame: bool = True) -> Estimate:
         return Estimate(t, effort, robot("ur5").dof_names)
     wrench = -np.arange(24, dtype=np.float64).reshape(4, 6) / 3
     singular, sigma_min = np.array([False, True, False, False]), np.array([0.3, 0.004, 0.2, 0.1])
-    return Estimate(t, effort, robot("ur5").dof_names, "tool0", wrench, singular=singular, sigma_min=sigma_min)
+    observable = np.ones((4, 6), dtype=bool)
+    observable[1, [2, 4]] = False  # the damped sample's weak directions
+    return Estimate(
+        t,
+        effort,
+        robot("ur5").dof_names,
+        "tool0",
+        wrench,
+        singular=singular,
+        sigma_min=sigma_min,
+        observable=observable,
+    )
 
 
 def test_estimate_csv_columns(tmp_path):
-    """The CSV has t, external_effort.J, force.x..z, torque.x..z, singular, sigma_min, to 10 significant digits."""
+    """The CSV has t, external_effort.J, force.x..z, torque.x..z, observable.fx..mz, singular, sigma_min.
+
+    Numbers to 10 significant digits, flags as 0 / 1.
+    """
     estimate = _estimate()
     assert estimate.wrench is not None and estimate.singular is not None and estimate.sigma_min is not None
     write_estimate(tmp_path / "e.csv", estimate)
@@ -34,20 +48,29 @@ def test_estimate_csv_columns(tmp_path):
         "t",
         *(f"external_effort.{n}" for n in names),
         *(f"{k}.{a}" for k in ("force", "torque") for a in "xyz"),
+        *(f"observable.{a}" for a in ("fx", "fy", "fz", "mx", "my", "mz")),
         "singular",
         "sigma_min",
     ]
     table = np.array([[float(x) for x in row.split(",")] for row in rows])
-    expected = [estimate.t, estimate.external_effort, estimate.wrench, estimate.singular, estimate.sigma_min]
+    expected = [
+        estimate.t,
+        estimate.external_effort,
+        estimate.wrench,
+        estimate.observable,
+        estimate.singular,
+        estimate.sigma_min,
+    ]
     np.testing.assert_allclose(table, np.column_stack(expected), rtol=1e-9)
 
 
 def test_a_wrench_without_its_flags_is_refused(tmp_path):
-    """A hand-made estimate with a wrench but no singular / sigma_min is refused in one line; nothing is written."""
-    estimate = dataclasses.replace(_estimate(), singular=None, sigma_min=None)
-    with pytest.raises(InvalidParameterError, match="needs its singular and sigma_min"):
-        write_estimate(tmp_path / "e.csv", estimate)
-    assert list(tmp_path.iterdir()) == []
+    """A hand-made estimate with a wrench but no singular / sigma_min / observable is refused in one line."""
+    for missing in ({"singular": None, "sigma_min": None}, {"observable": None}):
+        estimate = dataclasses.replace(_estimate(), **missing)
+        with pytest.raises(InvalidParameterError, match="needs its singular, sigma_min and observable"):
+            write_estimate(tmp_path / "e.csv", estimate)
+        assert list(tmp_path.iterdir()) == []  # nothing is written
 
 
 def test_estimate_npz_arrays(tmp_path):
@@ -60,6 +83,8 @@ def test_estimate_npz_arrays(tmp_path):
         np.testing.assert_array_equal(archive["external_effort"], estimate.external_effort)
         np.testing.assert_array_equal(archive["force"], estimate.wrench[:, :3])
         np.testing.assert_array_equal(archive["torque"], estimate.wrench[:, 3:])
+        assert archive["observable"].dtype == bool
+        np.testing.assert_array_equal(archive["observable"], estimate.observable)
         assert str(archive["frame"]) == "tool0" and list(archive["joint_names"]) == list(robot("ur5").dof_names)
     write_estimate(tmp_path / "plain.npz", _estimate(frame=False))
     with np.load(tmp_path / "plain.npz") as archive:
@@ -112,7 +137,11 @@ def test_summary_says_a_damped_peak_is_damped():
     wrench[:, 0] = [1.0, 2.0, 342.0, 40.0, 3.0]
     sigma = np.array([0.2, 0.1, 0.004, 0.0125, 0.3])
     base = dataclasses.replace(
-        _estimate(), t=np.arange(n, dtype=np.float64) * 0.5, external_effort=np.ones((n, 6)), wrench=wrench
+        _estimate(),
+        t=np.arange(n, dtype=np.float64) * 0.5,
+        external_effort=np.ones((n, 6)),
+        wrench=wrench,
+        observable=None,  # not known: every sample counts
     )
     text = summary(dataclasses.replace(base, singular=sigma < 0.01, sigma_min=sigma, effort_units=("N m",) * 6))
     lines = text.splitlines()
@@ -128,3 +157,25 @@ def test_summary_says_a_damped_peak_is_damped():
     everything = summary(dataclasses.replace(base, singular=np.ones(n, bool), sigma_min=sigma))
     assert "5 of 5 samples damped near a singularity (column 'singular'): every sample" in everything
     assert summary(dataclasses.replace(base, frame=None, wrench=None)).count("\n") == 6  # joints only
+
+
+def test_summary_leaves_unobservable_samples_out_of_the_peak_force():
+    """A large force at a sample with an unobservable force axis is not quoted as the peak; the samples are counted.
+
+    The 7.1 N at t = 0.5 s (fz unobservable there) is left out, the peak quoted is the 2 N observed one, and
+    the summary says how many samples were left out; with no observable sample no peak force is given.
+    """
+    n = 4
+    wrench = np.zeros((n, 6))
+    wrench[:, 0] = [1.0, 7.1, 2.0, 0.5]
+    observable = np.ones((n, 6), dtype=bool)
+    observable[1, 2] = False
+    base = dataclasses.replace(
+        _estimate(), t=np.arange(n) * 0.5, wrench=wrench, singular=np.zeros(n, bool), sigma_min=np.full(n, 0.2)
+    )
+    text = summary(dataclasses.replace(base, observable=observable))
+    assert "1 of 4 samples have a force direction the joints do not observe at tool0" in text
+    assert "peak |force component| at tool0: 2 N at t = 1 s" in text and "7.1" not in text
+    nothing = summary(dataclasses.replace(base, observable=np.zeros((n, 6), dtype=bool)))
+    assert "no sample's force at tool0 is observable: no peak force is reported" in nothing
+    assert "peak |force component|" not in nothing

@@ -84,7 +84,7 @@ def test_npz_units_array(tmp_path):
     with np.load(tmp_path / "e.npz") as archive:
         units = list(archive["units"])
     assert units[0] == "t [s]" and units[1].endswith(" [N m]") and units[-1] == "sigma_min [m]"
-    assert len(units) == 1 + 6 + 8
+    assert len(units) == 1 + 6 + 14  # t, the joints, the wrench's 6 axes, 6 observable flags, singular, sigma_min
 
 
 def test_parquet_field_metadata(tmp_path):

@@ -109,7 +109,7 @@ def test_csv_output_is_the_same_text_with_frame_and_friction(tmp_path):
 
 @pytest.mark.parametrize("suffix", [".npz", ".parquet"])
 def test_frame_columns_equal_write_estimate(tmp_path, suffix):
-    """With a frame through a singular stretch: wrench, singular (bool) and sigma_min are write_estimate's, bit for bit.
+    """With a frame through a singular stretch: wrench, flags (bool) and sigma_min are write_estimate's, bit for bit.
 
     The arm is bent to its elbow singularity (q3 = 0) for a third of the log, so
     that some chunks of 50 rows are damped and some not; the NPZ must hold the
@@ -144,7 +144,9 @@ def test_frame_columns_equal_write_estimate(tmp_path, suffix):
         np.testing.assert_array_equal(table.column("sigma_min").to_numpy(), reference.sigma_min)
         _, _, wrench = _read(out)
         np.testing.assert_array_equal(wrench, reference.wrench)
-    assert result.peak_force == float(np.abs(reference.wrench[:, :3]).max())
+    seen = reference.observable[:, :3].all(axis=1)  # the peak force is over the samples whose force is observable
+    assert 0 < seen.sum() < len(seen)
+    assert result.peak_force == float(np.abs(reference.wrench[seen, :3]).max())
     assert nldob.estimation.summary(result.peaks) == nldob.estimation.summary(reference)
     assert "damped near a singularity" in nldob.estimation.summary(reference)
 
@@ -296,11 +298,15 @@ def test_a_writer_refuses_non_finite_rows(tmp_path, suffix, field):
     writer.write(
         t[:2],
         arrays["external_effort"][:2],
-        WrenchResult(arrays["wrench"][:2], np.zeros(2, bool), arrays["sigma_min"][:2]),
+        WrenchResult(
+            arrays["wrench"][:2], np.zeros(2, bool), arrays["sigma_min"][:2], observable=np.ones((2, 6), bool)
+        ),
     )
     arrays[field] = arrays[field].copy()
     arrays[field][3] = np.nan if field != "sigma_min" else np.inf
-    rest = WrenchResult(arrays["wrench"][2:], np.zeros(4, bool), arrays["sigma_min"][2:])
+    rest = WrenchResult(
+        arrays["wrench"][2:], np.zeros(4, bool), arrays["sigma_min"][2:], observable=np.ones((4, 6), bool)
+    )
     when = "" if field == "t" else r" \(t = 0\.003 s\)"
     with pytest.raises(NonFiniteError, match=rf"not writing the estimate: {field} at row 3{when} is"):
         writer.write(arrays["t"][2:], arrays["external_effort"][2:], rest)

@@ -2,12 +2,14 @@
 
 **Tables** (``.csv``, ``.npz``). CSV columns: ``t``, ``external_effort.J``
 per joint and, when a frame was given, ``force.x|y|z`` and ``torque.x|y|z``
-(the wrench at the frame, world-aligned axes), ``singular`` (1 where the
+(the wrench at the frame, world-aligned axes), ``observable.fx|fy|fz|mx|my|mz``
+(1 where the joints observe that axis: :mod:`nldob.wrench`), ``singular`` (1 where the
 wrench's damped least squares was active, a damped value rather than a
 measurement, else 0) and ``sigma_min`` (the smallest singular value of the
 frame's Jacobian). The NPZ has the arrays ``t``, ``external_effort``,
 ``joint_names``, ``start_ns`` (the epoch of ``t = 0`` in integer
-nanoseconds) and, with a frame, ``force``, ``torque``, ``singular`` (bool),
+nanoseconds) and, with a frame, ``force``, ``torque``, ``observable`` (N x 6
+bool), ``singular`` (bool),
 ``sigma_min`` and ``frame``. Written by the writers that stream an estimate
 (:func:`nldob.streaming.writers.open_writer`): one writer per format, whether the rows
 come at once or a chunk at a time.
@@ -105,12 +107,12 @@ def write_estimate(
     check_finite_output(os.fspath(path), "external_effort", estimate.external_effort)
     if estimate.wrench is not None:
         check_finite_output(os.fspath(path), "wrench", estimate.wrench)
-        if estimate.singular is None or estimate.sigma_min is None:
+        if estimate.singular is None or estimate.sigma_min is None or estimate.observable is None:
             raise InvalidParameterError(
-                f"cannot write {os.fspath(path)}: an estimate with a wrench needs its singular and sigma_min "
-                "(as estimate_log gives them: nldob.wrench.contact_wrench_result)"
+                f"cannot write {os.fspath(path)}: an estimate with a wrench needs its singular, sigma_min and "
+                "observable (as estimate_log gives them: nldob.wrench.contact_wrench_result)"
             )
-        wrench = WrenchResult(estimate.wrench, estimate.singular, estimate.sigma_min)
+        wrench = WrenchResult(estimate.wrench, estimate.singular, estimate.sigma_min, observable=estimate.observable)
     with atomic_path(path, inputs) as temporary:
         writer = open_writer(
             temporary,
@@ -146,7 +148,8 @@ def _rotation(path: str | os.PathLike[str], estimate: Estimate) -> np.ndarray | 
 def estimate_peaks(estimate: Estimate) -> Peaks:
     """The peaks of a whole estimate (its rows taken as one piece)."""
     peaks = Peaks(estimate.joint_names, estimate.effort_units, estimate.frame if estimate.wrench is not None else None)
-    peaks.add(estimate.t, estimate.external_effort, estimate.wrench, estimate.singular, estimate.sigma_min)
+    flags = (estimate.singular, estimate.sigma_min, estimate.observable)
+    peaks.add(estimate.t, estimate.external_effort, estimate.wrench, *flags)
     return peaks
 
 

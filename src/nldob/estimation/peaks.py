@@ -8,7 +8,10 @@ per joint the largest :math:`|\hat d_j|` and
 :math:`\sum_k \hat d_{j,k}^2` (kept divided by the square of the peak, so that the RMS of any
 finite estimate is finite), and at the frame the sample of the largest
 force component :math:`\max_i |f_i|`, overall and over the samples whose
-wrench was not damped. A tie keeps the earliest sample, as ``numpy.argmax``
+wrench was not damped, both over the samples whose three force axes the
+joints observe (:attr:`nldob.wrench.WrenchResult.observable`, where known):
+a peak along a direction no joint feels is not a measured force, and the
+samples left out are counted. A tie keeps the earliest sample, as ``numpy.argmax``
 does, so the pieces give the whole log's answer.
 """
 
@@ -56,6 +59,7 @@ class Peaks:
         undamped: The same over the samples not damped (``None`` if none yet, or not known).
         damped: Samples whose wrench was damped.
         flagged: Whether the damped samples are known (a wrench came with ``singular`` and ``sigma_min``).
+        unobserved: Samples left out of ``force`` and ``undamped``: a force axis the joints do not observe.
     """
 
     joint_names: tuple[str, ...]
@@ -70,6 +74,7 @@ class Peaks:
     undamped: ForceAt | None = None
     damped: int = 0
     flagged: bool = True
+    unobserved: int = 0
 
     def __post_init__(self) -> None:
         """Zero peaks, one per joint."""
@@ -88,8 +93,12 @@ class Peaks:
         wrench: Matrix | None = None,
         singular: Mask | None = None,
         sigma_min: Vector | None = None,
+        observable: Mask | None = None,
     ) -> None:
-        """Take the next rows: times (m,), estimates (m, nv) and, with a frame, wrenches (m, 6) and flags (m,)."""
+        """Take the next rows: times (m,), estimates (m, nv) and, with a frame, wrenches (m, 6) and flags (m,).
+
+        ``observable`` (m, 6), where known, leaves the samples with an unobservable force axis out of the peaks.
+        """
         if len(t) == 0:
             return
         if self.samples == 0:
@@ -102,18 +111,25 @@ class Peaks:
         force = np.abs(wrench[:, :3]).max(axis=1)
         flags = None if singular is None or sigma_min is None else (np.asarray(singular, dtype=bool), sigma_min)
         self.flagged = self.flagged and flags is not None
+        seen = np.ones(len(t), dtype=bool) if observable is None else np.asarray(observable, dtype=bool)[:, :3].all(1)
+        self.unobserved += int((~seen).sum())
 
         def at(k: int) -> ForceAt:
             if flags is None:
                 return ForceAt(float(force[k]), float(t[k]), None, None)
             return ForceAt(float(force[k]), float(t[k]), bool(flags[0][k]), float(flags[1][k]))
 
-        self.force = _larger(self.force, at(int(np.argmax(force))))
+        def peak(rows: np.ndarray) -> ForceAt | None:
+            return at(int(rows[np.argmax(force[rows])])) if rows.size else None
+
+        found = peak(np.flatnonzero(seen))
+        if found is not None:
+            self.force = _larger(self.force, found)
         if flags is not None:
             self.damped += int(flags[0].sum())
-            undamped = np.flatnonzero(~flags[0])
-            if undamped.size:
-                self.undamped = _larger(self.undamped, at(int(undamped[np.argmax(force[undamped])])))
+            undamped = peak(np.flatnonzero(~flags[0] & seen))
+            if undamped is not None:
+                self.undamped = _larger(self.undamped, undamped)
 
 
 def accumulate_squares(peak: Vector, scaled: Vector, values: Matrix) -> tuple[Vector, Vector]:
@@ -148,7 +164,8 @@ def _larger(before: ForceAt | None, new: ForceAt) -> ForceAt:
 def describe(peaks: Peaks) -> str:
     r"""Lines for a command's output: the peak external effort per joint and, with a frame, the peak force.
 
-    The peak force comes with the smallest singular value :math:`\sigma_{\min}` of the frame's Jacobian at
+    Samples with a force axis the joints do not observe are counted and left out of the peak force. The peak
+    force comes with the smallest singular value :math:`\sigma_{\min}` of the frame's Jacobian at
     that sample and what it means: a damped value (the damped least squares was active), or a force in
     which 1 N m of joint torque reads as up to :math:`1/\sigma_{\min}` N (:math:`\|\hat w\| \le
     \|\hat d\| / \sigma_{\min}`, since every gain :math:`\sigma_i/(\sigma_i^2+\lambda^2)` is at most
@@ -158,7 +175,17 @@ def describe(peaks: Peaks) -> str:
     lines = [f"{peaks.samples} samples, {peaks.end - peaks.start:.3f} s; peak |external effort| per joint:"]
     for name, value, unit in zip(peaks.joint_names, peaks.peak, units, strict=True):
         lines.append(f"  {name}: {value:.4g}{' ' + unit if unit else ''}")
-    if peaks.frame is None or peaks.force is None:
+    if peaks.frame is None:
+        return "\n".join(lines)
+    if peaks.unobserved:
+        lines.append(
+            f"  {peaks.unobserved} of {peaks.samples} samples have a force direction the joints do not observe at "
+            f"{peaks.frame} (columns observable.fx|fy|fz): their force is not a measurement and is left out of "
+            "the peak force"
+        )
+    if peaks.force is None:
+        if peaks.unobserved:
+            lines.append(f"  no sample's force at {peaks.frame} is observable: no peak force is reported")
         return "\n".join(lines)
     where = f"peak |force component| at {peaks.frame}"
     if not peaks.flagged:

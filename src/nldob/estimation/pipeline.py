@@ -33,6 +33,7 @@ from typing import Literal
 
 import numpy as np
 
+from nldob import _checks
 from nldob.bandwidth import observer_gain
 from nldob.estimation.source import ONE_SAMPLE_STEP, LogSource
 from nldob.exceptions import InvalidParameterError, NonFiniteError
@@ -48,7 +49,7 @@ from nldob.tare import tare as measure_tare
 from nldob.timing import VelocityScheme
 from nldob.typing import Discretization, Mask, Matrix, ObserverName, Vector
 from nldob.units import effort_units
-from nldob.wrench import contact_wrench_result, frame_id
+from nldob.wrench import WRENCH_MODES, contact_wrench_result, frame_id
 
 #: The observers by their command-line name (:data:`nldob.observers.registry.OBSERVERS`).
 OBSERVERS: tuple[ObserverName, ...] = tuple(registry.OBSERVERS)  # type: ignore[arg-type]
@@ -78,6 +79,9 @@ class Estimate:
             :func:`estimate_log` records them: :func:`nldob.write_estimate` never writes over one of them.
         frame_rotation: With a wrench, the frame's orientation in the world at each sample (N, 3, 3)
             (:attr:`nldob.wrench.WrenchResult.rotation`): ROS outputs give the wrench in the frame's axes.
+        observable: With a wrench, per sample whether the joints observe each axis ``fx`` ... ``mz`` (N, 6)
+            (:attr:`nldob.wrench.WrenchResult.observable`).
+        wrench_mode: ``"full"`` (the 6-D wrench) or ``"force"`` (the force alone, :mod:`nldob.wrench`).
     """
 
     t: Vector
@@ -92,6 +96,8 @@ class Estimate:
     effort_units: tuple[str, ...] = ()
     sources: tuple[str, ...] = ()
     frame_rotation: np.ndarray | None = field(default=None, repr=False)
+    observable: Mask | None = None
+    wrench_mode: str = "full"
 
 
 def make_observer(
@@ -177,6 +183,7 @@ class Settings:
         frame: A frame of the robot for the contact wrench, or ``None``.
         velocity: How the log's velocities were obtained (:mod:`nldob.timing`); ``None``: as the reader says.
         options: What the higher-order, Kalman and sliding-mode observers need.
+        wrench_mode: ``"full"`` (the 6-D wrench at ``frame``) or ``"force"`` (the force alone).
     """
 
     gain: float | None
@@ -186,6 +193,7 @@ class Settings:
     frame: str | None = None
     velocity: VelocityScheme | None = None
     options: ObserverOptions | None = None
+    wrench_mode: str = "full"
 
 
 @contextlib.contextmanager
@@ -207,6 +215,7 @@ def open_estimation(source: LogSource, robot: RobotModel, settings: Settings) ->
     Raises:
         InvalidParameterError: Unknown observer, discretization or frame, bad gain, missing figures.
     """
+    _checks.choice("wrench_mode", settings.wrench_mode, WRENCH_MODES)
     if settings.frame is not None:
         frame_id(robot, settings.frame)  # fail before the long part
     friction = settings.friction
@@ -315,6 +324,7 @@ def estimate_log(
     tare: TareInterval | None = None,
     velocity: VelocityScheme | None = None,
     options: ObserverOptions | None = None,
+    wrench_mode: str = "full",
 ) -> Estimate:
     """Estimate the external joint torques (and the wrench at ``frame``) over a log in memory.
 
@@ -338,6 +348,8 @@ def estimate_log(
         velocity: How the log's velocities were obtained (:mod:`nldob.timing`); ``None``: the log's own
             ``velocity_scheme`` (``"central_difference"`` where the reader differentiated positions).
         options: What the higher-order, Kalman and sliding-mode observers need (:class:`ObserverOptions`).
+        wrench_mode: ``"full"`` (the 6-D wrench at ``frame``) or ``"force"`` (the force alone, moments
+            zero: :mod:`nldob.wrench`).
 
     Returns:
         The estimate, one row per log sample.
@@ -352,7 +364,7 @@ def estimate_log(
             f"tare='auto' skips the observer's start-up, which the {observer} observer's figures do not give "
             "as one time constant: pass the interval (t0, t1)"
         )
-    settings = Settings(gain, observer, discretization, friction, frame, velocity, options)
+    settings = Settings(gain, observer, discretization, friction, frame, velocity, options, wrench_mode)
     with open_estimation(source, robot, settings) as stream:
         parts = [chunk.external_effort for chunk in estimate_chunks(stream, progress=progress)]
         notes = list(stream.notes)
@@ -374,7 +386,7 @@ def estimate_log(
     )
     if frame is None:
         return estimate
-    result = contact_wrench_result(robot, log.position, external, frame)
+    result = contact_wrench_result(robot, log.position, external, frame, mode=wrench_mode)
     wrench = np.asarray(result.wrench)
     return dataclasses.replace(
         estimate,
@@ -383,4 +395,6 @@ def estimate_log(
         singular=result.singular,
         sigma_min=result.sigma_min,
         frame_rotation=result.rotation,
+        observable=result.observable,
+        wrench_mode=wrench_mode,
     )

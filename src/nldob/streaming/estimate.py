@@ -148,9 +148,9 @@ def open_stream(
 class WrenchWarnings:
     """The contact wrench of chunk after chunk, its singularity warnings gathered into one."""
 
-    def __init__(self, robot: RobotModel, frame: str) -> None:
-        """Nothing warned yet."""
-        self.robot, self.frame = robot, frame
+    def __init__(self, robot: RobotModel, frame: str, mode: str = "full") -> None:
+        """Nothing warned yet; ``mode`` is :func:`~nldob.wrench.contact_wrench_result`'s."""
+        self.robot, self.frame, self.mode = robot, frame, mode
         self._first: tuple[str, int, int] | None = None
         self._chunks = self._warned = 0
 
@@ -158,7 +158,9 @@ class WrenchWarnings:
         """The wrenches of a chunk's samples (N, 6), where they are damped and the smallest singular values (N,)."""
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", SingularityWarning)
-            wrench = contact_wrench_result(self.robot, chunk.log.position, chunk.external_effort, self.frame)
+            wrench = contact_wrench_result(
+                self.robot, chunk.log.position, chunk.external_effort, self.frame, mode=self.mode
+            )
         self._chunks += 1
         singular = [w for w in caught if issubclass(w.category, SingularityWarning)]
         if singular:
@@ -200,6 +202,7 @@ def stream_estimate(
     scanned: LogSource | None = None,
     inputs: Inputs = (),
     options: ObserverOptions | None = None,
+    wrench_mode: str = "full",
 ) -> StreamedEstimate:
     """Estimate a log on disk chunk by chunk and stream the estimate to ``out_path``.
 
@@ -226,14 +229,15 @@ def stream_estimate(
         scanned: The log as :func:`scan_log` opened it (e.g. to choose the gain from its step), or ``None``.
         inputs: Files the output must never replace (:func:`nldob.io.writers.check_output`).
         options: What the higher-order, Kalman and sliding-mode observers need.
+        wrench_mode: ``"full"`` (the 6-D wrench at ``frame``) or ``"force"`` (the force alone).
 
     Returns:
         The output's path and a summary of the estimate.
     """
     suffix = stream_format(out_path)  # a bad extension fails before the long part
-    settings = Settings(gain, observer, discretization, friction, frame, velocity, options)
+    settings = Settings(gain, observer, discretization, friction, frame, velocity, options, wrench_mode)
     with open_stream(log_path, robot, settings, topic, extra_joints, rows, scanned=scanned) as s:
-        wrenches = WrenchWarnings(robot, frame) if frame is not None else None
+        wrenches = WrenchWarnings(robot, frame, wrench_mode) if frame is not None else None
         info = {**(metadata or {}), "notes": "\n".join(s.notes), "source": s.log.source}
         peaks = Peaks(tuple(robot.dof_names), effort_units(robot), frame)
         total = s.timeline.samples
@@ -245,7 +249,9 @@ def stream_estimate(
                 for chunk in estimate_chunks(s, progress=progress):
                     wrench = None if wrenches is None else wrenches(chunk)
                     writer.write(chunk.log.t, chunk.external_effort, wrench)
-                    flags = () if wrench is None else (wrench.wrench, wrench.singular, wrench.sigma_min)
+                    flags = (
+                        () if wrench is None else (wrench.wrench, wrench.singular, wrench.sigma_min, wrench.observable)
+                    )
                     peaks.add(chunk.log.t, chunk.external_effort, *flags)
             except BaseException:
                 writer.abort()

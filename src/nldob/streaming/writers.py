@@ -3,18 +3,21 @@
 The layouts are those of ``nldob estimate``'s outputs:
 
 - CSV: the header ``t``, ``external_effort.J`` per joint and, with a frame,
-  ``force.x|y|z``, ``torque.x|y|z``, ``singular`` (1 where the wrench's
+  ``force.x|y|z``, ``torque.x|y|z``, ``observable.fx|fy|fz|mx|my|mz`` (1
+  where the joints observe that axis of the wrench, :mod:`nldob.wrench`, else
+  0), ``singular`` (1 where the wrench's
   damped least squares was active, else 0) and ``sigma_min`` (the smallest
   singular value of the frame's Jacobian); each row formatted ``%.10g`` by
   ``numpy.savetxt``, as the whole-log writer does (the same text);
 - NPZ: the arrays ``t``, ``external_effort``, ``joint_names``, ``start_ns``
-  and, with a frame, ``force``, ``torque``, ``frame``, ``singular`` (bool)
-  and ``sigma_min``, stored uncompressed as ``numpy.savez`` stores them. A zip holds one member after the other, so each
+  and, with a frame, ``force``, ``torque``, ``frame``, ``observable`` (N, 6
+  bool), ``singular`` (bool) and ``sigma_min``, stored uncompressed as
+  ``numpy.savez`` stores them. A zip holds one member after the other, so each
   array is first streamed into its own temporary ``.npy`` (its header needs the
   number of samples, known before the estimation starts) and the members are
   copied into the zip at the end;
 - Parquet (:mod:`nldob.streaming.parquet`, needs ``pyarrow``): the CSV's
-  columns as float64 (``singular`` as bool), one row group per chunk, and the run's notes in the
+  columns as float64 (``observable.*`` and ``singular`` as bool), one row group per chunk, and the run's notes in the
   file's key-value metadata.
 
 A writer writes into the path it is given: callers pass the temporary path of
@@ -42,15 +45,21 @@ from nldob.wrench import WrenchResult
 
 #: Extensions the streamed writers understand.
 STREAM_FORMATS: tuple[str, ...] = (".csv", ".npz", ".parquet")
-#: The columns a frame adds: the wrench's axes, then where it was damped and the Jacobian's smallest singular value.
+#: The NPZ's boolean arrays.
+FLAGS: tuple[str, ...] = ("observable", "singular")
+#: The observability flags' columns, one per axis of the wrench.
+OBSERVABLE_COLUMNS: tuple[str, ...] = tuple(f"observable.{axis}" for axis in ("fx", "fy", "fz", "mx", "my", "mz"))
+#: The columns a frame adds: the wrench's axes, which of them are observable, then where it was damped and the
+#: Jacobian's smallest singular value.
 WRENCH_COLUMNS: tuple[str, ...] = (
     *(f"{kind}.{axis}" for kind in ("force", "torque") for axis in "xyz"),
+    *OBSERVABLE_COLUMNS,
     "singular",
     "sigma_min",
 )
 
-#: The units of :data:`WRENCH_COLUMNS`: the damped flag is a pure number (1 or 0), sigma_min maps N to N m.
-WRENCH_UNITS: tuple[str, ...] = ("N", "N", "N", "N m", "N m", "N m", "1", "m")
+#: The units of :data:`WRENCH_COLUMNS`: the flags are pure numbers (1 or 0), sigma_min maps N to N m.
+WRENCH_UNITS: tuple[str, ...] = ("N", "N", "N", "N m", "N m", "N m", *("1",) * 6, "1", "m")
 
 #: The NPZ's arrays in ``write_estimate``'s order (the last five with a frame only).
 NPZ_ARRAYS: tuple[str, ...] = (
@@ -61,6 +70,7 @@ NPZ_ARRAYS: tuple[str, ...] = (
     "force",
     "torque",
     "frame",
+    "observable",
     "singular",
     "sigma_min",
     "units",
@@ -132,6 +142,8 @@ class EstimateWriter(ABC):
         """
         if (wrench is None) != (self.frame is None):
             raise InvalidParameterError(f"a wrench is expected exactly when a frame is given (frame {self.frame!r})")
+        if wrench is not None and wrench.observable is None:
+            raise InvalidParameterError("a wrench is written with its observable axes (WrenchResult.observable)")
         if self.written + len(t) > self.samples:
             raise InvalidParameterError(f"{self.path.name}: more than the {self.samples} rows announced")
         columns = [("t", t), ("external_effort", external_effort)]
@@ -180,7 +192,8 @@ class CsvEstimateWriter(EstimateWriter):
     def _write(self, t: Vector, external_effort: Matrix, wrench: WrenchResult | None) -> None:
         parts = [t[:, None], external_effort]
         if wrench is not None:
-            parts += [wrench.wrench, np.column_stack([wrench.singular, wrench.sigma_min])]
+            flags = np.column_stack([np.asarray(wrench.observable, dtype=np.float64), wrench.singular])
+            parts += [wrench.wrench, flags, np.asarray(wrench.sigma_min, dtype=np.float64)[:, None]]
         np.savetxt(self._handle, np.hstack(parts), delimiter=",", fmt="%.10g")
 
     def _close(self) -> None:
@@ -202,13 +215,17 @@ class NpzEstimateWriter(EstimateWriter):
         shapes = {"t": (self.samples,), "external_effort": (self.samples, nv)}
         if self.frame is not None:
             shapes.update(
-                force=(self.samples, 3), torque=(self.samples, 3), singular=(self.samples,), sigma_min=(self.samples,)
+                force=(self.samples, 3),
+                torque=(self.samples, 3),
+                observable=(self.samples, 6),
+                singular=(self.samples,),
+                sigma_min=(self.samples,),
             )
         self._files: dict[str, IO[bytes]] = {}
         for name, shape in shapes.items():
             handle = Path(self._directory.name, f"{name}.npy").open("wb")
             header = {
-                "descr": np.lib.format.dtype_to_descr(np.dtype(bool if name == "singular" else np.float64)),
+                "descr": np.lib.format.dtype_to_descr(np.dtype(bool if name in FLAGS else np.float64)),
                 "fortran_order": False,
                 "shape": shape,
             }
@@ -220,6 +237,7 @@ class NpzEstimateWriter(EstimateWriter):
         if wrench is not None:
             arrays.update(force=wrench.wrench[:, :3], torque=wrench.wrench[:, 3:], sigma_min=wrench.sigma_min)
             self._files["singular"].write(np.ascontiguousarray(wrench.singular, dtype=bool).tobytes())
+            self._files["observable"].write(np.ascontiguousarray(wrench.observable, dtype=bool).tobytes())
         for name, array in arrays.items():
             self._files[name].write(np.ascontiguousarray(array, dtype=np.float64).tobytes())
 
