@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from _logs import joint_state_csv, messages_from, pushed_ur5, read_estimate_csv, ur5_with_friction, write_bag, write_csv
 from _robots import robot
@@ -60,10 +61,11 @@ def test_estimate_csv_with_frame_and_plot(tmp_path, capsys):
         "torque.x",
         "torque.y",
         "torque.z",
+        *(f"observable.{axis}" for axis in ("fx", "fy", "fz", "mx", "my", "mz")),
         "singular",
         "sigma_min",
     ]
-    assert table.shape == (400, 15)
+    assert table.shape == (400, 21)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     captured = capsys.readouterr()
     assert "estimate written to" in captured.out
@@ -124,9 +126,10 @@ def _ros_messages(path):
 def test_estimate_to_ros_output_lines_up_with_the_bag(tmp_path, name):
     """-o .mcap / .bag / a directory writes the estimate for ROS tools, on the recording's clock.
 
-    /external_effort, /external_wrench (frame_id = the frame) and the damped flags; the numbers equal the NPZ
-    output bit for bit (and the CSV's to its 10 digits), and each stamp is the input bag's first stamp
-    + round(1e9 t), so the output lines up with the recording.
+    /external_effort, /external_wrench (frame_id = the frame) and the damped flags; the efforts equal the NPZ
+    output bit for bit (and the CSV's to its 10 digits), the wrench rotated back by the tool's orientation at
+    each sample (Pinocchio's oMf of the logged position) equals the NPZ's world-aligned one to round-off, and
+    each stamp is the input bag's first stamp + round(1e9 t), so the output lines up with the recording.
     """
     trajectory, ur5, start = pushed_ur5(), robot("ur5"), 1_765_600_000_123_456_789
     rows = slice(0, 150)
@@ -152,7 +155,13 @@ def test_estimate_to_ros_output_lines_up_with_the_bag(tmp_path, name):
     assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in topics["/external_effort"]] == stamps
     wrenches = [m.wrench for _, m in topics["/external_wrench"]]
     forces = np.array([[w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z] for w in wrenches])
-    np.testing.assert_array_equal(forces, np.hstack([npz["force"], npz["torque"]]))
+    data, tool = ur5.model.createData(), ur5.model.getFrameId("tool0")
+    for k, q in enumerate(trajectory.q[rows]):  # the messages are in tool0's axes: back to the world's
+        pin.forwardKinematics(ur5.model, data, q)
+        rotation = pin.updateFramePlacement(ur5.model, data, tool).rotation
+        forces[k] = np.concatenate([rotation @ forces[k, :3], rotation @ forces[k, 3:]])
+    world = np.hstack([npz["force"], npz["torque"]])
+    np.testing.assert_allclose(forces, world, rtol=0, atol=1e-12 * max(1.0, np.abs(world).max()))
     assert {m.header.frame_id for _, m in topics["/external_wrench"]} == {"tool0"}
     flags = [bool(m.data) for _, m in topics["/external_wrench_singular"]]
     assert flags == npz["singular"].tolist()
@@ -317,7 +326,9 @@ def test_three_joint_arm_near_its_singularity(tmp_path, capsys):
 
     A hand-written 3-joint arm whose friction its URDF lacks, swung through its stretched pose with nothing
     touching it (examples/singular_wrench.py). The summary says what the peak force is (a damped value, or how
-    much joint torque is amplified there), the 'singular' column flags the samples where sigma_min < 0.01.
+    much joint torque is amplified there), over the observable force axes only (fz never is, on a planar arm;
+    fx and fy where sigma_i >= TORQUE_NOISE / FORCE_NOISE = 0.02, so the peak reads at most 50 N per N m);
+    the 'singular' column flags the samples where sigma_min < 0.01.
     """
     spec = importlib.util.spec_from_file_location("singular_wrench", EXAMPLES / "singular_wrench.py")
     assert spec is not None and spec.loader is not None
@@ -328,9 +339,11 @@ def test_three_joint_arm_near_its_singularity(tmp_path, capsys):
     header, table = _read_table(tmp_path / "arm_estimate.csv")
     column = {name: table[:, k] for k, name in enumerate(header)}
     effort = np.column_stack([column[f"external_effort.{joint}"] for joint in ("shoulder", "elbow", "wrist")])
-    force = np.abs(np.column_stack([column[f"force.{axis}"] for axis in "xyz"])).max(axis=1)
+    seen = np.column_stack([column[f"observable.f{axis}"] for axis in "xyz"]) == 1.0
+    assert not seen[:, 2].any() and seen[:, :2].any()  # fz is no joint's; fx, fy where well conditioned
+    force = np.where(seen, np.abs(np.column_stack([column[f"force.{axis}"] for axis in "xyz"])), 0.0).max(axis=1)
     peak = int(np.argmax(force))
-    assert force[peak] > 50 * np.abs(effort).max()  # hundreds of N from a few N m: amplified, not measured
+    assert force[peak] > 30 * np.abs(effort).max()  # over a hundred N from a few N m: amplified, not measured
     np.testing.assert_array_equal(column["singular"], column["sigma_min"] < 0.01)
     assert 0 < column["singular"].sum() < len(force)
     line = next(text for text in out.splitlines() if "peak |force component| at tool:" in text)
@@ -340,7 +353,7 @@ def test_three_joint_arm_near_its_singularity(tmp_path, capsys):
         match = re.search(r"reads as up to ([\d.]+) N there", line)
         assert match is not None, line
         reads = float(match.group(1))
-        assert reads == pytest.approx(1 / column["sigma_min"][peak], rel=1e-2) and reads > 50
+        assert reads == pytest.approx(1 / column["sigma_min"][peak], rel=1e-2) and 30 < reads <= 50
     assert f"{int(column['singular'].sum())} of {len(force)} samples damped near a singularity" in out
     assert (tmp_path / "arm.png").read_bytes()[:4] == b"\x89PNG"
 

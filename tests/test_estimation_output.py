@@ -160,21 +160,23 @@ def test_summary_says_a_damped_peak_is_damped():
 
 
 def test_summary_leaves_unobservable_samples_out_of_the_peak_force():
-    """A large force at a sample with an unobservable force axis is not quoted as the peak; the samples are counted.
+    """A large force along an unobservable axis is not quoted as the peak; the samples with one are counted.
 
-    The 7.1 N at t = 0.5 s (fz unobservable there) is left out, the peak quoted is the 2 N observed one, and
-    the summary says how many samples were left out; with no observable sample no peak force is given.
+    The 7.1 N along fz at t = 0.5 s (unobservable there) is left out, while that sample's observable fx of
+    1.5 N still counts; the peak quoted is the 2 N observed one, and the summary says how many samples had an
+    unobservable force axis; with no observable axis anywhere no peak force is given.
     """
     n = 4
     wrench = np.zeros((n, 6))
-    wrench[:, 0] = [1.0, 7.1, 2.0, 0.5]
+    wrench[:, 0] = [1.0, 1.5, 2.0, 0.5]
+    wrench[1, 2] = 7.1
     observable = np.ones((n, 6), dtype=bool)
     observable[1, 2] = False
     base = dataclasses.replace(
         _estimate(), t=np.arange(n) * 0.5, wrench=wrench, singular=np.zeros(n, bool), sigma_min=np.full(n, 0.2)
     )
     text = summary(dataclasses.replace(base, observable=observable))
-    assert "1 of 4 samples have a force direction the joints do not observe at tool0" in text
+    assert "1 of 4 samples have a force axis the joints do not observe at tool0" in text
     assert "peak |force component| at tool0: 2 N at t = 1 s" in text and "7.1" not in text
     nothing = summary(dataclasses.replace(base, observable=np.zeros((n, 6), dtype=bool)))
     assert "no sample's force at tool0 is observable: no peak force is reported" in nothing

@@ -83,6 +83,34 @@ def test_estimate_figure_is_readable():
     assert "wrench damped (near singular)" in legend_labels and "known" in legend_labels
 
 
+@pytest.mark.slow
+def test_unobservable_samples_are_hatched_on_their_panel():
+    """Samples with an unobservable force axis are hatched on the force panel only, over their time span.
+
+    The moment axes are all observable here, so the torque panel has no hatching; the legend names it.
+    """
+    n = 20
+    t = np.arange(n, dtype=np.float64) * 0.01
+    observable = np.ones((n, 6), dtype=bool)
+    observable[4:7, 2] = False  # fz unobservable on samples 4..6
+    estimate = Estimate(
+        t,
+        np.zeros((n, 6)),
+        robot("ur5").dof_names,
+        "tool0",
+        np.ones((n, 6)),
+        singular=np.zeros(n, bool),
+        sigma_min=np.full(n, 0.1),
+        observable=observable,
+    )
+    figure = estimate_figure(estimate)
+    hatched = [patch for patch in _panel(figure, "force").patches if patch.get_hatch()]
+    assert [patch.get_x() for patch in hatched] == pytest.approx([t[4] - 0.005])
+    assert not [patch for patch in _panel(figure, "torque").patches if patch.get_hatch()]
+    legend_labels = [text.get_text() for text in figure.legends[0].get_texts()]
+    assert "force not observable (columns observable.*)" in legend_labels
+
+
 def test_sample_runs():
     """Runs of true samples as (first, last), including runs at both ends; none for an all-false mask."""
     assert sample_runs([True, True, False, True, False, False, True]) == [(0, 1), (3, 3), (6, 6)]

@@ -12,7 +12,8 @@ The conventions every figure of the package follows: a label with its unit on
 each axis, tick labels on every panel (:func:`tick_labels_everywhere`, shared
 axes included), legends outside the data, known values drawn over estimates.
 :func:`shade_samples` shades the spans of flagged samples (a wrench damped near
-a singularity).
+a singularity; hatched: a force or moment axis the joints do not observe,
+:attr:`nldob.Estimate.observable`).
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ def plot_format(path: str | os.PathLike[str]) -> str:
 AXIS_COLORS = {"x": "tab:red", "y": "tab:green", "z": "tab:blue"}
 #: How samples whose wrench is damped near a singularity are shaded.
 DAMPED_SHADING = {"color": "0.55", "alpha": 0.25, "lw": 0}
+#: How samples with an axis the joints do not observe are shaded (the force or the moment panel).
+UNOBSERVABLE_SHADING = {"facecolor": "none", "edgecolor": "tab:orange", "hatch": "//", "lw": 0}
 
 
 def tick_labels_everywhere(axes: Any) -> None:
@@ -77,12 +80,22 @@ def sample_runs(mask: ArrayLike) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist(), strict=True))
 
 
-def shade_samples(ax: Any, t: ArrayLike, mask: ArrayLike, label: str | None = None) -> None:
-    """Shade the time spans of ``ax`` where ``mask`` is true (half a step beyond each end sample)."""
+def shade_samples(
+    ax: Any, t: ArrayLike, mask: ArrayLike, label: str | None = None, style: dict[str, Any] | None = None
+) -> Any:
+    """Shade the time spans of ``ax`` where ``mask`` is true (half a step beyond each end sample).
+
+    ``style`` is :data:`DAMPED_SHADING` unless given; returns the first span (``None`` without any).
+    """
     times = np.asarray(t, dtype=np.float64)
     half = 0.5 * float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    first_span = None
     for number, (first, last) in enumerate(sample_runs(mask)):
-        ax.axvspan(times[first] - half, times[last] + half, **DAMPED_SHADING, label=label if number == 0 else None)
+        span = ax.axvspan(
+            times[first] - half, times[last] + half, **(style or DAMPED_SHADING), label=label if number == 0 else None
+        )
+        first_span = span if first_span is None else first_span
+    return first_span
 
 
 def plot_estimate(
@@ -126,7 +139,8 @@ def estimate_figure(
     One panel per joint, labelled with its name and unit (N m, or N on linear joints, from
     ``estimate.effort_units``), and, with a frame, a force and a torque panel whose x, y, z
     components are red, green and blue; known values are drawn dashed on top, samples where the
-    wrench is damped near a singularity (``estimate.singular``) are shaded. Every panel has its
+    wrench is damped near a singularity (``estimate.singular``) are shaded, and those where an axis of
+    the panel is not observable (``estimate.observable``) hatched. Every panel has its
     tick labels; the legend sits below the panels, clear of the data.
 
     Args:
@@ -162,6 +176,11 @@ def estimate_figure(
             ax = flat[len(names) + p]
             if damped is not None:
                 shade_samples(ax, estimate.t, damped)
+            if estimate.observable is not None:
+                unseen = ~np.asarray(estimate.observable, dtype=bool)[:, start : start + 3].all(axis=1)
+                span = shade_samples(ax, estimate.t, unseen, style=UNOBSERVABLE_SHADING)
+                if span is not None:
+                    legend[f"{kind} not observable (columns observable.*)"] = span
             for i, (axis, color) in enumerate(AXIS_COLORS.items()):
                 # x widest, z narrowest: components that coincide (a planar arm's) stay visible as stripes
                 width = 1.8 - 0.5 * i
@@ -173,7 +192,7 @@ def estimate_figure(
             ax.set_ylabel(f"{kind} at {estimate.frame}\n[{unit}]", fontsize=8)
             ax.grid(alpha=0.3)
         if damped is not None:
-            legend["wrench damped (near singular)"] = flat[len(names)].patches[0]
+            legend["wrench damped (near singular)"] = flat[len(names)].patches[0]  # the first span drawn there
     for ax in flat[panels:]:
         ax.set_visible(False)
     for ax in flat[:panels]:

@@ -8,10 +8,10 @@ per joint the largest :math:`|\hat d_j|` and
 :math:`\sum_k \hat d_{j,k}^2` (kept divided by the square of the peak, so that the RMS of any
 finite estimate is finite), and at the frame the sample of the largest
 force component :math:`\max_i |f_i|`, overall and over the samples whose
-wrench was not damped, both over the samples whose three force axes the
-joints observe (:attr:`nldob.wrench.WrenchResult.observable`, where known):
-a peak along a direction no joint feels is not a measured force, and the
-samples left out are counted. A tie keeps the earliest sample, as ``numpy.argmax``
+wrench was not damped, both over the force axes the joints observe at each
+sample (:attr:`nldob.wrench.WrenchResult.observable`, where known; a sample
+with none is left out): a component along a direction no joint feels is not a
+measured force, and the samples with such an axis are counted. A tie keeps the earliest sample, as ``numpy.argmax``
 does, so the pieces give the whole log's answer.
 """
 
@@ -59,7 +59,7 @@ class Peaks:
         undamped: The same over the samples not damped (``None`` if none yet, or not known).
         damped: Samples whose wrench was damped.
         flagged: Whether the damped samples are known (a wrench came with ``singular`` and ``sigma_min``).
-        unobserved: Samples left out of ``force`` and ``undamped``: a force axis the joints do not observe.
+        unobserved: Samples with a force axis the joints do not observe (left out of ``force`` and ``undamped``).
     """
 
     joint_names: tuple[str, ...]
@@ -97,7 +97,7 @@ class Peaks:
     ) -> None:
         """Take the next rows: times (m,), estimates (m, nv) and, with a frame, wrenches (m, 6) and flags (m,).
 
-        ``observable`` (m, 6), where known, leaves the samples with an unobservable force axis out of the peaks.
+        ``observable`` (m, 6), where known, leaves the unobservable force axes out of the peaks.
         """
         if len(t) == 0:
             return
@@ -108,11 +108,12 @@ class Peaks:
         self.peak, self.squares = accumulate_squares(self.peak, self.squares, external_effort)
         if wrench is None:
             return
-        force = np.abs(wrench[:, :3]).max(axis=1)
+        axes = np.ones((len(t), 3), dtype=bool) if observable is None else np.asarray(observable, dtype=bool)[:, :3]
+        force = np.where(axes, np.abs(wrench[:, :3]), 0.0).max(axis=1)  # over the observable force axes only
         flags = None if singular is None or sigma_min is None else (np.asarray(singular, dtype=bool), sigma_min)
         self.flagged = self.flagged and flags is not None
-        seen = np.ones(len(t), dtype=bool) if observable is None else np.asarray(observable, dtype=bool)[:, :3].all(1)
-        self.unobserved += int((~seen).sum())
+        seen = axes.any(axis=1)
+        self.unobserved += int((~axes.all(axis=1)).sum())
 
         def at(k: int) -> ForceAt:
             if flags is None:
@@ -164,7 +165,7 @@ def _larger(before: ForceAt | None, new: ForceAt) -> ForceAt:
 def describe(peaks: Peaks) -> str:
     r"""Lines for a command's output: the peak external effort per joint and, with a frame, the peak force.
 
-    Samples with a force axis the joints do not observe are counted and left out of the peak force. The peak
+    Force axes the joints do not observe are left out of the peak force, and the samples with one counted. The peak
     force comes with the smallest singular value :math:`\sigma_{\min}` of the frame's Jacobian at
     that sample and what it means: a damped value (the damped least squares was active), or a force in
     which 1 N m of joint torque reads as up to :math:`1/\sigma_{\min}` N (:math:`\|\hat w\| \le
@@ -179,9 +180,8 @@ def describe(peaks: Peaks) -> str:
         return "\n".join(lines)
     if peaks.unobserved:
         lines.append(
-            f"  {peaks.unobserved} of {peaks.samples} samples have a force direction the joints do not observe at "
-            f"{peaks.frame} (columns observable.fx|fy|fz): their force is not a measurement and is left out of "
-            "the peak force"
+            f"  {peaks.unobserved} of {peaks.samples} samples have a force axis the joints do not observe at "
+            f"{peaks.frame} (columns observable.fx|fy|fz): it is not a measurement and is left out of the peak force"
         )
     if peaks.force is None:
         if peaks.unobserved:
