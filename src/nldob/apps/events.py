@@ -70,6 +70,19 @@ def _point(values: Any) -> str:
     return "-" if values is None else "(" + ", ".join(f"{x:.3f}" for x in values) + ")"
 
 
+def _where(event: Any) -> str:
+    """The event's link, with the other candidates where the torques cannot tell them apart."""
+    others = [link for link in event.candidates if link != event.link]
+    return event.link if not others else f"{event.link} (or {', '.join(others)}: the torques cannot tell)"
+
+
+def _located(event: Any) -> str:
+    """The point, or why there is none where the candidates' points disagree."""
+    if event.point_status == "open" and event.point_spread is not None:
+        return f"point open (the candidates' points {event.point_spread:.3f} m apart)"
+    return f"point {_point(event.point)} m"
+
+
 def run(args: argparse.Namespace) -> int:
     """Calibrate, find the events, print a table, write the events (and the plot)."""
     from nldob.contact import ContactDetector, write_events
@@ -130,8 +143,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(events)} event(s) in {log.t[-1] - log.t[0]:.3f} s of {Path(args.log).name}:")
     for number, event in enumerate(events, start=1):
         print(
-            f"  {number}: {event.kind} on {event.link} from {event.start:.3f} to {event.end:.3f} s, "
-            f"peak {event.peak_force:.3g} N at {event.peak_time:.3f} s, point {_point(event.point)} m"
+            f"  {number}: {event.kind} on {_where(event)} from {event.start:.3f} to {event.end:.3f} s, "
+            f"peak {event.peak_force:.3g} N at {event.peak_time:.3f} s, {_located(event)}"
         )
     print(f"events written to {args.out}" + (f", plot to {args.plot}" if args.plot else ""))
     return 0
