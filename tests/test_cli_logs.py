@@ -16,6 +16,7 @@ from _logs import joint_state_csv, messages_from, pushed_ur5, read_estimate_csv,
 from _robots import robot
 from rosbags.highlevel import AnyReader
 
+import nldob
 from nldob.apps.cli import main
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log
@@ -422,3 +423,40 @@ def test_no_command_writes_over_its_input(tmp_path, capsys, alias):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all("it is the input" in line for line in err)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+@pytest.mark.slow
+def test_estimate_force_only_recovers_a_planar_push(tmp_path, capsys):
+    """--wrench force on the 3-joint planar arm gives back an 8 N push in its plane, moments zero, fz unobservable.
+
+    The arm rests at a bent posture and is pushed at its tool by a constant 8 N in the plane: its motors hold
+    gravity minus J_v^T f (computed here by central differences of the tool's position, not by Pinocchio's
+    Jacobian). After 0.3 s, 19 time constants of the observer's slowest direction (10 Hz: 16 ms), the
+    estimate is the push to 1e-6 N (the start-up transient decays as exp(-19) ~ 6e-9 of 8 N).
+    """
+    arm = nldob.load_robot(EXAMPLES / "three_joint_arm.urdf")
+    q = np.array([0.3, 0.8, -0.5])
+    force = 8.0 * np.array([np.cos(1.1), np.sin(1.1), 0.0])
+    data, tool = arm.model.createData(), arm.model.getFrameId("tool")
+
+    def position(config):
+        pin.framesForwardKinematics(arm.model, data, config)
+        return data.oMf[tool].translation.copy()
+
+    push = np.array([force @ (position(q + 1e-6 * e) - position(q - 1e-6 * e)) / 2e-6 for e in np.eye(3)])
+    t = np.arange(500) * 1e-3
+    effort = np.tile(arm.gravity(q) - push, (len(t), 1))
+    log = joint_state_csv(
+        tmp_path / "arm.csv", t, arm.dof_names, np.tile(q, (len(t), 1)), np.zeros((len(t), 3)), effort
+    )
+    out = tmp_path / "est.csv"
+    argv = ["estimate", str(log), "--robot", str(EXAMPLES / "three_joint_arm.urdf"), "--bandwidth", "10"]
+    assert main([*argv, "--frame", "tool", "--wrench", "force", "-o", str(out)]) == 0
+    header, table = _read_table(out)
+    column = {name: table[:, k] for k, name in enumerate(header)}
+    late = t > 0.3
+    estimated = np.column_stack([column[f"force.{axis}"] for axis in "xyz"])[late]
+    np.testing.assert_allclose(estimated, np.tile(force, (late.sum(), 1)), atol=1e-6)
+    assert all((column[f"torque.{axis}"] == 0.0).all() for axis in "xyz")
+    assert (column["observable.fz"] == 0).all() and (column["observable.fx"] == 1).all()
+    assert "peak |force component| at tool: 7.13 N" in capsys.readouterr().out  # fy = 8 sin 1.1

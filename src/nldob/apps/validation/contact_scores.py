@@ -71,6 +71,7 @@ def score_push(detector: ContactDetector, plant_robot: RobotModel, pushed: PushL
     k = int(np.argmin(np.abs(log.t - event.peak_time)))
     between = [model.idx_vs[j] for j in model.supports[joint] if j not in model.supports[found]]
     consistent = found == joint or (found in model.supports[joint] and bool((truth_ratio[k, between] < 1.0).all()))
+    listed = {int(model.frames[model.getFrameId(link)].parentJoint) for link in event.candidates}
     return {
         **result,
         "detected": True,
@@ -81,6 +82,9 @@ def score_push(detector: ContactDetector, plant_robot: RobotModel, pushed: PushL
         "link_correct": event.link == push.link,
         "body_correct": found == joint,
         "consistent": consistent,
+        "listed": joint in listed or found == joint,
+        "confidently_wrong": found != joint and len(event.candidates) <= 1,
+        "point_status": event.point_status,
         "localization": event.localization,
         "point_error_m": None if event.point is None else float(np.linalg.norm(event.point - point)),
         "force_error": float(np.linalg.norm(event.force - force) / max(np.linalg.norm(force), 1e-9)),
@@ -159,6 +163,8 @@ def summary(pushes: list[dict[str, Any]]) -> dict[str, Any]:
         "body_rate": _share([p["body_correct"] for p in found]),
         "consistent_rate": _share([p["consistent"] for p in found]),
         "isolable_link_rate": _share([p["body_correct"] for p in isolable]),
+        "listed_rate": _share([p["listed"] for p in found]),
+        "confidently_wrong": sum(p["confidently_wrong"] for p in found),
         "isolable": len(isolable),
         "localized_rate": _share([p["point_error_m"] is not None for p in found]),
         "point_error_m": _quantiles(surface),
