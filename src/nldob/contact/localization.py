@@ -318,7 +318,7 @@ def _choose(fits: list[tuple[float, Localization]]) -> Localization:
     """Step 3: the candidates among the bodies' fits (proximal first), the reported link, point and force."""
     good_enough = min(squared for squared, _ in fits) + NOISE_ALLOWANCE
     tied = [found for squared, found in fits if squared <= good_enough]
-    chosen, best = tied[0], min((item for item in fits if item[0] <= good_enough), key=lambda item: item[0])[1]
+    chosen, best = tied[0], min(fits, key=lambda item: item[0])[1]  # the best fit is one of the tied
     names = tuple(dict.fromkeys(found.link for found in tied))
     points = [found.point for found in tied if found.point is not None]
     if not points:
