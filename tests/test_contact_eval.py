@@ -94,3 +94,21 @@ def test_skipped_without_mujoco(monkeypatch, tmp_path) -> None:
     monkeypatch.setattr("nldob.apps.validation.mujoco_robot.import_mujoco", missing)
     data, reason = contact_report.run_contact_study(quick=True)
     assert data is None and "no mujoco here" in contact_report.contact_section(data, reason, tmp_path)[2]
+
+
+def test_panda_hand_pushes_are_never_confidently_on_a_proximal_link() -> None:
+    """Pushes on the Panda's hand in MuJoCo: each on the hand's body, or listed with it; the force within 30 %.
+
+    A short version of ContactStudy.flange() (30 s of calibration, 5 pushes). Wherever the event names another
+    body, the hand's is among its candidates and no point is given unless the candidates' points agree within
+    POINT_SPREAD; the force (the best fit's) is within 30 % of MuJoCo's at the peak (the observer's lag on the
+    20 ms ramp, as in the noise-free test, plus the model's 5 % mass error).
+    """
+    study = replace(contact_eval.ContactStudy.flange(), calibration_s=30.0, pushes=5)
+    result = contact_scores.evaluate(study, contact_eval.simulate_logs(study), 1.0)
+    assert result["detection_rate"] == 1.0
+    for score in result["pushes"]:
+        assert score["listed"] and not score["confidently_wrong"], score
+        assert score["force_error"] < 0.3, score
+        if score["point_error_m"] is not None:
+            assert score["point_error_m"] < 0.05 + 0.02, score  # POINT_SPREAD plus one sample spacing

@@ -98,6 +98,26 @@ class ContactStudy:
     seed: int = 0
 
     @classmethod
+    def flange(cls) -> ContactStudy:
+        """Pushes on the Panda's hand (about four minutes): 1 min of calibration, 16 pushes, none held out.
+
+        The pushes the last joint may hardly feel (a force near joint 7's axis), where link 6 explains the
+        torques as well (docs/contact-events.md).
+        """
+        return cls(
+            robot="panda",
+            posture=(0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8, 0.02, 0.02),
+            links=("panda_hand",),
+            calibration_s=60.0,
+            validation_s=0.0,
+            free_log_s=30.0,
+            pushes=16,
+            push_log_s=2.5,
+            rates_per_minute=(1.0,),
+            seed=1,
+        )
+
+    @classmethod
     def quick(cls) -> ContactStudy:
         """A short run (about a minute): 1 min of calibration, 1 min held out, 8 pushes."""
         return cls(
