@@ -274,3 +274,40 @@ def test_contact_gain_takes_the_bandwidth_direction() -> None:
     assert contact_gain(ur5, "ndob", None, 10.0, 1e-3)[0] == pytest.approx(nldob.gain_for_bandwidth(ur5, 10.0).gain)
     momentum = contact_gain(ur5, "momentum", None, 10.0, 1e-3, "fastest")[0]
     assert momentum == pytest.approx(2 * np.pi * 10.0, rel=1e-12)
+
+
+def test_events_list_their_candidates_and_point_status(tmp_path: Path) -> None:
+    """The CSV keeps its columns and adds candidates (';'-joined), point_status and point_spread; JSON mirrors them."""
+    open_event = ContactEvent(
+        1.0,
+        1.5,
+        "contact",
+        "panda_link6",
+        1.2,
+        30.0,
+        np.array([0.0, 0.0, -30.0]),
+        None,
+        1.01,
+        localization="none",
+        candidates=("panda_link6", "panda_hand"),
+        point_status="open",
+        point_spread=0.13,
+    )
+    write_events(tmp_path / "e.csv", [open_event])
+    header = (tmp_path / "e.csv").read_text().splitlines()[0].split(",")
+    assert header[-7:] == [
+        "detected",
+        "joints",
+        "fit_residual",
+        "localization",
+        "candidates",
+        "point_status",
+        "point_spread",
+    ]
+    row = next(csv.DictReader((tmp_path / "e.csv").open()))
+    assert row["candidates"] == "panda_link6;panda_hand" and row["point_status"] == "open"
+    assert float(row["point_spread"]) == 0.13 and row["point.x"] == ""
+    write_events(tmp_path / "e.json", [open_event])
+    data = json.loads((tmp_path / "e.json").read_text())[0]
+    assert data["candidates"] == ["panda_link6", "panda_hand"] and data["point_status"] == "open"
+    assert data["point_spread"] == 0.13

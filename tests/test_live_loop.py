@@ -9,6 +9,7 @@ from _robots import robot
 
 import nldob
 from nldob.exceptions import LogFormatError
+from nldob.io.ros_output import in_frame_axes
 from nldob.live import wire
 from nldob.live.loop import EFFORT_TOPIC, WRENCH_TOPIC, LiveEstimator
 from nldob.live.transport import InProcess
@@ -67,7 +68,10 @@ def test_live_equals_nldob_estimate_of_the_recorded_bag(tmp_path):
     assert effort[0].name == tuple(ur5.dof_names) and effort[0].position.size == 0
     assert np.array_equal(np.array([m.effort for m in effort]), offline.external_effort)
     live_wrench = np.array([np.frombuffer(p[-48:], "<f8") for p, _ in wrenches])
-    assert np.array_equal(live_wrench, offline.wrench)
+    # In frame_id's axes: the world-aligned wrench is the same bit for bit, the rotation of one row (live)
+    # and of all rows at once (offline) may round the 3-term sums apart, by an ulp (2.2e-16 on 1.1 N seen).
+    rotated = in_frame_axes(offline.wrench, offline.frame_rotation)
+    np.testing.assert_allclose(live_wrench, rotated, rtol=0, atol=4 * np.finfo(float).eps * np.abs(rotated).max())
     assert np.abs(offline.external_effort).max() > 0.5  # the push is seen: the comparison is not of zeros
 
 

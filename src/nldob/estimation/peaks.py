@@ -8,7 +8,10 @@ per joint the largest :math:`|\hat d_j|` and
 :math:`\sum_k \hat d_{j,k}^2` (kept divided by the square of the peak, so that the RMS of any
 finite estimate is finite), and at the frame the sample of the largest
 force component :math:`\max_i |f_i|`, overall and over the samples whose
-wrench was not damped. A tie keeps the earliest sample, as ``numpy.argmax``
+wrench was not damped, both over the force axes the joints observe at each
+sample (:attr:`nldob.wrench.WrenchResult.observable`, where known; a sample
+with none is left out): a component along a direction no joint feels is not a
+measured force, and the samples with such an axis are counted. A tie keeps the earliest sample, as ``numpy.argmax``
 does, so the pieces give the whole log's answer.
 """
 
@@ -56,6 +59,7 @@ class Peaks:
         undamped: The same over the samples not damped (``None`` if none yet, or not known).
         damped: Samples whose wrench was damped.
         flagged: Whether the damped samples are known (a wrench came with ``singular`` and ``sigma_min``).
+        unobserved: Samples with a force axis the joints do not observe (left out of ``force`` and ``undamped``).
     """
 
     joint_names: tuple[str, ...]
@@ -70,6 +74,7 @@ class Peaks:
     undamped: ForceAt | None = None
     damped: int = 0
     flagged: bool = True
+    unobserved: int = 0
 
     def __post_init__(self) -> None:
         """Zero peaks, one per joint."""
@@ -88,8 +93,12 @@ class Peaks:
         wrench: Matrix | None = None,
         singular: Mask | None = None,
         sigma_min: Vector | None = None,
+        observable: Mask | None = None,
     ) -> None:
-        """Take the next rows: times (m,), estimates (m, nv) and, with a frame, wrenches (m, 6) and flags (m,)."""
+        """Take the next rows: times (m,), estimates (m, nv) and, with a frame, wrenches (m, 6) and flags (m,).
+
+        ``observable`` (m, 6), where known, leaves the unobservable force axes out of the peaks.
+        """
         if len(t) == 0:
             return
         if self.samples == 0:
@@ -99,21 +108,29 @@ class Peaks:
         self.peak, self.squares = accumulate_squares(self.peak, self.squares, external_effort)
         if wrench is None:
             return
-        force = np.abs(wrench[:, :3]).max(axis=1)
+        axes = np.ones((len(t), 3), dtype=bool) if observable is None else np.asarray(observable, dtype=bool)[:, :3]
+        force = np.where(axes, np.abs(wrench[:, :3]), 0.0).max(axis=1)  # over the observable force axes only
         flags = None if singular is None or sigma_min is None else (np.asarray(singular, dtype=bool), sigma_min)
         self.flagged = self.flagged and flags is not None
+        seen = axes.any(axis=1)
+        self.unobserved += int((~axes.all(axis=1)).sum())
 
         def at(k: int) -> ForceAt:
             if flags is None:
                 return ForceAt(float(force[k]), float(t[k]), None, None)
             return ForceAt(float(force[k]), float(t[k]), bool(flags[0][k]), float(flags[1][k]))
 
-        self.force = _larger(self.force, at(int(np.argmax(force))))
+        def peak(rows: np.ndarray) -> ForceAt | None:
+            return at(int(rows[np.argmax(force[rows])])) if rows.size else None
+
+        found = peak(np.flatnonzero(seen))
+        if found is not None:
+            self.force = _larger(self.force, found)
         if flags is not None:
             self.damped += int(flags[0].sum())
-            undamped = np.flatnonzero(~flags[0])
-            if undamped.size:
-                self.undamped = _larger(self.undamped, at(int(undamped[np.argmax(force[undamped])])))
+            undamped = peak(np.flatnonzero(~flags[0] & seen))
+            if undamped is not None:
+                self.undamped = _larger(self.undamped, undamped)
 
 
 def accumulate_squares(peak: Vector, scaled: Vector, values: Matrix) -> tuple[Vector, Vector]:
@@ -148,7 +165,8 @@ def _larger(before: ForceAt | None, new: ForceAt) -> ForceAt:
 def describe(peaks: Peaks) -> str:
     r"""Lines for a command's output: the peak external effort per joint and, with a frame, the peak force.
 
-    The peak force comes with the smallest singular value :math:`\sigma_{\min}` of the frame's Jacobian at
+    Force axes the joints do not observe are left out of the peak force, and the samples with one counted. The peak
+    force comes with the smallest singular value :math:`\sigma_{\min}` of the frame's Jacobian at
     that sample and what it means: a damped value (the damped least squares was active), or a force in
     which 1 N m of joint torque reads as up to :math:`1/\sigma_{\min}` N (:math:`\|\hat w\| \le
     \|\hat d\| / \sigma_{\min}`, since every gain :math:`\sigma_i/(\sigma_i^2+\lambda^2)` is at most
@@ -158,7 +176,16 @@ def describe(peaks: Peaks) -> str:
     lines = [f"{peaks.samples} samples, {peaks.end - peaks.start:.3f} s; peak |external effort| per joint:"]
     for name, value, unit in zip(peaks.joint_names, peaks.peak, units, strict=True):
         lines.append(f"  {name}: {value:.4g}{' ' + unit if unit else ''}")
-    if peaks.frame is None or peaks.force is None:
+    if peaks.frame is None:
+        return "\n".join(lines)
+    if peaks.unobserved:
+        lines.append(
+            f"  {peaks.unobserved} of {peaks.samples} samples have a force axis the joints do not observe at "
+            f"{peaks.frame} (columns observable.fx|fy|fz): it is not a measurement and is left out of the peak force"
+        )
+    if peaks.force is None:
+        if peaks.unobserved:
+            lines.append(f"  no sample's force at {peaks.frame} is observable: no peak force is reported")
         return "\n".join(lines)
     where = f"peak |force component| at {peaks.frame}"
     if not peaks.flagged:

@@ -64,6 +64,7 @@ from nldob.exceptions import LogFormatError, NldobError
 from nldob.friction import FrictionModel, load_friction
 from nldob.io.bag import JointStateMerger
 from nldob.io.log import ExtraJoints, select_joints
+from nldob.io.ros_output import in_frame_axes
 from nldob.live import wire
 from nldob.live.transport import Publish, Transport
 from nldob.model import RobotModel
@@ -377,8 +378,10 @@ class LiveEstimator:
         if self.frame is not None and self._publish_wrench is not None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # a damped sample is in sigma_min; no warning per sample
-                wrench = contact_wrench_result(self.robot, q, estimate, self.frame).wrench
-            self._publish_wrench(wire.encode_wrench_stamped(stamp, self.frame, np.asarray(wrench)), stamp)
+                result = contact_wrench_result(self.robot, q, estimate, self.frame)
+            # in the axes of its frame_id, as nldob estimate's ROS outputs (nldob.io.ros_output.in_frame_axes)
+            wrench = in_frame_axes(np.asarray(result.wrench)[None, :], np.asarray(result.rotation)[None])[0]
+            self._publish_wrench(wire.encode_wrench_stamped(stamp, self.frame, wrench), stamp)
         if self.detector is not None:
             self._detect(stamp * 1e-9, q, v, effort, dt)
         self.stats.estimated += 1
