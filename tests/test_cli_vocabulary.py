@@ -13,7 +13,17 @@ from nldob.observers.registry import OBSERVERS
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 #: Options that name one thing: wherever a command has one, its help reads the same.
-SHARED_HELP = ("--friction", "--topic", "--ignore-extra-joints", "--velocity")
+SHARED_HELP = (
+    "--friction",
+    "--topic",
+    "--ignore-extra-joints",
+    "--velocity",
+    "--clock",
+    "--lock-joint",
+    "--lock-missing",
+    "--remove-subtree",
+    "--repair-inertia",
+)
 #: The commands whose work is one file (-o/--output), and those that write a folder (--out-dir).
 FILE_COMMANDS = {"demo", "estimate", "identify-friction", "identify", "excitation", "events"}
 DIR_COMMANDS = {"validate", "paper", "compare", "batch"}
