@@ -106,7 +106,7 @@ class ContactStudy:
         """
         return cls(
             robot="panda",
-            posture=(0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8, 0.02, 0.02),
+            posture=(0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8),  # the arm; its fingers are locked closed
             links=("panda_hand",),
             calibration_s=60.0,
             validation_s=0.0,
