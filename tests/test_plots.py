@@ -54,7 +54,7 @@ def test_estimate_figure_is_readable():
     tick labels, the legend covers no panel, the known curves are drawn after (over) the estimates, and the
     samples with a damped wrench are shaded in the wrench panels exactly over their time spans.
     """
-    panda = robot("panda")
+    panda = nldob.load_robot("panda", remove_subtrees=["panda_rightfinger"])  # its left finger free: N
     n = 40
     t = np.arange(n, dtype=np.float64) * 0.01
     effort = np.sin(t)[:, None] * np.arange(1.0, 10.0)

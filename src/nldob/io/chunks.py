@@ -72,6 +72,7 @@ from nldob.io.log import (
     guess_time_scale,
     integral,
 )
+from nldob.io import timeline as timeline_blocks
 from nldob.io.timeline import Timeline
 from nldob.typing import Matrix, Vector
 
@@ -274,7 +275,7 @@ class LogChunks(ABC):
                 kept = samples - dropped.size
                 median = None
                 if whole and kept > 1:
-                    blocks = (b.astype(np.float64) for b in _spilled(relative, np.int64, dropped, 1 << 16))
+                    blocks = (b.astype(np.float64) for b in _spilled(relative, np.int64, dropped, timeline_blocks.BLOCK))
                     median = Timeline.of(blocks, np.inf).median_step
                 scale = guess_time_scale(kept, whole, start, median)
         except BaseException:
@@ -319,7 +320,7 @@ class LogChunks(ABC):
         spill, dropped = self._spill, self._dropped
 
         def seconds() -> Iterator[Vector]:
-            return _spilled_seconds(spill, scale, dropped, 1 << 16)
+            return _spilled_seconds(spill, scale, dropped, timeline_blocks.BLOCK)  # the timeline's memory bound
 
         median = Timeline.of(seconds(), np.inf).median_step
         if self.clock == "uniform":

@@ -81,7 +81,7 @@ SCENARIOS: dict[str, Scenario] = {
             "panda",
             "panda",
             False,
-            (0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8, 0.02, 0.02),
+            (0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8),  # the arm; its hand's fingers are locked closed
             "panda_link7",
             (0.0, 0.0, 0.1),
             10.0,
