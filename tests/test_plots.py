@@ -7,6 +7,7 @@ import pytest
 from _figures import readability_problems
 from _robots import robot
 
+import nldob
 from nldob.estimation import Estimate
 from nldob.exceptions import DimensionError, InvalidParameterError, OutputFileError
 from nldob.plots import estimate_figure, new_figure, plot_estimate, sample_runs, save_figure
@@ -57,7 +58,7 @@ def test_estimate_figure_is_readable():
     panda = nldob.load_robot("panda", remove_subtrees=["panda_rightfinger"])  # its left finger free: N
     n = 40
     t = np.arange(n, dtype=np.float64) * 0.01
-    effort = np.sin(t)[:, None] * np.arange(1.0, 10.0)
+    effort = np.sin(t)[:, None] * np.arange(1.0, panda.nv + 1.0)
     damped = np.zeros(n, dtype=bool)
     damped[5:9] = damped[20:21] = True
     estimate = Estimate(
@@ -68,7 +69,7 @@ def test_estimate_figure_is_readable():
         np.ones((n, 6)),
         singular=damped,
         sigma_min=np.full(n, 0.1),
-        effort_units=("N m",) * 7 + ("N",) * 2,
+        effort_units=("N m",) * 7 + ("N",),
     )
     figure = estimate_figure(estimate, truth=effort, wrench_truth=np.ones((n, 6)))
     assert readability_problems(figure) == []

@@ -49,6 +49,7 @@ import numpy as np
 import numpy.typing as npt
 
 from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
+from nldob.io import timeline as timeline_blocks
 from nldob.io.artefacts import (
     ChannelRange,
     Clock,
@@ -72,7 +73,6 @@ from nldob.io.log import (
     guess_time_scale,
     integral,
 )
-from nldob.io import timeline as timeline_blocks
 from nldob.io.timeline import Timeline
 from nldob.typing import Matrix, Vector
 
@@ -275,7 +275,8 @@ class LogChunks(ABC):
                 kept = samples - dropped.size
                 median = None
                 if whole and kept > 1:
-                    blocks = (b.astype(np.float64) for b in _spilled(relative, np.int64, dropped, timeline_blocks.BLOCK))
+                    spilled = _spilled(relative, np.int64, dropped, timeline_blocks.BLOCK)
+                    blocks = (b.astype(np.float64) for b in spilled)
                     median = Timeline.of(blocks, np.inf).median_step
                 scale = guess_time_scale(kept, whole, start, median)
         except BaseException:
