@@ -312,3 +312,30 @@ def test_a_variant_batch_is_nldob_estimate_with_its_options_and_resumes_by_varia
             assert _batch(tmp_path / "logs", *common, *variant) == 0
             assert "1 logs: 0 ok, 1 skipped, 0 failed" in capsys.readouterr().out
     assert np.abs(results["locked"] - results["removed"]).max() > 0.05  # the wrist_3 link's weight
+
+
+@pytest.mark.slow
+def test_a_force_only_batch_at_a_stated_bandwidth_direction_is_nldob_estimate(tmp_path, dask_client, capsys):
+    """``batch --wrench force --bandwidth-direction neutral`` equals ``nldob estimate`` with the same, bit for bit.
+
+    Both options reach the workers: the force-only wrench has zero moments and another force than the full
+    6-D wrench, and the neutral direction's gain gives another estimate than the default (slowest) one.
+    Before, the batch offered neither option (the workers always solved the full wrench at the slowest
+    direction's gain).
+    """
+    log = corpus(tmp_path / "logs")["site1__robotA__run1.csv"]
+    figures = ["--bandwidth", "5", "--bandwidth-direction", "neutral", "--frame", "tool0", "--wrench", "force"]
+    outputs = {}
+    for name, options in (("same", figures), ("full", [*figures[:-1], "full"]), ("slowest", figures[:2] + figures[4:])):
+        out = tmp_path / f"{name}.parquet"
+        assert main(["estimate", str(log), "--robot", "ur5", *options, "-o", str(out), "--quiet"]) == 0
+        outputs[name] = read_estimate(out)
+    arguments = [log, "--robot", "ur5", *figures, "--out-dir", tmp_path / "out"]
+    assert _batch(*arguments, "--scheduler", dask_client.scheduler.address, "--quiet") == 0
+    t, effort, wrench = read_estimate(tmp_path / "out" / "estimates" / "run1.csv.parquet")
+    np.testing.assert_array_equal(t, outputs["same"][0])
+    np.testing.assert_array_equal(effort, outputs["same"][1])
+    np.testing.assert_array_equal(wrench, outputs["same"][2])
+    assert np.all(wrench[:, 3:] == 0.0) and np.abs(outputs["full"][2][:, 3:]).max() > 0
+    assert np.abs(wrench[:, :3] - outputs["full"][2][:, :3]).max() > 1e-6
+    assert np.abs(effort - outputs["slowest"][1]).max() > 1e-6

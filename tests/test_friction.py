@@ -15,6 +15,7 @@ from _robots import robot
 
 import nldob
 from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning, NonFiniteError
+from nldob.fit_samples import log_samples
 from nldob.friction import identify_friction, load_friction, save_friction
 
 
@@ -37,7 +38,9 @@ def test_recovers_known_coefficients():
     np.testing.assert_allclose(fit.coulomb, UR5_COULOMB, rtol=0.03)
     np.testing.assert_allclose(fit.offset, UR5_OFFSET, atol=2e-3)
     assert (fit.r2 > 0.999).all() and (fit.rms < 0.02).all()  # residual RMS well below f_c
-    assert min(fit.samples) > 2000  # 4 s at 1 kHz less the edges and the slow samples
+    # identify's samples: 4 s at 1 kHz kept every 25th (4 per 10 Hz period, 160), less 0.357 s at each end and
+    # the slow samples
+    assert min(fit.samples) > 100
 
 
 def test_joint_that_does_not_move_is_left_out():
@@ -112,6 +115,34 @@ def test_bad_yaml(tmp_path, text, expected):
     with pytest.raises(LogFormatError, match=expected) as info:
         load_friction(path)
     assert "\n" not in str(info.value)
+
+
+@pytest.mark.slow
+def test_dropouts_are_bridged_and_the_samples_are_identify_dynamics_own():
+    """With 4-9 ms dropouts every 0.3 s the fit still recovers the friction, on identify_dynamics' samples.
+
+    identify_friction and identify_dynamics share one rule (nldob.fit_samples.log_samples): the dropouts,
+    shorter than 1/(4 f_c) = 25 ms, are bridged (a note says so) rather than filtered across as if the log
+    were regular, and each joint's fitted samples are exactly log_samples' samples moving faster than
+    min_speed (before, the whole log was filtered on its own irregular rows, every sample fitted and 3
+    cut-off periods trimmed at each end). Tolerances as in test_recovers_known_coefficients.
+    """
+    full = _log()
+    rng = np.random.default_rng(3)
+    lost = np.zeros(len(full.t), dtype=bool)
+    for start in np.arange(300, len(full.t) - 300, 300):
+        lost[start : start + int(rng.integers(4, 10))] = True
+    log = nldob.JointLog(
+        full.t[~lost], full.position[~lost], full.velocity[~lost], full.effort[~lost], full.joint_names, "gaps.csv"
+    )
+    fit = identify_friction(log, robot("ur5"))
+    np.testing.assert_allclose(fit.viscous, UR5_VISCOUS, rtol=0.05)
+    np.testing.assert_allclose(fit.coulomb, UR5_COULOMB, rtol=0.03)
+    np.testing.assert_allclose(fit.offset, UR5_OFFSET, atol=2e-3)
+    assert any("bridged" in note for note in fit.notes)
+    samples = log_samples(robot("ur5"), log, 10.0)
+    moving = (np.abs(samples.v) >= 0.05).sum(axis=0)
+    assert fit.samples == tuple(int(n) for n in moving)
 
 
 def test_missing_file(tmp_path):

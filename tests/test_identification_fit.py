@@ -131,7 +131,7 @@ def test_short_dropouts_are_bridged_and_the_fit_is_as_good():
     gap-free log's samples (it has 2 % fewer rows), and the payload and friction meet the bounds of
     test_payload_only_recovers_the_payload (measured: 442 of 452 samples, mass off by 4.8e-4 kg).
     """
-    from nldob.identification.samples import log_samples
+    from nldob.fit_samples import log_samples
 
     log = free_log(links_exact=True)
     rng = np.random.default_rng(0)
@@ -159,7 +159,7 @@ def test_the_edge_is_where_the_filter_stops_reaching_past_it(cutoff):
     """
     import scipy.signal
 
-    from nldob.identification.samples import EDGE_WEIGHT, edge_samples
+    from nldob.fit_samples import EDGE_WEIGHT, edge_samples
 
     sos = scipy.signal.butter(4, cutoff, fs=1000.0, output="sos")
     d = edge_samples(sos)

@@ -294,7 +294,7 @@ def test_the_streamed_estimate_warns_of_a_dead_channel_once(tmp_path, capsys):
 @pytest.mark.slow
 def test_the_fits_refuse_a_dead_torque_channel_naming_it(tmp_path):
     """Identify's samples and identify-friction refuse the log in one line naming the joint and the channel."""
-    from nldob.identification.samples import log_samples
+    from nldob.fit_samples import log_samples
 
     path, ur5 = _dead_elbow(tmp_path)
     with warnings.catch_warnings():

@@ -40,6 +40,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
             "nldob.payload",
             "nldob.wrench",
             "nldob.friction",
+            "nldob.fit_samples",  # the filtered samples friction and dynamics identification share
             "nldob.simulation",
         ),
     ),

@@ -16,11 +16,12 @@ by bounded linear least squares (``scipy.optimize.lsq_linear``) on the
 samples where the joint moves faster than ``min_speed`` (near zero speed the
 sign is ill-defined and stiction is not this model).
 
-The acceleration is a filtered derivative: velocity and torque are passed
-through a zero-phase Butterworth low-pass :math:`H` (``scipy.signal.butter``,
-order 4, ``sosfiltfilt``) and :math:`\ddot q` is ``numpy.gradient`` of the
-filtered velocity over the real time steps. As in Gautier's parallel
-filtering, the same filter is applied to the regressor columns, so the fit is
+The samples are those :func:`nldob.identify_dynamics` fits, by the one rule of
+:func:`nldob.fit_samples.log_samples`: velocity, matched torque and
+:math:`\operatorname{sgn}\dot q` pass through a zero-phase Butterworth low-pass
+:math:`H` (order 4, ``sosfiltfilt``) and the acceleration is the difference of
+the filtered velocity across a sampling interval, at its middle. As in Gautier's
+parallel filtering, the same filter is applied to the regressor columns, so the fit is
 
 .. math::
 
@@ -33,17 +34,17 @@ sharp step that the filtered residual does not have). The default cut-off, 10 Hz
 above the content of identification trajectories (a few Hz, e.g. the
 Fourier-series excitations of Swevers et al. 1997 with fundamentals of
 0.1-0.2 Hz) and below where encoder-differentiation noise dominates.
-The digital filter is designed for the median time step, so the log should
-be close to regularly sampled (jitter of a few percent is harmless; resample
-a log with large gaps first). ``3 / cutoff`` seconds at both ends of the log (0.3 s at 10 Hz) are left out
-of the fit: there the zero-phase filter runs on its padding.
-
-The logged torque :math:`\tau_k` is held from :math:`t_k` to
-:math:`t_{k+1}` (the timing convention of :mod:`nldob.observers.base`), so
-the torque that matches the central difference at :math:`t_k` is the mean
-over :math:`[t_{k-1}, t_{k+1}]`, :math:`(h_{k-1}\tau_{k-1} + h_k\tau_k)/(h_{k-1}+h_k)`
-with :math:`h_k = t_{k+1} - t_k`; without this half-sample alignment the torque
-leads the acceleration by half a sample, which biases the viscous coefficients.
+Dropouts shorter than :math:`\max(5\Delta, 1/(4 f_c))` are bridged (the filter
+runs on a regular grid), a longer gap splits the log into segments filtered
+apart, and a sample is kept only where the filter's impulse response puts less
+than :data:`~nldob.fit_samples.EDGE_WEIGHT` of its weight beyond a
+segment's ends (about 0.36 s at 10 Hz); the samples are kept every
+:math:`\lfloor f_s / 4 f_c\rfloor`-th, whose errors are not correlated. The
+torque is matched to how the log's velocities were obtained
+(:func:`nldob.timing.matched_torque`, the log's ``velocity_scheme``): the
+logged torque :math:`\tau_k` is held from :math:`t_k` to :math:`t_{k+1}`
+(the timing convention of :mod:`nldob.observers.base`). The notes say what
+was bridged, split and kept.
 
 Fit quality per joint: :math:`R^2 = 1 - \sum (r - \hat r)^2 / \sum (r - \bar r)^2`
 and the RMS of :math:`r - \hat r`.
@@ -70,7 +71,8 @@ import pinocchio as pin
 import yaml
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError, LogFileNotFoundError, LogFormatError, LogWarning, NonFiniteError
+from nldob.exceptions import LogFileNotFoundError, LogFormatError, LogWarning, NonFiniteError
+from nldob.fit_samples import Samples, log_samples
 from nldob.io.artefacts import check_live_channels
 from nldob.io.log import JointLog, check_aligned
 from nldob.io.writers import Inputs, check_finite_output, write_text
@@ -83,8 +85,6 @@ DEFAULT_CUTOFF_HZ = 10.0
 DEFAULT_MIN_SPEED = 0.05
 #: A joint needs this many moving samples in each direction to separate Coulomb friction from the offset.
 MIN_SAMPLES_PER_DIRECTION = 20
-#: Cut-off periods left out at each end of the log (filter start-up).
-EDGE_PERIODS = 3.0
 MODEL_TEXT = "viscous * v + coulomb * sign(v) + offset"
 #: Largest friction YAML read [bytes] (a robot's file is a few hundred bytes per joint).
 MAX_YAML_BYTES = 1 << 20
@@ -184,66 +184,46 @@ def identify_friction(
     """
     check_aligned(log, robot.dof_names, robot.name)
     check_live_channels(log, "the friction fit")
-    # Imported when a fit runs, not with nldob: scipy.signal (which loads scipy.optimize) is slower to
-    # import than all of nldob (docs/architecture.md; tests/test_layers.py keeps it out).
-    from scipy.signal import butter, sosfiltfilt
-
     cutoff = _checks.positive("cutoff_hz", cutoff_hz)
     speed = _checks.positive("min_speed", min_speed)
-    step = float(np.median(log.steps)) if len(log) > 1 else math.nan
-    if not len(log) > 30 or not math.isfinite(step):
+    if not len(log) > 30:
         raise LogFormatError(f"{log.source} has {len(log)} samples; a friction fit needs a longer log")
-    nyquist = 0.5 / step
-    if cutoff >= nyquist:
-        raise InvalidParameterError(
-            f"cutoff_hz = {cutoff:g} must be below the Nyquist frequency {nyquist:g} Hz of the log"
-        )
-    sos = butter(4, cutoff, fs=1.0 / step, output="sos")
-    velocity = sosfiltfilt(sos, log.velocity, axis=0)
-    effort = sosfiltfilt(sos, _held_mean(log.t, log.effort), axis=0)
-    signs = sosfiltfilt(sos, np.sign(log.velocity), axis=0)
-    acceleration = np.gradient(velocity, log.t, axis=0)
+    samples = log_samples(robot, log, cutoff, log.velocity_scheme)
     with np.errstate(over="ignore", invalid="ignore"):  # reported below, naming the sample
-        residual = effort - _rigid_body_torque(robot, log.position, velocity, acceleration)
-    _check_finite_terms(log, {"filtered velocity": velocity, "acceleration": acceleration, "residual": residual})
-    trim = EDGE_PERIODS / cutoff
-    keep = (log.t >= log.t[0] + trim) & (log.t <= log.t[-1] - trim)
-    return _fit(log, robot, velocity, signs, residual, keep, speed)
+        residual = samples.tau - _rigid_body_torque(robot, samples)
+    _check_finite_terms(log, {"filtered velocity": samples.v, "acceleration": samples.a, "residual": residual})
+    return _fit(log, robot, samples.v, samples.sign, residual, speed, samples.notes)
 
 
 def _check_finite_terms(log: JointLog, terms: dict[str, Matrix]) -> None:
-    """Raise :class:`~nldob.exceptions.NonFiniteError` at the first sample where a term of the fit overflowed."""
+    """Raise :class:`~nldob.exceptions.NonFiniteError` at the first fitted sample where a term overflowed."""
     for name, term in terms.items():
         bad = np.argwhere(~np.isfinite(term))
         if bad.size:
             k, j = (int(i) for i in bad[0])
             raise NonFiniteError(
-                f"{log.source}: sample {k} (t = {log.t[k]:.6g} s): the {name} of joint {log.joint_names[j]!r} "
+                f"{log.source}: fitted sample {k}: the {name} of joint {log.joint_names[j]!r} "
                 f"overflows (largest |velocity| in the log {np.abs(log.velocity).max():.4g}, "
                 f"|effort| {np.abs(log.effort).max():.4g}); check the log's units and outliers"
             )
 
 
-def _held_mean(t: Vector, effort: Matrix) -> Matrix:
-    """Mean torque over [t_{k-1}, t_{k+1}], the window of the central difference at k, with tau_k held from t_k."""
-    out: Matrix = effort.copy()
-    if len(t) > 2:
-        before, after = np.diff(t)[:-1, None], np.diff(t)[1:, None]
-        out[1:-1] = (before * effort[:-2] + after * effort[1:-1]) / (before + after)
-        out[-1] = effort[-2]
-    return out
-
-
-def _rigid_body_torque(robot: RobotModel, angles: Matrix, v: Matrix, a: Matrix) -> Matrix:
+def _rigid_body_torque(robot: RobotModel, samples: Samples) -> Matrix:
     data = robot.model.createData()
     return np.array(
-        [pin.rnea(robot.model, data, robot.from_joint_angles(angles[k]), v[k], a[k]) for k in range(len(v))],
+        [pin.rnea(robot.model, data, q, v, a) for q, v, a in zip(samples.q, samples.v, samples.a, strict=True)],
         dtype=np.float64,
-    )
+    ).reshape(len(samples), robot.nv)
 
 
 def _fit(
-    log: JointLog, robot: RobotModel, velocity: Matrix, signs: Matrix, residual: Matrix, keep: np.ndarray, speed: float
+    log: JointLog,
+    robot: RobotModel,
+    velocity: Matrix,
+    signs: Matrix,
+    residual: Matrix,
+    speed: float,
+    kept: tuple[str, ...],
 ) -> FrictionModel:
     from scipy.optimize import lsq_linear  # as scipy.signal above
 
@@ -252,7 +232,7 @@ def _fit(
     notes: list[str] = []
     for j, name in enumerate(robot.dof_names):
         v = velocity[:, j]
-        use = keep & (np.abs(v) >= speed)
+        use = np.abs(v) >= speed
         forward, backward = int((use & (v > 0)).sum()), int((use & (v < 0)).sum())
         if min(forward, backward) < MIN_SAMPLES_PER_DIRECTION:
             notes.append(
@@ -293,7 +273,7 @@ def _fit(
         rms=table[:, 4],
         samples=tuple(row[5] for row in rows),
         robot=robot.name,
-        notes=tuple(notes),
+        notes=(*kept, *notes),
     )
 
 

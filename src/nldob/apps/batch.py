@@ -25,6 +25,7 @@ from nldob.apps.vocabulary import (
     add_out_dir,
     add_quiet,
     add_robot,
+    add_wrench,
     robot_of,
 )
 from nldob.io.chunks import CHUNK_ROWS
@@ -39,11 +40,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "inputs", nargs="+", metavar="INPUT", help="log files, directories (searched recursively) or glob patterns"
     )
     add_robot(parser)
-    add_gain_arguments(parser, direction=False)  # --bandwidth-direction: not threaded through the batch yet
+    add_gain_arguments(parser)
     add_out_dir(parser, "output directory (estimates/, summary.csv)")
     add_discretization(parser)
     add_friction(parser)
     parser.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
+    add_wrench(parser)
     add_log_reading(parser)
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     parser.add_argument(
@@ -104,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
             options=options,
             friction=args.friction,
             frame=args.frame,
+            wrench_mode=args.wrench,
+            bandwidth_direction=args.bandwidth_direction or "slowest",
             topic=args.topic,
             extra_joints="ignore" if args.ignore_extra_joints else None,
             clock=args.clock,

@@ -44,6 +44,7 @@ from nldob.apps.vocabulary import (
     add_quiet,
     add_robot,
     add_velocity,
+    add_wrench,
     missing_output,
     robot_for_logs,
 )
@@ -63,7 +64,6 @@ from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
 from nldob.streaming import STREAM_FORMATS, scan_log, stream_estimate
 from nldob.tare import TareInterval, parse_interval
 from nldob.timing import VelocityScheme
-from nldob.wrench import WRENCH_MODES
 
 #: What ``nldob paper --quick`` numbers are not good for; the report's first lines give the detail
 #: (``nldob.apps.paper.report.markdown.quick_warning``, from the run's own resolution).
@@ -423,13 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_discretization(estimate)
     add_friction(estimate)
     estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
-    estimate.add_argument(
-        "--wrench",
-        choices=WRENCH_MODES,
-        default="full",
-        help="with --frame: the 6-D wrench (full, default) or the force alone, moments zero (force: a pure "
-        "force at the frame, e.g. on an arm with fewer than six joints)",
-    )
+    add_wrench(estimate)
     estimate.add_argument("--plot", default=None, help="save a PNG of the estimates against time")
     add_velocity(estimate)
     estimate.add_argument(

@@ -31,6 +31,7 @@ from nldob.observers.registry import OBSERVERS
 from nldob.robots import load_robot, lock_missing_in
 from nldob.timing import VELOCITY_SCHEMES
 from nldob.typing import Discretization
+from nldob.wrench import WRENCH_MODES
 
 #: The spelling of 0.2 that ``-o/--output`` and ``--out-dir`` replace (accepted until 0.4).
 DEPRECATED_OUT = "--out"
@@ -216,6 +217,17 @@ def robot_for_logs(args: argparse.Namespace, logs: Sequence[str]) -> RobotModel:
 def _notes(notes: Sequence[str]) -> None:
     for note in notes:
         print(f"note: {note}", file=sys.stderr)
+
+
+def add_wrench(parser: argparse.ArgumentParser) -> None:
+    """Add ``--wrench full|force`` (with ``--frame``: the 6-D wrench or the force alone)."""
+    parser.add_argument(
+        "--wrench",
+        choices=WRENCH_MODES,
+        default="full",
+        help="with --frame: the 6-D wrench (full, default) or the force alone, moments zero (force: a pure "
+        "force at the frame, e.g. on an arm with fewer than six joints)",
+    )
 
 
 def add_friction(parser: argparse.ArgumentParser) -> None:

@@ -24,7 +24,7 @@ from typing import Any
 
 from distributed import Client
 
-from nldob._checks import count
+from nldob._checks import choice, count
 from nldob._version import installed_version
 from nldob.bandwidth import observer_gain
 from nldob.batch.discovery import discover
@@ -45,8 +45,8 @@ from nldob.io.writers import check_output
 from nldob.model import RobotModel
 from nldob.observers.registry import observer_spec
 from nldob.robots import load_robot, load_variant, lock_missing_in
-from nldob.typing import Discretization, ObserverName
-from nldob.wrench import frame_id
+from nldob.typing import BandwidthDirection, Discretization, ObserverName
+from nldob.wrench import WRENCH_MODES, frame_id
 
 #: Relative tolerance of the time-parallel warm-up by default.
 TOLERANCE = 1e-6
@@ -68,6 +68,8 @@ def estimate_many(
     options: ObserverOptions | None = None,
     friction: str | os.PathLike[str] | None = None,
     frame: str | None = None,
+    wrench_mode: str = "full",
+    bandwidth_direction: BandwidthDirection = "slowest",
     topic: str = DEFAULT_TOPIC,
     extra_joints: ExtraJoints | None = None,
     clock: Clock = "auto",
@@ -100,6 +102,10 @@ def estimate_many(
             defaults); those the observer takes are in the manifest's key, so a change of one reruns.
         friction: A friction YAML for every log.
         frame: A frame for the contact wrench (adds ``force.*`` and ``torque.*`` columns).
+        wrench_mode: With ``frame``: ``"full"`` (the 6-D wrench) or ``"force"`` (the force alone, moments
+            zero), as ``nldob estimate --wrench``.
+        bandwidth_direction: With ``bandwidth`` and the NDOB: the direction of D(q) whose cut-off it sets
+            (:func:`nldob.gain_for_bandwidth`; the gain it gives is in the manifest's key).
         topic: The JointState topic of bags.
         extra_joints: ``"ignore"``: drop the logs' joints the robot does not have (as ``read_log``).
         clock: How the logs' stamps become times (as ``read_log``).
@@ -129,7 +135,8 @@ def estimate_many(
         UnknownRobotError, RobotFileError: The robot cannot be loaded.
     """
     model, source = _robot(robot)
-    chosen = _gain(model, observer, gain, bandwidth)
+    choice("wrench_mode", wrench_mode, WRENCH_MODES)
+    chosen = _gain(model, observer, gain, bandwidth, bandwidth_direction)
     figures = _figures(model, observer, chosen, discretization, options)
     if frame is not None:
         frame_id(model, frame)
@@ -163,6 +170,7 @@ def estimate_many(
         **({"options": figures} if figures else {}),  # the observer's own figures; old manifests keep matching
         "friction": None if friction_path is None else _content(Path(friction_path)),
         "frame": frame,
+        **({"wrench_mode": wrench_mode} if wrench_mode != "full" else {}),  # old manifests keep matching
         "topic": topic,
         "segments": segments,
         "tolerance": float(tolerance) if segments > 1 else None,
@@ -212,6 +220,7 @@ def estimate_many(
                     clock,
                     options,
                     variant,
+                    wrench_mode,
                 )
             )
             places.append(index)
@@ -260,8 +269,16 @@ def _content(path: Path) -> str:
         raise InvalidParameterError(f"cannot read {path}: {error.strerror or error}") from error
 
 
-def _gain(robot: RobotModel, observer: ObserverName, gain: float | None, bandwidth: float | None) -> float | None:
-    """The gain given, or the one for ``bandwidth`` (:func:`nldob.bandwidth.observer_gain`); exactly one of them.
+def _gain(
+    robot: RobotModel,
+    observer: ObserverName,
+    gain: float | None,
+    bandwidth: float | None,
+    direction: BandwidthDirection = "slowest",
+) -> float | None:
+    """The gain given, or the one for ``bandwidth`` in ``direction`` (:func:`nldob.bandwidth.observer_gain`).
+
+    Exactly one of ``gain`` and ``bandwidth``.
 
     ``None`` for an observer without a gain (the Kalman and sliding-mode observers), which refuses both.
     """
@@ -272,7 +289,7 @@ def _gain(robot: RobotModel, observer: ObserverName, gain: float | None, bandwid
                 f"the {observer} observer has no gain: give its figures in options, not a gain or bandwidth"
             )
         return None
-    return observer_gain(robot, observer, bandwidth, gain=gain).gain
+    return observer_gain(robot, observer, bandwidth, gain=gain, direction=direction).gain
 
 
 def _figures(

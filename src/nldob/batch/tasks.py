@@ -75,6 +75,7 @@ class Job:
         clock: How the stamps become times (as ``read_log``).
         options: The higher-order, Kalman and sliding-mode observers' figures (``None``: the defaults).
         variant: The robot's variant (joints locked, subtrees removed, inertias repaired).
+        wrench_mode: With ``frame``: ``"full"`` (the 6-D wrench) or ``"force"`` (the force alone).
     """
 
     log: str
@@ -96,6 +97,7 @@ class Job:
     clock: Clock = "auto"
     options: ObserverOptions | None = None
     variant: RobotVariant = field(default_factory=RobotVariant)
+    wrench_mode: str = "full"
 
     def staged(self, suffix: str = "") -> Path:
         """A file of this log in the staging folder (the output's name, then ``suffix``)."""
@@ -110,7 +112,15 @@ class Job:
 
     def settings(self) -> Settings:
         """How the log is estimated (:class:`nldob.estimation.pipeline.Settings`)."""
-        return Settings(self.gain, self.observer, self.discretization, self.friction, self.frame, options=self.options)
+        return Settings(
+            self.gain,
+            self.observer,
+            self.discretization,
+            self.friction,
+            self.frame,
+            options=self.options,
+            wrench_mode=self.wrench_mode,
+        )
 
     def stream_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`nldob.streaming.stream_estimate` after the log, output and robot."""
@@ -125,6 +135,7 @@ class Job:
             "rows": self.rows,
             "clock": self.clock,
             "options": self.options,
+            "wrench_mode": self.wrench_mode,
         }
 
     def metadata(self) -> dict[str, str]:
@@ -264,7 +275,7 @@ def estimate_segment(job: Job, segment_plan: SegmentPlan | Outcome, index: int) 
             segment_plan.timeline,
             clock=job.clock,
         ) as stream:
-            wrenches = WrenchWarnings(robot, job.frame) if job.frame is not None else None
+            wrenches = WrenchWarnings(robot, job.frame, job.wrench_mode) if job.frame is not None else None
             previous: tuple[float, np.ndarray] | None = None
             with (
                 atomic_path(part) as temporary,

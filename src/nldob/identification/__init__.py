@@ -6,7 +6,7 @@
   (:meth:`nldob.RobotModel.with_payload`);
 - :mod:`~nldob.identification.regressor`: Pinocchio's joint-torque regressor
   and the identifiable base parameters;
-- :mod:`~nldob.identification.samples`: logs turned into filtered samples of
+- :mod:`~nldob.fit_samples`: logs turned into filtered samples of
   (q, v, a, tau);
 - :mod:`~nldob.identification.fit`: the physically consistent, regularized
   least-squares fit with joint friction;

@@ -3,7 +3,7 @@ r"""Identify a robot's dynamics, or only its payload, from contact-free logs.
 :func:`identify_dynamics` puts the pieces together:
 
 1. the logs become filtered mid-interval samples of (q, v, a, tau)
-   (:mod:`nldob.identification.samples`);
+   (:mod:`nldob.fit_samples`);
 2. Pinocchio's joint-torque regressor of the bodies identified: every moving
    body, or (``only_payload``) only a payload at a frame, whose columns are
    those of its joint's body moved by the frame's placement, :math:`Y_j A(X)`
@@ -37,10 +37,10 @@ import numpy as np
 
 from nldob import _checks, inertial
 from nldob.exceptions import InvalidParameterError, LogFormatError, LogWarning
+from nldob.fit_samples import Samples, concatenate, log_samples
 from nldob.friction import DEFAULT_CUTOFF_HZ, DEFAULT_MIN_SPEED, FrictionModel
 from nldob.identification import regressor
 from nldob.identification.fit import BodyPrior, Fit, Problem, solve
-from nldob.identification.samples import Samples, concatenate, log_samples
 from nldob.identification.urdf import write_urdf
 from nldob.io.log import JointLog
 from nldob.io.writers import Inputs

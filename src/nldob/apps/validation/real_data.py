@@ -48,9 +48,9 @@ from nldob.bandwidth import observer_gain
 from nldob.contact import ContactDetector
 from nldob.estimation import estimate_log
 from nldob.exceptions import InvalidParameterError
+from nldob.fit_samples import log_samples
 from nldob.friction import DEFAULT_CUTOFF_HZ, FrictionModel
 from nldob.identification.identify import identify_dynamics
-from nldob.identification.samples import log_samples
 from nldob.io import JointLog, read_log
 from nldob.io.writers import write_text
 from nldob.model import RobotModel
@@ -111,7 +111,7 @@ def above(values: Matrix, dt: float) -> Matrix:
 def prediction_error(robot: RobotModel, log: JointLog, friction: FrictionModel | None) -> Vector:
     r"""RMS per joint of the torque a model predicts from the motion, :math:`\tau - \hat\tau(q, \dot q, \ddot q)`.
 
-    On the samples :func:`nldob.identify_dynamics` fits (:func:`~nldob.identification.samples.log_samples`:
+    On the samples :func:`nldob.identify_dynamics` fits (:func:`~nldob.fit_samples.log_samples`:
     zero-phase low-passed at :data:`~nldob.friction.DEFAULT_CUTOFF_HZ`, the acceleration differentiated), so the
     figure is the identification's own criterion, without the observer's filter or start-up: inverse dynamics
     plus the robot's viscous and Coulomb friction (``friction``'s, with its offsets, where given).
