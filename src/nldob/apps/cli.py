@@ -43,10 +43,12 @@ from nldob.apps.vocabulary import (
     add_output,
     add_quiet,
     add_robot,
+    add_robot_variant,
     add_velocity,
     add_wrench,
     missing_output,
     robot_for_logs,
+    variant_of,
 )
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
@@ -317,7 +319,14 @@ def cmd_validate_real(args: argparse.Namespace) -> int:
     try:
         with one_line_warnings("validate real"):
             path = real_data.write_report(
-                Path(args.data), Path(args.out or "."), args.bandwidth, args.pushes, args.force, progress=bar.stage
+                Path(args.data),
+                Path(args.out or "."),
+                args.bandwidth,
+                args.pushes,
+                args.force,
+                progress=bar.stage,
+                variant=variant_of(args),
+                datasets=args.dataset,
             )
     except OSError as error:
         return _os_error("validate real", error)
@@ -464,6 +473,14 @@ def build_parser() -> argparse.ArgumentParser:
     real.add_argument("--bandwidth", type=float, default=10.0, help="observer bandwidth [Hz] (default: %(default)s)")
     real.add_argument("--pushes", type=int, default=8, help="flange pushes per robot (default: %(default)s)")
     real.add_argument("--force", type=float, default=20.0, help="peak force of a push [N] (default: %(default)s)")
+    real.add_argument(
+        "--dataset",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="study only this dataset of --data, lwr4 or panda (repeatable; default: every one present)",
+    )
+    add_robot_variant(real, logs=False)  # applied to each dataset's models, e.g. --remove-subtree panda_hand
     add_quiet(real)
     real.set_defaults(func=cmd_validate_real, required_output=None)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")

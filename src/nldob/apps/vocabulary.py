@@ -28,7 +28,8 @@ from nldob.exceptions import InvalidParameterError
 from nldob.io.artefacts import CLOCKS
 from nldob.model import RobotModel
 from nldob.observers.registry import OBSERVERS
-from nldob.robots import load_robot, lock_missing_in
+from nldob.robot_variants import RobotVariant
+from nldob.robots import load_variant, lock_missing_in
 from nldob.timing import VELOCITY_SCHEMES
 from nldob.typing import Discretization
 from nldob.wrench import WRENCH_MODES
@@ -188,20 +189,23 @@ def robot_of(args: argparse.Namespace, floating_base: bool = False) -> RobotMode
     Raises:
         InvalidParameterError: A joint locked twice.
     """
+    robot = load_variant(args.robot, variant_of(args), floating_base=floating_base)
+    _notes(robot.notes)
+    return robot
+
+
+def variant_of(args: argparse.Namespace) -> RobotVariant:
+    """The robot variant of :func:`add_robot_variant`'s options (the URDF as written where none is given).
+
+    Raises:
+        InvalidParameterError: A joint locked twice.
+    """
     locks: dict[str, float] = {}
     for name, value in getattr(args, "lock_joint", []):
         if name in locks:
             raise InvalidParameterError(f"--lock-joint {name} is given twice")
         locks[name] = value
-    robot = load_robot(
-        args.robot,
-        floating_base=floating_base,
-        lock_joints=locks,
-        remove_subtrees=getattr(args, "remove_subtree", []),
-        repair_inertia=getattr(args, "repair_inertia", False),
-    )
-    _notes(robot.notes)
-    return robot
+    return RobotVariant.of(locks, getattr(args, "remove_subtree", []), getattr(args, "repair_inertia", False))
 
 
 def robot_for_logs(args: argparse.Namespace, logs: Sequence[str]) -> RobotModel:
