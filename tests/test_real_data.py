@@ -228,6 +228,21 @@ def test_validate_real_refuses_a_directory_without_datasets(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def _panda_log(arm: nldob.RobotModel, folder: Path) -> None:
+    """``folder/panda/excitation.npz``: ``arm``'s inverse dynamics along known sines at 1 kHz plus seeded noise."""
+    t = np.arange(0.0, 15.0, 1e-3)
+    w = 2 * math.pi * 0.3
+    q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    phase = np.arange(7) * 0.7
+    q = q0 + 0.3 * np.sin(w * t[:, None] + phase)
+    v = 0.3 * w * np.cos(w * t[:, None] + phase)
+    a = -0.3 * w**2 * np.sin(w * t[:, None] + phase)
+    tau = np.array([arm.inverse_dynamics(*row) for row in zip(q, v, a)])
+    tau += np.random.default_rng(5).normal(scale=0.05, size=tau.shape)
+    (folder / "panda").mkdir(parents=True)
+    nldob.write_log(folder / "panda" / "excitation.npz", nldob.JointLog(t, q, v, tau, arm.dof_names))
+
+
 @pytest.mark.slow
 def test_validate_real_on_an_exact_panda_log(tmp_path, capsys):
     """On a Panda log that is the model's own inverse dynamics plus white noise, the nominal error is the noise's.
@@ -242,20 +257,8 @@ def test_validate_real_on_an_exact_panda_log(tmp_path, capsys):
     import json
 
     from nldob.apps.cli import main
-    from nldob.apps.validation import real_data as study
 
-    arm = study.panda_arm()
-    t = np.arange(0.0, 15.0, 1e-3)
-    w = 2 * math.pi * 0.3
-    q0 = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
-    phase = np.arange(7) * 0.7
-    q = q0 + 0.3 * np.sin(w * t[:, None] + phase)
-    v = 0.3 * w * np.cos(w * t[:, None] + phase)
-    a = -0.3 * w**2 * np.sin(w * t[:, None] + phase)
-    tau = np.array([arm.inverse_dynamics(*row) for row in zip(q, v, a)])
-    tau += np.random.default_rng(5).normal(scale=0.05, size=tau.shape)
-    (tmp_path / "data" / "panda").mkdir(parents=True)
-    nldob.write_log(tmp_path / "data" / "panda" / "excitation.npz", nldob.JointLog(t, q, v, tau, arm.dof_names))
+    _panda_log(nldob.load_robot("panda"), tmp_path / "data")
     out = tmp_path / "out"
     arguments = ["validate", "real", "--data", str(tmp_path / "data"), "--out-dir", str(out), "--pushes", "3"]
     assert main(arguments) == 0
@@ -305,3 +308,79 @@ def test_prediction_error_counts_friction_once():
     difference = 1.0 * np.sign(v) - (0.4 * v + 0.3 * np.sign(v) + friction.offset)
     expected = np.sqrt(np.mean(difference**2, axis=0))
     np.testing.assert_allclose(study.prediction_error(ur5, log, None), expected, rtol=0, atol=0.1)
+
+
+@pytest.mark.slow
+def test_validate_real_takes_the_robot_variant_and_the_data_tell_a_bare_arm(tmp_path, capsys):
+    """On a bare-arm log, ``--remove-subtree panda_hand`` predicts it to the noise; the model with its hand does not.
+
+    The log is the Panda without its hand (inverse dynamics plus 0.05 N m white noise). Its nominal prediction
+    error (the identification's criterion) is below 0.1 N m with ``--remove-subtree panda_hand`` (the noise,
+    low-passed at 10 Hz, and the filters) and above 0.3 N m on some joint with the hand kept (its 0.73 kg on
+    link 7, about 0.1 m from the wrist axes, weighs about 0.7 N m there). The report says the options it was
+    run with, the variant's note, and each push's candidates, point status and flange force (full and force).
+    Before, the study took no robot variant option.
+    """
+    import json
+
+    from nldob.apps.cli import main
+
+    _panda_log(nldob.load_robot("panda", remove_subtrees=["panda_hand"]), tmp_path / "data")
+    errors = {}
+    for label, variant in (("bare", ["--remove-subtree", "panda_hand"]), ("hand", [])):
+        out = tmp_path / label
+        arguments = ["validate", "real", "--data", str(tmp_path / "data"), "--dataset", "panda", *variant]
+        assert main([*arguments, "--out-dir", str(out), "--pushes", "3", "--quiet"]) == 0
+        result = json.loads((out / "real_data.json").read_text())["panda"]
+        errors[label] = np.array(next(iter(next(iter(result["prediction"].values())).values())))
+        text = (out / "real_data.md").read_text()
+        assert ("--dataset panda --remove-subtree panda_hand --bandwidth" in text) == (label == "bare")
+        assert ("Note: removed panda_hand and everything below" in text) == (label == "bare")
+    capsys.readouterr()
+    assert errors["bare"].max() < 0.1 and errors["hand"].max() > 0.3
+    pushes = result["contacts"]["pushes"]
+    assert pushes and all(
+        {"flange_error_full_n", "flange_error_force_n", "observable_force_axes", "sigma_min_force"} <= set(push)
+        for push in pushes
+    )
+    for push in (push for push in pushes if push["detected"]):
+        assert push["link"] == push["candidates"][0] and push["point_status"] in ("fixed", "open", "none")
+    assert main(["validate", "real", "--data", str(tmp_path / "data"), "--dataset", "lwr4"]) == 2
+    assert "has no lwr4/" in capsys.readouterr().err
+
+
+def test_published_models_load_without_friction_tags_and_report_the_repair(tmp_path):
+    """A URDF with a negative friction tag loads once the tags are removed (damping kept); a repair is tabled.
+
+    The UR5's URDF with a friction of -0.4 on its elbow is refused naming the joint; its copy without friction
+    tags loads, with the damping of 0.3 kept as viscous friction and no Coulomb friction. With one body's
+    moments breaking the triangle inequality (ixx > iyy + izz), --repair-inertia's table lists that link alone,
+    its mass kept, its repaired principal moments satisfying the inequality.
+    """
+    import re
+
+    from nldob.apps.validation import real_data as study
+    from nldob.exceptions import RobotFileError
+    from nldob.robots import robot_path
+
+    text = robot_path("ur5")[0].read_text()
+    elbow = text.index('<joint name="elbow_joint"')
+    tagged = text[:elbow] + re.sub(
+        r'<dynamics damping="0.0" friction="0.0"/>', '<dynamics damping="0.3" friction="-0.4"/>', text[elbow:], count=1
+    )
+    (tmp_path / "tagged.urdf").write_text(tagged)
+    with pytest.raises(RobotFileError, match="elbow_joint"):
+        nldob.load_robot(tmp_path / "tagged.urdf")
+    copy = study.without_friction_tags(tmp_path / "tagged.urdf", tmp_path)
+    robot = nldob.load_robot(copy)
+    k = robot.dof_names.index("elbow_joint")
+    assert robot.viscous[k] == 0.3 and not robot.coulomb.any()
+    assert study.inertia_changes(copy, robot) == []
+    forearm = text.index('<link name="forearm_link"')
+    bad = text[:forearm] + re.sub(r'ixx="[^"]*"', 'ixx="0.2"', text[forearm:], count=1)
+    (tmp_path / "bad.urdf").write_text(bad)
+    repaired = nldob.load_robot(tmp_path / "bad.urdf", repair_inertia=True)
+    (row,) = study.inertia_changes(tmp_path / "bad.urdf", repaired)
+    assert row["link"] == "forearm_link" and row["mass_kg"][0] == pytest.approx(row["mass_kg"][1], rel=1e-3)
+    small, middle, large = row["moments_after"]
+    assert small + middle >= large * (1 - 1e-9) and max(row["moments_before"]) == pytest.approx(0.2, rel=0.1)
