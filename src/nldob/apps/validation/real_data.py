@@ -8,14 +8,17 @@ dataset present is studied; every figure is measured here:
 
 1. **Observer error on contact-free data.** Nothing touches the robot, so the estimate *is* the error
    (model error plus noise). The NDOB at ``bandwidth`` (its slowest direction) runs on held-out data with
-   the nominal model and with the model :func:`nldob.identify_dynamics` fits (inertias, viscous and Coulomb
+   the nominal models and with the model :func:`nldob.identify_dynamics` fits (inertias, viscous and Coulomb
    friction, torque offsets, removed with ``friction=``). LWR: the URDF the runs were recorded for
-   (FloBaRoID's ``kuka_lwr4.urdf``, with its friction tags and without them), identified on run 1; run 2
-   repeats run 1's trajectory, run 3 is another, the honest hold-out. Panda: example-robot-data's
-   ``panda`` with its finger joints locked (:func:`pinocchio.buildReducedModel`; its hand, 0.73 kg on link 7,
-   stays in the model although the arm may have been logged without it), identified on the first
-   :data:`PANDA_FIT_FRACTION` of the run, evaluated on the rest (the trajectory is not periodic, so the rest
-   is other motion). RMS per joint after :data:`START_UP` (the observer's start-up).
+   (FloBaRoID's ``kuka_lwr4.urdf``, with its friction tags and without them) and the published models
+   (FloBaRoID's identified URDF with its negative ``friction`` tags removed, and Gaz et al.'s parameters;
+   both with ``--repair-inertia``, whose changes are tabled), identified on run 1; run 2 repeats run 1's
+   trajectory, run 3 is another, the honest hold-out. Panda: nldob's ``panda`` (the 7-joint arm, fingers
+   locked, its 0.73 kg hand kept unless the variant removes it, ``--remove-subtree panda_hand``),
+   identified on the first :data:`PANDA_FIT_FRACTION` of the run, evaluated on the rest (the trajectory
+   is not periodic, so the rest is other motion). RMS per joint after :data:`START_UP` (the observer's
+   start-up). The robot variant options (``--lock-joint``, ``--remove-subtree``, ``--repair-inertia``)
+   apply to every model of the datasets studied (``--dataset``).
 2. **Friction** fitted by nldob against published values where a file gives them (LWR: FloBaRoID's
    identified URDF, ``damping`` viscous and ``friction`` Coulomb).
 3. **Noise at one bandwidth:** the NDOB for each ``bandwidth_direction`` and the momentum observer at the same
@@ -24,8 +27,12 @@ dataset present is studied; every figure is measured here:
 4. **Semi-synthetic flange contacts.** Known forces :math:`f` at the flange are added in software to the
    held-out data, :math:`\tau' = \tau - J^\top f`, so the truth is known on top of the real noise and model
    error. The detector is calibrated on the contact-free fitting data with the identified model; per push:
-   detected or not, the link it is put on (right if it moves with the flange), the force error at the peak;
-   and the events away from every push.
+   detected or not, the link it is put on (right if it moves with the flange) and its candidates (confidently
+   wrong where none moves with the flange), the contact point's status, the force error at the event's peak;
+   the force at the flange (the frame known) from the estimate at the push's peak, as the 6-D wrench and as
+   a force alone, with the force axes the joints observe; the smallest singular value of the flange
+   Jacobian along the run (6-D and its force rows); the flange force where nothing pushes; and the events
+   away from every push.
 """
 
 from __future__ import annotations
