@@ -487,9 +487,9 @@ def _header(first: str, names: list[str]) -> str:
 def markdown(result: dict[str, Any]) -> list[str]:
     """One dataset's tables."""
     names, f = result["joints"], result["bandwidth_hz"]
-    notes = [note for note in result.get("notes", []) if not note.startswith("repaired inertias")]
-    lines = [f"## {result['title']}", "", *(f"Note: {note}." for note in dict.fromkeys(notes))]
-    lines += ["", f"### Observer error on contact-free data (NDOB {f:g} Hz; RMS, N m)", ""]
+    notes = [f"Note: {note}." for note in dict.fromkeys(result.get("notes", [])) if not note.startswith("repaired")]
+    lines = [f"## {result['title']}", "", *notes, *([""] if notes else [])]
+    lines += [f"### Observer error on contact-free data (NDOB {f:g} Hz; RMS, N m)", ""]
     lines.append(_header("model, data", names))
     for data_label, rows in result["errors"].items():
         lines += [_row(f"{model}, {data_label}", values) for model, values in rows.items()]
