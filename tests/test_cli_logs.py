@@ -297,7 +297,7 @@ def test_identify_friction_errors(tmp_path, capsys):
     still = write_csv(
         tmp_path / "still.csv",
         ["t", "position.slider", "effort.slider"],
-        np.column_stack([np.arange(100) * 1e-3, np.zeros(100), np.zeros(100)]),
+        np.column_stack([np.arange(2000) * 1e-3, np.zeros(2000), np.zeros(2000)]),  # 2 s: longer than the edges
     )
     assert main(["identify-friction", str(still), "--robot", "slider", "-o", str(tmp_path / "s.yaml")]) == 2
     err = capsys.readouterr().err
