@@ -43,9 +43,12 @@ from nldob.apps.vocabulary import (
     add_output,
     add_quiet,
     add_robot,
+    add_robot_variant,
     add_velocity,
+    add_wrench,
     missing_output,
     robot_for_logs,
+    variant_of,
 )
 from nldob.bandwidth import observer_gain
 from nldob.estimation import estimate_log, estimate_target, nominal_step, summary, write_estimate
@@ -63,7 +66,6 @@ from nldob.robots import BUILTIN_ROBOTS, example_robot_names, load_robot
 from nldob.streaming import STREAM_FORMATS, scan_log, stream_estimate
 from nldob.tare import TareInterval, parse_interval
 from nldob.timing import VelocityScheme
-from nldob.wrench import WRENCH_MODES
 
 #: What ``nldob paper --quick`` numbers are not good for; the report's first lines give the detail
 #: (``nldob.apps.paper.report.markdown.quick_warning``, from the run's own resolution).
@@ -317,7 +319,14 @@ def cmd_validate_real(args: argparse.Namespace) -> int:
     try:
         with one_line_warnings("validate real"):
             path = real_data.write_report(
-                Path(args.data), Path(args.out or "."), args.bandwidth, args.pushes, args.force, progress=bar.stage
+                Path(args.data),
+                Path(args.out or "."),
+                args.bandwidth,
+                args.pushes,
+                args.force,
+                progress=bar.stage,
+                variant=variant_of(args),
+                datasets=args.dataset,
             )
     except OSError as error:
         return _os_error("validate real", error)
@@ -423,13 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_discretization(estimate)
     add_friction(estimate)
     estimate.add_argument("--frame", default=None, help="also estimate the force/torque at this frame (e.g. tool0)")
-    estimate.add_argument(
-        "--wrench",
-        choices=WRENCH_MODES,
-        default="full",
-        help="with --frame: the 6-D wrench (full, default) or the force alone, moments zero (force: a pure "
-        "force at the frame, e.g. on an arm with fewer than six joints)",
-    )
+    add_wrench(estimate)
     estimate.add_argument("--plot", default=None, help="save a PNG of the estimates against time")
     add_velocity(estimate)
     estimate.add_argument(
@@ -470,6 +473,14 @@ def build_parser() -> argparse.ArgumentParser:
     real.add_argument("--bandwidth", type=float, default=10.0, help="observer bandwidth [Hz] (default: %(default)s)")
     real.add_argument("--pushes", type=int, default=8, help="flange pushes per robot (default: %(default)s)")
     real.add_argument("--force", type=float, default=20.0, help="peak force of a push [N] (default: %(default)s)")
+    real.add_argument(
+        "--dataset",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help="study only this dataset of --data, lwr4 or panda (repeatable; default: every one present)",
+    )
+    add_robot_variant(real, logs=False)  # applied to each dataset's models, e.g. --remove-subtree panda_hand
     add_quiet(real)
     real.set_defaults(func=cmd_validate_real, required_output=None)
     paper = sub.add_parser("paper", help="reproduce the paper's haptic experiments in simulation, with a report")
