@@ -210,16 +210,11 @@ def _result(
     force_noise: float,
     stacklevel: int,
 ) -> WrenchResult:
-    eps = _checks.positive("threshold", threshold)
-    lam = _checks.positive("max_damping", max_damping)
-    rows = 3 if _checks.choice("mode", mode, WRENCH_MODES) == "force" else 6
-    floor = _checks.positive("torque_noise", torque_noise) / _checks.positive("force_noise", force_noise)
-    fid = frame_id(robot, frame)
+    solver = FrameWrench(robot, frame, threshold, max_damping, mode, torque_noise, force_noise)
+    eps = solver.threshold
     D = np.asarray(d_hat, dtype=np.float64)
     if D.ndim == 1:
-        wrench, sigma, rotation, seen = _solve(
-            robot, robot.configuration(q), _checks.vector("d_hat", D, robot.nv), fid, eps, lam, rows, floor
-        )
+        wrench, sigma, rotation, seen = solver.solve(robot.configuration(q), _checks.vector("d_hat", D, robot.nv))
         _check_finite(wrench[None], D[None])
         _warn(robot, frame, [sigma], eps, stacklevel)
         return WrenchResult(wrench, np.asarray(sigma < eps), np.asarray(sigma), rotation, seen)
@@ -233,7 +228,7 @@ def _result(
     sigmas = []
     for k in range(D.shape[0]):
         configuration = robot.configuration(Q[k], name=f"q[{k}]")
-        out[k], sigma, rotations[k], observable[k] = _solve(robot, configuration, D[k], fid, eps, lam, rows, floor)
+        out[k], sigma, rotations[k], observable[k] = solver.solve(configuration, D[k])
         sigmas.append(sigma)
     _check_finite(out, D)
     _warn(robot, frame, sigmas, eps, stacklevel)
@@ -262,27 +257,70 @@ def frame_jacobian(robot: RobotModel, q: Any, frame: str) -> Matrix:
     ).reshape(6, robot.nv)  # Pinocchio returns a 6 x 1 Jacobian as a vector
 
 
-def _solve(
-    robot: RobotModel, q: Vector, d: Vector, fid: int, eps: float, lam: float, rows: int, floor: float
-) -> tuple[Vector, float, Matrix, Mask]:
-    """The damped least-squares wrench on the Jacobian's first ``rows`` rows (6, or 3: the force alone).
+class FrameWrench:
+    r"""The damped least-squares wrench at one frame, one sample at a time (the module docstring's solve).
 
-    Also returns the smallest singular value, the frame's orientation :math:`R_{wf}` and the observable axes.
+    The parameters and the frame are checked once; each :meth:`solve` is one Pinocchio frame Jacobian,
+    its orientation and one LAPACK ``dgesdd`` SVD of the Jacobian's rows (called directly: numpy's
+    ``linalg.svd`` wrapper costs more than the 6 x nv decomposition). :func:`contact_wrench` runs the
+    same solver on every row, so a control loop and a log get the same wrench.
+
+    Args:
+        robot: The robot.
+        frame: Name of a frame of the robot's model.
+        threshold: :math:`\varepsilon`.
+        max_damping: :math:`\lambda_{\max}`.
+        mode: ``"full"`` or ``"force"``.
+        torque_noise: :math:`\sigma_\tau` of the observability rule (N m).
+        force_noise: :math:`f_n` of the observability rule (N).
     """
-    J = pin.computeFrameJacobian(robot.model, robot.data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, robot.nv)
-    rotation = np.array(pin.updateFramePlacement(robot.model, robot.data, fid).rotation)  # oMi set by the Jacobian
-    U, s, Vt = np.linalg.svd(J[:rows], full_matrices=False)
-    felt = s > ZERO_SINGULAR * s[0] if rows == 3 else np.ones(len(s), dtype=bool)  # force only: see the docstring
-    smallest = float(s[felt][-1]) if felt.any() else 0.0
-    damping2 = 0.0 if smallest >= eps else lam**2 * (1.0 - (smallest / eps) ** 2)
-    seen = U[:, s >= floor]
-    observable = np.zeros(6, dtype=bool)
-    observable[:rows] = np.einsum("ki,ki->k", seen, seen) >= AXIS_SHARE
-    wrench = np.zeros(6)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # an overflow is raised by _check_finite
-        gain = np.where(s > 0.0, s / (s**2 + damping2), 0.0)
-        wrench[:rows] = U @ (gain * (Vt @ d))
-    return wrench, smallest, rotation, observable
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        frame: str,
+        threshold: float = SINGULAR_THRESHOLD,
+        max_damping: float = MAX_DAMPING,
+        mode: str = "full",
+        torque_noise: float = TORQUE_NOISE,
+        force_noise: float = FORCE_NOISE,
+    ) -> None:
+        """Check the parameters and find the frame."""
+        from scipy.linalg import lapack  # imported by the first solver, not with nldob
+
+        self.robot = robot
+        self.threshold = _checks.positive("threshold", threshold)
+        self.max_damping = _checks.positive("max_damping", max_damping)
+        self.rows = 3 if _checks.choice("mode", mode, WRENCH_MODES) == "force" else 6
+        self.floor = _checks.positive("torque_noise", torque_noise) / _checks.positive("force_noise", force_noise)
+        self.frame = frame
+        self.fid = frame_id(robot, frame)
+        self._gesdd = lapack.dgesdd
+        self._all = np.ones(min(self.rows, robot.nv), dtype=bool)
+
+    def solve(self, q: Vector, d: Vector) -> tuple[Vector, float, Matrix, Mask]:
+        """The wrench (6,) for a checked configuration (``nq``,) and estimate (``nv``,).
+
+        Also returns the smallest singular value, the frame's orientation :math:`R_{wf}` and the observable axes.
+        """
+        robot, rows = self.robot, self.rows
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, self.fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, robot.nv)
+        rotation = np.array(pin.updateFramePlacement(robot.model, robot.data, self.fid).rotation)  # oMi: the Jacobian's
+        U, s, Vt, info = self._gesdd(J[:rows], compute_uv=1, full_matrices=0)
+        if info != 0:  # only a non-finite Jacobian fails to converge; q is checked finite
+            raise NonFiniteError(f"the SVD of the {self.frame} Jacobian did not converge (LAPACK dgesdd info {info})")
+        felt = s > ZERO_SINGULAR * s[0] if rows == 3 else self._all  # force only: see the module docstring
+        smallest = float(s[felt][-1]) if felt.any() else 0.0
+        eps = self.threshold
+        damping2 = 0.0 if smallest >= eps else self.max_damping**2 * (1.0 - (smallest / eps) ** 2)
+        seen = U[:, s >= self.floor]
+        observable = np.zeros(6, dtype=bool)
+        observable[:rows] = np.einsum("ki,ki->k", seen, seen) >= AXIS_SHARE
+        # s / (s^2 + damping^2) where s > 0 (0 elsewhere: no division by zero, so no errstate needed)
+        gain = np.divide(s, s * s + damping2, out=np.zeros_like(s), where=s > 0.0)
+        wrench = np.zeros(6)
+        wrench[:rows] = U @ (gain * (Vt @ d))  # an overflow is raised by _check_finite or the caller
+        return wrench, smallest, rotation, observable
 
 
 def _warn(robot: RobotModel, frame: str, sigmas: list[float], eps: float, stacklevel: int) -> None:

@@ -64,13 +64,12 @@ from nldob.exceptions import LogFormatError, NldobError
 from nldob.friction import FrictionModel, load_friction
 from nldob.io.bag import JointStateMerger
 from nldob.io.log import ExtraJoints, select_joints
-from nldob.io.ros_output import in_frame_axes
 from nldob.live import wire
 from nldob.live.transport import Publish, Transport
 from nldob.model import RobotModel
 from nldob.observers.registry import ObserverOptions
 from nldob.typing import Discretization, ObserverName, Vector
-from nldob.wrench import contact_wrench, contact_wrench_result, frame_id
+from nldob.wrench import FrameWrench, contact_wrench
 
 #: A step (or a stamp back) longer than this resets the observer, by default [s].
 RESET_AFTER = 0.5
@@ -204,8 +203,7 @@ class LiveEstimator:
         self.robot, self.topic, self.extra_joints = robot, topic, extra_joints
         self.reset_after_ns = int(reset_after * 1e9)
         self.frame = frame
-        if frame is not None:
-            frame_id(robot, frame)
+        self._wrench = None if frame is None else FrameWrench(robot, frame)  # checks the frame
         model = load_friction(friction) if isinstance(friction, (str, os.PathLike)) else friction
         if model is not None:
             model.apply(robot)
@@ -375,17 +373,29 @@ class LiveEstimator:
             return
         self._last_ns, self._names = stamp, names
         self._publish_effort(self._encoder.encode(stamp, effort=estimate), stamp)
-        if self.frame is not None and self._publish_wrench is not None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # a damped sample is in sigma_min; no warning per sample
-                result = contact_wrench_result(self.robot, q, estimate, self.frame)
-            # in the axes of its frame_id, as nldob estimate's ROS outputs (nldob.io.ros_output.in_frame_axes)
-            wrench = in_frame_axes(np.asarray(result.wrench)[None, :], np.asarray(result.rotation)[None])[0]
-            self._publish_wrench(wire.encode_wrench_stamped(stamp, self.frame, wrench), stamp)
+        if self._wrench is not None and self._publish_wrench is not None:
+            self._send_wrench(stamp, q, estimate)
         if self.detector is not None:
             self._detect(stamp * 1e-9, q, v, effort, dt)
         self.stats.estimated += 1
         self.stats.record(time.time_ns() * 1e-9 - stamp * 1e-9)
+
+    def _send_wrench(self, stamp: int, q: Vector, estimate: Vector) -> None:
+        r"""Publish the wrench at the frame in the frame's own axes (as ``nldob estimate``'s ROS outputs).
+
+        :class:`~nldob.wrench.FrameWrench` is the solve :func:`~nldob.wrench.contact_wrench_result` makes of each
+        row of a log; the rotation :math:`(R_{wf}^\top f, R_{wf}^\top m)` is
+        :func:`nldob.io.ros_output.in_frame_axes`' on one row.
+        """
+        solver, frame = self._wrench, self.frame
+        if solver is None or frame is None or self._publish_wrench is None:
+            return
+        wrench, _, rotation, _ = solver.solve(self.robot.configuration(q), estimate)
+        if not np.isfinite(wrench).all():
+            self._refuse("wrench", f"the wrench of the sample at {stamp} ns is not finite: not published")
+            return
+        axes = np.einsum("ji,kj->ki", rotation, wrench.reshape(2, 3)).reshape(6)
+        self._publish_wrench(wire.encode_wrench_stamped(stamp, frame, axes), stamp)
 
     def _detect(self, t: float, q: Vector, v: Vector, effort: Vector, dt: float | None) -> None:
         """Step the detector; publish an event when it is declared and when it ends (module docstring)."""
