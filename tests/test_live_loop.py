@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import functools
+import json
+
+import _contact_logs as contact_logs
 import numpy as np
 import pytest
 from _logs import messages_from, pushed_ur5, write_bag
 from _robots import robot
 
 import nldob
+from nldob.contact import ContactDetector
 from nldob.exceptions import LogFormatError
 from nldob.io.ros_output import in_frame_axes
 from nldob.live import wire
-from nldob.live.loop import EFFORT_TOPIC, WRENCH_TOPIC, LiveEstimator
+from nldob.live.loop import EFFORT_TOPIC, EVENTS_TOPIC, WRENCH_TOPIC, LiveEstimator
 from nldob.live.transport import InProcess
 from nldob.observers.registry import make_observer
 
@@ -177,7 +182,7 @@ def test_undecodable_payloads_are_refused_not_fatal():
     transport = InProcess()
     reports: list[str] = []
     estimator = LiveEstimator(
-        ur5, 30.0, 1000.0, transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE), report=reports.append
+        ur5, 30.0, 1e-3, transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE), report=reports.append
     )
     for message in messages:
         estimator.take(_payload(message)[:-3])
@@ -208,3 +213,114 @@ def test_a_bad_step_is_refused():
     """The nominal step must be a positive number."""
     with pytest.raises(LogFormatError, match="nominal step 0"):
         LiveEstimator(robot("ur5"), 30.0, 0, lambda payload, stamp: None)
+
+
+# ---------------------------------------------------------------------------------------------- contact events
+
+
+@functools.cache
+def _calibrated():
+    """The contact fixture's detector, calibrated on its free logs (test_contact_saved's), and a pushed log."""
+    detector = ContactDetector.calibrate(
+        contact_logs.model(), contact_logs.free_logs(), bandwidth=10.0, false_alarm_rate=1.0
+    )
+    log, _, _ = contact_logs.pushed_log("wrist_2_link", 1)
+    return detector, log
+
+
+def _live_events(detector, log, keep=None, stamps=None, gain=None):
+    """The events a live estimator declares and ends over ``log``'s samples ``keep``, stamped ``stamps`` [ns]."""
+    robot = detector.robot
+    transport = InProcess()
+    reports: list[str] = []
+    estimator = LiveEstimator(
+        robot,
+        detector.gain if gain is None else gain,
+        detector.dt,
+        transport.publisher(EFFORT_TOPIC, wire.JOINT_STATE),
+        detector=detector,
+        publish_events=transport.publisher(EVENTS_TOPIC, wire.STRING),
+        report=reports.append,
+    )
+    stamps = np.round(log.t * 1e9).astype(np.int64) if stamps is None else stamps
+    encoder = wire.EffortEncoder(robot.dof_names)
+    for k in np.arange(len(log)) if keep is None else np.flatnonzero(keep):
+        estimator.take(encoder.encode(int(stamps[k]), log.position[k], log.velocity[k], log.effort[k]))
+    events = [json.loads(wire.decode_string(payload)) for payload, _ in transport.taken(EVENTS_TOPIC)]
+    effort = np.array([wire.decode_joint_state(p).effort for p, _ in transport.taken(EFFORT_TOPIC)])
+    return estimator, [e for e in events if e["phase"] == "ended"], effort, reports
+
+
+def _same_events(live, offline, tolerance=1e-9):
+    assert len(live) == len(offline) > 0
+    for event, found in zip(live, offline, strict=True):
+        assert (event["kind"], event["link"]) == (found.kind, found.link)
+        assert event["detected"] == pytest.approx(found.detected, abs=tolerance)
+
+
+@pytest.mark.slow
+def test_live_events_share_the_estimates_observer_and_equal_offline():
+    """With the calibration's gain and step the estimate is the detector's residual: one observer, same events.
+
+    The published estimate equals the residual ContactDetector.events computes offline bit for bit, and the
+    events (declared at the same samples, same kind and link) equal those of offline and of a live estimator
+    whose observer differs from the detector's (gain 30: the detector then runs its own).
+    """
+    detector, log = _calibrated()
+    offline = detector.events(log)
+    residual = detector.ratios(log)[0]
+    shared, ended, effort, reports = _live_events(detector, log)
+    assert shared.shared and not reports
+    assert np.array_equal(effort, residual)
+    _same_events(ended, offline)
+    own, ended_own, _, _ = _live_events(detector, log, gain=30.0)
+    assert not own.shared
+    assert [(e["detected"], e["end"], e["kind"], e["link"]) for e in ended_own] == [
+        (e["detected"], e["end"], e["kind"], e["link"]) for e in ended
+    ]
+
+
+@pytest.mark.slow
+def test_dropped_samples_declare_the_offline_events():
+    """A stream missing a fifth of its samples, in bursts of 1-8 (an overflowing queue), declares the offline events.
+
+    Same count, kind and link; each declared within 30 ms of offline: the minimum duration is counted in
+    samples (5 at the log's 2 ms), so the run that declares an event may span a burst or two more (8
+    samples, 16 ms each), and the residual over a gap is the observer's over the longer step.
+    """
+    detector, log = _calibrated()
+    rng = np.random.default_rng(5)
+    keep = np.ones(len(log), dtype=bool)
+    k = 1
+    while k < len(log):
+        if rng.random() < 0.05:
+            burst = int(rng.integers(1, 9))
+            keep[k : k + burst] = False
+            k += burst
+        k += 1
+    assert 0.15 < 1.0 - keep.mean() < 0.3
+    estimator, ended, _, _ = _live_events(detector, log, keep)
+    assert estimator.stats.gaps > 30 and estimator.stats.resets == 0
+    _same_events(ended, detector.events(log), tolerance=0.03)
+
+
+@pytest.mark.slow
+def test_bunched_send_time_stamps_are_counted_and_make_extra_events():
+    """Stamps taken as messages leave a stalling sender bunch: counted short, reported once, and events follow.
+
+    The diagnosis of bench_live.py's extra events: the same samples with their own stamps declare the
+    offline events; stamped by a sender that stalls 20 ms every 50 samples and then sends the overdue
+    samples 5 us apart, the observer takes a sample's 2 ms of motion in 5 us and declares events that are
+    not the push's.
+    """
+    detector, log = _calibrated()
+    stamps = np.round(log.t * 1e9).astype(np.int64)
+    sent, resume = stamps.copy(), 0
+    for k in range(1, len(log)):
+        if k % 50 == 0:
+            resume = stamps[k] + 20_000_000
+        sent[k] = max(stamps[k], resume + 5_000 * (k % 50), sent[k - 1] + 5_000)
+    estimator, ended, _, reports = _live_events(detector, log, stamps=sent)
+    assert estimator.stats.short > 100
+    assert sum("stamps bunched like send times" in line for line in reports) == 1
+    assert len(ended) > len(detector.events(log))

@@ -58,7 +58,8 @@ from nldob.exceptions import InvalidParameterError, LogWarning, SingularityWarni
 from nldob.io import JointLog, read_log
 from nldob.model import RobotModel
 from nldob.observers import registry
-from nldob.typing import BandwidthDirection, Discretization, Matrix, ObserverName
+from nldob.observers.base import Observer
+from nldob.typing import BandwidthDirection, Discretization, Matrix, ObserverName, Vector
 from nldob.wrench import contact_wrench
 
 #: ``progress(step, done, total)`` of :meth:`ContactDetector.calibrate`, one step after the other.
@@ -475,7 +476,26 @@ class ContactDetector:
         self._trigger.reset()
         self._forced_collision = False
 
-    def update(self, q: Any, v: Any, tau: Any = None, dt: float | None = None) -> ContactState:
+    def shares(self, observer: Observer) -> bool:
+        """Whether ``observer`` is built as the detector's own (class, step, discretization, gain, velocity).
+
+        Such an observer's estimate of a sample is the residual the detector's own observer would compute
+        from the same inputs, bit for bit: pass it to :meth:`update` as ``residual`` and the detector runs no
+        observer of its own.
+        """
+        own = self._observer
+        return (
+            type(observer) is type(own)
+            and observer.robot is own.robot
+            and observer.dt == own.dt
+            and observer.discretization == own.discretization
+            and getattr(observer, "velocity", None) == getattr(own, "velocity", None)
+            and np.array_equal(getattr(observer, "gain", None), getattr(own, "gain", None))
+        )
+
+    def update(
+        self, q: Any, v: Any, tau: Any = None, dt: float | None = None, residual: Vector | None = None
+    ) -> ContactState:
         """Take one sample and return the detector's state (flags per joint, kind, isolated link).
 
         Args:
@@ -484,8 +504,12 @@ class ContactDetector:
             tau: Torque applied from this sample to the next; leave it out and call :meth:`apply` in a
                 control loop whose torque depends on the state (as with the observers).
             dt: Time since the previous sample (``None``: the detector's ``dt``).
+            residual: This sample's estimate from an observer the detector :meth:`shares` (the caller's,
+                which took ``q``, ``v`` and ``tau`` checked): the detector's own observer is then not run
+                (nor ``tau`` used), one observer and one residual for the estimate and the events.
         """
-        residual = self._observer.update(q, v, tau, dt)  # checks q, v and tau
+        if residual is None:
+            residual = self._observer.update(q, v, tau, dt)  # checks q, v and tau
         velocity = v if type(v) is np.ndarray and v.dtype == np.float64 else self.robot.velocity(v)
         speed, acceleration = self._motion.update(velocity, dt)
         threshold = self.thresholds.level(speed, acceleration)

@@ -18,6 +18,11 @@ Rules (each counted in :class:`Stats`; those marked *reported* also call ``repor
   is dropped (``late``); samples are never reordered;
 - **repeated**: a message stamped at the last estimated sample is dropped (``repeated``);
 - **missing samples** (a gap): the next step covers it with its real length, as offline;
+- **bunched stamps** (*reported* once): a step shorter than half the nominal step is taken as it is
+  (``short``): stamps taken as messages are sent, not when the samples were measured, bunch after any
+  stall of the sender, and the observer, which takes each stamp difference as the time the sample's
+  motion took, sees a momentum change in a fraction of its time, a residual peak (and, with a detector,
+  events that are not contacts; ``benchmarks/bench_live.py`` once stamped so);
 - **a stall or a jump** (*reported*): a step longer than ``reset_after``, or a stamp that far back
   (a publisher restarted, a clock reset), resets the observer: the sample is sample 0 again
   (``resets``);
@@ -28,13 +33,15 @@ Rules (each counted in :class:`Stats`; those marked *reported* also call ``repor
   without waiting a sample), values the observer refuses (non-finite).
 
 **Contact events** (with a detector calibrated by ``nldob events --save-calibration``): the detector's
-:meth:`~nldob.contact.ContactDetector.update` runs on every estimated sample, with its own observer of
-the calibration's settings. Each event is published twice on ``/contact_events`` as one JSON object with
-the columns of ``nldob events`` and a ``phase``: ``"declared"`` at the sample the detector declares it
-(``end`` null; the detection latency is the publishing of this message) and ``"ended"`` when it ends
-(``start`` the first sample above a threshold, the peak the sample most above its thresholds, the force
-at the isolated link from that sample's residual; the point is not localized live, ``null``). A reset
-ends the event on.
+:meth:`~nldob.contact.ContactDetector.update` runs on every estimated sample. When the estimate's
+observer is built as the calibration's (:meth:`~nldob.contact.ContactDetector.shares`: the same
+observer, step, discretization and gain, as ``--bandwidth`` equal to the calibration's gives) the
+estimate is the detector's residual, one observer for both; otherwise the detector runs its own. Each
+event is published twice on ``/contact_events`` as one JSON object with the columns of ``nldob events``
+and a ``phase``: ``"declared"`` at the sample the detector declares it (``end`` null; the detection
+latency is the publishing of this message) and ``"ended"`` when it ends (``start`` the first sample
+above a threshold, the peak the sample most above its thresholds, the force at the isolated link from
+that sample's residual; the point is not localized live, ``null``). A reset ends the event on.
 
 A slow consumer never blocks the estimator: :func:`run` takes the transport's deliveries into a
 bounded queue that drops its oldest message when full (``overflow``), and a transport's publish never
@@ -95,6 +102,8 @@ class Stats:
         refused: Messages or samples refused (undecodable, no velocity or effort, non-finite).
         resets: Observer resets (stalls, jumps, joint-set changes).
         gaps: Steps longer than 1.5 nominal steps (samples missing; the step covers them).
+        short: Steps shorter than half the nominal step (stamps bunched: taken as messages were sent, not
+            at the samples' times; reported once).
         held: Samples holding a joint's value from an earlier stamp.
         events: Contact events ended (and published).
     """
@@ -107,6 +116,7 @@ class Stats:
     refused: int = 0
     resets: int = 0
     gaps: int = 0
+    short: int = 0
     held: int = 0
     events: int = 0
     started: float = field(default_factory=time.perf_counter)
@@ -150,7 +160,8 @@ class Stats:
         return (
             f"{rate:.1f} samples/s, {latency}, CPU {cpu:.0f} us/sample; "
             f"estimated {self.estimated}, late {self.late}, repeated {self.repeated}, overflow {self.overflow}, "
-            f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, held {self.held}, events {self.events}"
+            f"refused {self.refused}, resets {self.resets}, gaps {self.gaps}, short {self.short}, held {self.held}, "
+            f"events {self.events}"
         )
 
 
@@ -229,6 +240,8 @@ class LiveEstimator:
         self.detector, self._publish_events = detector, publish_events
         if detector is not None:
             detector.reset()
+        #: The detector takes the estimate as its residual when its observer is built as the estimate's.
+        self.shared = detector is not None and detector.shares(self.observer)
         self._event: dict[str, Any] | None = None  # the event on, as nldob events' columns
         self._above_since: float | None = None  # when some joint last went above its threshold
 
@@ -365,6 +378,14 @@ class LiveEstimator:
         dt = None if self._last_ns is None else (stamp - self._last_ns) * 1e-9
         if dt is not None and dt * 1e9 > 1.5 * self._nominal_ns:
             self.stats.gaps += 1
+        elif dt is not None and dt * 1e9 < 0.5 * self._nominal_ns:
+            self.stats.short += 1
+            self._note(
+                "short",
+                f"a step of {dt * 1e3:.3f} ms at {stamp} ns, under half the nominal {self._nominal_ns * 1e-6:g} ms: "
+                "stamps bunched like send times, taken as the samples' times (the estimate and the events follow "
+                "them; stamp samples when they are measured)",
+            )
         effort = tau if self.offsets is None else tau - self.offsets
         try:
             estimate = self.observer.update(q, v, effort, dt)
@@ -376,7 +397,7 @@ class LiveEstimator:
         if self._wrench is not None and self._publish_wrench is not None:
             self._send_wrench(stamp, q, estimate)
         if self.detector is not None:
-            self._detect(stamp * 1e-9, q, v, effort, dt)
+            self._detect(stamp * 1e-9, q, v, effort, dt, estimate if self.shared else None)
         self.stats.estimated += 1
         self.stats.record(time.time_ns() * 1e-9 - stamp * 1e-9)
 
@@ -397,11 +418,13 @@ class LiveEstimator:
         axes = np.einsum("ji,kj->ki", rotation, wrench.reshape(2, 3)).reshape(6)
         self._publish_wrench(wire.encode_wrench_stamped(stamp, frame, axes), stamp)
 
-    def _detect(self, t: float, q: Vector, v: Vector, effort: Vector, dt: float | None) -> None:
-        """Step the detector; publish an event when it is declared and when it ends (module docstring)."""
+    def _detect(
+        self, t: float, q: Vector, v: Vector, effort: Vector, dt: float | None, residual: Vector | None
+    ) -> None:
+        """Step the detector (on the estimate, when shared); publish an event when declared and when it ends."""
         if self.detector is None:
             return
-        state = self.detector.update(q, v, effort, dt)
+        state = self.detector.update(q, v, effort, dt, residual)
         ratio = np.abs(state.residual) / state.threshold
         worst = float(ratio.max())
         event = self._event
@@ -470,6 +493,10 @@ class LiveEstimator:
 
     def _refuse(self, kind: str, why: str) -> None:
         self.stats.refused += 1
+        self._note(kind, why)
+
+    def _note(self, kind: str, why: str) -> None:
+        """Report ``why`` the first time for ``kind``."""
         if kind not in self._reported:
             self._reported.add(kind)
             self._report(why + " (reported once; counted in the statistics)")
