@@ -490,7 +490,7 @@ class ContactDetector:
             and observer.dt == own.dt
             and observer.discretization == own.discretization
             and getattr(observer, "velocity", None) == getattr(own, "velocity", None)
-            and np.array_equal(getattr(observer, "gain", None), getattr(own, "gain", None))
+            and np.array_equal(getattr(observer, "gain", math.nan), getattr(own, "gain", math.nan))
         )
 
     def update(
