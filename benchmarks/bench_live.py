@@ -1,13 +1,16 @@
 """``nldob live`` against a simulated robot publishing joint states at 1 kHz over Zenoh from another process.
 
     PYTHONPATH=src python benchmarks/bench_live.py [--duration 10] [--frame tool0] [--plain]
-    PYTHONPATH=src python benchmarks/bench_live.py --events [--pushes 8]
+    PYTHONPATH=src python benchmarks/bench_live.py --events [--pushes 8] [--stamps sent]
 
 Three processes on this host, peer to peer over TCP on localhost (rmw_zenoh's keys and attachment
 unless ``--plain``):
 
 - a **robot** publishing precomputed joint states at ``--rate`` (1 kHz), each message stamped with
-  ``time.time_ns()`` as it is sent, as a robot driver stamps its joint states;
+  its sample's time on the wall clock (``time.time_ns()`` at the start plus the sample's scheduled time),
+  as a robot driver stamps a joint state when it is measured; ``--stamps sent`` stamps each message
+  with ``time.time_ns()`` as it is sent instead, which bunches the stamps after every stall of this
+  process (the extra events of docs/speed.md's first runs: ``nldob live`` counts those steps ``short``);
 - ``nldob live --robot ur5 --rate 1000 --bandwidth 10 [--frame tool0] [--events CALIBRATION] --stats 1``
   (its final statistics line: latency from a joint state's stamp to the moment its estimate is
   published, percentiles over the run; CPU time of the whole process, Zenoh's threads included, per
@@ -27,8 +30,9 @@ on a random link, are published one after the other with a 1 s pause between the
 from the stamp of its first sample with force to the arrival here of its ``"declared"`` event (and, in
 stream time, the event's ``detected`` minus that stamp).
 
-Latency is measured on one clock (one host). Nothing here is a test: a shared machine's times are not
-asserted anywhere; the load average is printed before and after.
+Latency is measured on one clock (one host); from the sample's stamp, it includes the robot process's
+own lateness in sending. Nothing here is a test: a shared machine's times are not asserted anywhere; the
+load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -124,12 +128,13 @@ def robot_process(args: argparse.Namespace) -> None:
         time.sleep(args.settle)
         period = 1.0 / args.rate
         start, first_of_log, pauses = time.perf_counter(), 0, 0.0
+        start_ns = time.time_ns()
         for k in range(len(q)):
             if k and log[k] != log[k - 1]:
                 first_of_log, pauses = k, pauses + PAUSE
             while time.perf_counter() < start + k * period + pauses:
                 pass  # a spin: sleep's granularity would make the rate uneven
-            stamp = time.time_ns()
+            stamp = time.time_ns() if args.stamps == "sent" else start_ns + round((k * period + pauses) * 1e9)
             publish(encoder.encode(stamp, q[k], v[k], tau[k]), stamp)
             if onsets.size and k - first_of_log == onsets[log[k]]:
                 onset_stamps.append(stamp)
@@ -148,6 +153,9 @@ def main() -> None:
     parser.add_argument("--frame", default=None, help="also publish the wrench at this frame (e.g. tool0)")
     parser.add_argument("--events", action="store_true", help="the MuJoCo contact study's pushes, detected live")
     parser.add_argument("--pushes", type=int, default=8)
+    parser.add_argument(
+        "--stamps", choices=("sample", "sent"), default="sample", help="stamp at the sample's time or when sent"
+    )
     parser.add_argument("--settle", type=float, default=3.0, help=argparse.SUPPRESS)
     parser.add_argument("--robot-process", dest="endpoint", default=None, help=argparse.SUPPRESS)
     parser.add_argument("--samples", default=None, help=argparse.SUPPRESS)
@@ -184,6 +192,7 @@ def main() -> None:
         )
         robot_command = [sys.executable, __file__, "--robot-process", endpoint, "--rate", str(args.rate)]
         robot_command += ["--robot", args.robot, "--settle", str(args.settle), "--samples", str(folder / "samples.npz")]
+        robot_command += ["--stamps", args.stamps]
         robot_command += ["--plain"] if args.plain else []
         done = subprocess.run(robot_command, env=env, capture_output=True, text=True, check=True)
         published = json.loads(done.stdout.strip().splitlines()[-1])

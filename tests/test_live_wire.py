@@ -142,3 +142,40 @@ def test_gid_is_sixteen_stable_bytes():
     assert wire.gid("a") == wire.gid("a") and len(wire.gid("a")) == 16 and wire.gid("a") != wire.gid("b")
     with pytest.raises(LogFormatError, match="not an rmw_zenoh attachment"):
         wire.parse_attachment(b"\x00" * 20)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    joints=st.lists(st.text(min_size=1, max_size=4), min_size=1, max_size=4, unique=True),
+    stamp=stamps,
+    data=st.data(),
+)
+def test_payloads_of_the_last_layout_decode_as_rosbags_does(joints, stamp, data):
+    """Decoding a run of payloads of one layout (the shortcut at the last layout's offsets) gives rosbags' values.
+
+    Each payload follows one of the same length and layout but other values and stamp, and one with the names
+    reversed (same length, other bytes), which must not be read at the shortcut with the old names.
+    """
+    n = len(joints)
+    values = [np.array(data.draw(st.lists(floats, min_size=n, max_size=n))) for _ in range(3)]
+    encoder = wire.EffortEncoder(joints)
+    for names, stamp_ns, fields in (
+        (joints, 0, [np.zeros(n)] * 3),
+        (joints, stamp, values),
+        (joints[::-1], stamp + 1, values[::-1]),
+        (joints, stamp, [values[0], None, values[2]]),
+    ):
+        payload = (
+            wire.EffortEncoder(names).encode(stamp_ns, *fields)
+            if names != joints
+            else encoder.encode(stamp_ns, *fields)
+        )
+        decoded = wire.decode_joint_state(payload)
+        reference = STORE.deserialize_cdr(payload, wire.JOINT_STATE)
+        assert decoded.stamp_ns == stamp_ns and decoded.name == tuple(reference.name) == tuple(names)
+        for mine, theirs in zip(
+            (decoded.position, decoded.velocity, decoded.effort),
+            (reference.position, reference.velocity, reference.effort),
+            strict=True,
+        ):
+            assert np.array_equal(mine, theirs)

@@ -238,8 +238,10 @@ _STAMP = struct.Struct("<iI")
 class EffortEncoder:
     """``sensor_msgs/msg/JointState`` payloads for fixed joint names and frame: the layout computed once.
 
-    Each :meth:`encode` packs the stamp and the values into the precomputed layout (one ``struct.pack``
-    of the doubles and one join); fields not given are empty sequences.
+    For each combination of the fields given (fields not given are empty sequences) the whole payload is
+    laid out once, a template with the names, counts and padding in place; each :meth:`encode` writes the
+    stamp and the values into that template where they go (``struct.pack_into`` and numpy views of it,
+    nothing allocated) and returns one copy of it, the payload.
 
     Args:
         names: The joints, in the order of the values.
@@ -260,18 +262,31 @@ class EffortEncoder:
             at += len(piece)
         self._prefix = head + b"".join(block)
         self._end = 8 + len(self._prefix)  # offset after the names
-        self._doubles = struct.Struct(f"<{self._n}d")
+        #: Per fields given (position, velocity, effort): the template and a float64 view per given field.
+        self._layouts: dict[tuple[bool, bool, bool], tuple[bytearray, list[np.ndarray | None]]] = {}
 
-    def _sequence(self, values: Vector | None, at: int) -> tuple[bytes, int]:
-        pad = -at % 4
-        if values is None or self._n == 0:
-            return b"\x00" * pad + b"\x00\x00\x00\x00", at + pad + 4
-        if len(values) != self._n:
-            raise InvalidParameterError(f"{len(values)} values for {self._n} joints {', '.join(self.names)}")
-        at += pad + 4
-        inner = -at % 8
-        data = b"\x00" * pad + struct.pack("<I", self._n) + b"\x00" * inner + self._doubles.pack(*values)
-        return data, at + inner + 8 * self._n
+    def _layout(self, given: tuple[bool, bool, bool]) -> tuple[bytearray, list[np.ndarray | None]]:
+        """The template of a payload with the fields ``given`` and a view of each given field's doubles."""
+        parts, at = [CDR_HEADER, b"\x00" * 8, self._prefix], self._end
+        offsets: list[int | None] = []
+        for present in given:
+            pad = -at % 4
+            if not present or self._n == 0:
+                parts.append(b"\x00" * pad + b"\x00\x00\x00\x00")
+                at += pad + 4
+                offsets.append(None)
+                continue
+            at += pad + 4
+            inner = -at % 8
+            parts.append(b"\x00" * pad + struct.pack("<I", self._n) + b"\x00" * (inner + 8 * self._n))
+            offsets.append(4 + at + inner)  # in the payload, after its 4-byte encapsulation header
+            at += inner + 8 * self._n
+        template = bytearray(b"".join(parts))
+        views: list[np.ndarray | None] = [
+            None if start is None else np.frombuffer(template, dtype="<f8", count=self._n, offset=start)
+            for start in offsets
+        ]
+        return template, views
 
     def encode(
         self,
@@ -281,12 +296,19 @@ class EffortEncoder:
         effort: Vector | None = None,
     ) -> bytes:
         """The payload of one message."""
-        parts = [CDR_HEADER, _STAMP.pack(*_stamp_parts(stamp_ns)), self._prefix]
-        at = self._end
-        for values in (position, velocity, effort):
-            data, at = self._sequence(values, at)
-            parts.append(data)
-        return b"".join(parts)
+        fields = (position, velocity, effort)
+        given = (position is not None, velocity is not None, effort is not None)
+        layout = self._layouts.get(given)
+        if layout is None:
+            layout = self._layouts[given] = self._layout(given)
+        template, views = layout
+        for values, view in zip(fields, views, strict=True):
+            if view is not None and values is not None:
+                if len(values) != self._n:
+                    raise InvalidParameterError(f"{len(values)} values for {self._n} joints {', '.join(self.names)}")
+                view[:] = values
+        _STAMP.pack_into(template, 4, *_stamp_parts(stamp_ns))
+        return bytes(template)
 
 
 @dataclass(frozen=True)
@@ -351,13 +373,31 @@ class _Reader:
 
 #: The names of the last payload decoded, by their bytes: a stream repeats them in every message.
 _last_names: list[tuple[int, bytes, tuple[str, ...]]] = [(0, b"", ())]
+_COUNT = struct.Struct("<I")
+#: The layout of the last payload decoded in full: its length, frame id, names, the bytes from the frame id
+#: to the names' end, and per sequence the offset of its count, the count and the offset of its doubles.
+_last_layout: list[tuple[int, str, tuple[str, ...], bytes, tuple[tuple[int, int, int], ...]] | None] = [None]
 
 
 def decode_joint_state(data: bytes, what: str = "JointState") -> JointState:
     """Decode a ``sensor_msgs/msg/JointState`` CDR payload; ``what`` names it in errors.
 
-    The names are parsed once for a run of messages with the same name bytes (a stream's usual case).
+    The names are parsed once for a run of messages with the same name bytes (a stream's usual case), and
+    a payload laid out as the last one decoded in full (its length, frame id, names and counts: a stream's
+    every message) is read at that layout's offsets without walking it.
     """
+    layout = _last_layout[0]
+    if layout is not None and len(data) == layout[0] and data[:2] == CDR_HEADER[:2]:
+        _, frame_id, names, head, sequences = layout
+        if data[12 : 12 + len(head)] == head and all(
+            _COUNT.unpack_from(data, at)[0] == count for at, count, _ in sequences
+        ):
+            sec, nanosec = _STAMP.unpack_from(data, 4)
+            position, velocity, effort = (
+                np.frombuffer(data, dtype="<f8", count=count, offset=start) if count else np.empty(0)
+                for _, count, start in sequences
+            )
+            return JointState(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity, effort)
     reader = _Reader(data, what)
     sec = reader.int32()
     nanosec = reader.uint32()
@@ -372,7 +412,21 @@ def decode_joint_state(data: bytes, what: str = "JointState") -> JointState:
             raise LogFormatError(f"{what}: {count} names in a payload of {len(data)} bytes, truncated")
         names = tuple(reader.string() for _ in range(count))
         _last_names[0] = (start % 4, bytes(reader.data[start : reader.at]), names)
-    position, velocity, effort = reader.doubles(), reader.doubles(), reader.doubles()
+    names_end = reader.at
+    blocks = []
+    for _ in range(3):
+        count_at = reader.at + (-reader.at % 4)
+        values = reader.doubles()
+        blocks.append((count_at + 4, len(values), reader.at - 8 * len(values) + 4, values))
+    if isinstance(data, bytes):
+        _last_layout[0] = (
+            len(data),
+            frame_id,
+            names,
+            bytes(data[12 : names_end + 4]),
+            tuple((at, count, start) for at, count, start, _ in blocks),
+        )
+    position, velocity, effort = (values for *_, values in blocks)
     return JointState(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity, effort)
 
 
