@@ -264,7 +264,8 @@ def test_live_events_share_the_estimates_observer_and_equal_offline():
 
     The published estimate equals the residual ContactDetector.events computes offline bit for bit, and the
     events (declared at the same samples, same kind and link) equal those of offline and of a live estimator
-    whose observer differs from the detector's (gain 30: the detector then runs its own).
+    whose observer differs from the detector's (gain 30: the detector then runs its own). Each lists the
+    links that can explain its flagged joints (``candidates``, offline's among them), the isolated one first.
     """
     detector, log = _calibrated()
     offline = detector.events(log)
@@ -273,6 +274,9 @@ def test_live_events_share_the_estimates_observer_and_equal_offline():
     assert shared.shared and not reports
     assert np.array_equal(effort, residual)
     _same_events(ended, offline)
+    for event, found in zip(ended, offline, strict=True):  # the kinematic candidates, the isolated link first
+        assert event["candidates"][0] == event["link"] and set(found.candidates) <= set(event["candidates"])
+        assert event["point_status"] == "none"
     own, ended_own, _, _ = _live_events(detector, log, gain=30.0)
     assert not own.shared
     assert [(e["detected"], e["end"], e["kind"], e["link"]) for e in ended_own] == [

@@ -41,7 +41,9 @@ event is published twice on ``/contact_events`` as one JSON object with the colu
 and a ``phase``: ``"declared"`` at the sample the detector declares it (``end`` null; the detection
 latency is the publishing of this message) and ``"ended"`` when it ends (``start`` the first sample
 above a threshold, the peak the sample most above its thresholds, the force at the isolated link from
-that sample's residual; the point is not localized live, ``null``). A reset ends the event on.
+that sample's residual, ``candidates`` the links that can explain the joints flagged at the peak, the
+isolated one first, :meth:`nldob.contact.isolation.KinematicTree.candidates`; the point is not localized
+live: ``point`` null, ``point_status`` ``"none"``). A reset ends the event on.
 
 A slow consumer never blocks the estimator: :func:`run` takes the transport's deliveries into a
 bounded queue that drops its oldest message when full (``overflow``), and a transport's publish never
@@ -443,6 +445,9 @@ class LiveEstimator:
             flagged = tuple(name for name, on in zip(self.robot.dof_names, state.flags, strict=True) if on)
             event.update(peak=worst, peak_time=t, q=np.array(q), residual=state.residual.copy(), joints=flagged)
             event["link"] = state.link or event["link"]
+            tree = self.detector.tree  # the links that can explain the flagged joints, the isolated one first
+            listed = tuple(tree.links[j] for j in tree.candidates(state.flags))
+            event["candidates"] = listed or event.get("candidates", ())
         if "declared" not in event:
             event["declared"] = True
             self._send_event("declared")
@@ -471,6 +476,7 @@ class LiveEstimator:
             None,
             event["detected"],
             event["joints"],
+            candidates=event["candidates"],
         ).as_dict()
         if phase == "declared":
             record["end"] = None
