@@ -262,8 +262,9 @@ class FrameWrench:
 
     The parameters and the frame are checked once; each :meth:`solve` is one Pinocchio frame Jacobian,
     its orientation and one LAPACK ``dgesdd`` SVD of the Jacobian's rows (called directly: numpy's
-    ``linalg.svd`` wrapper costs more than the 6 x nv decomposition). :func:`contact_wrench` runs the
-    same solver on every row, so a control loop and a log get the same wrench.
+    ``linalg.svd`` wrapper adds about three quarters to the 6 x 6 decomposition's cost, docs/speed.md).
+    :func:`contact_wrench` runs the same solver on every row, so a control loop and a log get the same
+    wrench.
 
     Args:
         robot: The robot.
