@@ -154,7 +154,7 @@ def slider_logs(tmp_path_factory):
     """Two contact-free logs of the slider (sine motion, viscous and Coulomb friction, noise): 20 s at 100 Hz."""
     root = tmp_path_factory.mktemp("slider")
     rng = np.random.default_rng(0)
-    t = 1e-2 * np.arange(2001)
+    t = 1e-2 * np.arange(2001, dtype=np.float64)
     for k in range(2):
         position, velocity = 0.06 * np.sin(3 * t)[:, None], 0.18 * np.cos(3 * t)[:, None]  # within its limits
         effort = 0.5 * velocity + 0.1 * np.sign(velocity) + rng.normal(0, 0.01, velocity.shape)

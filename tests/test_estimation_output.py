@@ -41,6 +41,7 @@ def test_estimate_csv_columns(tmp_path):
     """
     estimate = _estimate()
     assert estimate.wrench is not None and estimate.singular is not None and estimate.sigma_min is not None
+    assert estimate.observable is not None
     write_estimate(tmp_path / "e.csv", estimate)
     header, *rows = (tmp_path / "e.csv").read_text().splitlines()  # a hand-made estimate: no units known
     names = robot("ur5").dof_names
@@ -53,7 +54,7 @@ def test_estimate_csv_columns(tmp_path):
         "sigma_min",
     ]
     table = np.array([[float(x) for x in row.split(",")] for row in rows])
-    expected = [
+    expected: list[np.ndarray] = [
         estimate.t,
         estimate.external_effort,
         estimate.wrench,
@@ -66,8 +67,8 @@ def test_estimate_csv_columns(tmp_path):
 
 def test_a_wrench_without_its_flags_is_refused(tmp_path):
     """A hand-made estimate with a wrench but no singular / sigma_min / observable is refused in one line."""
-    for missing in ({"singular": None, "sigma_min": None}, {"observable": None}):
-        estimate = dataclasses.replace(_estimate(), **missing)
+    without_flags = dataclasses.replace(_estimate(), singular=None, sigma_min=None)
+    for estimate in (without_flags, dataclasses.replace(_estimate(), observable=None)):
         with pytest.raises(InvalidParameterError, match="needs its singular, sigma_min and observable"):
             write_estimate(tmp_path / "e.csv", estimate)
         assert list(tmp_path.iterdir()) == []  # nothing is written
@@ -173,7 +174,11 @@ def test_summary_leaves_unobservable_samples_out_of_the_peak_force():
     observable = np.ones((n, 6), dtype=bool)
     observable[1, 2] = False
     base = dataclasses.replace(
-        _estimate(), t=np.arange(n) * 0.5, wrench=wrench, singular=np.zeros(n, bool), sigma_min=np.full(n, 0.2)
+        _estimate(),
+        t=np.arange(n, dtype=np.float64) * 0.5,
+        wrench=wrench,
+        singular=np.zeros(n, bool),
+        sigma_min=np.full(n, 0.2),
     )
     text = summary(dataclasses.replace(base, observable=observable))
     assert "1 of 4 samples have a force axis the joints do not observe at tool0" in text

@@ -115,7 +115,8 @@ def test_repeats_are_the_short_runs_whatever_the_chunks(values, sizes):
     The reference groups the rows with itertools.groupby.
     """
     rows = np.array(values, dtype=np.float64)[:, None] * np.array([[1.0, -1.0]])
-    expected, index = [], 0
+    expected: list[int] = []
+    index = 0
     for _, group in itertools.groupby(values):
         length = len(list(group))
         if 2 <= length <= MAX_REPEAT_RUN:
@@ -180,7 +181,7 @@ def test_auto_clock_leaves_other_stamps_alone(kind):
     if kind == "irregular":
         t = np.cumsum(rng.uniform(0.6e-3, 1.4e-3, n))
     elif kind == "clean":
-        t = 1e-3 * np.arange(n)
+        t = 1e-3 * np.arange(n, dtype=np.float64)
     else:  # the step drifts from 1 ms to 1.5 ms: the ticks' line leaves the stamps by whole ticks
         t = np.cumsum(np.linspace(1e-3, 1.5e-3, n))
     steps = np.diff(t)
@@ -328,7 +329,9 @@ def test_a_log_at_rest_is_not_a_dead_channel():
     """A log in which no joint moves is left to the fits' own refusal (no motion), not called a dead channel."""
     ur5 = robot("ur5")
     n = 100
-    log = JointLog(1e-3 * np.arange(n), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), ur5.dof_names)
+    log = JointLog(
+        1e-3 * np.arange(n, dtype=np.float64), np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 6)), ur5.dof_names
+    )
     assert frozen_channels(log) == []
 
 

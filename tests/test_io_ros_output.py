@@ -279,7 +279,7 @@ def test_wrench_stamped_is_in_the_axes_of_its_frame(tmp_path):
     robot = nldob.load_robot("ur5")
     rng = np.random.default_rng(2)
     n = 50
-    t = np.arange(n) * 1e-3
+    t = np.arange(n, dtype=np.float64) * 1e-3
     position = np.array([0.3, -1.2, 1.5, -1.0, -1.57, 0.0]) + np.linspace(0.0, 1.0, n)[:, None] * rng.uniform(
         -1.0, 1.0, 6
     )
@@ -314,6 +314,7 @@ def test_wrench_stamped_is_in_the_axes_of_its_frame(tmp_path):
         pin.forwardKinematics(robot.model, data, q)
         rotation = pin.updateFramePlacement(robot.model, data, frame).rotation
         back[k] = np.concatenate([rotation @ local[k, :3], rotation @ local[k, 3:]])
+    assert estimate.wrench is not None
     assert np.abs(estimate.wrench).max() > 1.0  # a wrench to rotate
     np.testing.assert_allclose(back, estimate.wrench, rtol=0, atol=1e-9 * np.abs(estimate.wrench).max())
     assert np.abs(local - estimate.wrench).max() > 0.1 * np.abs(estimate.wrench).max()  # the axes differ

@@ -121,10 +121,9 @@ def test_a_gap_is_one_step_and_a_stall_resets_the_observer():
     gapped = messages[:50] + messages[60:]
     estimator, effort, _, reports = _live(ur5, gapped)
     assert estimator.stats.gaps == 1 and estimator.stats.resets == 0 and len(effort) == len(gapped)
+    position, velocity, joint_effort = (np.array([m[f] for m in gapped]) for f in ("position", "velocity", "effort"))
     log = nldob.JointLog(
-        (np.array([m["stamp"] for m in gapped]) - T0) * 1e-9,
-        *(np.array([m[f] for m in gapped]) for f in ("position", "velocity", "effort")),
-        tuple(ur5.dof_names),
+        (np.array([m["stamp"] for m in gapped]) - T0) * 1e-9, position, velocity, joint_effort, tuple(ur5.dof_names)
     )
     observer = make_observer(ur5, "ndob", 1e-3, gain=30.0)
     expected = [
@@ -199,9 +198,8 @@ def test_a_rounded_nominal_step_changes_only_the_last_bits():
     """
     ur5, messages = _messages()
     t = (np.array([m["stamp"] for m in messages]) - T0) * 1e-9
-    log = nldob.JointLog(
-        t, *(np.array([m[f] for m in messages]) for f in ("position", "velocity", "effort")), tuple(ur5.dof_names)
-    )
+    position, velocity, joint_effort = (np.array([m[f] for m in messages]) for f in ("position", "velocity", "effort"))
+    log = nldob.JointLog(t, position, velocity, joint_effort, tuple(ur5.dof_names))
     offline = nldob.estimate_log(log, ur5, 30.0).external_effort
     _, effort, _, _ = _live(ur5, messages, step=1e-3)
     live = np.array([m.effort for m in effort])

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.stores.ros2_humble import geometry_msgs__msg__WrenchStamped as WrenchStamped
+from rosbags.typesys.stores.ros2_humble import sensor_msgs__msg__JointState as JointState
+from rosbags.typesys.stores.ros2_humble import std_msgs__msg__String as String
 
 from nldob.exceptions import InvalidParameterError, LogFormatError
 from nldob.live import wire
@@ -59,7 +64,7 @@ def test_joint_state_cdr_is_rosbags_both_ways(joints, frame, stamp, data):
     )
     assert mine == bytes(STORE.serialize_cdr(message, wire.JOINT_STATE))
     decoded = wire.decode_joint_state(mine)
-    theirs = STORE.deserialize_cdr(mine, wire.JOINT_STATE)
+    theirs = cast(JointState, STORE.deserialize_cdr(mine, wire.JOINT_STATE))
     assert decoded.stamp_ns == stamp and decoded.frame_id == theirs.header.frame_id == frame
     assert decoded.name == tuple(theirs.name) == tuple(joints)
     for field in ("position", "velocity", "effort"):
@@ -75,7 +80,7 @@ def test_wrench_stamped_cdr_is_rosbags(frame, stamp, values):
     wrench = STORE.types["geometry_msgs/msg/Wrench"](force=vector(*values[:3]), torque=vector(*values[3:]))
     message = STORE.types[wire.WRENCH_STAMPED](header=_header(stamp, frame), wrench=wrench)
     assert mine == bytes(STORE.serialize_cdr(message, wire.WRENCH_STAMPED))
-    back = STORE.deserialize_cdr(mine, wire.WRENCH_STAMPED)
+    back = cast(WrenchStamped, STORE.deserialize_cdr(mine, wire.WRENCH_STAMPED))
     assert [back.wrench.force.x, back.wrench.torque.z] == [values[0], values[5]]
 
 
@@ -85,7 +90,7 @@ def test_string_cdr_is_rosbags_both_ways(text):
     """String payloads (any Unicode) equal rosbags' serialization and decode back to the text."""
     mine = wire.encode_string(text)
     assert mine == bytes(STORE.serialize_cdr(STORE.types[wire.STRING](data=text), wire.STRING))
-    assert wire.decode_string(mine) == text == STORE.deserialize_cdr(mine, wire.STRING).data
+    assert wire.decode_string(mine) == text == cast(String, STORE.deserialize_cdr(mine, wire.STRING)).data
 
 
 def test_truncated_or_foreign_payloads_are_refused_in_one_line():
@@ -171,7 +176,7 @@ def test_payloads_of_the_last_layout_decode_as_rosbags_does(joints, stamp, data)
             else encoder.encode(stamp_ns, *fields)
         )
         decoded = wire.decode_joint_state(payload)
-        reference = STORE.deserialize_cdr(payload, wire.JOINT_STATE)
+        reference = cast(JointState, STORE.deserialize_cdr(payload, wire.JOINT_STATE))
         assert decoded.stamp_ns == stamp_ns and decoded.name == tuple(reference.name) == tuple(names)
         for mine, theirs in zip(
             (decoded.position, decoded.velocity, decoded.effort),

@@ -49,6 +49,7 @@ def test_two_processes_over_zenoh_give_the_in_process_estimate(plain):
     command += ["--listen", f"tcp/127.0.0.1:{port}", "--domain-id", "41", "--duration", "25"]
     command += ["--plain"] if plain else []
     live = subprocess.Popen(command, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert live.stderr is not None  # stderr=PIPE
     received: list[bytes] = []
     try:
         with zenoh_transport.ZenohTransport(

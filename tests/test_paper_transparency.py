@@ -152,7 +152,8 @@ def test_valid_spread_leaves_out_every_run_that_saturates():
     def run(bandwidth: float, peak: float) -> experiment.Run:
         command = np.zeros(n)
         command[10] = peak
-        log = loop.Log(*(np.zeros(n) for _ in range(7)), command, np.zeros(n), attached=keep)
+        t, x, v, x_meas, v_meas, force, sensed = (np.zeros(n) for _ in range(7))
+        log = loop.Log(t, x, v, x_meas, v_meas, force, sensed, command, np.zeros(n), attached=keep)
         estimate = transparency.Transparency(np.zeros(1), np.zeros(1), np.zeros(1), bandwidth)
         return estimate, log, keep
 

@@ -283,7 +283,8 @@ def test_a_bare_arm_log_runs_with_the_hand_removed_and_reads_no_torque(tmp_path,
 
     def controller(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         reference = posture + 0.2 * np.sin(2 * math.pi * 0.5 * t + np.arange(7))
-        return arm.gravity(q) + arm.inertia(q) @ (omega**2 * (reference - q) - 2 * omega * v)
+        effort: np.ndarray = arm.gravity(q) + arm.inertia(q) @ (omega**2 * (reference - q) - 2 * omega * v)
+        return effort
 
     trajectory = nldob.simulate(arm, controller, lambda t: np.zeros(7), posture, np.zeros(7), 0.5, substeps=2)
     log = nldob.write_log(tmp_path / "bare.csv", trajectory.to_log(arm))

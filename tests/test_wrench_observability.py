@@ -65,6 +65,7 @@ def test_force_only_recovers_a_planar_push_on_a_three_joint_planar_arm():
     tau = _torque_of_force(arm, q, "tool", force)
     result = contact_wrench_result(arm, q, tau, "tool", mode="force")
     np.testing.assert_allclose(result.wrench, [*force, 0.0, 0.0, 0.0], atol=1e-6)
+    assert result.observable is not None
     assert result.observable.tolist() == [True, True, False, False, False, False]
 
 
@@ -81,9 +82,11 @@ def test_force_only_recovers_a_push_the_minimum_norm_wrench_gets_wrong():
     tau = _torque_of_force(arm, q, "tool", force)
     only = contact_wrench_result(arm, q, tau, "tool", mode="force")
     np.testing.assert_allclose(only.wrench[:3], force, atol=1e-6)
+    assert only.observable is not None
     assert only.observable[:3].all() and not only.observable[3:].any()
     full = contact_wrench_result(arm, q, tau, "tool")
     assert np.linalg.norm(full.wrench[:3] - force) > 0.1 * 8.0  # the minimum-norm guess
+    assert full.observable is not None
     assert not full.observable[:3].all()
 
 
@@ -106,10 +109,12 @@ def test_near_a_singularity_the_unobservable_direction_is_flagged():
         warnings.simplefilter("ignore", SingularityWarning)
         result = contact_wrench_result(r, q, np.zeros(r.nv), "panda_hand_tcp")
     expected = (U[:, s >= floor] ** 2).sum(axis=1) >= 0.9
+    assert result.observable is not None
     assert result.observable.tolist() == expected.tolist() and not result.observable.all()
     away = r.neutral()
     away[3] = -1.5
-    assert contact_wrench_result(r, away, np.zeros(r.nv), "panda_hand_tcp").observable.all()
+    bent = contact_wrench_result(r, away, np.zeros(r.nv), "panda_hand_tcp").observable
+    assert bent is not None and bent.all()
 
 
 def test_observability_per_sample_and_its_settings():
@@ -121,6 +126,7 @@ def test_observability_per_sample_and_its_settings():
         warnings.simplefilter("ignore", SingularityWarning)
         strict = contact_wrench_result(r, q, np.zeros((2, r.nv)), "panda_hand_tcp")
         lax = contact_wrench_result(r, q, np.zeros((2, r.nv)), "panda_hand_tcp", force_noise=1e6)
+    assert strict.observable is not None and lax.observable is not None
     assert strict.observable.shape == (2, 6) and not strict.observable[0].all() and strict.observable[1].all()
     assert lax.observable.all()
     with pytest.raises(InvalidParameterError, match="mode 'torque' is not one of"):
