@@ -13,9 +13,11 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from _backends import BACKENDS
 
 import nldob
 from nldob.exceptions import InvalidParameterError
+from nldob.observers import backends
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler, fold
 
 DT = 1e-3
@@ -81,15 +83,17 @@ def test_each_step_is_its_formula(robot, discretization):
         np.testing.assert_allclose(d, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("kernel_class", [BackwardEuler, ForwardEuler])
 @pytest.mark.parametrize("jitter", [False, True])
-def test_block_run_is_the_step_loop(robot, kernel_class, jitter):
+def test_block_run_is_the_step_loop(robot, kernel_class, jitter, backend):
     """run() over blocks of any length is the loop of step() bit for bit, and leaves the same carry.
 
     Blocks [1, 4), [4, 5), [5, 11), [11, 20): boundaries inside the log, a one-step block, a last block.
     Steps: all the default (folded), or the default mixed with others (stretches of folded and
-    unfolded steps, a lone one, steps changing at a block boundary).
+    unfolded steps, a lone one, steps changing at a block boundary). With either backend.
     """
+    compiled = backends.resolve(backend)
     robot = _robot(robot)
     Q, V, TAU = _samples(robot, 20, seed=3)
     smallest = min(np.linalg.eigvalsh(robot.inertia(q))[0] for q in Q)
@@ -99,8 +103,8 @@ def test_block_run_is_the_step_loop(robot, kernel_class, jitter):
 
     def make() -> BackwardEuler | ForwardEuler:
         if kernel_class is BackwardEuler:
-            return BackwardEuler(robot, 3.0 * smallest / DT, DT)
-        return ForwardEuler(robot, 0.3 * smallest / DT, DT, "raise")
+            return BackwardEuler(robot, 3.0 * smallest / DT, DT, compiled)
+        return ForwardEuler(robot, 0.3 * smallest / DT, DT, "raise", compiled)
 
     stepped, batched = make(), make()
     stepped.start()

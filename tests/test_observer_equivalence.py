@@ -27,6 +27,7 @@ import functools
 import numpy as np
 import pinocchio as pin
 import pytest
+from _backends import BACKENDS
 from conftest import ROBOTS  # the suite's robots: slider, ur5, panda, continuous joints, floating base
 
 import nldob
@@ -148,16 +149,26 @@ def _assert_same(actual: np.ndarray, expected: np.ndarray) -> None:
     np.testing.assert_allclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=RELATIVE_TOLERANCE * scale)
 
 
+def _backend(backend: str, discretization: str) -> str:
+    """``backend``, or skip: the NDOB's "exact" has no compiled kernel."""
+    if backend == "compiled" and discretization == "exact":
+        pytest.skip("the NDOB's exact discretization has no compiled kernel")
+    return backend
+
+
 # ------------------------------------------------------------------- tests
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("key", list(ROBOTS))
 @pytest.mark.parametrize("discretization", nonlinear.DISCRETIZATIONS)
-def test_ndob_matches_dense_reference(key, discretization):
-    """Every NDOB discretization, by update and by estimate, equals the dense per-step reference."""
+def test_ndob_matches_dense_reference(key, discretization, backend):
+    """Every NDOB discretization, by update and by estimate, equals the dense per-step reference (either backend)."""
     robot = _robot(key)
     Q, V, TAU = _log(robot, seed=1)
     gain = _ndob_gain(robot, discretization, Q)
     expected = reference_ndob(robot, gain, discretization, Q, V, TAU, np.full(len(Q), DT))
-    obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization)
+    obs = nldob.NonlinearDisturbanceObserver(
+        robot, gain=gain, dt=DT, discretization=discretization, backend=_backend(backend, discretization)
+    )
     _assert_same(obs.estimate(Q, V, TAU), expected)
     obs.reset()
     _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
@@ -177,14 +188,17 @@ def test_momentum_matches_dense_reference(key, discretization):
     _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("key", ["panda", "solo12_floating"])
 @pytest.mark.parametrize(("kind", "discretization"), EVERY_STEP)
-def test_irregular_steps(key, kind, discretization):
+def test_irregular_steps(key, kind, discretization, backend):
     """With sample times t: estimate(t) is the update(dt=...) loop bit for bit, and both equal the reference.
 
     Regularly spaced times (whose differences round to either side of dt) give the
-    estimates without t, to round-off.
+    estimates without t, to round-off. The NDOB with either backend (the momentum observer has one).
     """
+    if backend == "compiled" and kind == "momentum":
+        pytest.skip("the momentum observer has no compiled kernel")
     robot = _robot(key)
     Q, V, TAU = _log(robot, seed=3)
     rng = np.random.default_rng(4)
@@ -195,7 +209,9 @@ def test_irregular_steps(key, kind, discretization):
 
     def make() -> nldob.Observer:
         if kind == "ndob":
-            return nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization)
+            return nldob.NonlinearDisturbanceObserver(
+                robot, gain=gain, dt=DT, discretization=discretization, backend=_backend(backend, discretization)
+            )
         return nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
 
     obs = make()
@@ -264,12 +280,15 @@ def test_update_continues_after_estimate(key, kind, discretization):
     _assert_same(obs.update(Q[-1], V[-1], TAU[-1]), expected[-1])
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("kind", [*nonlinear.DISCRETIZATIONS, "momentum"])
-def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
+def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch, backend):
     """Batches in blocks of 7 samples equal the reference, and the update loop bit for bit.
 
-    Several block boundaries and a partial last block are crossed.
+    Several block boundaries and a partial last block are crossed. The NDOB with either backend.
     """
+    if backend == "compiled" and kind in ("momentum", "exact"):
+        pytest.skip(f"{kind} has no compiled kernel")
     monkeypatch.setattr(base, "BLOCK", 7)  # the blocks of Observer._block, which every batch runs in
     robot = _robot("solo12_floating")
     Q, V, TAU = _log(robot, seed=17)
@@ -281,7 +300,7 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch):
     else:
         c = _ndob_gain(robot, kind, Q)
         expected = reference_ndob(robot, c, kind, Q, V, TAU, steps)
-        obs = nldob.NonlinearDisturbanceObserver(robot, gain=c, dt=DT, discretization=kind)
+        obs = nldob.NonlinearDisturbanceObserver(robot, gain=c, dt=DT, discretization=kind, backend=backend)
     for n in (len(Q), 15, 8, 2):  # 40 = 5 * 7 + 5; 15 = 2 * 7 + 1; 8 = 7 + 1; 2
         _assert_same(obs.estimate(Q[:n], V[:n], TAU[:n]), expected[:n])
     obs.reset()

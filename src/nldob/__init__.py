@@ -17,6 +17,7 @@ from nldob._version import installed_version
 from nldob.bandwidth import GainChoice, ObserverGain, gain_for_bandwidth, inertia_eigenvalue_range, observer_gain
 from nldob.estimation import Estimate, ObserverOptions, estimate_log, write_estimate
 from nldob.exceptions import (
+    BackendWarning,
     DimensionError,
     InvalidParameterError,
     LogFileNotFoundError,
@@ -63,6 +64,7 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "BackendWarning",
     "DimensionError",
     "Estimate",
     "FrictionModel",

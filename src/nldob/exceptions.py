@@ -56,6 +56,10 @@ class StabilityError(NldobError, RuntimeError):
     """A discretization is used outside its stability bound."""
 
 
+class BackendWarning(UserWarning):
+    """The compiled kernels are installed but cannot be used (built for another ``pin``): Python runs instead."""
+
+
 class StabilityWarning(UserWarning):
     """Issued instead of :class:`StabilityError` when the caller asked for warnings."""
 

@@ -25,3 +25,6 @@ Discretization = Literal["backward_euler", "exact", "euler"]
 BandwidthDirection = Literal["slowest", "fastest", "neutral"]
 #: What a forward-Euler step does past its stability bound.
 OnUnstable = Literal["raise", "warn"]
+#: Which kernels run an observer's steps (:mod:`nldob.observers.backends`): the compiled ones when usable
+#: (``"auto"``), nldob's Python ones, or the compiled ones (an error when they are not installed).
+Backend = Literal["auto", "python", "compiled"]

@@ -36,6 +36,7 @@ import itertools
 import math
 import warnings
 from collections.abc import Iterable, Iterator
+from types import ModuleType
 
 import numpy as np
 import pinocchio as pin
@@ -102,10 +103,11 @@ class _FirstOrder:
 
     shift = 1.0
 
-    def __init__(self, robot: RobotModel, gain: float, dt: float) -> None:
+    def __init__(self, robot: RobotModel, gain: float, dt: float, compiled: ModuleType | None = None) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
+        self.compiled = compiled  # nldob_kernels (its loops instead of _backward, _forward), or None
         self.half = np.full(robot.nv, 0.5)
         self.current: tuple[pin.Model, pin.Data] | None = None  # the folded model and its data, for this alpha
         self._folded_alpha = math.nan
@@ -154,9 +156,12 @@ class BackwardEuler(_FirstOrder):
     ABA and two vector operations.
     """
 
-    def __init__(self, robot: RobotModel, gain: float, dt: float) -> None:
-        """Kernel for ``robot`` with gain c and default step ``dt``, with no step taken yet."""
-        super().__init__(robot, gain, dt)
+    def __init__(self, robot: RobotModel, gain: float, dt: float, compiled: ModuleType | None = None) -> None:
+        """Kernel for ``robot`` with gain c and default step ``dt``, with no step taken yet.
+
+        ``compiled``: the compiled kernels' module (:mod:`nldob.observers.backends`), whose loop then runs the steps.
+        """
+        super().__init__(robot, gain, dt, compiled)
         self.carry: Vector | None = None  # x_{k-1}; None: start from the estimate
         self.last_effort = np.zeros(robot.nv)  # E_{k-1}
         self.unfolded = robot.model.copy()  # armature raised by alpha before each step other than dt
@@ -178,7 +183,10 @@ class BackwardEuler(_FirstOrder):
             x, r = effort + d0, step
         else:
             x, r = carry, (effort - self.last_effort) + step
-        if dt == self.dt:
+        if self.compiled is not None:
+            alphas = None if dt == self.dt else np.array([self.gain * dt])
+            x = self._compiled_run(self.compiled, x, q_mid, v_mid, r, alphas, np.empty(self.robot.nv))
+        elif dt == self.dt:
             model, data = self.current or self.folded()
             x = _backward(model, data, x, ((q_mid, self.root * v_mid, r, None, None, None),))
         else:
@@ -206,7 +214,9 @@ class BackwardEuler(_FirstOrder):
         Q_mid, none = self.robot.midpoints(Q), itertools.repeat(None)
         for a, b, default in _stretches(steps, self.dt):
             terms = (Q_mid[a:b], V_mid[a:b], R[a:b])
-            if default:
+            if self.compiled is not None:
+                x = self._compiled_run(self.compiled, x, *terms, None if default else self.gain * steps[a:b], out[a:b])
+            elif default:
                 model, data = self.folded()
                 x = _backward(model, data, x, zip(terms[0], self.root * terms[1], terms[2], none, none, out[a:b]))
             else:
@@ -216,6 +226,21 @@ class BackwardEuler(_FirstOrder):
                 x = _backward(self.unfolded, self.unfolded_data, x, zip(*terms, armatures, scales, out[a:b]))
         self.carry, self.last_effort = x.copy(), E[-1].copy()  # E may be a view of T
         out -= E
+
+    def _compiled_run(
+        self, compiled: ModuleType, x: Vector, Q: Matrix, V: Matrix, R: Matrix, alpha: Vector | None, out: Matrix
+    ) -> Vector:
+        """Steps (rows, or one step's vectors) through the compiled loop into ``out``; the last x.
+
+        Folded when ``alpha`` is ``None``, else the unfolded copy with each step's alpha (its armature
+        set to ``a + alpha_k`` and the result scaled by it, in C++): :func:`_backward`'s steps.
+        """
+        if alpha is None:
+            model, data = self.current or self.folded()
+            compiled.backward(model, data, x, Q, self.root * V, R, None, None, out)
+        else:
+            compiled.backward(self.unfolded, self.unfolded_data, x, Q, V, R, alpha, self.armature, out)
+        return out[-1] if out.ndim == 2 else out
 
 
 def _backward(model: pin.Model, data: pin.Data, x: Vector, steps: Iterable[_BackwardStep]) -> Vector:
@@ -257,9 +282,14 @@ class ForwardEuler(_FirstOrder):
 
     shift = 0.0
 
-    def __init__(self, robot: RobotModel, gain: float, dt: float, on_unstable: str) -> None:
-        """Kernel for ``robot`` with gain c and default step ``dt``; ``on_unstable`` is ``"raise"`` or ``"warn"``."""
-        super().__init__(robot, gain, dt)
+    def __init__(
+        self, robot: RobotModel, gain: float, dt: float, on_unstable: str, compiled: ModuleType | None = None
+    ) -> None:
+        """Kernel for ``robot`` with gain c and default step ``dt``; ``on_unstable`` is ``"raise"`` or ``"warn"``.
+
+        ``compiled``: the compiled kernels' module (:mod:`nldob.observers.backends`), whose loop then runs the steps.
+        """
+        super().__init__(robot, gain, dt, compiled)
         self.on_unstable = on_unstable
         self.warned = False
 
@@ -271,6 +301,10 @@ class ForwardEuler(_FirstOrder):
         """The estimate at sample k from samples k-1 (``q0, v0, tau0``), k and the estimate ``d0`` at k-1."""
         self.check(q0, dt, where="at the previous sample")
         effort, step = self.effort(tau0, v0), self.gain_vector * (v1 - v0)
+        if self.compiled is not None:
+            out = np.empty(self.robot.nv)
+            alphas = None if dt == self.dt else np.array([self.gain * dt])
+            return self._compiled_run(self.compiled, d0, q0, v0, effort, step, alphas, out)
         if dt == self.dt:
             model, data = self.folded()
             return _forward(model, data, d0, ((q0, self.root * v0, effort, step, None, None),))
@@ -290,12 +324,36 @@ class ForwardEuler(_FirstOrder):
         d, none = d0, itertools.repeat(None)
         for a, b, default in _stretches(steps, self.dt):
             terms = (Q0[a:b], V0[a:b], E[a:b], W[a:b])
-            if default:
+            if self.compiled is not None:
+                d = self._compiled_run(self.compiled, d, *terms, None if default else self.gain * steps[a:b], out[a:b])
+            elif default:
                 model, data = self.folded()
                 d = _forward(model, data, d, zip(terms[0], self.root * terms[1], *terms[2:], none, out[a:b]))
             else:
                 scales = np.broadcast_to(self.gain * steps[a:b, np.newaxis], (b - a, self.robot.nv))
                 d = _forward(self.model, self.data, d, zip(*terms, scales, out[a:b]))
+
+    def _compiled_run(
+        self,
+        compiled: ModuleType,
+        d: Vector,
+        Q: Matrix,
+        V: Matrix,
+        E: Matrix,
+        W: Matrix,
+        alpha: Vector | None,
+        out: Matrix,
+    ) -> Vector:
+        """Steps (rows, or one step's vectors) through the compiled loop into ``out``; the last d.
+
+        Folded when ``alpha`` is ``None``, else the plain model's ABA times each step's alpha: :func:`_forward`'s.
+        """
+        if alpha is None:
+            model, data = self.current or self.folded()
+            compiled.forward(model, data, d, Q, self.root * V, E, W, None, out)
+        else:
+            compiled.forward(self.model, self.data, d, Q, V, E, W, alpha, out)
+        return out[-1] if out.ndim == 2 else out
 
     def check(self, q: Vector, dt: float, where: str) -> None:
         """Raise (or warn once) if gain * dt / lambda_min(D(q)) >= 2."""

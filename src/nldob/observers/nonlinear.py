@@ -78,11 +78,12 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
+from nldob.observers import backends
 from nldob.observers.base import Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, BandwidthDirection, Discretization, Matrix, OnUnstable, Vector
+from nldob.typing import ArrayLike, Backend, BandwidthDirection, Discretization, Matrix, OnUnstable, Vector
 
 #: What a kernel carries from step to step (replaced by each step, never written into).
 _KERNEL_HISTORY = ("carry", "last_effort", "warned")
@@ -113,6 +114,10 @@ class NonlinearDisturbanceObserver(Observer):
         velocity: How ``v`` was obtained: ``"sampled"`` (default: measured at the sample), ``"backward_difference"``
             ((q_k - q_{k-1}) / dt) or ``"central_difference"`` ((q_{k+1} - q_{k-1}) / 2 dt); each step is then paired
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
+        backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
+            compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
+            ``"compiled"``. ``"backward_euler"`` and ``"euler"`` have compiled kernels, ``"exact"`` not; the
+            results are the same bits either way.
 
     """
 
@@ -128,6 +133,7 @@ class NonlinearDisturbanceObserver(Observer):
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
         super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity)
@@ -146,17 +152,24 @@ class NonlinearDisturbanceObserver(Observer):
         )
         self._gain = _checks.positive("gain", mapped)
         name = self._discretization
+        compiled = backends.resolve(backend, compiled=name != "exact")
+        self._backend = "python" if compiled is None else "compiled"
         self._kernel: BackwardEuler | Exact | ForwardEuler
         if name == "backward_euler":
-            self._kernel = BackwardEuler(robot, self._gain, self._dt)
+            self._kernel = BackwardEuler(robot, self._gain, self._dt, compiled)
         elif name == "exact":
             self._kernel = Exact(robot, self._gain, self._dt)
         else:
-            self._kernel = ForwardEuler(robot, self._gain, self._dt, self._on_unstable)
+            self._kernel = ForwardEuler(robot, self._gain, self._dt, self._on_unstable, compiled)
             self._kernel.check(robot.neutral(), self._dt, where="at the neutral configuration")
         # what the kernel carries from step to step (the carry of backward Euler, forward Euler's warned flag)
         self._kernel_names = tuple(name for name in _KERNEL_HISTORY if hasattr(self._kernel, name))
         self._kernel_history = _getter(self._kernel_names)
+
+    @property
+    def backend(self) -> str:
+        """The kernels that run the steps: ``"compiled"`` or ``"python"`` (what ``backend="auto"`` chose)."""
+        return self._backend
 
     @property
     def gain(self) -> float:
