@@ -1,6 +1,7 @@
 """The estimation pipeline's cost per sample, as a ratio to one ``pinocchio.aba`` call in the same run.
 
     PYTHONPATH=src python benchmarks/bench_pipeline.py [--samples 1000000] [--robot panda] [--repeat 3]
+        [--backend auto|python|compiled]
 
 One smooth random log of ``--samples`` states of the robot on a uniform 1 kHz clock
 (:func:`nldob.apps.bench.timing.sample_log`), and the same log with its stamps jittered
@@ -15,7 +16,8 @@ number of samples:
 - ``nldob batch`` with one worker process (``estimate_many(..., workers=1)``): the run, and
   the cluster's start-up apart.
 
-Ratios within the run are the meaningful numbers; the load average is printed before
+``--backend`` chooses the NDOB's kernels in every entry (``ObserverOptions(backend=...)``; the
+compiled ones of ``pip install ./kernels``, or Python). Ratios within the run are the meaningful numbers; the load average is printed before
 and after. Nothing here is a test: a shared machine's times are not asserted anywhere.
 """
 
@@ -35,6 +37,7 @@ import pinocchio as pin
 
 import nldob
 from nldob.apps.bench.timing import sample_log
+from nldob.observers import backends
 from nldob.exceptions import LogWarning
 from nldob.io.log import JointLog
 from nldob.streaming import stream_estimate
@@ -62,7 +65,9 @@ def main() -> None:
     parser.add_argument("--robot", default="panda")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-batch", action="store_true", help="skip nldob batch (it starts a Dask cluster)")
+    parser.add_argument("--backend", choices=backends.BACKENDS, default="auto", help="the NDOB's kernels")
     args = parser.parse_args()
+    options = nldob.ObserverOptions(backend=args.backend)
     warnings.simplefilter("ignore", LogWarning)
     robot = nldob.load_robot(args.robot)
     n = args.samples
@@ -84,7 +89,7 @@ def main() -> None:
         for k in range(n):
             aba(model, data, Q[k], V[k], TAU[k])
 
-    ndob = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=1e-3)
+    ndob = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=1e-3, backend=args.backend)
     momentum = nldob.MomentumObserver(robot, gain=MOMENTUM_GAIN, dt=1e-3)
 
     def block(observer: nldob.Observer, steps: np.ndarray | None = None) -> Callable[[], object]:
@@ -104,8 +109,8 @@ def main() -> None:
     else:
         runs["NDOB estimate (batch), uniform"] = lambda: ndob.estimate(Q, V, TAU)
         runs["momentum estimate (batch), uniform"] = lambda: momentum.estimate(Q, V, TAU)
-    runs["estimate_log, uniform"] = lambda: nldob.estimate_log(log, robot, gain)
-    runs["estimate_log, jittered"] = lambda: nldob.estimate_log(jittered_log, robot, gain)
+    runs["estimate_log, uniform"] = lambda: nldob.estimate_log(log, robot, gain, options=options)
+    runs["estimate_log, jittered"] = lambda: nldob.estimate_log(jittered_log, robot, gain, options=options)
     with contextlib.ExitStack() as stack:
         folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="nldob-bench-pipeline-"))
         source = Path(folder, "log.npz")
@@ -114,7 +119,7 @@ def main() -> None:
 
         def streamed() -> None:
             out.unlink(missing_ok=True)
-            stream_estimate(source, out, robot, gain)
+            stream_estimate(source, out, robot, gain, options=options)
 
         runs["stream_estimate NPZ -> Parquet"] = streamed
         started = 0.0
@@ -129,7 +134,12 @@ def main() -> None:
 
             def batch() -> None:
                 nldob.estimate_many(
-                    [source], args.robot, gain, out=Path(folder, f"batch{next(counter)}"), client=client
+                    [source],
+                    args.robot,
+                    gain,
+                    out=Path(folder, f"batch{next(counter)}"),
+                    client=client,
+                    options=options,
                 )
 
             runs["nldob batch, 1 worker (cluster running)"] = batch
@@ -140,7 +150,8 @@ def main() -> None:
             )
     floor_time = figures["pinocchio.aba (floor)"]
     print(
-        f"{args.robot}, {n} samples at 1 kHz, NDOB c = {gain:.4g} ({NDOB_BANDWIDTH_HZ:g} Hz), K = {MOMENTUM_GAIN:.4g}"
+        f"{args.robot}, {n} samples at 1 kHz, NDOB c = {gain:.4g} ({NDOB_BANDWIDTH_HZ:g} Hz), K = {MOMENTUM_GAIN:.4g}, "
+        f"NDOB backend {ndob.backend}"
     )
     print(f"{'what':48s} {'us/sample':>10s} {'x aba':>7s}")
     for name, seconds in figures.items():

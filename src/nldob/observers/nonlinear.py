@@ -294,6 +294,14 @@ SPEC = ObserverSpec(
             linear_unit="N s/m",
         ),
         Parameter(
+            "backend",
+            "1",
+            "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else "
+            "python), python or compiled; the same bits either way",
+            default="auto",
+            kind=str,
+        ),
+        Parameter(
             "bandwidth_direction",
             "1",
             "with bandwidth_hz: the direction whose cut-off it sets, slowest (None), fastest or neutral",

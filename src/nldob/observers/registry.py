@@ -18,7 +18,7 @@ from nldob.observers import higher_order, kalman, momentum, nonlinear, sliding_m
 from nldob.observers.base import Observer
 from nldob.observers.spec import COMMON, ObserverSpec, Parameter
 from nldob.timing import VelocityScheme
-from nldob.typing import BandwidthDirection, Discretization, OnUnstable
+from nldob.typing import Backend, BandwidthDirection, Discretization, OnUnstable
 
 #: The observers by their command-line name (``--observer``), in the order the docs list them.
 OBSERVERS: dict[str, ObserverSpec] = {
@@ -137,6 +137,8 @@ class ObserverOptions:
         amplitude: ``"sliding_mode"``: with a bandwidth, the amplitude of the fastest sine to follow (N m).
         bandwidth_direction: ``"ndob"``: with a bandwidth, the direction whose cut-off it sets
             (``"slowest"``, ``"fastest"`` or ``"neutral"``; ``None``: ``"slowest"``).
+        backend: ``"ndob"``: the kernels that run its steps, ``"auto"``, ``"python"`` or ``"compiled"``
+            (:mod:`nldob.observers.backends`; ``None``: ``"auto"``).
     """
 
     order: int = 2
@@ -149,6 +151,7 @@ class ObserverOptions:
     k2: float | None = None
     amplitude: float | None = None
     bandwidth_direction: BandwidthDirection | None = None
+    backend: Backend | None = None
 
     def for_observer(self, name: str) -> dict[str, Any]:
         """The figures the observer ``name`` takes, those given (not ``None``), as keywords."""
