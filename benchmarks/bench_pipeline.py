@@ -17,8 +17,8 @@ number of samples:
   the cluster's start-up apart.
 
 ``--backend`` chooses the NDOB's kernels in every entry (``ObserverOptions(backend=...)``; the
-compiled ones of ``pip install ./kernels``, or Python). Ratios within the run are the meaningful numbers; the load average is printed before
-and after. Nothing here is a test: a shared machine's times are not asserted anywhere.
+compiled ones of ``pip install ./kernels``, or Python). Ratios within the run are the meaningful
+numbers; the load average is printed before and after. Nothing here is a test: a shared machine's times are not asserted anywhere.
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ import pinocchio as pin
 
 import nldob
 from nldob.apps.bench.timing import sample_log
-from nldob.observers import backends
 from nldob.exceptions import LogWarning
 from nldob.io.log import JointLog
+from nldob.observers import backends
 from nldob.streaming import stream_estimate
 
 NDOB_BANDWIDTH_HZ = 10.0
