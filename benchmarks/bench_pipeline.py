@@ -18,7 +18,8 @@ number of samples:
 
 ``--backend`` chooses the NDOB's kernels in every entry (``ObserverOptions(backend=...)``; the
 compiled ones of ``pip install ./kernels``, or Python). Ratios within the run are the meaningful
-numbers; the load average is printed before and after. Nothing here is a test: a shared machine's times are not asserted anywhere.
+numbers; the load average is printed before and after. Nothing here is a test: a shared machine's
+times are not asserted anywhere.
 """
 
 from __future__ import annotations
