@@ -17,7 +17,9 @@ import pytest
 from _backends import needs_compiled
 
 import nldob
-from nldob.apps import bench
+from nldob.apps import bench, cli
+from nldob.io.log import JointLog
+from nldob.streaming import stream_estimate
 from nldob.exceptions import BackendWarning, InvalidParameterError, MissingExtraError
 from nldob.observers import backends
 
@@ -142,6 +144,30 @@ def test_the_kernels_check_their_arguments():
     assert kernels.nv(model) == nv
 
 
+@needs_compiled
+@pytest.mark.filterwarnings("ignore::nldob.LogWarning")  # the jittered stamps' note
+def test_the_pipeline_uses_the_chosen_kernels(variants, tmp_path):
+    """estimate_log and the streamed estimate with ObserverOptions(backend=...): the same bits from either backend.
+
+    The log is long enough (5000 samples, jittered stamps) to span several of the pipeline's blocks and
+    the stream's chunks (``rows=1700``), so the carry crosses block and chunk boundaries in C++.
+    """
+    robot = variants["ur5"]
+    Q, V, TAU, t = _log(robot, 5000, True, seed=8)
+    log = JointLog(t, Q, V, TAU, tuple(robot.dof_names), "kernels")
+    path = tmp_path / "log.npz"
+    nldob.write_log(path, log)
+    results = {}
+    for backend in ("python", "compiled"):
+        options = nldob.ObserverOptions(backend=backend)  # type: ignore[arg-type]
+        results[backend] = nldob.estimate_log(log, robot, 20.0, options=options).external_effort
+        stream_estimate(path, tmp_path / f"{backend}.npz", robot, 20.0, rows=1700, options=options)
+    np.testing.assert_array_equal(results["compiled"], results["python"])
+    streamed = {b: np.load(tmp_path / f"{b}.npz")["external_effort"] for b in ("python", "compiled")}
+    np.testing.assert_array_equal(streamed["compiled"], streamed["python"])
+    assert np.abs(streamed["python"]).max() > 0.0
+
+
 # ------------------------------------------------------------ the choice, with or without the kernels
 @pytest.fixture
 def probe(monkeypatch):
@@ -213,3 +239,15 @@ def test_a_mismatched_build_is_not_used(monkeypatch):
     finally:
         monkeypatch.undo()
         backends._probe.cache_clear()
+
+
+def test_the_command_line_refuses_compiled_without_the_kernels_in_one_line(probe, capsys):
+    """`nldob bench --backend compiled` without usable kernels exits 2 with one line naming the install command."""
+    probe(None, "")
+    code = cli.main(["bench", "--quick", "--robots", "slider", "--no-dof-table", "-q", "--backend", "compiled"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err == (
+        "nldob bench: error: backend='compiled': nldob_kernels is not installed; "
+        "install them with `pip install ./kernels` from nldob's repository"
+    )

@@ -56,6 +56,7 @@ from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
+from nldob.observers.backends import BACKENDS
 from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
 from nldob.observers.registry import OBSERVERS
 from nldob.plots import plot_estimate, plot_format
@@ -115,7 +116,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Time the observers against one pinocchio.aba call and a straightforward implementation."""
     bar = ProgressBar("bench", unit="stages", quiet=args.quiet)
     try:
-        text = bench.run(robots=args.robots, quick=args.quick, dof_table=not args.no_dof_table, progress=bar.stage)
+        text = bench.run(
+            robots=args.robots,
+            quick=args.quick,
+            dof_table=not args.no_dof_table,
+            progress=bar.stage,
+            backend=args.backend,
+        )
     finally:
         bar.close()
     print(text)
@@ -489,6 +496,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--robots", nargs="+", metavar="NAME", help="robots of the main table (default: slider ur5 panda talos)"
     )
     bench.add_argument("--no-dof-table", action="store_true", help="skip the cost-versus-DoF table")
+    bench.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="the NDOB's kernels: auto (compiled when installed by `pip install ./kernels`), python or compiled",
+    )
     add_quiet(bench)
     bench.set_defaults(func=cmd_bench)
     batch_command.add_parser(sub)

@@ -6,8 +6,10 @@ for every discretization of the NDOB and the momentum observer, ``estimate`` ove
 its length, ``update_block`` over the same log with a step per sample (all equal
 to ``dt``, and jittered stamps: ``dt`` +- :data:`~nldob.apps.bench.timing.JITTER`,
 uniform), and the straightforward implementation of the default observer
-(:mod:`nldob.apps.bench.baseline`). No BLAS-heavy numpy call is timed (the
-matrices are at most 38 x 38), so BLAS threading settings do not matter.
+(:mod:`nldob.apps.bench.baseline`). ``backend`` chooses the NDOB's kernels (backward and
+forward Euler; ``"exact"`` has only Python's): ``"auto"``, ``"python"`` or ``"compiled"``
+(``pip install ./kernels``). No BLAS-heavy numpy call is timed (the matrices are at most
+38 x 38), so BLAS threading settings do not matter.
 """
 
 from __future__ import annotations
@@ -27,8 +29,16 @@ from nldob.apps.bench.timing import jittered_steps, per_sample, sample_log
 from nldob.apps.progress_bar import Stages
 from nldob.exceptions import UnknownRobotError
 from nldob.model import RobotModel
-from nldob.observers import MomentumObserver, NonlinearDisturbanceObserver, Observer, momentum_steps, nonlinear
+from nldob.observers import (
+    MomentumObserver,
+    NonlinearDisturbanceObserver,
+    Observer,
+    backends,
+    momentum_steps,
+    nonlinear,
+)
 from nldob.robots import load_robot
+from nldob.typing import Backend
 
 #: The robots of the main table: (label, load_robot name, floating_base).
 ROBOTS: tuple[tuple[str, str, bool], ...] = (
@@ -53,20 +63,23 @@ DOF_ROBOTS: tuple[tuple[str, str, bool], ...] = (
 EULER_GAIN = 1e-3  # forward Euler must stay below 2 lambda_min / dt on every robot (Talos' fingers are light)
 
 
-def observers(robot: RobotModel, dt: float) -> dict[str, Observer]:
-    """Every observer and discretization, by the name the tables show."""
+def observers(robot: RobotModel, dt: float, backend: Backend = "auto") -> dict[str, Observer]:
+    """Every observer and discretization, by the name the tables show; the NDOB's kernels from ``backend``."""
     out: dict[str, Observer] = {}
     for name in nonlinear.DISCRETIZATIONS:
         gain = EULER_GAIN if name == "euler" else NDOB_GAIN
+        chosen: Backend = "auto" if name == "exact" else backend  # "exact" has no compiled kernel
         out[f"ndob {name}"] = NonlinearDisturbanceObserver(
-            robot, dt, gain=gain, discretization=name, on_unstable="warn"
+            robot, dt, gain=gain, discretization=name, on_unstable="warn", backend=chosen
         )
     for name in momentum_steps.DISCRETIZATIONS:
         out[f"momentum {name}"] = MomentumObserver(robot, dt, gain=MOMENTUM_GAIN, discretization=name)
     return out
 
 
-def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int = 7, dt: float = 1e-3) -> RobotBench:
+def bench_robot(
+    label: str, robot: RobotModel, samples: int = 500, repeat: int = 7, dt: float = 1e-3, backend: Backend = "auto"
+) -> RobotBench:
     """Time the floor, the straightforward observer, every ``update`` and ``estimate`` on one robot.
 
     Args:
@@ -75,6 +88,7 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
         samples: Length of the log the loops run over (the same states for every timing).
         repeat: Round-robin repeats of every loop; the median and minimum are kept.
         dt: Sample period.
+        backend: The NDOB's kernels (:func:`observers`).
     """
     Q, V, TAU = sample_log(robot, samples, dt=dt)
     rows = list(zip(Q, V, TAU, strict=True))
@@ -100,7 +114,7 @@ def bench_robot(label: str, robot: RobotModel, samples: int = 500, repeat: int =
         ("straightforward", straightforward),
         ("straightforward, lean", straightforward_lean),
     ]
-    for name, obs in observers(robot, dt).items():
+    for name, obs in observers(robot, dt, backend).items():
 
         def updates(obs: Observer = obs) -> None:
             obs.reset()
@@ -137,6 +151,7 @@ def run(
     quick: bool = False,
     dof_table: bool = True,
     progress: Stages | None = None,
+    backend: Backend = "auto",
 ) -> str:
     """The whole benchmark as text: per-robot tables, the DoF table and the memory checks.
 
@@ -145,6 +160,7 @@ def run(
         quick: Short loops and few repeats (seconds instead of minutes); noisier.
         dof_table: Also time the robots of :data:`DOF_ROBOTS`.
         progress: Told as each stage starts (a robot's table, the DoF table, the contact detector, memory).
+        backend: The NDOB's kernels in the robot and DoF tables (:func:`observers`), shown in the title.
     """
     tell = progress or (lambda name, done, total: None)
     samples, repeat = (100, 3) if quick else (500, 9)
@@ -157,8 +173,10 @@ def run(
     results: list[RobotBench] = []
     for finished, (label, robot) in enumerate(loaded.items()):
         tell(label, finished, total)
-        results.append(bench_robot(label, robot, samples, repeat))
-    parts = [f"nldob bench ({'quick' if quick else 'full'}): {machine()}", "", format_robot_table(results)]
+        results.append(bench_robot(label, robot, samples, repeat, backend=backend))
+    kernels = "compiled" if backends.resolve(backend) is not None else "python"
+    title = f"nldob bench ({'quick' if quick else 'full'}, NDOB kernels {kernels}): {machine()}"
+    parts = [title, "", format_robot_table(results)]
     tell("cost against DoF", len(loaded), total)
     if dof_table:
         dof_results = []
@@ -167,7 +185,7 @@ def run(
                 continue
             done = next((res for res in results if res.label == label), None)
             robot = loaded.get(label) or load_robot(name, floating_base=floating)
-            dof_results.append(done or bench_robot(label, robot, samples, repeat))
+            dof_results.append(done or bench_robot(label, robot, samples, repeat, backend=backend))
         parts += ["cost per sample against DoF (us; x = ratio to aba)", format_dof_table(dof_results), ""]
     tell("contact detector", len(loaded) + 1, total)
     parts.append("contact detector, per sample (nldob.ContactDetector.update; x = ratio to aba in the same run)")
