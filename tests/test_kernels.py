@@ -18,10 +18,10 @@ from _backends import needs_compiled
 
 import nldob
 from nldob.apps import bench, cli
-from nldob.io.log import JointLog
-from nldob.streaming import stream_estimate
 from nldob.exceptions import BackendWarning, InvalidParameterError, MissingExtraError
+from nldob.io.log import JointLog
 from nldob.observers import backends
+from nldob.streaming import stream_estimate
 
 DT = 1e-3
 DISCRETIZATIONS = ("backward_euler", "euler")
