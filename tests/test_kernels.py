@@ -11,6 +11,8 @@ tests of the choice (fallback, errors) run always, with the kernels' probe repla
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -22,9 +24,10 @@ from nldob.exceptions import BackendWarning, InvalidParameterError, MissingExtra
 from nldob.io.log import JointLog
 from nldob.observers import backends
 from nldob.streaming import stream_estimate
+from nldob.typing import Backend, Discretization
 
 DT = 1e-3
-DISCRETIZATIONS = ("backward_euler", "euler")
+DISCRETIZATIONS: tuple[Discretization, ...] = ("backward_euler", "euler")
 
 
 def _variants() -> dict[str, nldob.RobotModel]:
@@ -58,7 +61,9 @@ def _log(robot: nldob.RobotModel, samples: int, jitter: bool, seed: int) -> tupl
     return Q, V, 3.0 * TAU, t
 
 
-def _observer(robot: nldob.RobotModel, discretization: str, backend: str) -> nldob.NonlinearDisturbanceObserver:
+def _observer(
+    robot: nldob.RobotModel, discretization: Discretization, backend: Backend
+) -> nldob.NonlinearDisturbanceObserver:
     """An NDOB whose gain puts alpha / lambda_min at 0.5 (stable for forward Euler, not a limit for either)."""
     smallest = nldob.inertia_eigenvalue_range(robot, samples=20)[0]
     return nldob.NonlinearDisturbanceObserver(
@@ -125,7 +130,7 @@ def test_auto_picks_the_compiled_kernels():
 @needs_compiled
 def test_the_kernels_check_their_arguments():
     """Wrong shapes are a ValueError and a foreign object a TypeError, one line each; nothing is written then."""
-    kernels = backends.compiled_kernels()
+    kernels = importlib.import_module(backends.MODULE)
     model = pin.buildSampleModelManipulator()
     data = model.createData()
     nq, nv = model.nq, model.nv
@@ -158,8 +163,9 @@ def test_the_pipeline_uses_the_chosen_kernels(variants, tmp_path):
     path = tmp_path / "log.npz"
     nldob.write_log(path, log)
     results = {}
-    for backend in ("python", "compiled"):
-        options = nldob.ObserverOptions(backend=backend)  # type: ignore[arg-type]
+    chosen: tuple[Backend, ...] = ("python", "compiled")
+    for backend in chosen:
+        options = nldob.ObserverOptions(backend=backend)
         results[backend] = nldob.estimate_log(log, robot, 20.0, options=options).external_effort
         stream_estimate(path, tmp_path / f"{backend}.npz", robot, 20.0, rows=1700, options=options)
     np.testing.assert_array_equal(results["compiled"], results["python"])
@@ -224,7 +230,6 @@ def test_python_is_always_python_and_bad_names_are_refused(probe):
 
 def test_a_mismatched_build_is_not_used(monkeypatch):
     """The probe refuses a module built for another pin version, naming both versions."""
-    import importlib
 
     class Foreign:
         PINOCCHIO_VERSION = "0.0.1"

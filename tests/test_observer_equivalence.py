@@ -33,6 +33,7 @@ from conftest import ROBOTS  # the suite's robots: slider, ur5, panda, continuou
 import nldob
 from nldob.apps import bench
 from nldob.observers import base, momentum_steps, nonlinear
+from nldob.typing import Backend
 
 RELATIVE_TOLERANCE = 1e-9  # see the module docstring
 #: Every (observer, discretization) pair the library offers.
@@ -149,7 +150,7 @@ def _assert_same(actual: np.ndarray, expected: np.ndarray) -> None:
     np.testing.assert_allclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=RELATIVE_TOLERANCE * scale)
 
 
-def _backend(backend: str, discretization: str) -> str:
+def _backend(backend: Backend, discretization: str) -> Backend:
     """``backend``, or skip: the NDOB's "exact" has no compiled kernel."""
     if backend == "compiled" and discretization == "exact":
         pytest.skip("the NDOB's exact discretization has no compiled kernel")
