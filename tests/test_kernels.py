@@ -102,6 +102,29 @@ def test_compiled_is_python_bit_for_bit(variants, key, discretization, jitter):
 
 
 @needs_compiled
+@pytest.mark.parametrize("velocity", ["backward_difference", "central_difference"])
+@pytest.mark.parametrize("discretization", DISCRETIZATIONS)
+def test_derived_velocities_match_python(variants, discretization, velocity):
+    """With derived velocities (each step paired with its matched torque) compiled equals Python, block and updates."""
+    robot = variants["panda"]
+    Q, V, TAU, t = _log(robot, 200, True, seed=7)
+    smallest = nldob.inertia_eigenvalue_range(robot, samples=20)[0]
+
+    def make(backend: Backend) -> nldob.NonlinearDisturbanceObserver:
+        return nldob.NonlinearDisturbanceObserver(
+            robot, DT, gain=0.5 * smallest / DT, discretization=discretization, velocity=velocity, backend=backend
+        )
+
+    expected = make("python").estimate(Q, V, TAU, t=t)
+    compiled = make("compiled")
+    np.testing.assert_array_equal(compiled.estimate(Q, V, TAU, t=t), expected)
+    steps = np.diff(t, prepend=t[0] - DT)
+    compiled.reset()
+    got = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 7), (7, 8), (8, 200))]
+    np.testing.assert_array_equal(np.concatenate(got), expected)
+
+
+@needs_compiled
 @pytest.mark.parametrize("discretization", DISCRETIZATIONS)
 def test_rejected_update_leaves_the_compiled_state(variants, discretization):
     """A rejected update (a NaN) between updates changes nothing: the next updates are those of a run without it."""
