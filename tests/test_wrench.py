@@ -146,13 +146,20 @@ def test_one_dof_robot_has_a_wrench_at_its_frames(frame):
 
 
 def test_an_overflowing_wrench_is_an_error_not_inf():
-    """A finite d_hat of 1e308 whose wrench overflows raises NonFiniteError naming the sample, never inf or NaN."""
+    """A finite d_hat of 1e308 whose wrench overflows raises NonFiniteError naming the sample, never inf or NaN.
+
+    The error is the one line: numpy's overflow RuntimeWarning does not leak before it.
+    """
+    import warnings
+
     ur5 = robot("ur5")
     q = np.repeat(ur5.random_configuration(np.random.default_rng(0))[None], 3, axis=0)  # away from singularities
     d = np.ones((3, 6))
     d[2] = 1e308
-    with pytest.raises(NonFiniteError, match="wrench of sample 2 is not finite"):
-        contact_wrench(ur5, q, d, "tool0")
-    with pytest.raises(NonFiniteError, match="wrench of sample 0 is not finite"):
-        contact_wrench(ur5, q[0], d[2], "tool0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        with pytest.raises(NonFiniteError, match="wrench of sample 2 is not finite"):
+            contact_wrench(ur5, q, d, "tool0")
+        with pytest.raises(NonFiniteError, match="wrench of sample 0 is not finite"):
+            contact_wrench(ur5, q[0], d[2], "tool0")
     assert np.isfinite(contact_wrench(ur5, q[:2], d[:2], "tool0")).all()

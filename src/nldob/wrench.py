@@ -320,7 +320,8 @@ class FrameWrench:
         # s / (s^2 + damping^2) where s > 0 (0 elsewhere: no division by zero, so no errstate needed)
         gain = np.divide(s, s * s + damping2, out=np.zeros_like(s), where=s > 0.0)
         wrench = np.zeros(6)
-        wrench[:rows] = U @ (gain * (Vt @ d))  # an overflow is raised by _check_finite or the caller
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused by _check_finite or the
+            wrench[:rows] = U @ (gain * (Vt @ d))  # caller in one line, without numpy's warning (about 1 us)
         return wrench, smallest, rotation, observable
 
 
