@@ -16,6 +16,7 @@ sets the cut-off of one stated direction, :math:`c = \omega\,\lambda^*`
   :math:`f` at most, with the heavy directions slower.
 - ``"neutral"``: :math:`\lambda^* = \lambda_{\max}(D(q_0))`, the heaviest direction at the
   neutral configuration reaches :math:`f` (elsewhere it may be slower).
+
 The forward-Euler step is stable only for :math:`c < 2\min_q\lambda_{\min}/\Delta t`.
 The extremes are estimated from configurations drawn within the joint limits.
 

@@ -68,7 +68,7 @@ import numpy as np
 
 from nldob.contact.detector import ContactDetector
 from nldob.contact.event import ContactEvent
-from nldob.estimation.pipeline import make_observer
+from nldob.estimation.pipeline import ObserverOptions, make_observer
 from nldob.exceptions import LogFormatError, NldobError
 from nldob.friction import FrictionModel, load_friction
 from nldob.io.bag import JointStateMerger
@@ -76,7 +76,6 @@ from nldob.io.log import ExtraJoints, select_joints
 from nldob.live import wire
 from nldob.live.transport import Publish, Transport
 from nldob.model import RobotModel
-from nldob.observers.registry import ObserverOptions
 from nldob.typing import Discretization, ObserverName, Vector
 from nldob.wrench import FrameWrench, contact_wrench
 

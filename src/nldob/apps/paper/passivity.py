@@ -213,6 +213,6 @@ def observer_allowance(
 
 
 def sampling_error(force: Vector, velocity: Vector, period: float) -> float:
-    """The sampled sum's error against the integral of f v [J]: T max|g|/2 + (T/12) sum |second difference of g|."""
+    """The sampled sum's error against the integral of f v [J]: T max abs(g) / 2 + (T/12) sum abs(Δ²g)."""
     g = np.asarray(force, dtype=np.float64) * np.asarray(velocity, dtype=np.float64)
     return period * float(np.abs(g).max(initial=0.0)) / 2.0 + period * float(np.abs(np.diff(g, 2)).sum()) / 12.0
