@@ -16,7 +16,7 @@ import importlib
 import sys
 from typing import Any
 
-from nldob.apps.gain_options import add_gain_arguments, observer_options, parameter_line
+from nldob.apps.gain_options import add_gain_arguments, bandwidth_direction, observer_options, parameter_line
 from nldob.apps.progress_bar import ProgressBar
 from nldob.apps.vocabulary import (
     add_discretization,
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
             friction=args.friction,
             frame=args.frame,
             wrench_mode=args.wrench,
-            bandwidth_direction=args.bandwidth_direction or "slowest",
+            bandwidth_direction=bandwidth_direction(args),
             topic=args.topic,
             extra_joints="ignore" if args.ignore_extra_joints else None,
             clock=args.clock,

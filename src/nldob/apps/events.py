@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from nldob.apps.console import one_line_warnings
-from nldob.apps.gain_options import add_gain_arguments
+from nldob.apps.gain_options import add_gain_arguments, bandwidth_direction
 from nldob.apps.progress_bar import StageBar
 from nldob.apps.vocabulary import (
     add_discretization,
@@ -107,7 +107,6 @@ def run(args: argparse.Namespace) -> int:
     from nldob.contact.event import event_format
     from nldob.friction import load_friction
     from nldob.io import read_log
-    from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
     from nldob.plots import plot_format
     from nldob.units import gain_unit
 
@@ -147,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 collision_force=args.collision_force,
                 geometry=not args.no_geometry,
                 progress=bar.within,
-                bandwidth_direction=args.bandwidth_direction or BANDWIDTH_DIRECTIONS[0],
+                bandwidth_direction=bandwidth_direction(args),
             )
             bar.begin("find the events")
             residual, threshold, _ = detector.ratios(log)

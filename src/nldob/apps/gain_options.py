@@ -24,6 +24,7 @@ from nldob.observers import registry
 from nldob.observers.nonlinear import BANDWIDTH_DIRECTIONS
 from nldob.observers.registry import GAINLESS, OBSERVERS, ObserverOptions
 from nldob.observers.spec import Parameter
+from nldob.typing import BandwidthDirection
 
 
 def add_gain_arguments(
@@ -166,13 +167,20 @@ def chosen_gain(args: argparse.Namespace, robot: RobotModel, dt: float, show: bo
         if show and line is not None:
             print(line)
         return None
-    direction = getattr(args, "bandwidth_direction", None) or BANDWIDTH_DIRECTIONS[0]
-    setting = observer_gain(robot, args.observer, args.bandwidth, dt, gain=args.gain, direction=direction)
+    setting = observer_gain(
+        robot, args.observer, args.bandwidth, dt, gain=args.gain, direction=bandwidth_direction(args)
+    )
     if show:
         print(setting)
         if line is not None:
             print(line)
     return setting
+
+
+def bandwidth_direction(args: argparse.Namespace) -> BandwidthDirection:
+    """``--bandwidth-direction``, or the default direction (the first of ``BANDWIDTH_DIRECTIONS``) when not given."""
+    given: BandwidthDirection | None = getattr(args, "bandwidth_direction", None)
+    return given if given is not None else BANDWIDTH_DIRECTIONS[0]
 
 
 def _no_gain(observer: str) -> str:
