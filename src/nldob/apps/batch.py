@@ -26,6 +26,7 @@ from nldob.apps.vocabulary import (
     add_quiet,
     add_robot,
     add_wrench,
+    extra_joints,
     robot_of,
 )
 from nldob.io.chunks import CHUNK_ROWS
@@ -109,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
             wrench_mode=args.wrench,
             bandwidth_direction=bandwidth_direction(args),
             topic=args.topic,
-            extra_joints="ignore" if args.ignore_extra_joints else None,
+            extra_joints=extra_joints(args),
             clock=args.clock,
             lock_missing=args.lock_missing,
             scheduler=args.scheduler,

@@ -46,6 +46,7 @@ from nldob.apps.vocabulary import (
     add_robot_variant,
     add_velocity,
     add_wrench,
+    extra_joints,
     missing_output,
     robot_for_logs,
     variant_of,
@@ -55,7 +56,6 @@ from nldob.estimation import estimate_log, estimate_target, nominal_step, summar
 from nldob.exceptions import InvalidParameterError, NldobError
 from nldob.friction import identify_friction, save_friction
 from nldob.io import JointLog, read_log
-from nldob.io.log import ExtraJoints
 from nldob.io.writers import FORMATS as TABLE_FORMATS
 from nldob.io.writers import atomic_path, check_output
 from nldob.model import RobotModel
@@ -144,7 +144,7 @@ def _os_error(command: str, error: OSError) -> int:
 def _read_log_for(args: argparse.Namespace) -> tuple[RobotModel, JointLog]:
     """Load ``--robot`` (as mounted) and read the log aligned to it; print the log's notes."""
     robot = robot_for_logs(args, [args.log])
-    log = read_log(args.log, robot, topic=args.topic, extra_joints=_extra_joints(args), clock=args.clock)
+    log = read_log(args.log, robot, topic=args.topic, extra_joints=extra_joints(args), clock=args.clock)
     for note in log.notes:
         print(f"note: {note}", file=sys.stderr)
     return robot, log
@@ -224,11 +224,11 @@ def _stream_estimate(args: argparse.Namespace) -> int:
     try:
         with one_line_warnings("estimate"):
             robot = robot_for_logs(args, [args.log])
-            scanned = scan_log(args.log, robot, args.topic, _extra_joints(args), clock=args.clock)
+            scanned = scan_log(args.log, robot, args.topic, extra_joints(args), clock=args.clock)
             rows = progress_rows(scanned.timeline.samples)  # the bar moves in steps however short the log
             if rows != scanned.rows:  # the same log, its timeline known: not read again
                 scanned = scan_log(
-                    args.log, robot, args.topic, _extra_joints(args), rows, scanned.timeline, clock=args.clock
+                    args.log, robot, args.topic, extra_joints(args), rows, scanned.timeline, clock=args.clock
                 )
             for note in scanned.notes:
                 print(f"note: {note}", file=sys.stderr)
@@ -266,11 +266,6 @@ def _estimate_options(args: argparse.Namespace) -> dict[str, Any]:
         "velocity": velocity,
         "wrench_mode": args.wrench,
     }
-
-
-def _extra_joints(args: argparse.Namespace) -> ExtraJoints | None:
-    """``--ignore-extra-joints`` as the readers' ``extra_joints``."""
-    return "ignore" if args.ignore_extra_joints else None
 
 
 def _tare_interval(text: str) -> TareInterval:

@@ -29,6 +29,7 @@ from nldob.apps.vocabulary import (
     add_output,
     add_quiet,
     add_robot,
+    extra_joints,
     robot_for_logs,
 )
 from nldob.exceptions import NldobError
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     event_format(args.out)  # bad extensions fail before the long part
     if args.plot:
         plot_format(args.plot)
-    extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
+    extra: ExtraJoints | None = extra_joints(args)
     bar = StageBar(COMMAND, len(args.calibrate) + 4, quiet=args.quiet)
     try:
         with one_line_warnings(COMMAND), contextlib.closing(bar):

@@ -23,6 +23,7 @@ from nldob.apps.vocabulary import (
     add_robot,
     add_robot_variant,
     add_velocity,
+    extra_joints,
     robot_for_logs,
     robot_of,
 )
@@ -82,7 +83,7 @@ def run_identify(args: argparse.Namespace) -> int:
     robot = robot_for_logs(args, args.logs)
     bar = StageBar("identify", len(args.logs) + 1, quiet=args.quiet)
     with one_line_warnings("identify"), contextlib.closing(bar):
-        extra: ExtraJoints | None = "ignore" if args.ignore_extra_joints else None
+        extra: ExtraJoints | None = extra_joints(args)
         logs = []
         for path in args.logs:
             bar.begin(f"read {os.path.basename(path)}")

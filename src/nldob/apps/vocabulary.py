@@ -26,6 +26,7 @@ from typing import Any, get_args
 
 from nldob.exceptions import InvalidParameterError
 from nldob.io.artefacts import CLOCKS
+from nldob.io.log import ExtraJoints
 from nldob.model import RobotModel
 from nldob.observers.registry import OBSERVERS
 from nldob.robot_variants import RobotVariant
@@ -124,6 +125,11 @@ def add_log_reading(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ignore-extra-joints", action="store_true", help="drop log joints the robot does not have")
     add_clock(parser)
     add_robot_variant(parser)
+
+
+def extra_joints(args: argparse.Namespace) -> ExtraJoints | None:
+    """``--ignore-extra-joints`` as the readers' ``extra_joints`` (``None``: the readers' default)."""
+    return "ignore" if args.ignore_extra_joints else None
 
 
 def add_clock(parser: argparse.ArgumentParser) -> None:
