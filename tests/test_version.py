@@ -50,3 +50,21 @@ def test_project_metadata():
     project = tomllib.loads(PYPROJECT.read_text(encoding="utf-8"))
     assert re.fullmatch(r"\d+\.\d+\.\d+", project["project"]["version"])
     assert "docs" in project["tool"]["hatch"]["build"]["targets"]["sdist"]["include"]
+
+
+def test_the_fast_extra_builds_this_trees_kernels():
+    """`pip install ".[fast]"` installs the package kernels/ of the tree being built, and the sdist carries it.
+
+    The extra is a direct reference through hatchling's ``{root:uri}`` (the tree's absolute file URL), which
+    needs ``allow-direct-references``; it must name the project kernels/pyproject.toml declares, or pip would
+    refuse the install (the name of a direct reference is checked against the built package's). .ci/run
+    installs the extra itself, so the install is exercised there.
+    """
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is in the standard library from Python 3.11")
+    project = tomllib.loads(PYPROJECT.read_text(encoding="utf-8"))
+    kernels = tomllib.loads((PYPROJECT.parent / "kernels" / "pyproject.toml").read_text(encoding="utf-8"))
+    assert project["project"]["optional-dependencies"]["fast"] == [
+        f"{kernels['project']['name']} @ {{root:uri}}/kernels"
+    ]
+    assert project["tool"]["hatch"]["metadata"]["allow-direct-references"] is True
+    assert "kernels" in project["tool"]["hatch"]["build"]["targets"]["sdist"]["include"]
