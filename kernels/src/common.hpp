@@ -86,4 +86,7 @@ namespace nldob_kernels
     }
   };
 
+  // exact.cpp: the NDOB's zero-order-hold step.
+  void add_exact(nb::module_ & m);
+
 } // namespace nldob_kernels

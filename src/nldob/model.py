@@ -320,6 +320,15 @@ class RobotModel:
             return self._coulomb * np.sign(v)
         return self._viscous * v + self._coulomb * np.sign(v)
 
+    def friction_terms(self) -> tuple[Vector | None, Vector | None]:
+        """The viscous and Coulomb coefficients :meth:`friction_unchecked` uses, ``None`` for a term it leaves out.
+
+        The arrays themselves, not copies (do not write into them): a compiled kernel
+        forms the same terms from them in the same order.
+        """
+        kind = self._friction_kind
+        return (self._viscous if kind & _VISCOUS else None, self._coulomb if kind & _COULOMB else None)
+
     def inertia_unchecked(self, data: pin.Data, q: Vector) -> Matrix:
         """D(q) for a checked, normalized configuration, computed in ``data`` (a data of :attr:`model`).
 

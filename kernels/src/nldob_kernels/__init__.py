@@ -1,4 +1,4 @@
-"""nldob's compiled kernels: the loops of the NDOB's backward- and forward-Euler block runs in C++.
+"""nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:
@@ -7,6 +7,6 @@ it loads ``libpinocchio_default`` and registers the ``pin.Model`` and ``pin.Data
 
 import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's converters)
 
-from nldob_kernels._core import PINOCCHIO_VERSION, backward, forward, nv
+from nldob_kernels._core import PINOCCHIO_VERSION, Exact, backward, forward, nv
 
-__all__ = ["PINOCCHIO_VERSION", "backward", "forward", "nv"]
+__all__ = ["PINOCCHIO_VERSION", "Exact", "backward", "forward", "nv"]

@@ -415,16 +415,25 @@ class Exact:
     :math:`A = \exp(-\alpha D^{-1}) = U \exp(-\alpha\Lambda^{-1}) U^\top` from the
     eigendecomposition :math:`D = U\Lambda U^\top` at the midpoint (CRBA and
     ``numpy.linalg.eigh``): contraction :math:`e^{-\alpha/\lambda}`, the continuous-time
-    rate exactly. Sample by sample also in a batch (a batched ``eigh`` may round
-    differently), so it has no :meth:`run`.
+    rate exactly. In Python sample by sample also in a batch (a batched ``eigh`` may round
+    differently), so a block is the loop of :meth:`step`. With the compiled kernels
+    (``nldob_kernels.Exact``) both :meth:`step` and :meth:`run` call one C++ step (CRBA,
+    ``nonLinearEffects`` and Eigen's symmetric eigensolver), so update and block are the same
+    bits there, and the Python kernel's to round-off (Eigen's eigensolver and products are not
+    LAPACK's and BLAS's).
     """
 
-    def __init__(self, robot: RobotModel, gain: float, dt: float) -> None:
-        """Kernel for ``robot`` with gain c and default step ``dt``."""
+    def __init__(self, robot: RobotModel, gain: float, dt: float, compiled: ModuleType | None = None) -> None:
+        """Kernel for ``robot`` with gain c and default step ``dt``.
+
+        ``compiled``: the compiled kernels' module (:mod:`nldob.observers.backends`), whose step then runs.
+        """
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
         self.half = np.full(robot.nv, 0.5)
+        self.compiled = compiled
+        self.kernel = None if compiled is None else compiled.Exact(self.model, self.data)  # its work space
         self.configure(gain, dt)
 
     def configure(self, gain: float, dt: float) -> None:
@@ -436,7 +445,12 @@ class Exact:
 
     def step(self, q0: Vector, q1: Vector, v0: Vector, v1: Vector, tau0: Vector, dt: float, d0: Vector) -> Vector:
         """The estimate at sample k from samples k-1 (``q0, v0, tau0``), k and the estimate ``d0`` at k-1."""
-        q, v = self.robot.midpoint(q0, q1), self.half * (v0 + v1)
+        q = self.robot.midpoint(q0, q1)
+        if self.kernel is not None:
+            out = np.empty(self.robot.nv)
+            self.kernel.step(d0, q, v0, v1, tau0, dt, self.gain, *self.robot.friction_terms(), out)
+            return out
+        v = self.half * (v0 + v1)
         effort = _effort(self.robot, tau0, v)
         D = self.robot.inertia_unchecked(self.data, q)
         residual = D @ ((v1 - v0) / dt) + pin.nonLinearEffects(self.model, self.data, q, v) - effort
@@ -444,3 +458,18 @@ class Exact:
         gain = -np.expm1(-self.gain * dt / eigenvalues)  # 1 - exp(-alpha / lambda)
         estimate: Vector = d0 + U @ (gain * ((residual - d0) @ U))
         return estimate
+
+    def run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, d0: Vector, out: Matrix) -> None:
+        """The s steps between the s + 1 rows of (Q, V) into ``out`` (s rows), from the estimate ``d0``.
+
+        Step i goes from row i to row i + 1 over ``steps[i]`` with the torque ``T[i]``:
+        the loop of :meth:`step`, in C++ with the compiled kernels.
+        """
+        if self.kernel is None:
+            d = d0
+            for i in range(steps.size):
+                d = out[i] = self.step(Q[i], Q[i + 1], V[i], V[i + 1], T[i], float(steps[i]), d)
+            return
+        viscous, coulomb = self.robot.friction_terms()
+        Q_mid = self.robot.midpoints(Q)
+        self.kernel.run(d0, Q_mid, V[:-1], V[1:], T, steps, self.gain, viscous, coulomb, out)

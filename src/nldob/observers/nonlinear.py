@@ -116,8 +116,8 @@ class NonlinearDisturbanceObserver(Observer):
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
         backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
             compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
-            ``"compiled"``. ``"backward_euler"`` and ``"euler"`` have compiled kernels, ``"exact"`` not; the
-            results are the same bits either way.
+            ``"compiled"``. Every discretization has compiled kernels; ``"backward_euler"`` and ``"euler"``
+            give the same bits either way, ``"exact"`` the same to round-off (Eigen's eigensolver, not LAPACK's).
 
     """
 
@@ -152,13 +152,13 @@ class NonlinearDisturbanceObserver(Observer):
         )
         self._gain = _checks.positive("gain", mapped)
         name = self._discretization
-        compiled = backends.resolve(backend, compiled=name != "exact")
+        compiled = backends.resolve(backend)
         self._backend = "python" if compiled is None else "compiled"
         self._kernel: BackwardEuler | Exact | ForwardEuler
         if name == "backward_euler":
             self._kernel = BackwardEuler(robot, self._gain, self._dt, compiled)
         elif name == "exact":
-            self._kernel = Exact(robot, self._gain, self._dt)
+            self._kernel = Exact(robot, self._gain, self._dt, compiled)
         else:
             self._kernel = ForwardEuler(robot, self._gain, self._dt, self._on_unstable, compiled)
             self._kernel.check(robot.neutral(), self._dt, where="at the neutral configuration")
@@ -210,13 +210,13 @@ class NonlinearDisturbanceObserver(Observer):
         return self._kernel.step(q0, q, v0, v, tau0, dt, self._state)
 
     def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
-        """Backward or forward Euler over a block, any step lengths (``"exact"`` goes sample by sample).
+        """The kernel over a block, any step lengths (``"exact"`` in Python goes sample by sample).
 
         The kernel computes the terms that do not depend on the estimate for the
         block and calls, per sample, the function its :meth:`update` step calls.
         """
         kernel = self._kernel
-        if isinstance(kernel, Exact):
+        if isinstance(kernel, Exact) and kernel.kernel is None:
             super()._advance(Q, V, paired, steps, out, row)
             return
         previous = self._previous
@@ -297,7 +297,7 @@ SPEC = ObserverSpec(
             "backend",
             "1",
             "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else "
-            "python), python or compiled; the same bits either way",
+            "python), python or compiled; the same bits either way (exact: to round-off)",
             default="auto",
             kind=str,
         ),

@@ -1,0 +1,191 @@
+// The NDOB's zero-order-hold ("exact") step (nldob/observers/ndob_steps.py: Exact.step) in C++.
+//
+// Step k, from the estimate d0 at sample k-1, with D, C v + G taken at the step's midpoint (q~, v~):
+//
+//   v~ = 0.5 (v0 + v1),  E = tau0 - F(v~),  F(v) = b v + f_c sgn(v)   (the terms that are not all zero)
+//   r  = D ((v1 - v0) / dt) + nle(q~, v~) - E                          (the finite-difference residual)
+//   D  = U diag(lambda) U^T                                            (Eigen's SelfAdjointEigenSolver)
+//   g  = -expm1((-c dt) / lambda)                                      (1 - exp(-alpha / lambda))
+//   d1 = d0 + U (g .* (U^T (r - d0)))                                  (d0 + (I - exp(-alpha D^-1)) (r - d0))
+//
+// D is pinocchio::crba and nle pinocchio::nonLinearEffects, the instantiations in libpinocchio_default that
+// pin.crba and pin.nonLinearEffects call (crba fills the upper triangle only: the lower is copied from it
+// before the eigensolver, which reads the lower). The elementwise operations are numpy's, in its order; the
+// products with D and U and the eigendecomposition are Eigen's, not numpy's BLAS and LAPACK, so the
+// results differ from the Python kernel's in the last bits (tests/test_kernels_exact.py bounds them).
+// Every vector and the eigensolver are allocated once per call (per kernel object), not per step.
+#include "common.hpp"
+
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <limits>
+
+namespace nldob_kernels
+{
+  namespace
+  {
+    using Matrix = Eigen::MatrixXd;
+
+    // numpy.sign: -1, 0 or 1, and NaN for NaN.
+    double sign(double x)
+    {
+      if (std::isnan(x))
+        return x;
+      return static_cast<double>((x > 0.0) - (x < 0.0));
+    }
+
+    // The zero-order-hold kernel of one model: its pin.Model and pin.Data (kept alive) and the work space.
+    class ExactKernel
+    {
+    public:
+      ExactKernel(nb::object model_object, nb::object data_object)
+      : model_object_(model_object)
+      , data_object_(data_object)
+      , model_(extract<Model>(model_object_, "Model"))
+      , data_(extract<Data>(data_object_, "Data"))
+      , nv_(static_cast<std::size_t>(model_.nv))
+      , v_(model_.nv)
+      , effort_(model_.nv)
+      , acceleration_(model_.nv)
+      , residual_(model_.nv)
+      , projected_(model_.nv)
+      , D_(model_.nv, model_.nv)
+      , solver_(model_.nv)
+      {
+      }
+
+      // The steps between rows: step k from (Q[k] the midpoint configuration, V0[k], V1[k], T[k], S[k]) and the
+      // estimate before it (d0, then out[k - 1]) into out[k]. viscous, coulomb: the friction terms (None: left out).
+      void run(
+        ConstArray d0,
+        ConstArray Q,
+        ConstArray V0,
+        ConstArray V1,
+        ConstArray T,
+        ConstArray S,
+        double gain,
+        std::optional<ConstArray> viscous,
+        std::optional<ConstArray> coulomb,
+        Array out)
+      {
+        const std::size_t steps = Q.ndim() == 1 ? 1 : Q.shape(0);
+        const std::size_t nq = static_cast<std::size_t>(model_.nq);
+        const double * q = rows_of(Q, steps, nq, "Q");
+        const double *v0 = rows_of(V0, steps, nv_, "V0"), *v1 = rows_of(V1, steps, nv_, "V1");
+        const double * tau = rows_of(T, steps, nv_, "T");
+        const double * dt = rows_of(S, 1, steps, "S");
+        double * o = const_cast<double *>(rows_of(out, steps, nv_, "out"));
+        const double * d = rows_of(d0, 1, nv_, "d");
+        const double * b = viscous ? rows_of(*viscous, 1, nv_, "viscous") : nullptr;
+        const double * f = coulomb ? rows_of(*coulomb, 1, nv_, "coulomb") : nullptr;
+        for (std::size_t k = 0; k < steps; ++k, q += nq, v0 += nv_, v1 += nv_, tau += nv_, o += nv_)
+        {
+          step(q, v0, v1, tau, dt[k], gain, b, f, d, o);
+          d = o;
+        }
+      }
+
+      // One step (1-d arrays) over dt seconds: what Exact.step calls for update.
+      void one(
+        ConstArray d0,
+        ConstArray q,
+        ConstArray v0,
+        ConstArray v1,
+        ConstArray tau,
+        double dt,
+        double gain,
+        std::optional<ConstArray> viscous,
+        std::optional<ConstArray> coulomb,
+        Array out)
+      {
+        const double * b = viscous ? rows_of(*viscous, 1, nv_, "viscous") : nullptr;
+        const double * f = coulomb ? rows_of(*coulomb, 1, nv_, "coulomb") : nullptr;
+        step(
+          rows_of(q, 1, static_cast<std::size_t>(model_.nq), "q"), rows_of(v0, 1, nv_, "v0"),
+          rows_of(v1, 1, nv_, "v1"), rows_of(tau, 1, nv_, "tau"), dt, gain, b, f, rows_of(d0, 1, nv_, "d"),
+          const_cast<double *>(rows_of(out, 1, nv_, "out")));
+      }
+
+    private:
+      void step(
+        const double * q,
+        const double * v0,
+        const double * v1,
+        const double * tau,
+        double dt,
+        double gain,
+        const double * b,
+        const double * f,
+        const double * d0,
+        double * d1)
+      {
+        const std::size_t n = nv_;
+        for (std::size_t j = 0; j < n; ++j)
+        {
+          v_[j] = 0.5 * (v0[j] + v1[j]);
+          if (b != nullptr && f != nullptr)
+            effort_[j] = tau[j] - (b[j] * v_[j] + f[j] * sign(v_[j]));
+          else if (b != nullptr)
+            effort_[j] = tau[j] - b[j] * v_[j];
+          else if (f != nullptr)
+            effort_[j] = tau[j] - f[j] * sign(v_[j]);
+          else
+            effort_[j] = tau[j];
+          acceleration_[j] = (v1[j] - v0[j]) / dt;
+        }
+        const ConstMap configuration(q, model_.nq);
+        const Matrix & M = pinocchio::crba(model_, data_, ConstRef(configuration));
+        D_ = M;
+        D_.triangularView<Eigen::StrictlyLower>() = M.transpose();
+        const Vector & nle = pinocchio::nonLinearEffects(model_, data_, ConstRef(configuration), ConstRef(v_));
+        residual_.noalias() = D_ * acceleration_;
+        for (std::size_t j = 0; j < n; ++j)
+          residual_[j] = (residual_[j] + nle[j]) - effort_[j] - d0[j];  // r - d0
+        solver_.compute(D_, Eigen::ComputeEigenvectors);
+        if (solver_.info() != Eigen::Success)  // not finite: the caller rejects the step
+        {
+          for (std::size_t j = 0; j < n; ++j)
+            d1[j] = std::numeric_limits<double>::quiet_NaN();
+          return;
+        }
+        const Matrix & U = solver_.eigenvectors();
+        const Vector & lambda = solver_.eigenvalues();
+        projected_.noalias() = U.transpose() * residual_;
+        const double rate = -gain * dt;
+        for (std::size_t j = 0; j < n; ++j)
+          projected_[j] *= -std::expm1(rate / lambda[j]);
+        residual_.noalias() = U * projected_;
+        for (std::size_t j = 0; j < n; ++j)
+          d1[j] = d0[j] + residual_[j];
+      }
+
+      nb::object model_object_, data_object_;
+      Model & model_;
+      Data & data_;
+      std::size_t nv_;
+      Vector v_, effort_, acceleration_, residual_, projected_;
+      Matrix D_;
+      Eigen::SelfAdjointEigenSolver<Matrix> solver_;
+    };
+  } // namespace
+
+  void add_exact(nb::module_ & m)
+  {
+    nb::class_<ExactKernel>(m, "Exact", "The NDOB's zero-order-hold step for one pin.Model and its pin.Data.")
+      .def(nb::init<nb::object, nb::object>(), nb::arg("model"), nb::arg("data"))
+      .def(
+        "run", &ExactKernel::run, nb::arg("d"), nb::arg("Q"), nb::arg("V0"), nb::arg("V1"), nb::arg("T"),
+        nb::arg("S"), nb::arg("gain"), nb::arg("viscous").none(), nb::arg("coulomb").none(),
+        nb::arg("out").noconvert(),
+        "Exact steps into out (a row per step, or one step's vector) from the estimate d: step k at the midpoint "
+        "configuration Q[k] between velocities V0[k] and V1[k], with torque T[k] over S[k] seconds.")
+      .def(
+        "step", &ExactKernel::one, nb::arg("d"), nb::arg("q"), nb::arg("v0"), nb::arg("v1"), nb::arg("tau"),
+        nb::arg("dt"), nb::arg("gain"), nb::arg("viscous").none(), nb::arg("coulomb").none(),
+        nb::arg("out").noconvert(), "One exact step into out from the estimate d (the vectors of run's rows).");
+  }
+} // namespace nldob_kernels
