@@ -143,11 +143,11 @@ def test_rejected_update_leaves_the_compiled_state(variants, discretization):
 
 @needs_compiled
 def test_auto_picks_the_compiled_kernels():
-    """backend="auto" (the default) uses the compiled kernels when they are usable; "exact" stays Python."""
+    """backend="auto" (the default) uses the compiled kernels when they are usable, for every discretization."""
     robot = nldob.load_robot("ur5")
     assert nldob.NonlinearDisturbanceObserver(robot, DT, gain=5.0).backend == "compiled"
     exact = nldob.NonlinearDisturbanceObserver(robot, DT, gain=5.0, discretization="exact")
-    assert exact.backend == "python"
+    assert exact.backend == "compiled"
 
 
 @needs_compiled
@@ -241,14 +241,14 @@ def test_auto_falls_back_quietly_when_not_installed_and_with_one_note_when_unusa
 
 
 def test_python_is_always_python_and_bad_names_are_refused(probe):
-    """backend="python" never uses the kernels; an unknown backend, or "compiled" for "exact", is refused."""
+    """backend="python" never uses the kernels; an unknown backend, or "compiled" where there is none, is refused."""
     probe(object(), "")  # a usable module that must not be touched
     robot = nldob.load_robot("slider")
     assert nldob.NonlinearDisturbanceObserver(robot, DT, gain=1.0, backend="python").backend == "python"
     with pytest.raises(InvalidParameterError, match=r"^backend 'fast' is not one of auto, python, compiled$"):
         nldob.NonlinearDisturbanceObserver(robot, DT, gain=1.0, backend="fast")  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="no compiled kernel"):
-        nldob.NonlinearDisturbanceObserver(robot, DT, gain=1.0, discretization="exact", backend="compiled")
+        backends.resolve("compiled", compiled=False)
 
 
 def test_a_mismatched_build_is_not_used(monkeypatch):

@@ -33,7 +33,6 @@ from conftest import ROBOTS  # the suite's robots: slider, ur5, panda, continuou
 import nldob
 from nldob.apps import bench
 from nldob.observers import base, momentum_steps, nonlinear
-from nldob.typing import Backend
 
 RELATIVE_TOLERANCE = 1e-9  # see the module docstring
 #: Every (observer, discretization) pair the library offers.
@@ -150,13 +149,6 @@ def _assert_same(actual: np.ndarray, expected: np.ndarray) -> None:
     np.testing.assert_allclose(actual, expected, rtol=RELATIVE_TOLERANCE, atol=RELATIVE_TOLERANCE * scale)
 
 
-def _backend(backend: Backend, discretization: str) -> Backend:
-    """``backend``, or skip: the NDOB's "exact" has no compiled kernel."""
-    if backend == "compiled" and discretization == "exact":
-        pytest.skip("the NDOB's exact discretization has no compiled kernel")
-    return backend
-
-
 # ------------------------------------------------------------------- tests
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("key", list(ROBOTS))
@@ -167,9 +159,7 @@ def test_ndob_matches_dense_reference(key, discretization, backend):
     Q, V, TAU = _log(robot, seed=1)
     gain = _ndob_gain(robot, discretization, Q)
     expected = reference_ndob(robot, gain, discretization, Q, V, TAU, np.full(len(Q), DT))
-    obs = nldob.NonlinearDisturbanceObserver(
-        robot, gain=gain, dt=DT, discretization=discretization, backend=_backend(backend, discretization)
-    )
+    obs = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=DT, discretization=discretization, backend=backend)
     _assert_same(obs.estimate(Q, V, TAU), expected)
     obs.reset()
     _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
@@ -211,7 +201,7 @@ def test_irregular_steps(key, kind, discretization, backend):
     def make() -> nldob.Observer:
         if kind == "ndob":
             return nldob.NonlinearDisturbanceObserver(
-                robot, gain=gain, dt=DT, discretization=discretization, backend=_backend(backend, discretization)
+                robot, gain=gain, dt=DT, discretization=discretization, backend=backend
             )
         return nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
 
@@ -288,7 +278,7 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch, backend):
 
     Several block boundaries and a partial last block are crossed. The NDOB with either backend.
     """
-    if backend == "compiled" and kind in ("momentum", "exact"):
+    if backend == "compiled" and kind == "momentum":
         pytest.skip(f"{kind} has no compiled kernel")
     monkeypatch.setattr(base, "BLOCK", 7)  # the blocks of Observer._block, which every batch runs in
     robot = _robot("solo12_floating")
