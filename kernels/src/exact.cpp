@@ -12,8 +12,9 @@
 // pin.crba and pin.nonLinearEffects call (crba fills the upper triangle only: the lower is copied from it
 // before the eigensolver, which reads the lower). The elementwise operations are numpy's, in its order; the
 // products with D and U and the eigendecomposition are Eigen's, not numpy's BLAS and LAPACK, so the
-// results differ from the Python kernel's in the last bits (tests/test_kernels_exact.py bounds them).
-// Every vector and the eigensolver are allocated once per call (per kernel object), not per step.
+// results differ from the Python kernel's in the last bits (tests/test_kernels_exact.py bounds them); so do
+// numpy's expm1 (SIMD loops) and the C library's, by an ulp for a few percent of arguments.
+// Every vector and matrix is allocated once, with the kernel object (eigen_decompose: not even Eigen's workspace).
 #include "common.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
@@ -21,6 +22,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -54,7 +56,14 @@ namespace nldob_kernels
       , residual_(model_.nv)
       , projected_(model_.nv)
       , D_(model_.nv, model_.nv)
+      , U_(model_.nv, model_.nv)
+      , lambda_(model_.nv)
+      , subdiagonal_(std::max(model_.nv - 1, 1))
+      , householder_(std::max(model_.nv - 1, 1))
+      , work_(model_.nv)
+#if !(EIGEN_VERSION_AT_LEAST(3, 4, 0) && !EIGEN_VERSION_AT_LEAST(3, 5, 0))
       , solver_(model_.nv)
+#endif
       {
       }
 
@@ -145,15 +154,14 @@ namespace nldob_kernels
         residual_.noalias() = D_ * acceleration_;
         for (std::size_t j = 0; j < n; ++j)
           residual_[j] = (residual_[j] + nle[j]) - effort_[j] - d0[j];  // r - d0
-        solver_.compute(D_, Eigen::ComputeEigenvectors);
-        if (solver_.info() != Eigen::Success)  // not finite: the caller rejects the step
+        if (!eigen_decompose())  // not finite: the caller rejects the step
         {
           for (std::size_t j = 0; j < n; ++j)
             d1[j] = std::numeric_limits<double>::quiet_NaN();
           return;
         }
-        const Matrix & U = solver_.eigenvectors();
-        const Vector & lambda = solver_.eigenvalues();
+        const Matrix & U = U_;
+        const Vector & lambda = lambda_;
         projected_.noalias() = U.transpose() * residual_;
         const double rate = -gain * dt;
         for (std::size_t j = 0; j < n; ++j)
@@ -163,13 +171,52 @@ namespace nldob_kernels
           d1[j] = d0[j] + residual_[j];
       }
 
+      // D = U diag(lambda) U^T into U_, lambda_ (ascending): what Eigen's SelfAdjointEigenSolver::compute does
+      // (scale to [-1, 1], Householder tridiagonalization, implicit symmetric QR), the same bits, but with the
+      // Householder workspace preallocated: compute() allocates one vector per call. Other Eigen versions: compute().
+      bool eigen_decompose()
+      {
+#if EIGEN_VERSION_AT_LEAST(3, 4, 0) && !EIGEN_VERSION_AT_LEAST(3, 5, 0)
+        const Eigen::Index n = D_.rows();
+        if (n == 1)
+        {
+          lambda_[0] = D_(0, 0);
+          U_(0, 0) = 1.0;
+          return std::isfinite(lambda_[0]);
+        }
+        U_ = D_.triangularView<Eigen::Lower>();
+        double scale = U_.cwiseAbs().maxCoeff();
+        if (scale == 0.0)
+          scale = 1.0;
+        U_.triangularView<Eigen::Lower>() /= scale;
+        Eigen::internal::tridiagonalization_inplace(U_, householder_);
+        lambda_ = U_.diagonal();
+        subdiagonal_ = U_.diagonal<-1>();
+        Eigen::HouseholderSequence<Matrix, Vector>(U_, householder_).setLength(n - 1).setShift(1).evalTo(U_, work_);
+        const Eigen::ComputationInfo info = Eigen::internal::computeFromTridiagonal_impl(
+          lambda_, subdiagonal_, Eigen::SelfAdjointEigenSolver<Matrix>::m_maxIterations, true, U_);
+        lambda_ *= scale;
+        return info == Eigen::Success;
+#else
+        solver_.compute(D_, Eigen::ComputeEigenvectors);
+        if (solver_.info() != Eigen::Success)
+          return false;
+        U_ = solver_.eigenvectors();
+        lambda_ = solver_.eigenvalues();
+        return true;
+#endif
+      }
+
       nb::object model_object_, data_object_;
       Model & model_;
       Data & data_;
       std::size_t nv_;
       Vector v_, effort_, acceleration_, residual_, projected_;
-      Matrix D_;
+      Matrix D_, U_;
+      Vector lambda_, subdiagonal_, householder_, work_;
+#if !(EIGEN_VERSION_AT_LEAST(3, 4, 0) && !EIGEN_VERSION_AT_LEAST(3, 5, 0))
       Eigen::SelfAdjointEigenSolver<Matrix> solver_;
+#endif
     };
   } // namespace
 
