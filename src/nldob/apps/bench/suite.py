@@ -6,8 +6,8 @@ for every discretization of the NDOB and the momentum observer, ``estimate`` ove
 its length, ``update_block`` over the same log with a step per sample (all equal
 to ``dt``, and jittered stamps: ``dt`` +- :data:`~nldob.apps.bench.timing.JITTER`,
 uniform), and the straightforward implementation of the default observer
-(:mod:`nldob.apps.bench.baseline`). ``backend`` chooses the NDOB's kernels (backward and
-forward Euler; ``"exact"`` has only Python's): ``"auto"``, ``"python"`` or ``"compiled"``
+(:mod:`nldob.apps.bench.baseline`). ``backend`` chooses the NDOB's kernels (every
+discretization): ``"auto"``, ``"python"`` or ``"compiled"``
 (``pip install ./kernels``). No BLAS-heavy numpy call is timed (the matrices are at most
 38 x 38), so BLAS threading settings do not matter.
 """
@@ -68,9 +68,8 @@ def observers(robot: RobotModel, dt: float, backend: Backend = "auto") -> dict[s
     out: dict[str, Observer] = {}
     for name in nonlinear.DISCRETIZATIONS:
         gain = EULER_GAIN if name == "euler" else NDOB_GAIN
-        chosen: Backend = "auto" if name == "exact" else backend  # "exact" has no compiled kernel
         out[f"ndob {name}"] = NonlinearDisturbanceObserver(
-            robot, dt, gain=gain, discretization=name, on_unstable="warn", backend=chosen
+            robot, dt, gain=gain, discretization=name, on_unstable="warn", backend=backend
         )
     for name in momentum_steps.DISCRETIZATIONS:
         out[f"momentum {name}"] = MomentumObserver(robot, dt, gain=MOMENTUM_GAIN, discretization=name)
