@@ -4,7 +4,9 @@ The compiled kernels are a separate package of this repository (``kernels/``, in
 ``pip install ./kernels``): the loops of the NDOB's backward- and forward-Euler block runs in C++,
 one ``pinocchio::aba`` of the observer's own ``pin.Model`` per step and the elementwise operations in
 the order numpy does them, so that their results are the Python kernels' bit for bit
-(``tests/test_kernels.py``). They take the ``pin.Model`` object itself (through boost.python), which
+(``tests/test_kernels.py``); and the NDOB's ``"exact"`` step (CRBA, ``nonLinearEffects`` and Eigen's
+symmetric eigensolver instead of LAPACK's), the Python kernel's to round-off
+(``tests/test_kernels_exact.py``). They take the ``pin.Model`` object itself (through boost.python), which
 ties them to the ``pin`` they were built against: they are used only when the module imports and the
 Pinocchio version compiled into it is the installed one's, and a model handed over reads back in C++.
 
@@ -75,7 +77,7 @@ def resolve(backend: Backend, compiled: bool = True) -> ModuleType | None:
 
     Args:
         backend: ``"auto"``, ``"python"`` or ``"compiled"``.
-        compiled: Whether the caller has a compiled kernel at all (the NDOB's ``"exact"`` has none).
+        compiled: Whether the caller has a compiled kernel at all.
 
     Raises:
         InvalidParameterError: ``backend`` is none of :data:`BACKENDS`, or ``"compiled"`` where there is no
