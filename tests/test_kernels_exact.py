@@ -44,6 +44,8 @@ Within the compiled backend update, update_block and estimate call the one C++ s
 
 from __future__ import annotations
 
+import importlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -53,6 +55,7 @@ from test_kernels import _log  # the benchmark's smooth log, its stamps DT or ji
 
 import nldob
 from nldob.io.log import JointLog
+from nldob.observers import backends
 from nldob.streaming import stream_estimate
 from nldob.timing import VelocityScheme, matched_torque
 from nldob.typing import Backend
@@ -154,6 +157,28 @@ def test_compiled_exact_is_python_within_its_bound(robots, key, jitter):
     np.testing.assert_array_equal(np.array(loop), got)
 
 
+@needs_compiled
+@pytest.mark.parametrize(("viscous", "coulomb"), [(0.0, 0.0), (0.3, 0.0), (0.0, 0.4), (0.3, 0.4)])
+def test_each_friction_term_and_friction_set_afterwards(viscous, coulomb):
+    """No friction, viscous, Coulomb or both (the terms the C++ step forms), set after the observers exist.
+
+    The kernel reads the robot's friction at each call (:meth:`~nldob.RobotModel.friction_terms`), so a
+    ``set_friction`` after construction is used, as Python's kernel uses it: within the bound of Python's.
+    """
+    robot = nldob.load_robot("ur5")
+    python, compiled = _observer(robot, "python"), _observer(robot, "compiled")
+    robot.set_friction(viscous=viscous, coulomb=coulomb)
+    Q, V, TAU, t = _log(robot, 100, True, seed=11)
+    expected = python.estimate(Q, V, TAU, t=t)
+    steps = np.diff(t, prepend=t[0] - DT)
+    _assert_within(compiled.estimate(Q, V, TAU, t=t), expected, _bound(robot, python.gain, Q, V, TAU, steps, expected))
+    unfrictioned = nldob.load_robot("ur5")
+    unfrictioned.set_friction(viscous=0.0, coulomb=0.0)
+    if viscous or coulomb:  # the friction did change the estimate, far beyond the bound
+        difference = np.abs(_observer(unfrictioned, "python").estimate(Q, V, TAU, t=t) - expected).max()
+        assert difference > 1e-3 * np.abs(expected).max()
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("jitter", [False, True])
 @pytest.mark.parametrize("key", ROBOTS)
@@ -247,3 +272,28 @@ def test_the_pipeline_and_the_stream_run_the_compiled_step(robots, tmp_path):
         assert scale > 0.0
         np.testing.assert_allclose(got["compiled"], got["python"], rtol=0.0, atol=1e-7 * scale)
         assert not np.array_equal(got["compiled"], got["python"])
+
+
+@needs_compiled
+def test_the_exact_kernel_checks_its_arguments():
+    """Wrong shapes are a ValueError naming the array, a foreign object a TypeError; nothing is written then."""
+    kernels = importlib.import_module(backends.MODULE)
+    model = pin.buildSampleModelManipulator()
+    nq, nv = model.nq, model.nv
+    with pytest.raises(TypeError, match=r"not a pinocchio\.Model"):
+        kernels.Exact(model.createData(), model.createData())
+    kernel = kernels.Exact(model, model.createData())
+    out = np.zeros((3, nv))
+    rows = (np.zeros((3, nq)), np.zeros((3, nv)), np.ones((3, nv)), np.zeros((3, nv)), np.full(3, DT))
+    with pytest.raises(ValueError, match=r"^V1 must hold 3 rows of 6 numbers$"):
+        kernel.run(np.zeros(nv), rows[0], rows[1], np.ones((2, nv)), *rows[3:], 5.0, None, None, out)
+    with pytest.raises(ValueError, match=r"^coulomb must hold 1 rows of 6 numbers$"):
+        kernel.run(np.zeros(nv), *rows, 5.0, None, np.ones(nv + 1), out)
+    with pytest.raises(TypeError):  # a strided output would be a silent copy: refused
+        kernel.run(np.zeros(nv), *rows, 5.0, None, None, np.zeros((3, 2 * nv))[:, ::2])
+    np.testing.assert_array_equal(out, 0.0)
+    kernel.run(np.zeros(nv), *rows, 5.0, None, None, out)  # well formed: runs, and its rows are the steps'
+    one = np.empty(nv)
+    kernel.step(np.zeros(nv), rows[0][0], rows[1][0], rows[2][0], rows[3][0], DT, 5.0, None, None, one)
+    np.testing.assert_array_equal(out[0], one)
+    assert np.abs(one).max() > 0.0
