@@ -4,7 +4,7 @@ project(nldob_kernels LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
-find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
 
 # The cmeel prefixes of pin, cmeel-eigen and cmeel-urdfdom-headers: every "cmeel.prefix" on the path of the
 # interpreter that builds (pip's isolated build environment, or the target one with --no-build-isolation).
@@ -25,8 +25,8 @@ find_package(nanobind CONFIG REQUIRED)
 # One small translation unit: it calls the ABA instantiated in libpinocchio_default (the one pin.aba calls),
 # instantiating no Pinocchio algorithm itself. No -ffast-math and no FMA contraction, so that the
 # elementwise arithmetic rounds as numpy's does.
-nanobind_add_module(_core NB_STATIC src/core.cpp src/ndob.cpp)
-target_link_libraries(_core PRIVATE pinocchio::pinocchio_default Boost::python311)
+nanobind_add_module(_core NB_STATIC src/core.cpp src/ndob.cpp src/update.cpp)
+target_link_libraries(_core PRIVATE pinocchio::pinocchio_default Boost::python311 Python::NumPy)  # NumPy: update.cpp's arrays
 target_compile_options(_core PRIVATE -ffp-contract=off)
 # Find libpinocchio_default and libboost_python next to pin's own at run time.
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_WITH_INSTALL_RPATH ON)

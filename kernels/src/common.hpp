@@ -87,3 +87,8 @@ namespace nldob_kernels
   };
 
 } // namespace nldob_kernels
+
+namespace nldob_kernels
+{
+  void add_update(nb::module_ & m); // update.cpp: NdobStepper, the NDOB's per-sample update
+} // namespace nldob_kernels

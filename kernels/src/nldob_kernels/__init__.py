@@ -7,6 +7,6 @@ it loads ``libpinocchio_default`` and registers the ``pin.Model`` and ``pin.Data
 
 import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's converters)
 
-from nldob_kernels._core import PINOCCHIO_VERSION, backward, forward, nv
+from nldob_kernels._core import PINOCCHIO_VERSION, NdobStepper, backward, forward, nv
 
-__all__ = ["PINOCCHIO_VERSION", "backward", "forward", "nv"]
+__all__ = ["PINOCCHIO_VERSION", "NdobStepper", "backward", "forward", "nv"]

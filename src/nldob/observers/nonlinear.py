@@ -71,6 +71,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
-from nldob.observers import backends
+from nldob.observers import backends, samples
 from nldob.observers.base import Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
@@ -165,6 +166,7 @@ class NonlinearDisturbanceObserver(Observer):
         # what the kernel carries from step to step (the carry of backward Euler, forward Euler's warned flag)
         self._kernel_names = tuple(name for name in _KERNEL_HISTORY if hasattr(self._kernel, name))
         self._kernel_history = _getter(self._kernel_names)
+        self._stepper = _stepper(self, compiled)
 
     @property
     def backend(self) -> str:
@@ -187,6 +189,26 @@ class NonlinearDisturbanceObserver(Observer):
             f"NonlinearDisturbanceObserver({self.robot.name!r}, gain={self.gain:g}, dt={self.dt:g}, "
             f"discretization={self.discretization!r})"
         )
+
+    def update(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike | None = None, dt: float | None = None) -> Vector:
+        """:meth:`Observer.update`: in one C++ call (:func:`_stepper`) when it takes the sample, else in Python.
+
+        The compiled update works on this observer's own state and declines (changing nothing) whatever
+        the Python path has more to do than the step: a pending :meth:`apply`, inputs that are not finite
+        float64 arrays of the robot's shapes, a ``dt`` that is not a float, an overflowing step. The
+        Python path then runs, with its checks and errors: the same bits and the same messages.
+        """
+        stepper = self._stepper
+        if stepper is not None:
+            estimate: Vector | None = stepper.update(self, q, v, tau, dt)
+            if estimate is not None:
+                return estimate
+        return super().update(q, v, tau, dt)
+
+    def apply(self, tau: ArrayLike) -> None:
+        """:meth:`Observer.apply`: in C++ for a finite float64 ``tau`` after a sample, else in Python."""
+        if self._stepper is None or not self._stepper.apply(self, tau):
+            super().apply(tau)
 
     def _parameters_changed(self) -> None:
         self._kernel.configure(self._gain, self._dt)
@@ -270,6 +292,24 @@ def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, flo
     smallest, largest = inertia_eigenvalue_range(robot)
     gain = float(keywords["gain"])
     return gain / largest / (2.0 * math.pi), gain / smallest / (2.0 * math.pi)
+
+
+def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None) -> Any:
+    """The compiled per-sample update (``nldob_kernels.NdobStepper``) where it applies, else ``None``.
+
+    Paths of ``update``: backward Euler with sampled velocities on a robot without unit blocks takes
+    the sample in C++ (``kernels/src/update.cpp``, which reads and replaces this observer's attributes:
+    one state); derived velocities (the matched torque of :meth:`Observer._update_derived`), unit blocks
+    (``RobotModel.normalized``, ``pin.interpolate`` midpoints), ``"euler"`` (its stability check per
+    step, eigenvalues by LAPACK) and ``"exact"`` run the Python path, ``"euler"`` with its compiled ABA loop.
+    """
+    kernel = observer._kernel
+    make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
+    if make is None or not isinstance(kernel, BackwardEuler) or observer.velocity != "sampled":
+        return None
+    if observer.robot.unit_blocks:
+        return None
+    return make(kernel, observer.robot, kernel.unfolded, kernel.unfolded_data, samples.SAME_STEP)
 
 
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:
