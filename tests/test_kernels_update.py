@@ -1,0 +1,285 @@
+"""The compiled per-sample NDOB ``update`` (``nldob_kernels.NdobStepper``): the Python backend's bits.
+
+``kernels/src/update.cpp`` takes a backward-Euler sample in one C++ call on the observer's own state
+(it reads and replaces the observer's, kernel's and robot's attributes) and declines, changing
+nothing, whenever the Python path has more to do; nldob then runs that path. Its step is the Python
+kernel's compiled branch: the same ABA (``libpinocchio_default``'s, on the kernel's own folded or
+unfolded ``pin.Model``) and the elementwise operations in numpy's order without FMA contraction, so
+every comparison here is exact (``assert_array_equal``), returned values, errors and the state left
+behind alike. Each test also counts the samples the Python path took (``Observer.update`` runs only
+when the stepper declines), so that a stepper declining everything cannot pass for an equal one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from _backends import needs_compiled
+from test_kernels import DT, _log, _observer, _variants
+
+import nldob
+from nldob.observers import base
+from nldob.typing import Backend
+
+pytestmark = needs_compiled
+
+#: One call of a script: the method's name and its arguments.
+Call = tuple[str, tuple[Any, ...]]
+#: The robots of the bit-for-bit tests: URDF friction; a locked joint and friction; a payload.
+KEYS = ["slider", "ur5", "panda"]
+
+
+@pytest.fixture(scope="module")
+def variants() -> dict[str, nldob.RobotModel]:
+    """test_kernels's robots (slider; ur5 with a locked joint and friction; panda with a payload), loaded once."""
+    return _variants()
+
+
+@pytest.fixture
+def python_updates(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """A counter of the samples the Python path takes (calls of ``Observer.update``), in a one-entry list."""
+    count = [0]
+    python_update = base.Observer.update
+
+    def counted(self, q, v, tau=None, dt=None):
+        count[0] += 1
+        return python_update(self, q, v, tau, dt)
+
+    monkeypatch.setattr(base.Observer, "update", counted)
+    return count
+
+
+def _outcome(call):
+    """What ``call()`` returns (a copy of an array), or the type and message of what it raises."""
+    try:
+        result = call()
+    except (nldob.NldobError, ValueError, TypeError) as error:
+        return (type(error), str(error))
+    return np.copy(result) if isinstance(result, np.ndarray) else result
+
+
+def _state(observer: nldob.NonlinearDisturbanceObserver) -> list[object]:
+    """Everything the observer carries from sample to sample (copies; ``None`` where nothing)."""
+    kernel = observer._kernel
+    previous = observer._previous
+    return [
+        observer._state.copy(),
+        observer._initial.copy(),
+        None if previous is None else [x.copy() for x in previous],
+        observer._pending,
+        None if kernel.carry is None else [kernel.carry.copy(), kernel.last_effort.copy()],  # type: ignore[union-attr]
+    ]  # E_{k-1} (last_effort) is used only with a carry: a reset leaves it stale, and the next step ignores it
+
+
+def _assert_same(got: object, expected: object) -> None:
+    """Equal to the last bit: arrays elementwise (NaN where NaN), lists item by item, the rest by ``==``."""
+    if isinstance(expected, np.ndarray):
+        np.testing.assert_array_equal(got, expected)
+    elif isinstance(expected, list):
+        assert isinstance(got, list) and len(got) == len(expected)
+        for a, b in zip(got, expected, strict=True):
+            _assert_same(a, b)
+    else:
+        assert got == expected
+
+
+def _script(robot: nldob.RobotModel, samples: int, jitter: bool, seed: int) -> list[Call]:
+    """A random interleaving of everything an observer is called with, over one log.
+
+    Updates with and without ``dt`` (the default step, a step within ``SAME_STEP`` of it, jittered
+    ones), ``update(q, v)`` + ``apply(tau)``, blocks of 1 to 6 rows, reads of ``value``, a reset with
+    ``d0``, gain and ``dt`` reassigned, and rejected calls: a NaN, an overflow (huge finite
+    velocities), a bad ``dt``, a second ``update`` before ``apply``, inputs of other types (lists,
+    float32, a non-contiguous view, a numpy-float ``dt``: the Python path, the same values).
+    """
+    Q, V, TAU, t = _log(robot, samples, jitter, seed)
+    steps = np.diff(t, prepend=t[0] - DT)
+    rng = np.random.default_rng(seed)
+    script: list[Call] = []
+    k = 0
+    while k < samples:
+        q, v, tau, dt = Q[k], V[k], TAU[k], float(steps[k])
+        choice = rng.integers(14)
+        if choice == 0:
+            m = min(int(rng.integers(1, 7)), samples - k)
+            script.append(("update_block", (Q[k : k + m], V[k : k + m], TAU[k : k + m], steps[k : k + m])))
+            k += m
+            continue
+        if choice == 1:
+            script += [("update", (q, v, None, dt)), ("apply", (tau,))]
+        elif choice == 2:
+            script += [("update", (q, v)), ("update", (q, v, tau)), ("apply", (tau.tolist(),))]
+        elif choice == 3:
+            script += [("update", (q, np.full_like(v, np.nan), tau)), ("update", (q, v, tau, dt))]
+        elif choice == 4:
+            script += [("update", (q, np.full_like(v, 1e200), tau)), ("update", (q, v, tau, dt))]
+        elif choice == 5:
+            script += [("update", (q, v, tau, -dt)), ("update", (q.tolist(), v.tolist(), tau.tolist(), dt))]
+        elif choice == 6:
+            script += [("update", (q.astype(np.float32).astype(np.float64), v, tau, np.float64(dt)))]
+        elif choice == 7:
+            wide = np.repeat(v, 2)
+            script += [("value", ()), ("update", (q, wide[::2], tau, DT * (1 + 1e-9)))]
+        elif choice == 8 and k > 0 and rng.random() < 0.3:
+            script += [("reset", (None, None, rng.normal(size=robot.nv))), ("update", (q, v, tau))]
+        elif choice == 9 and rng.random() < 0.3:
+            script += [("gain", (float(rng.uniform(0.9, 1.1)),)), ("update", (q, v, tau, dt))]
+        elif choice == 10 and rng.random() < 0.3:
+            script += [("dt", (DT * float(rng.choice([1.0, 1.5])),)), ("update", (q, v, tau))]
+        else:
+            script.append(("update", (q, v, tau) if choice % 2 else (q, v, tau, dt)))
+        k += 1
+    return script
+
+
+def _play(observer: nldob.NonlinearDisturbanceObserver, script: list[Call]) -> list[object]:
+    """The outcome of every call of ``script`` (``None`` for an assignment) and the observer's state after it."""
+    gain = observer.gain
+    seen: list[object] = []
+    for name, arguments in script:
+        if name == "value":
+            outcome = _outcome(lambda: observer.value)
+        elif name == "gain":
+            outcome = observer.gain = gain * arguments[0]
+        elif name == "dt":
+            outcome = observer.dt = arguments[0]
+        else:
+            outcome = _outcome(lambda name=name, arguments=arguments: getattr(observer, name)(*arguments))
+        seen.append([outcome, _state(observer)])
+    return seen
+
+
+@pytest.mark.parametrize("jitter", [False, True])
+@pytest.mark.parametrize("key", KEYS)
+def test_interleaved_calls_are_python_bit_for_bit(variants, key, jitter, python_updates):
+    """Every call of a random interleaving returns, raises and leaves what the Python backend does, bit for bit.
+
+    updates (default, nominal and jittered steps), update + apply, blocks, value, reset with d0, gain and dt
+    reassigned, and rejected calls (NaN, overflow, bad dt, pending apply) leaving the state as before; and
+    most samples went through C++ (the Python path's samples counted: the declined ones alone).
+    """
+    robot = variants[key]
+    script = _script(robot, 160, jitter, seed=11)
+    python, compiled = _observer(robot, "backward_euler", "python"), _observer(robot, "backward_euler", "compiled")
+    python.limit = np.full(robot.nv, 0.8 * np.abs(python.estimate(*_log(robot, 160, jitter, 11)[:3])).max())
+    python.reset()
+    compiled.limit = python.limit.copy()
+    assert compiled._stepper is not None and python._stepper is None
+    expected = _play(python, script)
+    taken_by_python = python_updates[0]
+    got = _play(compiled, script)
+    assert len(got) == len(expected)
+    for k, (a, b) in enumerate(zip(got, expected, strict=True)):
+        try:
+            _assert_same(a, b)
+        except AssertionError as error:
+            raise AssertionError(f"call {k} of the script ({script[k][0]}) differs: {error}") from None
+    by_python = python_updates[0] - taken_by_python  # the compiled observer's samples the Python path took
+    updates = sum(name == "update" for name, _ in script)
+    assert taken_by_python >= updates and by_python < 0.5 * updates
+    assert any(isinstance(x[0], tuple) and x[0][0] is nldob.NonFiniteError for x in expected)  # type: ignore[index]
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_a_control_loop_runs_in_cpp(variants, key, python_updates):
+    """update(q, v) then apply(tau), every sample, with a limit: the Python backend's estimates, no Python path."""
+    robot = variants[key]
+    Q, V, TAU, _ = _log(robot, 120, False, seed=3)
+    observers = {b: _observer(robot, "backward_euler", b) for b in ("python", "compiled")}
+    out: dict[str, list[np.ndarray]] = {}
+    for backend, observer in observers.items():
+        observer.limit = np.full(robot.nv, 2.0)
+        python_updates[0] = 0
+        out[backend] = []
+        for q, v, tau in zip(Q, V, TAU, strict=True):
+            out[backend].append(observer.update(q, v))
+            observer.apply(np.clip(tau, -5.0, 5.0))
+        assert python_updates[0] == (2 * len(Q) if backend == "python" else 0)  # Python: update(q, v) recurses
+    np.testing.assert_array_equal(np.array(out["compiled"]), np.array(out["python"]))
+    _assert_same(_state(observers["compiled"]), _state(observers["python"]))
+
+
+@pytest.mark.parametrize(
+    ("viscous", "coulomb"), [(0.0, 0.0), (0.3, 0.0), (0.0, 0.2), (0.3, 0.2)], ids=["none", "viscous", "coulomb", "both"]
+)
+def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, python_updates):
+    """Friction set after construction is the one used, every kind of it; sgn(0) = 0 at resting coordinates.
+
+    The slider and ur5 rest (v = 0, and -0.0) on a third of the samples, so that the Coulomb term's
+    ``np.sign`` of a zero velocity enters.
+    """
+    for source in ("slider", "ur5"):
+        robot = nldob.load_robot(source)
+        Q, V, TAU, _ = _log(robot, 90, False, seed=4)
+        V[::3] = 0.0
+        V[1::9] = -0.0
+        python, compiled = _observer(robot, "backward_euler", "python"), _observer(robot, "backward_euler", "compiled")
+        out: dict[str, list[np.ndarray]] = {"python": [], "compiled": []}
+        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
+            if k == 30:
+                robot.set_friction(viscous=viscous, coulomb=coulomb)
+            for backend, observer in (("python", python), ("compiled", compiled)):
+                out[backend].append(observer.update(q, v, tau))
+        np.testing.assert_array_equal(np.array(out["compiled"]), np.array(out["python"]))
+        assert np.abs(np.array(out["python"])).max() > 0.0
+    assert python_updates[0] == 2 * 90  # the Python observers' samples only
+
+
+def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_updates):
+    """No stepper for forward Euler, exact, derived velocities, unit blocks or the Python backend; same results.
+
+    The continuous-joint pendulum's (cos, sin) pairs (normalized q, ``pin.interpolate`` midpoints) and the
+    derived velocities' matched torques stay in Python, compiled ABA loop or not; their updates still
+    equal the Python backend's.
+    """
+    panda = robots["panda"]
+    smallest = nldob.inertia_eigenvalue_range(panda, samples=20)[0]
+
+    def make(robot, backend: Backend, **options) -> nldob.NonlinearDisturbanceObserver:
+        return nldob.NonlinearDisturbanceObserver(robot, DT, gain=0.5 * smallest / DT, backend=backend, **options)
+
+    assert make(panda, "compiled")._stepper is not None
+    assert make(panda, "python")._stepper is None
+    assert make(panda, "compiled", discretization="euler")._stepper is None
+    assert make(panda, "auto", discretization="exact")._stepper is None
+    assert make(panda, "compiled", velocity="backward_difference")._stepper is None
+    pendulum = robots["double_pendulum_continuous"]
+    assert make(pendulum, "compiled")._stepper is None
+    Q, V, TAU, _ = _log(pendulum, 50, True, seed=2)
+    python, compiled = make(pendulum, "python"), make(pendulum, "compiled")
+    loops = [
+        [observer.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)] for observer in (python, compiled)
+    ]
+    np.testing.assert_array_equal(np.array(loops[1]), np.array(loops[0]))
+    assert python_updates[0] == 2 * 50
+
+
+def test_rejected_calls_raise_the_python_messages(variants):
+    """Bad inputs reach the Python checks: the same error and message on both backends, nothing changed."""
+    robot = variants["panda"]
+    Q, V, TAU, _ = _log(robot, 3, False, seed=1)
+    bad: list[tuple[Any, ...]] = [
+        (Q[1][:-1], V[1], TAU[1], None),  # wrong shape
+        (Q[1], V[1], np.full(robot.nv, np.inf), None),  # an infinite torque
+        (Q[1], V[1], TAU[1], 0.0),  # a zero step
+        (Q[1], V[1], TAU[1], "soon"),  # not a number
+        (Q[1], None, TAU[1], None),  # no velocity
+        (Q[1], V[1], TAU[1].astype(np.int64), None),  # integers: converted by the Python checks
+    ]
+    for backend in ("python", "compiled"):
+        observer = _observer(robot, "backward_euler", backend)
+        with pytest.raises(nldob.InvalidParameterError) as raised:
+            observer.apply(TAU[0])  # before any sample
+        assert "needs a sample first" in str(raised.value)
+        observer.update(Q[0], V[0], TAU[0])
+        before = _state(observer)
+        outcomes = [_outcome(lambda a=arguments, o=observer: o.update(*a)) for arguments in bad[:-1]]
+        _assert_same(_state(observer), before)
+        outcomes.append(_outcome(lambda o=observer: o.update(*bad[-1])))
+        if backend == "python":
+            expected = outcomes
+        else:
+            _assert_same(outcomes, expected)
+    assert all(isinstance(x, tuple) for x in expected[:-1]) and isinstance(expected[-1], np.ndarray)
