@@ -12,6 +12,7 @@ when the stepper declines), so that a stepper declining everything cannot pass f
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,8 @@ pytestmark = needs_compiled
 
 #: One call of a script: the method's name and its arguments.
 Call = tuple[str, tuple[Any, ...]]
+#: The discretizations with a compiled update.
+DISCRETIZATIONS = ["backward_euler", "euler"]
 #: The robots of the bit-for-bit tests: URDF friction; a locked joint and friction; a payload.
 KEYS = ["slider", "ur5", "panda"]
 
@@ -62,14 +65,15 @@ def _outcome(call):
 
 def _state(observer: nldob.NonlinearDisturbanceObserver) -> list[object]:
     """Everything the observer carries from sample to sample (copies; ``None`` where nothing)."""
-    kernel = observer._kernel
+    kernel: Any = observer._kernel  # BackwardEuler (carry, last_effort) or ForwardEuler (warned)
     previous = observer._previous
     return [
         observer._state.copy(),
         observer._initial.copy(),
         None if previous is None else [x.copy() for x in previous],
         observer._pending,
-        None if kernel.carry is None else [kernel.carry.copy(), kernel.last_effort.copy()],  # type: ignore[union-attr]
+        [kernel.carry.copy(), kernel.last_effort.copy()] if getattr(kernel, "carry", None) is not None else None,
+        getattr(kernel, "warned", None),  # forward Euler's
     ]  # E_{k-1} (last_effort) is used only with a carry: a reset leaves it stale, and the next step ignores it
 
 
@@ -91,7 +95,7 @@ def _script(robot: nldob.RobotModel, samples: int, jitter: bool, seed: int) -> l
     Updates with and without ``dt`` (the default step, a step within ``SAME_STEP`` of it, jittered
     ones), ``update(q, v)`` + ``apply(tau)``, blocks of 1 to 6 rows, reads of ``value``, a reset with
     ``d0``, gain and ``dt`` reassigned, and rejected calls: a NaN, an overflow (huge finite
-    velocities), a bad ``dt``, a second ``update`` before ``apply``, inputs of other types (lists,
+    velocities, the largest float), a bad ``dt``, a second ``update`` before ``apply``, inputs of other types (lists,
     float32, a non-contiguous view, a numpy-float ``dt``: the Python path, the same values).
     """
     Q, V, TAU, t = _log(robot, samples, jitter, seed)
@@ -114,7 +118,7 @@ def _script(robot: nldob.RobotModel, samples: int, jitter: bool, seed: int) -> l
         elif choice == 3:
             script += [("update", (q, np.full_like(v, np.nan), tau)), ("update", (q, v, tau, dt))]
         elif choice == 4:
-            script += [("update", (q, np.full_like(v, 1e200), tau)), ("update", (q, v, tau, dt))]
+            script += [("update", (q, np.full_like(v, np.finfo(float).max), tau)), ("update", (q, v, tau, dt))]
         elif choice == 5:
             script += [("update", (q, v, tau, -dt)), ("update", (q.tolist(), v.tolist(), tau.tolist(), dt))]
         elif choice == 6:
@@ -151,9 +155,11 @@ def _play(observer: nldob.NonlinearDisturbanceObserver, script: list[Call]) -> l
     return seen
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # numpy's, of the overflowing calls the Python path rejects
 @pytest.mark.parametrize("jitter", [False, True])
+@pytest.mark.parametrize("discretization", DISCRETIZATIONS)
 @pytest.mark.parametrize("key", KEYS)
-def test_interleaved_calls_are_python_bit_for_bit(variants, key, jitter, python_updates):
+def test_interleaved_calls_are_python_bit_for_bit(variants, key, discretization, jitter, python_updates):
     """Every call of a random interleaving returns, raises and leaves what the Python backend does, bit for bit.
 
     updates (default, nominal and jittered steps), update + apply, blocks, value, reset with d0, gain and dt
@@ -162,7 +168,7 @@ def test_interleaved_calls_are_python_bit_for_bit(variants, key, jitter, python_
     """
     robot = variants[key]
     script = _script(robot, 160, jitter, seed=11)
-    python, compiled = _observer(robot, "backward_euler", "python"), _observer(robot, "backward_euler", "compiled")
+    python, compiled = _observer(robot, discretization, "python"), _observer(robot, discretization, "compiled")
     python.limit = np.full(robot.nv, 0.8 * np.abs(python.estimate(*_log(robot, 160, jitter, 11)[:3])).max())
     python.reset()
     compiled.limit = python.limit.copy()
@@ -182,12 +188,13 @@ def test_interleaved_calls_are_python_bit_for_bit(variants, key, jitter, python_
     assert any(isinstance(x[0], tuple) and x[0][0] is nldob.NonFiniteError for x in expected)  # type: ignore[index]
 
 
+@pytest.mark.parametrize("discretization", DISCRETIZATIONS)
 @pytest.mark.parametrize("key", KEYS)
-def test_a_control_loop_runs_in_cpp(variants, key, python_updates):
+def test_a_control_loop_runs_in_cpp(variants, key, discretization, python_updates):
     """update(q, v) then apply(tau), every sample, with a limit: the Python backend's estimates, no Python path."""
     robot = variants[key]
     Q, V, TAU, _ = _log(robot, 120, False, seed=3)
-    observers = {b: _observer(robot, "backward_euler", b) for b in ("python", "compiled")}
+    observers = {b: _observer(robot, discretization, b) for b in ("python", "compiled")}
     out: dict[str, list[np.ndarray]] = {}
     for backend, observer in observers.items():
         observer.limit = np.full(robot.nv, 2.0)
@@ -204,7 +211,8 @@ def test_a_control_loop_runs_in_cpp(variants, key, python_updates):
 @pytest.mark.parametrize(
     ("viscous", "coulomb"), [(0.0, 0.0), (0.3, 0.0), (0.0, 0.2), (0.3, 0.2)], ids=["none", "viscous", "coulomb", "both"]
 )
-def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, python_updates):
+@pytest.mark.parametrize("discretization", DISCRETIZATIONS)
+def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, discretization, python_updates):
     """Friction set after construction is the one used, every kind of it; sgn(0) = 0 at resting coordinates.
 
     The slider and ur5 rest (v = 0, and -0.0) on a third of the samples, so that the Coulomb term's
@@ -215,7 +223,7 @@ def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, 
         Q, V, TAU, _ = _log(robot, 90, False, seed=4)
         V[::3] = 0.0
         V[1::9] = -0.0
-        python, compiled = _observer(robot, "backward_euler", "python"), _observer(robot, "backward_euler", "compiled")
+        python, compiled = _observer(robot, discretization, "python"), _observer(robot, discretization, "compiled")
         out: dict[str, list[np.ndarray]] = {"python": [], "compiled": []}
         for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
             if k == 30:
@@ -228,7 +236,7 @@ def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, 
 
 
 def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_updates):
-    """No stepper for forward Euler, exact, derived velocities, unit blocks or the Python backend; same results.
+    """No stepper for exact, derived velocities, unit blocks or the Python backend; the same results.
 
     The continuous-joint pendulum's (cos, sin) pairs (normalized q, ``pin.interpolate`` midpoints) and the
     derived velocities' matched torques stay in Python, compiled ABA loop or not; their updates still
@@ -242,7 +250,7 @@ def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_up
 
     assert make(panda, "compiled")._stepper is not None
     assert make(panda, "python")._stepper is None
-    assert make(panda, "compiled", discretization="euler")._stepper is None
+    assert make(panda, "compiled", discretization="euler")._stepper is not None
     assert make(panda, "auto", discretization="exact")._stepper is None
     assert make(panda, "compiled", velocity="backward_difference")._stepper is None
     pendulum = robots["double_pendulum_continuous"]
@@ -283,3 +291,41 @@ def test_rejected_calls_raise_the_python_messages(variants):
         else:
             _assert_same(outcomes, expected)
     assert all(isinstance(x, tuple) for x in expected[:-1]) and isinstance(expected[-1], np.ndarray)
+
+
+@pytest.mark.parametrize("on_unstable", ["raise", "warn"])
+def test_forward_euler_bound_is_decided_as_in_python(variants, on_unstable, python_updates):
+    """Past, near and within the bound: the errors, the one warning and the estimates of the Python backend.
+
+    The gain puts alpha / lambda_min(D) at 2 (the bound) at the log's median sample, so that its samples fall
+    on both sides of it and many within 0.1 % of it. C++ takes a step only when a Cholesky of
+    D - (alpha/2 + delta) I proves it stable; the others go to ForwardEuler.check (LAPACK's eigenvalues),
+    so the decision is Python's on every sample, and most stable samples still run in C++.
+    """
+    robot = variants["panda"]
+    Q, V, TAU, _ = _log(robot, 200, False, seed=8)
+    smallest = np.array([np.linalg.eigvalsh(robot.inertia(q))[0] for q in Q])
+    gain = 2.0 * float(np.median(smallest)) / DT
+    ratios = gain * DT / smallest
+    assert (ratios >= 2.0).sum() > 10 and (ratios < 2.0).sum() > 10 and (np.abs(ratios - 2.0) < 1e-3).sum() > 10
+    seen = {}
+    for backend in ("python", "compiled"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the check at the neutral configuration, at construction
+            observer = nldob.NonlinearDisturbanceObserver(
+                robot, DT, gain=gain, discretization="euler", backend=backend, on_unstable="warn"
+            )
+        observer.on_unstable = on_unstable
+        python_updates[0] = 0
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            outcomes = [_outcome(lambda a=(q, v, tau), o=observer: o.update(*a)) for q, v, tau in zip(Q, V, TAU)]
+        seen[backend] = (outcomes, [str(w.message) for w in caught], _state(observer), python_updates[0])
+    _assert_same(list(seen["compiled"][:3]), list(seen["python"][:3]))
+    outcomes, messages = seen["python"][:2]
+    if on_unstable == "raise":
+        assert sum(isinstance(x, tuple) and x[0] is nldob.StabilityError for x in outcomes) > 10
+    else:  # the steps go on: C++ takes every stable one (the closest 1e-6 from the bound), Python the others
+        assert len(messages) == 1 and "unstable" in messages[0]
+        assert seen["compiled"][3] == (ratios[:-1] >= 2.0).sum()
+    assert seen["python"][3] == len(Q) and seen["compiled"][3] < len(Q)

@@ -1,6 +1,7 @@
-// The NDOB's per-sample backward-Euler update in one C++ call: nldob/observers/base.py's update ->
-// _update_one -> _take (checks, sample 0, the step, the overflow check, _remember, _output) with
-// ndob_steps.BackwardEuler.step's compiled branch, for the observers on which nothing else runs.
+// The NDOB's per-sample backward- or forward-Euler update in one C++ call: nldob/observers/base.py's
+// update -> _update_one -> _take (checks, sample 0, the step, the overflow check, _remember, _output) with
+// the compiled branch of ndob_steps.BackwardEuler.step or ForwardEuler.step, for the observers on which
+// nothing else runs.
 //
 // One state, the Python observer's. A call reads the observer's, its kernel's and its robot's attributes
 // (from their instance dictionaries: _state, _initial, _previous, _pending, _dt, limit; carry,
@@ -18,6 +19,7 @@
 //     or (nv,), or not finite (lists, other dtypes, joint angles, NaN: the Python checks convert or raise);
 //   - a dt that is not a Python float, or not finite and > 0;
 //   - a step whose estimate is not finite (huge finite inputs overflowing: NonFiniteError, naming them);
+//   - a forward-Euler step not certainly within its stability bound (below);
 //   - an attribute of an unexpected kind (an observer changed by hand).
 // Robots with unit blocks (quaternions, (cos, sin) pairs: RobotModel.normalized and pin.interpolate
 // midpoints), derived velocities and the other discretizations get no stepper at all (nonlinear.py).
@@ -29,17 +31,31 @@
 //   x_k = u - S(u),  d_k = x_k - E_k,
 // S(u) = ABA of the model folded for alpha = c dt at (q~, sqrt(alpha) v~, u) for the default step, else
 // alpha_k times the ABA of the unfolded copy with armature a + alpha_k at (q~, v~, u), alpha_k = c dt_k.
+// Step k of forward Euler (ndob_steps.ForwardEuler), every term at sample k-1:
+//   E_k = tau_{k-1} - F(v_{k-1}),  u = E_k + d_{k-1},  d_k = ((u - S0(u)) - E_k) + W_k,
+// S0(u) = ABA of the model folded with shift 0 at (q_{k-1}, sqrt(alpha) v_{k-1}, u), or alpha_k times the plain
+// model's ABA at (q_{k-1}, v_{k-1}, u). Its stability check (ForwardEuler.check: raise or warn when
+// alpha / lambda_min(D(q_{k-1})) >= 2, lambda_min by LAPACK's eigvalsh) stays Python's: here a Cholesky of
+// D - (alpha/2 + delta) I, delta = 64 (nv + 1) eps tr(D), only proves the step stable. A successful Cholesky
+// of A in floating point is the exact one of A + dA with |dA|_2 <= (nv + 1) eps tr(A) (Higham, Thm 10.3),
+// so lambda_min(D) > alpha/2 + delta - (nv + 1) eps tr(D), and eigvalsh's lambda_min is within a few
+// nv eps |D|_2 <= nv eps tr(D) of it: Python's ratio is below 2 too, and its check would do nothing. If the
+// Cholesky fails (the step near or past its bound) the call declines and Python decides, with its numbers.
 // The arrays handed back (the estimate and what the observer keeps) are the only allocations; the
 // temporaries are the object's.
 #include "common.hpp"
 
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+
+#include <Eigen/Cholesky>
 
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace nldob_kernels
 {
@@ -137,8 +153,10 @@ namespace nldob_kernels
   class NdobStepper
   {
   public:
-    NdobStepper(nb::handle kernel, nb::handle robot, nb::handle unfolded, nb::handle unfolded_data, double same_step)
-    : kernel_(dict_of(kernel))
+    NdobStepper(
+      nb::handle kernel, nb::handle robot, nb::handle unfolded, nb::handle unfolded_data, double same_step, bool forward)
+    : forward_(forward)
+    , kernel_(dict_of(kernel))
     , robot_(dict_of(robot))
     , kernel_object_(nb::borrow(kernel))
     , unfolded_(extract<Model>(unfolded, "Model"))
@@ -152,6 +170,8 @@ namespace nldob_kernels
     , w_(nv_)
     , u_(nv_)
     , zeros_(Vector::Zero(nv_))
+    , shifted_(nv_, nv_)
+    , cholesky_(static_cast<Eigen::Index>(nv_))
     {
       if (nq_ != nv_)
         throw nb::value_error("NdobStepper: the robot has unit blocks (nq != nv): the Python path updates it");
@@ -210,16 +230,25 @@ namespace nldob_kernels
         const double * d0 = numbers(item(obs, keys_.state), nv_, false);
         if (q0 == nullptr || v0 == nullptr || tau0 == nullptr || d0 == nullptr)
           return nb::none();
-        Fresh x(nv_), e(nv_), d(nv_);
-        if (!step_into(q0, q1, v0, v1, tau0, d0, step, x.data, e.data))
-          return nb::none();
-        for (std::size_t j = 0; j < nv_; ++j)
-          d.data[j] = x.data[j] - e.data[j];
+        Fresh d(nv_);
+        if (forward_)
+        {
+          if (!forward_step(q0, v0, v1, tau0, d0, step, d.data))
+            return nb::none();
+        }
+        else
+        {
+          Fresh x(nv_), e(nv_);
+          if (!backward_step(q0, q1, v0, v1, tau0, d0, step, x.data, e.data))
+            return nb::none();
+          for (std::size_t j = 0; j < nv_; ++j)
+            d.data[j] = x.data[j] - e.data[j];
+          carry = std::move(x.object);
+          effort = std::move(e.object);
+        }
         if (!finite(d.data, nv_))  // an overflow: the Python path raises NonFiniteError naming the inputs
           return nb::none();
         state = std::move(d.object);
-        carry = std::move(x.object);
-        effort = std::move(e.object);
       }
 
       // commit: what _take leaves (the kernel's carry and effort, the state, _remember's copies)
@@ -238,13 +267,13 @@ namespace nldob_kernels
       }
       nb::object remembered =
         nb::make_tuple(Fresh(nq_, q1).object, Fresh(nv_, v1).object, Fresh(nv_, tau1).object);
-      if (carry.is_valid())
+      if (previous == Py_None)  // the kernel's start(): backward Euler forgets its carry, forward Euler warns again
+        set(kernel_, forward_ ? keys_.warned : keys_.carry, forward_ ? Py_False : Py_None);
+      else if (!forward_)
       {
         set(kernel_, keys_.carry, carry.ptr());
         set(kernel_, keys_.last_effort, effort.ptr());
       }
-      else
-        set(kernel_, keys_.carry, Py_None);
       set(obs, keys_.state, state.ptr());
       set(obs, keys_.previous, remembered.ptr());
       if (no_torque)  // update(q, v) without tau: apply(tau) must come before the next update
@@ -268,8 +297,42 @@ namespace nldob_kernels
     }
 
   private:
+    // E = tau - F(v) into e, with RobotModel.friction_unchecked's terms (those whose coefficients are not all
+    // zero); false: declined (an attribute of an unexpected kind).
+    bool effort_into(const double * tau, const double * v, double * e)
+    {
+      PyObject * kind_object = item(robot_, keys_.friction_kind);
+      if (kind_object == nullptr || !PyLong_CheckExact(kind_object))
+        return false;
+      const long kind = PyLong_AsLong(kind_object);
+      const double * viscous = numbers(item(robot_, keys_.viscous), nv_, false);
+      const double * coulomb = numbers(item(robot_, keys_.coulomb), nv_, false);
+      if (((kind & VISCOUS) && viscous == nullptr) || ((kind & COULOMB) && coulomb == nullptr))
+        return false;
+      for (std::size_t j = 0; j < nv_; ++j)
+      {
+        if (kind == VISCOUS)
+          e[j] = tau[j] - viscous[j] * v[j];
+        else if (kind == COULOMB)
+          e[j] = tau[j] - coulomb[j] * sign(v[j]);
+        else if (kind == (VISCOUS | COULOMB))
+          e[j] = tau[j] - (viscous[j] * v[j] + coulomb[j] * sign(v[j]));
+        else
+          e[j] = tau[j];
+      }
+      return true;
+    }
+
+    // The kernel's gain and default step; false: not floats.
+    bool gain_and_step(double & gain, double & kernel_dt)
+    {
+      gain = float_of(item(kernel_, keys_.gain));
+      kernel_dt = float_of(item(kernel_, keys_.dt));
+      return std::isfinite(gain) && std::isfinite(kernel_dt);
+    }
+
     // The backward-Euler step into x (x_k) and e (E_k); false: declined (an attribute of an unexpected kind).
-    bool step_into(
+    bool backward_step(
       const double * q0,
       const double * q1,
       const double * v0,
@@ -280,40 +343,20 @@ namespace nldob_kernels
       double * x,
       double * e)
     {
-      const double gain = float_of(item(kernel_, keys_.gain));
-      const double kernel_dt = float_of(item(kernel_, keys_.dt));
+      double gain, kernel_dt;
       PyObject * carry_object = item(kernel_, keys_.carry);
-      if (!std::isfinite(gain) || !std::isfinite(kernel_dt) || carry_object == nullptr)
+      if (!gain_and_step(gain, kernel_dt) || carry_object == nullptr)
         return false;
       const double * carry = carry_object == Py_None ? nullptr : numbers(carry_object, nv_, false);
       const double * last = numbers(item(kernel_, keys_.last_effort), nv_, false);
       if ((carry_object != Py_None && carry == nullptr) || (carry != nullptr && last == nullptr))
         return false;
-      PyObject * kind_object = item(robot_, keys_.friction_kind);
-      if (kind_object == nullptr || !PyLong_CheckExact(kind_object))
-        return false;
-      const long kind = PyLong_AsLong(kind_object);
-      const double * viscous = numbers(item(robot_, keys_.viscous), nv_, false);
-      const double * coulomb = numbers(item(robot_, keys_.coulomb), nv_, false);
-      if (((kind & VISCOUS) && viscous == nullptr) || ((kind & COULOMB) && coulomb == nullptr))
-        return false;
-
       for (std::size_t j = 0; j < nq_; ++j)
         q_mid_[j] = 0.5 * (q0[j] + q1[j]);  // RobotModel.midpoint (a vector space)
       for (std::size_t j = 0; j < nv_; ++j)
         v_mid_[j] = 0.5 * (v0[j] + v1[j]);
-      for (std::size_t j = 0; j < nv_; ++j)  // E = tau - F(v~), friction_unchecked's terms
-      {
-        const double vj = v_mid_[j];
-        if (kind == VISCOUS)
-          e[j] = tau0[j] - viscous[j] * vj;
-        else if (kind == COULOMB)
-          e[j] = tau0[j] - coulomb[j] * sign(vj);
-        else if (kind == (VISCOUS | COULOMB))
-          e[j] = tau0[j] - (viscous[j] * vj + coulomb[j] * sign(vj));
-        else
-          e[j] = tau0[j];
-      }
+      if (!effort_into(tau0, v_mid_.data(), e))
+        return false;
       for (std::size_t j = 0; j < nv_; ++j)  // u = x + r: r = W after a reset, (E - E_{k-1}) + W after
       {
         const double w = gain * (v1[j] - v0[j]);
@@ -323,13 +366,8 @@ namespace nldob_kernels
       {
         Model * model = nullptr;
         Data * data = nullptr;
-        if (!folded(model, data))
+        if (!folded(v_mid_.data(), w_, model, data))
           return false;
-        const double * root = numbers(item(kernel_, keys_.root), nv_, false);
-        if (root == nullptr)
-          return false;
-        for (std::size_t j = 0; j < nv_; ++j)
-          w_[j] = root[j] * v_mid_[j];
         const Vector & solved = pinocchio::aba(*model, *data, ConstRef(q_mid_), ConstRef(w_), ConstRef(u_));
         for (std::size_t j = 0; j < nv_; ++j)
           x[j] = u_[j] - solved[j];
@@ -349,8 +387,53 @@ namespace nldob_kernels
       return true;
     }
 
-    // The kernel's folded model and data for the current alpha (kernel.current; made by kernel.folded()).
-    bool folded(Model *& model, Data *& data)
+    // The forward-Euler step into d (d_k), if certainly stable; false: declined.
+    bool forward_step(
+      const double * q0, const double * v0, const double * v1, const double * tau0, const double * d0, double step,
+      double * d)
+    {
+      double gain, kernel_dt;
+      if (!gain_and_step(gain, kernel_dt))
+        return false;
+      const double alpha = gain * step;  // ForwardEuler.check's gain * dt
+      const ConstRef q(ConstMap(q0, nq_)), v(ConstMap(v0, nv_));
+      const Eigen::MatrixXd & M = pinocchio::crba(unfolded_, unfolded_data_, q);  // the upper triangle
+      const double eps = std::numeric_limits<double>::epsilon();
+      const double trace = M.diagonal().sum();
+      const double shift = 0.5 * alpha + 64.0 * static_cast<double>(nv_ + 1) * eps * trace;
+      shifted_.triangularView<Eigen::Upper>() = M.triangularView<Eigen::Upper>();
+      shifted_.diagonal().array() -= shift;
+      cholesky_.compute(shifted_);
+      if (!std::isfinite(trace) || cholesky_.info() != Eigen::Success)
+        return false;  // near or past the bound: ForwardEuler.check decides (raises, warns or passes)
+      double * e = w_.data();  // E_k (w_ is free: the folded step's velocity goes into v_mid_)
+      if (!effort_into(tau0, v0, e))
+        return false;
+      for (std::size_t j = 0; j < nv_; ++j)
+        u_[j] = e[j] + d0[j];
+      const Vector * solved = nullptr;
+      if (step == kernel_dt)
+      {
+        Model * model = nullptr;
+        Data * data = nullptr;
+        if (!folded(v0, v_mid_, model, data))
+          return false;
+        solved = &pinocchio::aba(*model, *data, q, ConstRef(v_mid_), ConstRef(u_));
+        for (std::size_t j = 0; j < nv_; ++j)
+          d[j] = ((u_[j] - (*solved)[j]) - e[j]) + gain * (v1[j] - v0[j]);
+      }
+      else
+      {
+        solved = &pinocchio::aba(unfolded_, unfolded_data_, q, v, ConstRef(u_));
+        for (std::size_t j = 0; j < nv_; ++j)
+          d[j] = ((u_[j] - alpha * (*solved)[j]) - e[j]) + gain * (v1[j] - v0[j]);
+      }
+      return true;
+    }
+
+    // The kernel's folded model and data for the current alpha (kernel.current; made by kernel.folded()), and
+    // the velocity it takes, sqrt(alpha) v (kernel.root * v), into w; false: declined.
+    bool folded(const double * v, Vector & w, Model *& model, Data *& data)
     {
       PyObject * current = item(kernel_, keys_.current);
       if (current == Py_None)
@@ -366,8 +449,13 @@ namespace nldob_kernels
         folded_data_ = &extract<Data>(PyTuple_GET_ITEM(current, 1), "Data");
         current_ = nb::borrow(current);  // held: its models stay alive, its address is not reused
       }
+      const double * root = numbers(item(kernel_, keys_.root), nv_, false);  // after folded(), which sets it
+      if (root == nullptr)
+        return false;
       model = folded_;
       data = folded_data_;
+      for (std::size_t j = 0; j < nv_; ++j)
+        w[j] = root[j] * v[j];
       return true;
     }
 
@@ -378,8 +466,9 @@ namespace nldob_kernels
                  carry = interned("carry"), last_effort = interned("last_effort"), gain = interned("gain"),
                  dt = interned("dt"), current = interned("current"), root = interned("root"),
                  armature = interned("armature"), friction_kind = interned("_friction_kind"),
-                 viscous = interned("_viscous"), coulomb = interned("_coulomb");
+                 viscous = interned("_viscous"), coulomb = interned("_coulomb"), warned = interned("warned");
     } keys_;
+    bool forward_;  // ForwardEuler's step (unfolded_: the plain model), else BackwardEuler's
     nb::object kernel_, robot_, kernel_object_;
     Model & unfolded_;
     Data & unfolded_data_;
@@ -390,6 +479,8 @@ namespace nldob_kernels
     std::size_t nq_, nv_;
     double same_step_;
     Vector q_mid_, v_mid_, w_, u_, zeros_;
+    Eigen::MatrixXd shifted_;  // D - (alpha/2 + delta) I, its upper triangle
+    Eigen::LLT<Eigen::MatrixXd, Eigen::Upper> cholesky_;
   };
 
   void add_update(nb::module_ & m)
@@ -398,12 +489,12 @@ namespace nldob_kernels
       throw nb::python_error();
     nb::class_<NdobStepper>(
       m, "NdobStepper",
-      "The NDOB's per-sample backward-Euler update in one call, on the observer's own state (update.cpp).")
+      "The NDOB's per-sample backward- or forward-Euler update in one call, on the observer's own state (update.cpp).")
       .def(
-        nb::init<nb::handle, nb::handle, nb::handle, nb::handle, double>(), nb::arg("kernel"), nb::arg("robot"),
-        nb::arg("unfolded"), nb::arg("unfolded_data"), nb::arg("same_step"),
-        "For an observer's BackwardEuler kernel, its robot (no unit blocks), the kernel's unfolded model and "
-        "data, and samples.SAME_STEP.")
+        nb::init<nb::handle, nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
+        nb::arg("unfolded"), nb::arg("unfolded_data"), nb::arg("same_step"), nb::arg("forward"),
+        "For an observer's BackwardEuler kernel (forward=False; its unfolded model and data) or ForwardEuler "
+        "kernel (forward=True; its plain model and data), its robot (no unit blocks) and samples.SAME_STEP.")
       .def(
         "update", &NdobStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(), nb::arg("tau").none(),
         nb::arg("dt").none(),

@@ -297,19 +297,20 @@ def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, flo
 def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None) -> Any:
     """The compiled per-sample update (``nldob_kernels.NdobStepper``) where it applies, else ``None``.
 
-    Paths of ``update``: backward Euler with sampled velocities on a robot without unit blocks takes
-    the sample in C++ (``kernels/src/update.cpp``, which reads and replaces this observer's attributes:
-    one state); derived velocities (the matched torque of :meth:`Observer._update_derived`), unit blocks
-    (``RobotModel.normalized``, ``pin.interpolate`` midpoints), ``"euler"`` (its stability check per
-    step, eigenvalues by LAPACK) and ``"exact"`` run the Python path, ``"euler"`` with its compiled ABA loop.
+    Paths of ``update``: backward and forward Euler with sampled velocities on a robot without unit
+    blocks take the sample in C++ (``kernels/src/update.cpp``, which reads and replaces this observer's
+    attributes: one state); forward Euler's stability check per step stays Python's where a Cholesky
+    does not prove the step stable. Derived velocities (the matched torque of
+    :meth:`Observer._update_derived`), unit blocks (``RobotModel.normalized``, ``pin.interpolate``
+    midpoints) and ``"exact"`` run the Python path (with the compiled ABA loops where the kernel has them).
     """
     kernel = observer._kernel
     make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
-    if make is None or not isinstance(kernel, BackwardEuler) or observer.velocity != "sampled":
+    if make is None or isinstance(kernel, Exact) or observer.velocity != "sampled" or observer.robot.unit_blocks:
         return None
-    if observer.robot.unit_blocks:
-        return None
-    return make(kernel, observer.robot, kernel.unfolded, kernel.unfolded_data, samples.SAME_STEP)
+    if isinstance(kernel, ForwardEuler):
+        return make(kernel, observer.robot, kernel.model, kernel.data, samples.SAME_STEP, True)
+    return make(kernel, observer.robot, kernel.unfolded, kernel.unfolded_data, samples.SAME_STEP, False)
 
 
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:
