@@ -236,7 +236,7 @@ def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, 
 
 
 def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_updates):
-    """No stepper for exact, derived velocities, unit blocks or the Python backend; the same results.
+    """No stepper for exact, derived velocities, unit blocks, a subclass's own step or Python; the same results.
 
     The continuous-joint pendulum's (cos, sin) pairs (normalized q, ``pin.interpolate`` midpoints) and the
     derived velocities' matched torques stay in Python, compiled ABA loop or not; their updates still
@@ -255,6 +255,14 @@ def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_up
     assert make(panda, "compiled", velocity="backward_difference")._stepper is None
     pendulum = robots["double_pendulum_continuous"]
     assert make(pendulum, "compiled")._stepper is None
+
+    class Logged(nldob.NonlinearDisturbanceObserver):
+        """An observer whose step a subclass changes: the compiled update would skip it."""
+
+        def _step(self, previous, q, v, dt):
+            return 2.0 * super()._step(previous, q, v, dt)
+
+    assert Logged(panda, DT, gain=0.5 * smallest / DT, backend="compiled")._stepper is None
     Q, V, TAU, _ = _log(pendulum, 50, True, seed=2)
     python, compiled = make(pendulum, "python"), make(pendulum, "compiled")
     loops = [

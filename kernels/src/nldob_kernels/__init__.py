@@ -1,4 +1,4 @@
-"""nldob's compiled kernels: the loops of the NDOB's backward- and forward-Euler block runs in C++.
+"""nldob's compiled kernels: the NDOB's backward- and forward-Euler block loops and per-sample update in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:

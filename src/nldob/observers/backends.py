@@ -4,9 +4,12 @@ The compiled kernels are a separate package of this repository (``kernels/``, in
 ``pip install ./kernels``): the loops of the NDOB's backward- and forward-Euler block runs in C++,
 one ``pinocchio::aba`` of the observer's own ``pin.Model`` per step and the elementwise operations in
 the order numpy does them, so that their results are the Python kernels' bit for bit
-(``tests/test_kernels.py``). They take the ``pin.Model`` object itself (through boost.python), which
-ties them to the ``pin`` they were built against: they are used only when the module imports and the
-Pinocchio version compiled into it is the installed one's, and a model handed over reads back in C++.
+(``tests/test_kernels.py``); and the whole per-sample ``update`` of those two discretizations
+(``NdobStepper``: checks, step and state in one call on the observer's own attributes, the Python path
+wherever it has more to do; ``tests/test_kernels_update.py``). They take the ``pin.Model`` object
+itself (through boost.python), which ties them to the ``pin`` they were built against: they are used
+only when the module imports and the Pinocchio version compiled into it is the installed one's, and a
+model handed over reads back in C++.
 
 ``backend="auto"`` (the default) takes them when usable, Python otherwise (with one
 :class:`~nldob.exceptions.BackendWarning` per process if they are installed but unusable);

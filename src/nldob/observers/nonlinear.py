@@ -88,6 +88,8 @@ from nldob.typing import ArrayLike, Backend, BandwidthDirection, Discretization,
 
 #: What a kernel carries from step to step (replaced by each step, never written into).
 _KERNEL_HISTORY = ("carry", "last_effort", "warned")
+#: The methods a sample of ``update`` passes through in Python; what the compiled update does instead.
+_SAMPLE_PATH = ("_update_one", "_take", "_start", "_step", "_remember", "_output", "_history", "_restore")
 #: The NDOB's discretizations (the first is the default).
 DISCRETIZATIONS: tuple[Discretization, ...] = ("backward_euler", "exact", "euler")
 #: The directions a bandwidth can be set for (the first is the default; module docstring).
@@ -302,11 +304,14 @@ def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None
     attributes: one state); forward Euler's stability check per step stays Python's where a Cholesky
     does not prove the step stable. Derived velocities (the matched torque of
     :meth:`Observer._update_derived`), unit blocks (``RobotModel.normalized``, ``pin.interpolate``
-    midpoints) and ``"exact"`` run the Python path (with the compiled ABA loops where the kernel has them).
+    midpoints) and ``"exact"`` run the Python path (with the compiled ABA loops where the kernel has them),
+    and so does a subclass that overrides a method of the sample's path (its own step or output).
     """
     kernel = observer._kernel
     make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
     if make is None or isinstance(kernel, Exact) or observer.velocity != "sampled" or observer.robot.unit_blocks:
+        return None
+    if any(getattr(type(observer), name) is not getattr(NonlinearDisturbanceObserver, name) for name in _SAMPLE_PATH):
         return None
     if isinstance(kernel, ForwardEuler):
         return make(kernel, observer.robot, kernel.model, kernel.data, samples.SAME_STEP, True)
