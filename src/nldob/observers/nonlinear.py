@@ -119,8 +119,9 @@ class NonlinearDisturbanceObserver(Observer):
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
         backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
             compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
-            ``"compiled"``. ``"backward_euler"`` and ``"euler"`` have compiled kernels, ``"exact"`` not; the
-            results are the same bits either way.
+            ``"compiled"``. ``"backward_euler"`` and ``"euler"`` have compiled kernels (block loops, and
+            ``update`` in one C++ call with sampled velocities on robots without unit blocks), ``"exact"``
+            not; the results are the same bits either way.
 
     """
 
