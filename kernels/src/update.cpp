@@ -27,7 +27,7 @@
 // Step k of backward Euler (ndob_steps.BackwardEuler), q~ = (q_{k-1} + q_k) / 2, v~ = (v_{k-1} + v_k) / 2:
 //   E_k = tau_{k-1} - F(v~),  F(v) = b v + f_c sgn(v)  (sgn(0) = 0; only the terms with non-zero coefficients),
 //   W_k = c (v_k - v_{k-1}),
-//   u = x_{k-1} + (E_k - E_{k-1}) + W_k  (after a reset: u = (E_k + d_{k-1}) + W_k),
+//   u = x_{k-1} + ((E_k - E_{k-1}) + W_k)  (after a reset: u = (E_k + d_{k-1}) + W_k),
 //   x_k = u - S(u),  d_k = x_k - E_k,
 // S(u) = ABA of the model folded for alpha = c dt at (q~, sqrt(alpha) v~, u) for the default step, else
 // alpha_k times the ABA of the unfolded copy with armature a + alpha_k at (q~, v~, u), alpha_k = c dt_k.
