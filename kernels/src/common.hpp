@@ -88,5 +88,6 @@ namespace nldob_kernels
 
   // exact.cpp: the NDOB's zero-order-hold step.
   void add_exact(nb::module_ & m);
-
+  // update.cpp: NdobStepper, the NDOB's per-sample update.
+  void add_update(nb::module_ & m);
 } // namespace nldob_kernels

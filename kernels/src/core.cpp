@@ -10,4 +10,5 @@ NB_MODULE(_core, m)
     "The model's nv, read in C++: the pin.Model handed over is the one this module was built for.");
   nldob_kernels::add_ndob(m);
   nldob_kernels::add_exact(m);
+  nldob_kernels::add_update(m);
 }

@@ -71,6 +71,7 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable, Mapping
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -78,7 +79,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
-from nldob.observers import backends
+from nldob.observers import backends, samples
 from nldob.observers.base import Observer
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
@@ -87,6 +88,8 @@ from nldob.typing import ArrayLike, Backend, BandwidthDirection, Discretization,
 
 #: What a kernel carries from step to step (replaced by each step, never written into).
 _KERNEL_HISTORY = ("carry", "last_effort", "warned")
+#: The methods a sample of ``update`` passes through in Python; what the compiled update does instead.
+_SAMPLE_PATH = ("_update_one", "_take", "_start", "_step", "_remember", "_output", "_history", "_restore")
 #: The NDOB's discretizations (the first is the default).
 DISCRETIZATIONS: tuple[Discretization, ...] = ("backward_euler", "exact", "euler")
 #: The directions a bandwidth can be set for (the first is the default; module docstring).
@@ -116,8 +119,9 @@ class NonlinearDisturbanceObserver(Observer):
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
         backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
             compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
-            ``"compiled"``. Every discretization has compiled kernels; ``"backward_euler"`` and ``"euler"``
-            give the same bits either way, ``"exact"`` the same to round-off (Eigen's eigensolver, not LAPACK's).
+            ``"compiled"``. Every discretization has compiled kernels (``"backward_euler"`` and ``"euler"``
+            also ``update`` in one C++ call, with sampled velocities on robots without unit blocks); they give
+            the same bits either way, ``"exact"`` the same to round-off (Eigen's eigensolver, not LAPACK's).
 
     """
 
@@ -165,6 +169,7 @@ class NonlinearDisturbanceObserver(Observer):
         # what the kernel carries from step to step (the carry of backward Euler, forward Euler's warned flag)
         self._kernel_names = tuple(name for name in _KERNEL_HISTORY if hasattr(self._kernel, name))
         self._kernel_history = _getter(self._kernel_names)
+        self._stepper = _stepper(self, compiled)
 
     @property
     def backend(self) -> str:
@@ -187,6 +192,26 @@ class NonlinearDisturbanceObserver(Observer):
             f"NonlinearDisturbanceObserver({self.robot.name!r}, gain={self.gain:g}, dt={self.dt:g}, "
             f"discretization={self.discretization!r})"
         )
+
+    def update(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike | None = None, dt: float | None = None) -> Vector:
+        """:meth:`Observer.update`: in one C++ call (:func:`_stepper`) when it takes the sample, else in Python.
+
+        The compiled update works on this observer's own state and declines (changing nothing) whatever
+        the Python path has more to do than the step: a pending :meth:`apply`, inputs that are not finite
+        float64 arrays of the robot's shapes, a ``dt`` that is not a float, an overflowing step. The
+        Python path then runs, with its checks and errors: the same bits and the same messages.
+        """
+        stepper = self._stepper
+        if stepper is not None:
+            estimate: Vector | None = stepper.update(self, q, v, tau, dt)
+            if estimate is not None:
+                return estimate
+        return super().update(q, v, tau, dt)
+
+    def apply(self, tau: ArrayLike) -> None:
+        """:meth:`Observer.apply`: in C++ for a finite float64 ``tau`` after a sample, else in Python."""
+        if self._stepper is None or not self._stepper.apply(self, tau):
+            super().apply(tau)
 
     def _parameters_changed(self) -> None:
         self._kernel.configure(self._gain, self._dt)
@@ -270,6 +295,28 @@ def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, flo
     smallest, largest = inertia_eigenvalue_range(robot)
     gain = float(keywords["gain"])
     return gain / largest / (2.0 * math.pi), gain / smallest / (2.0 * math.pi)
+
+
+def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None) -> Any:
+    """The compiled per-sample update (``nldob_kernels.NdobStepper``) where it applies, else ``None``.
+
+    Paths of ``update``: backward and forward Euler with sampled velocities on a robot without unit
+    blocks take the sample in C++ (``kernels/src/update.cpp``, which reads and replaces this observer's
+    attributes: one state); forward Euler's stability check per step stays Python's where a Cholesky
+    does not prove the step stable. Derived velocities (the matched torque of
+    :meth:`Observer._update_derived`), unit blocks (``RobotModel.normalized``, ``pin.interpolate``
+    midpoints) and ``"exact"`` run the Python path (with the compiled ABA loops where the kernel has them),
+    and so does a subclass that overrides a method of the sample's path (its own step or output).
+    """
+    kernel = observer._kernel
+    make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
+    if make is None or isinstance(kernel, Exact) or observer.velocity != "sampled" or observer.robot.unit_blocks:
+        return None
+    if any(getattr(type(observer), name) is not getattr(NonlinearDisturbanceObserver, name) for name in _SAMPLE_PATH):
+        return None
+    if isinstance(kernel, ForwardEuler):
+        return make(kernel, observer.robot, kernel.model, kernel.data, samples.SAME_STEP, True)
+    return make(kernel, observer.robot, kernel.unfolded, kernel.unfolded_data, samples.SAME_STEP, False)
 
 
 def _getter(names: tuple[str, ...]) -> Callable[[object], tuple[object, ...]]:
