@@ -86,4 +86,7 @@ namespace nldob_kernels
     }
   };
 
+  // The momentum observer's terms and steps (momentum.cpp).
+  void add_momentum(nb::module_ & m);
+
 } // namespace nldob_kernels

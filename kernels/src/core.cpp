@@ -9,4 +9,5 @@ NB_MODULE(_core, m)
     "nv", [](nb::handle model) { return nldob_kernels::extract<nldob_kernels::Model>(model, "Model").nv; },
     "The model's nv, read in C++: the pin.Model handed over is the one this module was built for.");
   nldob_kernels::add_ndob(m);
+  nldob_kernels::add_momentum(m);
 }

@@ -1,4 +1,5 @@
-"""nldob's compiled kernels: the loops of the NDOB's backward- and forward-Euler block runs in C++.
+"""nldob's compiled kernels: the loops of the NDOB's backward- and forward-Euler block runs and the momentum
+observer's steps (``Momentum``) in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:
@@ -7,6 +8,6 @@ it loads ``libpinocchio_default`` and registers the ``pin.Model`` and ``pin.Data
 
 import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's converters)
 
-from nldob_kernels._core import PINOCCHIO_VERSION, backward, forward, nv
+from nldob_kernels._core import PINOCCHIO_VERSION, Momentum, backward, forward, nv
 
-__all__ = ["PINOCCHIO_VERSION", "backward", "forward", "nv"]
+__all__ = ["PINOCCHIO_VERSION", "Momentum", "backward", "forward", "nv"]

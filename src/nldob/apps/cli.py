@@ -506,7 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--backend",
         choices=BACKENDS,
         default="auto",
-        help="the NDOB's kernels: auto (compiled when installed by `pip install ./kernels`), python or compiled",
+        help="the NDOB's and the momentum observer's kernels: auto (compiled when installed by "
+        "`pip install ./kernels`), python or compiled",
     )
     add_quiet(bench)
     bench.set_defaults(func=cmd_bench)

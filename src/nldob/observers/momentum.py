@@ -29,6 +29,7 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import StabilityError
 from nldob.model import RobotModel
+from nldob.observers import backends
 from nldob.observers.momentum_steps import (
     DISCRETIZATIONS,
     filter_gain,
@@ -39,7 +40,7 @@ from nldob.observers.momentum_steps import (
 from nldob.observers.residual import ResidualObserver, check_terms
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
+from nldob.typing import ArrayLike, Backend, Discretization, Matrix, OnUnstable, Vector
 
 
 class MomentumObserver(ResidualObserver):
@@ -57,6 +58,12 @@ class MomentumObserver(ResidualObserver):
         velocity: How ``v`` was obtained: ``"sampled"`` (default: measured at the sample), ``"backward_difference"``
             ((q_k - q_{k-1}) / dt) or ``"central_difference"`` ((q_{k+1} - q_{k-1}) / 2 dt); each step is then paired
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
+        backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
+            compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
+            ``"compiled"``, for every discretization. The compiled kernel computes p and beta in one O(n)
+            pass (``kernels/src/momentum.cpp``): the same math, other roundings, so the estimates differ from
+            Python's in the last bits (``tests/test_kernels_momentum.py``); ``update`` and a block run
+            still agree bit for bit on either backend.
     """
 
     def __init__(
@@ -70,9 +77,13 @@ class MomentumObserver(ResidualObserver):
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity)
+        compiled = backends.resolve(backend)
+        super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity, compiled)
+        self._backend = "python" if compiled is None else "compiled"
+        self._kernel = self._terms.kernel
         mapped = gain_or_bandwidth(
             type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: rate_gain(robot, hz, self._dt, {})["gain"]
         )
@@ -81,6 +92,11 @@ class MomentumObserver(ResidualObserver):
         self._filter, self._keep = np.zeros(robot.nv), np.ones(robot.nv)  # g and 1 - g for the cached step
         self._step_vector = np.full(robot.nv, self._dt)
         self._filter_for(self._dt)  # forward Euler's bound is checked now
+
+    @property
+    def backend(self) -> str:
+        """The kernels that run the steps: ``"compiled"`` or ``"python"`` (what ``backend="auto"`` chose)."""
+        return self._backend
 
     @property
     def gain(self) -> Vector:
@@ -128,11 +144,21 @@ class MomentumObserver(ResidualObserver):
         return filtered(self._state, ((gain * target, keep, out) for target, out in steps))
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
-        momentum, balance = self._terms.at(q, v)
         if dt == self._filter_dt:
             gain, keep, step = self._filter, self._keep, self._step_vector
         else:
             gain, keep, step = self._filter_for(dt)
+        if self._kernel is not None:  # the block run's kernel, one step
+            nv = self.robot.nv
+            estimate, momentum, balance = np.empty(nv), np.empty(nv), np.empty(nv)
+            friction = self._terms.robot.friction_unchecked(v)
+            self._kernel.run(
+                self._momentum, self._balance, self._state, q, v, friction, previous[2], step[:1], gain, keep,
+                estimate, momentum, balance,
+            )  # fmt: skip
+            self._momentum, self._balance = momentum, balance
+            return estimate
+        momentum, balance = self._terms.at(q, v)
         target = residual(self._momentum, momentum, self._balance, balance, previous[2], step, self._half)
         self._momentum, self._balance = momentum, balance
         return filtered(self._state, ((gain * target, keep, None),))
@@ -141,8 +167,12 @@ class MomentumObserver(ResidualObserver):
         r"""The same steps for a block, any step lengths.
 
         :math:`p` and :math:`\beta` (:meth:`~MomentumTerms.rows`), the residuals and
-        the filter gains are computed for the block; the filter runs per sample.
+        the filter gains are computed for the block; the filter runs per sample. The compiled kernel
+        (:meth:`_run`) computes p, beta and the filter sample by sample.
         """
+        if self._kernel is not None:
+            self._run(Q, V, paired, steps, out, row)
+            return
         momentum, balance = self._terms.rows(Q, V, self._batched_rnea)
         before: tuple[Vector, Vector] | None = (self._momentum, self._balance)
         state = self._state
@@ -160,6 +190,30 @@ class MomentumObserver(ResidualObserver):
         filtered(state, zip(driven, keeps, out))
         self._momentum, self._balance = momentum[-1].copy(), balance[-1].copy()
 
+    def _run(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """:meth:`_advance` by the compiled kernel: the filter gains of the steps, then its loop over them."""
+        momentum, balance, state = self._momentum, self._balance, self._state
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            momentum, balance = self._terms.at(Q[0], V[0])
+            check_terms(momentum, balance, V[0], f"row {row}")
+            out[0] = state = self._initial
+            Q, V, paired, steps, out = Q[1:], V[1:], paired[1:], steps[1:], out[1:]
+        if steps.size:
+            gain, keep = self._gains(steps)
+            last = np.empty(self.robot.nv), np.empty(self.robot.nv)
+            friction = self._terms.robot.friction_unchecked(V)
+            self._kernel.run(momentum, balance, state, Q, V, friction, paired, steps, gain, keep, out, *last)
+            momentum, balance = last
+        self._momentum, self._balance = momentum, balance
+
+    def _gains(self, steps: Vector) -> tuple[Vector | Matrix, Vector | Matrix]:
+        """The filter gain and 1 - gain of each step: the cached ones if all are equal, else a row per step."""
+        if (steps == steps[0]).all():  # forward Euler's bound may raise: nothing changed yet
+            gain, keep, _ = self._filter_for(float(steps[0]))
+            return gain, keep
+        gains = filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
+        return gains, 1.0 - gains
+
 
 def rate_gain(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
     r"""A rate observer's gain for a bandwidth: :math:`K = 2\pi f` (the same cut-off in every joint)."""
@@ -175,7 +229,17 @@ def rate_cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float,
 SPEC = ObserverSpec(
     name="momentum",
     cls=MomentumObserver,
-    parameters=(Parameter("gain", "1/s", "the cut-off K of the residual's first-order low-pass, in every joint"),),
+    parameters=(
+        Parameter("gain", "1/s", "the cut-off K of the residual's first-order low-pass, in every joint"),
+        Parameter(
+            "backend",
+            "1",
+            "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else "
+            "python), python or compiled; the compiled terms differ in the last bits",
+            default="auto",
+            kind=str,
+        ),
+    ),
     discretizations=DISCRETIZATIONS,
     from_bandwidth=rate_gain,
     cutoffs=rate_cutoffs,

@@ -27,6 +27,8 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Iterable
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -49,8 +51,12 @@ class MomentumTerms:
     ``computeGeneralizedGravity``.
     """
 
-    def __init__(self, robot: RobotModel) -> None:
-        """Terms of ``robot``, computed in data of its own."""
+    def __init__(self, robot: RobotModel, compiled: ModuleType | None = None) -> None:
+        """Terms of ``robot``, computed in data of its own.
+
+        ``compiled``: the compiled kernels' module (:mod:`nldob.observers.backends`); its ``Momentum``
+        (:attr:`kernel`, on this model and data) then computes :meth:`at` and runs the observer's steps.
+        """
         self.robot = robot
         self.model = robot.model
         self.data = robot.model.createData()
@@ -58,9 +64,14 @@ class MomentumTerms:
         self.inertial.gravity = pin.Motion.Zero()
         self.inertial_data = self.inertial.createData()
         self.zero = np.zeros(robot.nv)
+        self.kernel: Any = None if compiled is None else compiled.Momentum(self.model, self.data)
 
     def at(self, q: Vector, v: Vector) -> tuple[Vector, Vector]:
-        """(p, beta) at one checked sample."""
+        """(p, beta) at one checked sample (by the compiled kernel if there is one: the same to rounding)."""
+        if self.kernel is not None:
+            terms = np.empty(self.robot.nv), np.empty(self.robot.nv)
+            self.kernel.terms(q, v, self.robot.friction_unchecked(v), *terms)
+            return terms
         model, data = self.model, self.data
         momentum: Vector = pin.rnea(self.inertial, self.inertial_data, q, self.zero, v)
         balance: Vector = v.dot(pin.computeCoriolisMatrix(model, data, q, v))  # (C^T v)_j = sum_i v_i C_ij

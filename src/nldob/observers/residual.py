@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 from collections.abc import Iterable
+from types import ModuleType
 
 import numpy as np
 
@@ -52,10 +53,11 @@ class ResidualObserver(Observer):
         discretizations: tuple[Discretization, ...],
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        compiled: ModuleType | None = None,
     ) -> None:
-        """Check the common parameters and prepare the momentum terms."""
+        """Check the common parameters and prepare the momentum terms (``compiled``: see :class:`MomentumTerms`)."""
         super().__init__(robot, dt, limit, discretization, discretizations, on_unstable, velocity)
-        self._terms = MomentumTerms(robot)
+        self._terms = MomentumTerms(robot, compiled)
         self._momentum, self._balance = np.zeros(robot.nv), np.zeros(robot.nv)  # p and beta of the last sample
         self._half = np.full(robot.nv, 0.5)
 

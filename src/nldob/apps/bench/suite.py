@@ -7,9 +7,9 @@ its length, ``update_block`` over the same log with a step per sample (all equal
 to ``dt``, and jittered stamps: ``dt`` +- :data:`~nldob.apps.bench.timing.JITTER`,
 uniform), and the straightforward implementation of the default observer
 (:mod:`nldob.apps.bench.baseline`). ``backend`` chooses the NDOB's kernels (backward and
-forward Euler; ``"exact"`` has only Python's): ``"auto"``, ``"python"`` or ``"compiled"``
-(``pip install ./kernels``). No BLAS-heavy numpy call is timed (the matrices are at most
-38 x 38), so BLAS threading settings do not matter.
+forward Euler; ``"exact"`` has only Python's) and the momentum observer's (every discretization):
+``"auto"``, ``"python"`` or ``"compiled"`` (``pip install ./kernels``). No BLAS-heavy numpy call
+is timed (the matrices are at most 38 x 38), so BLAS threading settings do not matter.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ EULER_GAIN = 1e-3  # forward Euler must stay below 2 lambda_min / dt on every ro
 
 
 def observers(robot: RobotModel, dt: float, backend: Backend = "auto") -> dict[str, Observer]:
-    """Every observer and discretization, by the name the tables show; the NDOB's kernels from ``backend``."""
+    """Every observer and discretization, by the name the tables show; the NDOB's and momentum's from ``backend``."""
     out: dict[str, Observer] = {}
     for name in nonlinear.DISCRETIZATIONS:
         gain = EULER_GAIN if name == "euler" else NDOB_GAIN
@@ -73,7 +73,7 @@ def observers(robot: RobotModel, dt: float, backend: Backend = "auto") -> dict[s
             robot, dt, gain=gain, discretization=name, on_unstable="warn", backend=chosen
         )
     for name in momentum_steps.DISCRETIZATIONS:
-        out[f"momentum {name}"] = MomentumObserver(robot, dt, gain=MOMENTUM_GAIN, discretization=name)
+        out[f"momentum {name}"] = MomentumObserver(robot, dt, gain=MOMENTUM_GAIN, discretization=name, backend=backend)
     return out
 
 
@@ -160,7 +160,8 @@ def run(
         quick: Short loops and few repeats (seconds instead of minutes); noisier.
         dof_table: Also time the robots of :data:`DOF_ROBOTS`.
         progress: Told as each stage starts (a robot's table, the DoF table, the contact detector, memory).
-        backend: The NDOB's kernels in the robot and DoF tables (:func:`observers`), shown in the title.
+        backend: The NDOB's and the momentum observer's kernels in the robot and DoF tables (:func:`observers`),
+            shown in the title.
     """
     tell = progress or (lambda name, done, total: None)
     samples, repeat = (100, 3) if quick else (500, 9)
