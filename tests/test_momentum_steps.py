@@ -12,8 +12,10 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from _backends import BACKENDS
 
 import nldob
+from nldob.observers import backends
 from nldob.observers.momentum_steps import DISCRETIZATIONS, MomentumTerms, filter_gain, filtered, residual
 
 
@@ -22,15 +24,17 @@ def _batched_rnea(model, Q, V, A):
     return pin.rneaInParallel(1, pin.ModelPool(model, 1), Q.T, V.T, A.T).T.reshape(V.shape)
 
 
-def test_terms_are_the_momentum_and_the_balance(robot, rng):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_terms_are_the_momentum_and_the_balance(robot, rng, backend):
     """at(q, v) is (D v, C^T v - G - F): D v from CRBA to 1e-12, C^T v = D-dot v - C v to finite-difference error.
 
     h = 1e-6 central differences of D have error ~1e-10 relative, so 1e-6 of the
     scale of D-dot v leaves a wide margin while a wrong term would be O(1) off.
+    Either backend (the compiled kernel's one-pass terms, ``kernels/src/momentum.cpp``).
     """
     robot = nldob.RobotModel(robot.model, robot.source, floating_base=robot.floating_base)  # friction of its own
     robot.set_friction(viscous=0.1, coulomb=0.05)
-    terms = MomentumTerms(robot)
+    terms = MomentumTerms(robot, backends.resolve(backend))
     for _ in range(3):
         q, v = robot.random_configuration(rng), rng.normal(size=robot.nv)
         D = robot.inertia(q)

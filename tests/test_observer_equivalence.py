@@ -175,15 +175,16 @@ def test_ndob_matches_dense_reference(key, discretization, backend):
     _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("key", list(ROBOTS))
 @pytest.mark.parametrize("discretization", momentum_steps.DISCRETIZATIONS)
-def test_momentum_matches_dense_reference(key, discretization):
-    """Every momentum-observer discretization, by update and by estimate, equals the dense reference."""
+def test_momentum_matches_dense_reference(key, discretization, backend):
+    """Every momentum-observer discretization, by update and by estimate, equals the dense reference (both backends)."""
     robot = _robot(key)
     Q, V, TAU = _log(robot, seed=2)
     gain = np.linspace(20.0, 200.0, robot.nv)  # per-coordinate, K dt < 2 for forward Euler
     expected = reference_momentum(robot, gain, discretization, Q, V, TAU, np.full(len(Q), DT))
-    obs = nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
+    obs = nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization, backend=backend)
     _assert_same(obs.estimate(Q, V, TAU), expected)
     obs.reset()
     _assert_same(np.array([obs.update(q, v, tau) for q, v, tau in zip(Q, V, TAU, strict=True)]), expected)
@@ -196,10 +197,8 @@ def test_irregular_steps(key, kind, discretization, backend):
     """With sample times t: estimate(t) is the update(dt=...) loop bit for bit, and both equal the reference.
 
     Regularly spaced times (whose differences round to either side of dt) give the
-    estimates without t, to round-off. The NDOB with either backend (the momentum observer has one).
+    estimates without t, to round-off. Either backend.
     """
-    if backend == "compiled" and kind == "momentum":
-        pytest.skip("the momentum observer has no compiled kernel")
     robot = _robot(key)
     Q, V, TAU = _log(robot, seed=3)
     rng = np.random.default_rng(4)
@@ -213,7 +212,7 @@ def test_irregular_steps(key, kind, discretization, backend):
             return nldob.NonlinearDisturbanceObserver(
                 robot, gain=gain, dt=DT, discretization=discretization, backend=_backend(backend, discretization)
             )
-        return nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization)
+        return nldob.MomentumObserver(robot, gain=gain, dt=DT, discretization=discretization, backend=backend)
 
     obs = make()
     if kind == "ndob":
@@ -286,9 +285,9 @@ def test_update_continues_after_estimate(key, kind, discretization):
 def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch, backend):
     """Batches in blocks of 7 samples equal the reference, and the update loop bit for bit.
 
-    Several block boundaries and a partial last block are crossed. The NDOB with either backend.
+    Several block boundaries and a partial last block are crossed. Either backend.
     """
-    if backend == "compiled" and kind in ("momentum", "exact"):
+    if backend == "compiled" and kind == "exact":
         pytest.skip(f"{kind} has no compiled kernel")
     monkeypatch.setattr(base, "BLOCK", 7)  # the blocks of Observer._block, which every batch runs in
     robot = _robot("solo12_floating")
@@ -297,7 +296,7 @@ def test_estimate_in_small_blocks_matches_reference(kind, monkeypatch, backend):
     if kind == "momentum":
         gain = np.linspace(20.0, 200.0, robot.nv)
         expected = reference_momentum(robot, gain, "exact", Q, V, TAU, steps)
-        obs: nldob.Observer = nldob.MomentumObserver(robot, gain=gain, dt=DT)
+        obs: nldob.Observer = nldob.MomentumObserver(robot, gain=gain, dt=DT, backend=backend)
     else:
         c = _ndob_gain(robot, kind, Q)
         expected = reference_ndob(robot, c, kind, Q, V, TAU, steps)
