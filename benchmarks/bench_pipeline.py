@@ -11,15 +11,15 @@ number of samples:
 
 - the floor: one ``pinocchio.aba`` per sample at the log's states;
 - the block kernels alone: ``update_block`` over the whole log (default NDOB, momentum);
-- ``estimate_log`` on the log in memory (default NDOB), uniform and jittered;
+- ``estimate_log`` on the log in memory (default NDOB), uniform and jittered, and with the momentum observer;
 - the streamed estimate, an NPZ log on disk to Parquet (``stream_estimate``);
 - ``nldob batch`` with one worker process (``estimate_many(..., workers=1)``): the run, and
   the cluster's start-up apart.
 
-``--backend`` chooses the NDOB's kernels in every entry (``ObserverOptions(backend=...)``; the
-compiled ones of ``pip install ./kernels``, or Python). Ratios within the run are the meaningful
-numbers; the load average is printed before and after. Nothing here is a test: a shared machine's
-times are not asserted anywhere.
+``--backend`` chooses the NDOB's and the momentum observer's kernels in every entry
+(``ObserverOptions(backend=...)``; the compiled ones of ``pip install ./kernels``, or Python).
+Ratios within the run are the meaningful numbers; the load average is printed before and after.
+Nothing here is a test: a shared machine's times are not asserted anywhere.
 """
 
 from __future__ import annotations
@@ -66,7 +66,9 @@ def main() -> None:
     parser.add_argument("--robot", default="panda")
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--no-batch", action="store_true", help="skip nldob batch (it starts a Dask cluster)")
-    parser.add_argument("--backend", choices=backends.BACKENDS, default="auto", help="the NDOB's kernels")
+    parser.add_argument(
+        "--backend", choices=backends.BACKENDS, default="auto", help="the NDOB's and the momentum observer's kernels"
+    )
     args = parser.parse_args()
     options = nldob.ObserverOptions(backend=args.backend)
     warnings.simplefilter("ignore", LogWarning)
@@ -91,7 +93,7 @@ def main() -> None:
             aba(model, data, Q[k], V[k], TAU[k])
 
     ndob = nldob.NonlinearDisturbanceObserver(robot, gain=gain, dt=1e-3, backend=args.backend)
-    momentum = nldob.MomentumObserver(robot, gain=MOMENTUM_GAIN, dt=1e-3)
+    momentum = nldob.MomentumObserver(robot, gain=MOMENTUM_GAIN, dt=1e-3, backend=args.backend)
 
     def block(observer: nldob.Observer, steps: np.ndarray | None = None) -> Callable[[], object]:
         def run() -> object:
@@ -112,6 +114,9 @@ def main() -> None:
         runs["momentum estimate (batch), uniform"] = lambda: momentum.estimate(Q, V, TAU)
     runs["estimate_log, uniform"] = lambda: nldob.estimate_log(log, robot, gain, options=options)
     runs["estimate_log, jittered"] = lambda: nldob.estimate_log(jittered_log, robot, gain, options=options)
+    runs["estimate_log momentum, uniform"] = lambda: nldob.estimate_log(
+        log, robot, MOMENTUM_GAIN, "momentum", options=options
+    )
     with contextlib.ExitStack() as stack:
         folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="nldob-bench-pipeline-"))
         source = Path(folder, "log.npz")
@@ -152,7 +157,7 @@ def main() -> None:
     floor_time = figures["pinocchio.aba (floor)"]
     print(
         f"{args.robot}, {n} samples at 1 kHz, NDOB c = {gain:.4g} ({NDOB_BANDWIDTH_HZ:g} Hz), K = {MOMENTUM_GAIN:.4g}, "
-        f"NDOB backend {ndob.backend}"
+        f"NDOB backend {ndob.backend}, momentum backend {momentum.backend}"
     )
     print(f"{'what':48s} {'us/sample':>10s} {'x aba':>7s}")
     for name, seconds in figures.items():

@@ -4,7 +4,9 @@ The compiled kernels are a separate package of this repository (``kernels/``, in
 ``pip install ./kernels``): the loops of the NDOB's backward- and forward-Euler block runs in C++,
 one ``pinocchio::aba`` of the observer's own ``pin.Model`` per step and the elementwise operations in
 the order numpy does them, so that their results are the Python kernels' bit for bit
-(``tests/test_kernels.py``). They take the ``pin.Model`` object itself (through boost.python), which
+(``tests/test_kernels.py``); and the momentum observer's step for every discretization, whose terms
+come from one O(n) pass instead of Python's three Pinocchio calls, equal to Python's to rounding
+(``tests/test_kernels_momentum.py``). They take the ``pin.Model`` object itself (through boost.python), which
 ties them to the ``pin`` they were built against: they are used only when the module imports and the
 Pinocchio version compiled into it is the installed one's, and a model handed over reads back in C++.
 
@@ -24,10 +26,20 @@ from types import ModuleType
 import pinocchio as pin
 
 from nldob.exceptions import BackendWarning, InvalidParameterError, MissingExtraError
+from nldob.observers.spec import Parameter
 from nldob.typing import Backend
 
 #: The choices of ``backend=`` (the first is the default).
 BACKENDS: tuple[Backend, ...] = ("auto", "python", "compiled")
+#: ``backend`` in the registry spec of each observer that has compiled kernels (one meaning for all).
+PARAMETER = Parameter(
+    "backend",
+    "1",
+    "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else python), "
+    "python or compiled",
+    default="auto",
+    kind=str,
+)
 #: The compiled kernels' module.
 MODULE = "nldob_kernels"
 _INSTALL = "install them with `pip install ./kernels` from nldob's repository"
@@ -104,4 +116,4 @@ def _note(reason: str) -> None:
     warnings.warn(f"{reason}: using the Python kernels (rebuild: `pip install ./kernels`)", BackendWarning, 3)
 
 
-__all__ = ["BACKENDS", "compiled_kernels", "resolve", "unavailable_reason"]
+__all__ = ["BACKENDS", "PARAMETER", "compiled_kernels", "resolve", "unavailable_reason"]

@@ -231,14 +231,7 @@ SPEC = ObserverSpec(
     cls=MomentumObserver,
     parameters=(
         Parameter("gain", "1/s", "the cut-off K of the residual's first-order low-pass, in every joint"),
-        Parameter(
-            "backend",
-            "1",
-            "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else "
-            "python), python or compiled; the compiled terms differ in the last bits",
-            default="auto",
-            kind=str,
-        ),
+        backends.PARAMETER,
     ),
     discretizations=DISCRETIZATIONS,
     from_bandwidth=rate_gain,

@@ -293,14 +293,7 @@ SPEC = ObserverSpec(
             "the observer constant c; the error decays at c / lambda along each eigenvector of D(q)",
             linear_unit="N s/m",
         ),
-        Parameter(
-            "backend",
-            "1",
-            "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else "
-            "python), python or compiled; the same bits either way",
-            default="auto",
-            kind=str,
-        ),
+        backends.PARAMETER,
         Parameter(
             "bandwidth_direction",
             "1",
