@@ -39,9 +39,9 @@ from test_kernels import _variants
 
 import nldob
 from nldob.apps import cli
-from nldob.exceptions import MissingExtraError
+from nldob.exceptions import InvalidParameterError, MissingExtraError
 from nldob.io.log import JointLog
-from nldob.observers import backends
+from nldob.observers import backends, momentum
 from nldob.observers.momentum import MomentumObserver
 from nldob.observers.momentum_steps import DISCRETIZATIONS, MomentumTerms
 from nldob.observers.registry import make_observer
@@ -285,3 +285,17 @@ def test_the_kernel_checks_its_arguments():
         kernels.Momentum(model.createData(), model.createData())
     np.testing.assert_array_equal(out, 0.0)
     kernel.run(*good, out, vec.copy(), vec.copy())
+
+
+@needs_compiled
+def test_mimic_joints_stay_in_python(monkeypatch):
+    """The kernel refuses a mimic joint (one line naming it); the observer then runs Python, or says why not."""
+    kernels = importlib.import_module(backends.MODULE)
+    mimic = pin.transformJointIntoMimic(pin.buildSampleModelManipulator(), 4, 5, 0.5, 0.1)
+    with pytest.raises(ValueError, match=r"^the compiled momentum kernel does not take mimic joints: joint wrist1_"):
+        kernels.Momentum(mimic, mimic.createData())
+    monkeypatch.setattr(momentum, "has_mimic_joints", lambda robot: True)  # nldob's loaders refuse mimic joints
+    robot = nldob.load_robot("slider")
+    assert MomentumObserver(robot, DT, gain=5.0).backend == "python"
+    with pytest.raises(InvalidParameterError, match="no compiled kernel"):
+        MomentumObserver(robot, DT, gain=5.0, backend="compiled")

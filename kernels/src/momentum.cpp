@@ -53,6 +53,12 @@ namespace nldob_kernels
       , p_(model_.nv)
       , beta_(model_.nv)
       {
+        // A mimic joint's motion is its primary's (no columns of its own in data.J): the recursion does not model it.
+        for (std::size_t i = 1; i < static_cast<std::size_t>(model_.njoints); ++i)
+          if (model_.joints[i].shortname().find("Mimic") != std::string::npos)
+            throw nb::value_error(
+              ("the compiled momentum kernel does not take mimic joints: joint " + model_.names[i] + " is one")
+                .c_str());
       }
 
       // p and beta = C^T v - G - F of one sample into p and b (F: friction, or none).

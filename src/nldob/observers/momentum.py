@@ -60,10 +60,11 @@ class MomentumObserver(ResidualObserver):
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
         backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
             compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
-            ``"compiled"``, for every discretization. The compiled kernel computes p and beta in one O(n)
-            pass (``kernels/src/momentum.cpp``): the same math, other roundings, so the estimates differ from
-            Python's in the last bits (``tests/test_kernels_momentum.py``); ``update`` and a block run
-            still agree bit for bit on either backend.
+            ``"compiled"``, for every discretization (not for a model with mimic joints). The compiled
+            kernel computes p and beta in one O(n) pass (``kernels/src/momentum.cpp``): the same math,
+            other roundings, so the estimates differ from Python's in the last bits
+            (``tests/test_kernels_momentum.py``); ``update`` and a block run still agree bit for bit on
+            either backend.
     """
 
     def __init__(
@@ -80,7 +81,7 @@ class MomentumObserver(ResidualObserver):
         backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        compiled = backends.resolve(backend)
+        compiled = backends.resolve(backend, compiled=not has_mimic_joints(robot))
         super().__init__(robot, dt, limit, discretization, DISCRETIZATIONS, on_unstable, velocity, compiled)
         self._backend = "python" if compiled is None else "compiled"
         self._kernel = self._terms.kernel
@@ -213,6 +214,11 @@ class MomentumObserver(ResidualObserver):
             return gain, keep
         gains = filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
         return gains, 1.0 - gains
+
+
+def has_mimic_joints(robot: RobotModel) -> bool:
+    """Whether the model has a mimic joint: the compiled kernel's recursion does not model one (Python runs)."""
+    return any("Mimic" in joint.shortname() for joint in robot.model.joints)
 
 
 def rate_gain(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
