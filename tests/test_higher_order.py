@@ -36,11 +36,15 @@ def _step_response(order: int, x: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("key", list(ROBOTS))
 def test_order_one_is_the_momentum_observer_bit_for_bit(key):
-    """order=1 at bandwidth f equals MomentumObserver(K = 2 pi f, exact) bit for bit, by estimate and by update."""
+    """order=1 at bandwidth f equals MomentumObserver(K = 2 pi f, exact) bit for bit, by estimate and by update.
+
+    The momentum observer's Python kernel, the family's (its compiled one differs in the last bits:
+    ``tests/test_kernels_momentum.py``).
+    """
     model = robot(key)
     Q, V, TAU = _log(key)
     higher = nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=7.0, order=1)
-    first = nldob.MomentumObserver(model, gain=2 * math.pi * 7.0, dt=DT)
+    first = nldob.MomentumObserver(model, gain=2 * math.pi * 7.0, dt=DT, backend="python")
     np.testing.assert_array_equal(higher.estimate(Q, V, TAU), first.estimate(Q, V, TAU))
     higher.reset()
     first.reset()

@@ -135,8 +135,9 @@ namespace nldob_kernels
           const auto a = model.idx_vs[i], w = model.nvs[i];
           const auto parent = static_cast<std::size_t>(model.parents[i]);
           Motion & vi = velocity_[i];
-          vi.toVector().noalias() = J.middleCols(a, w) * ConstMap(v + a, w);
-          vi += velocity_[parent];
+          vi = velocity_[parent];
+          for (int c = 0; c < w; ++c) // column by column: no dynamic-size product for a joint of one or few DoF
+            vi.toVector() += J.col(a + c) * v[a + c];
           const pinocchio::Inertia inertia = data_.oMi[i].act(model.inertias[i]);
           momentum_[i] = inertia * vi;
           weight_[i] = inertia * gravity;

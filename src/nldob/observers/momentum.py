@@ -217,8 +217,11 @@ class MomentumObserver(ResidualObserver):
 
 
 def has_mimic_joints(robot: RobotModel) -> bool:
-    """Whether the model has a mimic joint: the compiled kernel's recursion does not model one (Python runs)."""
-    return any("Mimic" in joint.shortname() for joint in robot.model.joints)
+    """Whether the model has a mimic joint: the compiled kernel's recursion does not model one (Python runs).
+
+    ``False`` for anything but a :class:`~nldob.model.RobotModel`, which the constructor then refuses.
+    """
+    return isinstance(robot, RobotModel) and any("Mimic" in joint.shortname() for joint in robot.model.joints)
 
 
 def rate_gain(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
