@@ -14,7 +14,9 @@ with the same cut-off :math:`K` (rad/s) in every joint, whatever the inertia.
 
 Discrete time: :mod:`nldob.observers.momentum_steps` holds the step (the
 second-order momentum residual of each step and its filter, one gain per
-discretization: ``"exact"``, the default, ``"backward_euler"`` and ``"euler"``).
+discretization: ``"exact"``, the default, ``"backward_euler"`` and ``"euler"``). The compiled
+backend (``backend=``, :mod:`nldob.observers.backends`) runs the same step in C++ for every
+discretization, its terms from one O(n) recursion (``kernels/src/momentum.cpp``).
 """
 
 from __future__ import annotations
