@@ -90,4 +90,6 @@ namespace nldob_kernels
   void add_exact(nb::module_ & m);
   // update.cpp: NdobStepper, the NDOB's per-sample update.
   void add_update(nb::module_ & m);
+  // momentum.cpp: the momentum observer's terms and steps.
+  void add_momentum(nb::module_ & m);
 } // namespace nldob_kernels

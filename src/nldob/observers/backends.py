@@ -6,9 +6,11 @@ one ``pinocchio::aba`` of the observer's own ``pin.Model`` per step and the elem
 the order numpy does them, so that their results are the Python kernels' bit for bit
 (``tests/test_kernels.py``); the whole per-sample ``update`` of those two discretizations
 (``NdobStepper``: checks, step and state in one call on the observer's own attributes, the Python path
-wherever it has more to do; ``tests/test_kernels_update.py``); and the NDOB's ``"exact"`` step (CRBA,
+wherever it has more to do; ``tests/test_kernels_update.py``); the NDOB's ``"exact"`` step (CRBA,
 ``nonLinearEffects`` and Eigen's symmetric eigensolver instead of LAPACK's), the Python kernel's to
-round-off (``tests/test_kernels_exact.py``). They take the ``pin.Model`` object itself (through
+round-off (``tests/test_kernels_exact.py``); and the momentum observer's step for every discretization,
+whose terms come from one O(n) pass instead of Python's three Pinocchio calls, equal to Python's to
+rounding (``tests/test_kernels_momentum.py``). They take the ``pin.Model`` object itself (through
 boost.python), which ties them to the ``pin`` they were built against: they are used only when the
 module imports and the Pinocchio version compiled into it is the installed one's, and a model handed
 over reads back in C++.
@@ -29,10 +31,21 @@ from types import ModuleType
 import pinocchio as pin
 
 from nldob.exceptions import BackendWarning, InvalidParameterError, MissingExtraError
+from nldob.observers.spec import Parameter
 from nldob.typing import Backend
 
 #: The choices of ``backend=`` (the first is the default).
 BACKENDS: tuple[Backend, ...] = ("auto", "python", "compiled")
+#: ``backend`` in the registry spec of each observer that has compiled kernels (one meaning for all).
+PARAMETER = Parameter(
+    "backend",
+    "1",
+    "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else python), "
+    "python or compiled; the NDOB's backward and forward Euler the same bits either way, its exact and the "
+    "momentum observer to round-off",
+    default="auto",
+    kind=str,
+)
 #: The compiled kernels' module.
 MODULE = "nldob_kernels"
 _INSTALL = "install them with `pip install ./kernels` from nldob's repository"
@@ -109,4 +122,4 @@ def _note(reason: str) -> None:
     warnings.warn(f"{reason}: using the Python kernels (rebuild: `pip install ./kernels`)", BackendWarning, 3)
 
 
-__all__ = ["BACKENDS", "compiled_kernels", "resolve", "unavailable_reason"]
+__all__ = ["BACKENDS", "PARAMETER", "compiled_kernels", "resolve", "unavailable_reason"]
