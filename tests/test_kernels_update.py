@@ -138,8 +138,12 @@ def _script(robot: nldob.RobotModel, samples: int, jitter: bool, seed: int) -> l
     return script
 
 
-def _play(observer: nldob.NonlinearDisturbanceObserver, script: list[Call]) -> list[object]:
-    """The outcome of every call of ``script`` (``None`` for an assignment) and the observer's state after it."""
+def _play(observer: Any, script: list[Call], state: Any = None) -> list[object]:
+    """The outcome of every call of ``script`` (``None`` for an assignment) and the observer's state after it.
+
+    ``state(observer)``: what it carries (default: the NDOB's, :func:`_state`).
+    """
+    state = _state if state is None else state
     gain = observer.gain
     seen: list[object] = []
     for name, arguments in script:
@@ -151,7 +155,7 @@ def _play(observer: nldob.NonlinearDisturbanceObserver, script: list[Call]) -> l
             outcome = observer.dt = arguments[0]
         else:
             outcome = _outcome(lambda name=name, arguments=arguments: getattr(observer, name)(*arguments))
-        seen.append([outcome, _state(observer)])
+        seen.append([outcome, state(observer)])
     return seen
 
 
@@ -173,16 +177,26 @@ def test_interleaved_calls_are_python_bit_for_bit(variants, key, discretization,
     python.reset()
     compiled.limit = python.limit.copy()
     assert compiled._stepper is not None and python._stepper is None
-    expected = _play(python, script)
-    taken_by_python = python_updates[0]
-    got = _play(compiled, script)
+    _assert_plays_alike(python, compiled, script, python_updates)
+
+
+def _assert_plays_alike(reference: Any, stepped: Any, script: list[Call], counts: list[int], state: Any = None) -> None:
+    """Each call of ``script`` on ``stepped`` is ``reference``'s (outcome and state), and most ran in C++.
+
+    ``reference`` runs the Python path on every sample; of ``stepped``'s samples fewer than half may
+    (``counts``: the ``python_updates`` fixture), and the script must have been rejected somewhere.
+    """
+    before = counts[0]
+    expected = _play(reference, script, state)
+    taken_by_python = counts[0] - before
+    got = _play(stepped, script, state)
     assert len(got) == len(expected)
     for k, (a, b) in enumerate(zip(got, expected, strict=True)):
         try:
             _assert_same(a, b)
         except AssertionError as error:
             raise AssertionError(f"call {k} of the script ({script[k][0]}) differs: {error}") from None
-    by_python = python_updates[0] - taken_by_python  # the compiled observer's samples the Python path took
+    by_python = counts[0] - before - taken_by_python  # the stepped observer's samples the Python path took
     updates = sum(name == "update" for name, _ in script)
     assert taken_by_python >= updates and by_python < 0.5 * updates
     assert any(isinstance(x[0], tuple) and x[0][0] is nldob.NonFiniteError for x in expected)  # type: ignore[index]
@@ -218,21 +232,33 @@ def test_friction_changed_between_updates_and_zero_velocities(viscous, coulomb, 
     The slider and ur5 rest (v = 0, and -0.0) on a third of the samples, so that the Coulomb term's
     ``np.sign`` of a zero velocity enters.
     """
+    _assert_friction_changes_alike(
+        lambda robot: (_observer(robot, discretization, "python"), _observer(robot, discretization, "compiled")),
+        viscous,
+        coulomb,
+    )
+    assert python_updates[0] == 2 * 90  # the Python observers' samples only
+
+
+def _assert_friction_changes_alike(pair: Any, viscous: float, coulomb: float) -> None:
+    """The observers ``pair(robot)`` (reference, stepped) agree on the slider and ur5 whose friction changes.
+
+    90 samples, friction set at sample 30; the robots rest (v = 0, and -0.0) on a third of them.
+    """
     for source in ("slider", "ur5"):
         robot = nldob.load_robot(source)
         Q, V, TAU, _ = _log(robot, 90, False, seed=4)
         V[::3] = 0.0
         V[1::9] = -0.0
-        python, compiled = _observer(robot, discretization, "python"), _observer(robot, discretization, "compiled")
-        out: dict[str, list[np.ndarray]] = {"python": [], "compiled": []}
+        observers = pair(robot)
+        out: list[list[np.ndarray]] = [[], []]
         for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True)):
             if k == 30:
                 robot.set_friction(viscous=viscous, coulomb=coulomb)
-            for backend, observer in (("python", python), ("compiled", compiled)):
-                out[backend].append(observer.update(q, v, tau))
-        np.testing.assert_array_equal(np.array(out["compiled"]), np.array(out["python"]))
-        assert np.abs(np.array(out["python"])).max() > 0.0
-    assert python_updates[0] == 2 * 90  # the Python observers' samples only
+            for seen, observer in zip(out, observers, strict=True):
+                seen.append(observer.update(q, v, tau))
+        np.testing.assert_array_equal(np.array(out[1]), np.array(out[0]))
+        assert np.abs(np.array(out[0])).max() > 0.0
 
 
 def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_updates):
@@ -272,18 +298,22 @@ def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_up
     assert python_updates[0] == 2 * 50
 
 
+def _rejected(robot: nldob.RobotModel, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> list[tuple[Any, ...]]:
+    """Arguments of ``update`` that the Python checks refuse, each with its own error."""
+    return [
+        (q[:-1], v, tau, None),  # wrong shape
+        (q, v, np.full(robot.nv, np.inf), None),  # an infinite torque
+        (q, v, tau, 0.0),  # a zero step
+        (q, v, tau, "soon"),  # not a number
+        (q, None, tau, None),  # no velocity
+    ]
+
+
 def test_rejected_calls_raise_the_python_messages(variants):
     """Bad inputs reach the Python checks: the same error and message on both backends, nothing changed."""
     robot = variants["panda"]
     Q, V, TAU, _ = _log(robot, 3, False, seed=1)
-    bad: list[tuple[Any, ...]] = [
-        (Q[1][:-1], V[1], TAU[1], None),  # wrong shape
-        (Q[1], V[1], np.full(robot.nv, np.inf), None),  # an infinite torque
-        (Q[1], V[1], TAU[1], 0.0),  # a zero step
-        (Q[1], V[1], TAU[1], "soon"),  # not a number
-        (Q[1], None, TAU[1], None),  # no velocity
-        (Q[1], V[1], TAU[1].astype(np.int64), None),  # integers: converted by the Python checks
-    ]
+    bad = [*_rejected(robot, Q[1], V[1], TAU[1]), (Q[1], V[1], TAU[1].astype(np.int64), None)]  # ints: converted
     for backend in ("python", "compiled"):
         observer = _observer(robot, "backward_euler", backend)
         with pytest.raises(nldob.InvalidParameterError) as raised:

@@ -21,13 +21,14 @@
 //   beta_k = (C^T v - G) - F,   d_k = (p_k - p_{k-1}) / dt_k - tau_{k-1} - 0.5 (beta_{k-1} + beta_k),
 //   r_k = keep_k r_{k-1} + gain_k d_k.
 // The workspace is allocated once per observer (Momentum), nothing per sample.
-#include "common.hpp"
+#include "stepper.hpp"
 
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/spatial/force.hpp>
 #include <pinocchio/spatial/inertia.hpp>
 #include <pinocchio/spatial/motion.hpp>
 
+#include <limits>
 #include <vector>
 
 namespace nldob_kernels
@@ -99,15 +100,9 @@ namespace nldob_kernels
         double *pe = const_cast<double *>(rows_of(p1, 1, nv_, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv_, "b1"));
         for (std::size_t k = 0; k < s; ++k, q += nq_, v += nv_, tau += nv_, o += nv_, gain += stride, keep += stride)
         {
-          compute(q, v, friction);
+          advance(q, v, friction, pb, bb, r, tau, step[k], gain, keep, o);
           if (friction != nullptr)
             friction += nv_;
-          const double dt = step[k];
-          for (std::size_t j = 0; j < nv_; ++j)
-          {
-            const double residual = (p_[j] - pb[j]) / dt - tau[j] - 0.5 * (bb[j] + beta_[j]);
-            o[j] = keep[j] * r[j] + gain[j] * residual;
-          }
           // this step's p and beta are the next one's p_{k-1} and beta_{k-1}: kept in p1 and b1
           for (std::size_t j = 0; j < nv_; ++j)
           {
@@ -120,7 +115,34 @@ namespace nldob_kernels
         }
       }
 
-    private:
+      // One step into o (r_k) from p, beta and r of the sample before (pb, bb, r): this sample's p and beta are
+      // then momentum() and balance(). f: the friction at v, or nullptr.
+      void advance(
+        const double * q,
+        const double * v,
+        const double * f,
+        const double * pb,
+        const double * bb,
+        const double * r,
+        const double * tau,
+        double dt,
+        const double * gain,
+        const double * keep,
+        double * o)
+      {
+        compute(q, v, f);
+        for (std::size_t j = 0; j < nv_; ++j)
+        {
+          const double residual = (p_[j] - pb[j]) / dt - tau[j] - 0.5 * (bb[j] + beta_[j]);
+          o[j] = keep[j] * r[j] + gain[j] * residual;
+        }
+      }
+
+      std::size_t nq() const { return nq_; }
+      std::size_t nv() const { return nv_; }
+      const Vector & momentum() const { return p_; }
+      const Vector & balance() const { return beta_; }
+
       // p_ and beta_ at (q, v), minus the friction f if given (the module comment).
       void compute(const double * q, const double * v, const double * f)
       {
@@ -165,6 +187,7 @@ namespace nldob_kernels
             beta_[j] -= f[j];
       }
 
+    private:
       void copy(const Vector & from, Array & to, const char * name) const
       {
         double * d = const_cast<double *>(rows_of(to, 1, nv_, name));
@@ -181,10 +204,121 @@ namespace nldob_kernels
       PINOCCHIO_ALIGNED_STD_VECTOR(Force) weight_;
       Vector p_, beta_;
     };
+
+    Momentum & momentum_of(nb::handle kernel)
+    {
+      if (!nb::isinstance<Momentum>(kernel))
+        throw nb::type_error("kernel is not an nldob_kernels.Momentum");
+      return *nb::inst_ptr<Momentum>(kernel);
+    }
+
+    // The momentum observer's per-sample update in one C++ call (momentum.MomentumObserver on the compiled
+    // backend, every discretization): base.py's update -> _update_one -> _take with ResidualObserver._start
+    // (sample 0: p and beta, refused if they overflow: check_terms) and MomentumObserver._step's compiled branch
+    // (Momentum::advance, the block run's step: the same bits), on the observer's own state (stepper.hpp):
+    // here also _momentum, _balance (p and beta of the last sample) and the filter gain cached for a step
+    // (_filter_dt, _filter, _keep). A step of another length than the cached one gets its gain from the
+    // observer's _filter_for (Python's numbers: math.expm1 for "exact"); for forward Euler ("euler", g = K dt)
+    // only when K dt < 2 in every joint, else the call declines and filter_gain raises StabilityError or warns.
+    // Besides Stepper's, a call declines an estimate that is not finite (an overflow: NonFiniteError) and
+    // sample-0 terms that check_terms refuses, or might: any not finite, or so large (|x| > DBL_MAX / (4 nv))
+    // that Python's sum of them could overflow.
+    class MomentumStepper : public Stepper
+    {
+    public:
+      MomentumStepper(nb::handle kernel, nb::handle robot, nb::handle unkept, double same_step, bool euler)
+      : Stepper(robot, momentum_of(kernel).nq(), momentum_of(kernel).nv(), same_step)
+      , kernel_object_(nb::borrow(kernel))
+      , momentum_(momentum_of(kernel))
+      , unkept_(nb::borrow(unkept))
+      , euler_(euler)
+      , f_(static_cast<Eigen::Index>(nv_))
+      {
+      }
+
+      // The estimate at this sample (a new array, clipped to limit), or None: declined, nothing changed.
+      nb::object update(nb::handle observer, nb::handle q, nb::handle v, nb::handle tau, nb::handle dt)
+      {
+        Sample s;
+        const double * f = nullptr;
+        if (!intake(observer, q, v, tau, dt, s) || !friction(s.v, f_.data(), f))
+          return nb::none();
+        nb::object state;
+        if (s.previous == Py_None)
+        {
+          state = initial(s);  // sample 0: the initial estimate, p and beta at it
+          if (!state.is_valid())
+            return nb::none();
+          momentum_.compute(s.q, s.v, f);
+          if (!moderate(momentum_.momentum()) || !moderate(momentum_.balance()))
+            return nb::none();  // check_terms decides (NonFiniteError)
+        }
+        else
+        {
+          const double * r = numbers(item(s.obs, keys_.state), nv_, false);
+          const double * p0 = numbers(item(s.obs, keys_.momentum), nv_, false);
+          const double * b0 = numbers(item(s.obs, keys_.balance), nv_, false);
+          const double *gain = nullptr, *keep = nullptr;
+          if (r == nullptr || p0 == nullptr || b0 == nullptr || !filter(observer, s, gain, keep))
+            return nb::none();
+          Fresh estimate(nv_);
+          momentum_.advance(s.q, s.v, f, p0, b0, r, s.tau0, s.step, gain, keep, estimate.data);
+          if (!finite(estimate.data, nv_))  // an overflow: the Python path raises NonFiniteError naming the inputs
+            return nb::none();
+          state = std::move(estimate.object);
+        }
+        Fresh p(nv_, momentum_.momentum().data()), beta(nv_, momentum_.balance().data());
+        return commit(s, state, unkept_, unkept_, [&] {  // _remember: (UNKEPT, UNKEPT, tau)
+          set(s.obs, keys_.momentum, p.object.ptr());
+          set(s.obs, keys_.balance, beta.object.ptr());
+        });
+      }
+
+    private:
+      // The filter gain g and 1 - g for the sample's step (MomentumObserver._filter_for's cache); false: declined.
+      bool filter(nb::handle observer, const Sample & s, const double *& gain, const double *& keep)
+      {
+        if (float_of(item(s.obs, keys_.filter_dt)) != s.step)  // not the cached step (NaN: none cached)
+        {
+          if (euler_)  // filter_gain's bound, rows.max() >= 2: past it Python raises or warns
+          {
+            const double * K = numbers(item(s.obs, keys_.gain_), nv_, false);
+            if (K == nullptr)
+              return false;
+            for (std::size_t j = 0; j < nv_; ++j)
+              if (!(K[j] * s.step < 2.0))
+                return false;
+          }
+          observer.attr(keys_.filter_for)(s.step);
+          if (float_of(item(s.obs, keys_.filter_dt)) != s.step)
+            return false;
+        }
+        gain = numbers(item(s.obs, keys_.filter), nv_, false);
+        keep = numbers(item(s.obs, keys_.keep), nv_, false);
+        return gain != nullptr && keep != nullptr;
+      }
+
+      // Finite, and small enough that no sum of them in Python floats overflows (check_terms's test).
+      bool moderate(const Vector & x) const
+      {
+        const double bound = std::numeric_limits<double>::max() / (4.0 * static_cast<double>(nv_));
+        for (Eigen::Index j = 0; j < x.size(); ++j)
+          if (!(std::fabs(x[j]) <= bound))
+            return false;
+        return true;
+      }
+
+      nb::object kernel_object_;  // keeps the Momentum (and its model and data) alive
+      Momentum & momentum_;
+      nb::object unkept_;  // base.UNKEPT: what _remember keeps of q and v
+      bool euler_;
+      Vector f_;  // F(v)
+    };
   } // namespace
 
   void add_momentum(nb::module_ & m)
   {
+    import_numpy();
     nb::class_<Momentum>(m, "Momentum", "The momentum observer's terms and steps on a pin.Model and its pin.Data.")
       .def(
         nb::init<nb::handle, nb::handle>(), nb::arg("model"), nb::arg("data"),
@@ -197,5 +331,21 @@ namespace nldob_kernels
         nb::arg("F").none(), nb::arg("T"), nb::arg("S"), nb::arg("G"), nb::arg("K"), nb::arg("out").noconvert(),
         nb::arg("p1").noconvert(), nb::arg("b1").noconvert(),
         "The filter's steps into out (a row per step) from p0, b0, r0; the last p and beta into p1 and b1.");
+    nb::class_<MomentumStepper>(
+      m, "MomentumStepper",
+      "The momentum observer's per-sample update in one call, on the observer's own state (momentum.cpp).")
+      .def(
+        nb::init<nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
+        nb::arg("unkept"), nb::arg("same_step"), nb::arg("euler"),
+        "For an observer's Momentum kernel, its robot (no unit blocks), base.UNKEPT, samples.SAME_STEP and "
+        "whether its discretization is forward Euler.")
+      .def(
+        "update", &MomentumStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(),
+        nb::arg("tau").none(), nb::arg("dt").none(),
+        "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
+      .def(
+        "apply", [](MomentumStepper & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
+        nb::arg("observer"), nb::arg("tau").none(),
+        "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
   }
 } // namespace nldob_kernels

@@ -56,6 +56,7 @@ import math
 import operator
 from abc import ABC, abstractmethod
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -71,6 +72,8 @@ from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
 BLOCK = 1024
 #: What :meth:`Observer._remember` keeps of q_k and v_k for an observer that needs neither (only tau_k).
 UNKEPT = np.empty(0)
+#: The methods a sample of ``update`` passes through in Python: what a compiled stepper does instead of them.
+SAMPLE_PATH = ("_update_one", "_take", "_start", "_step", "_remember", "_output", "_history", "_restore")
 #: Threads of Pinocchio's batched calls: 2 were measured no faster on a shared 2-core machine.
 THREADS = 1
 
@@ -515,3 +518,46 @@ _HISTORY_GETTERS: dict[type, Callable[[object], tuple[object, ...]]] = {}  # by 
 _ndarray = np.ndarray
 _F64 = np.dtype(np.float64)
 _FEW = 48  # entries of (q, v, tau) up to which Python's sum of them is cheaper than numpy's dot products
+
+
+class SteppedObserver(Observer):
+    """An observer whose samples a compiled stepper (``_stepper``) may take in one C++ call each.
+
+    A stepper (``nldob_kernels.NdobStepper``, ``MomentumStepper``: ``kernels/src/stepper.hpp``) works on the
+    observer's own state, reading and replacing its attributes as the Python path does, and declines
+    (returning ``None``, changing nothing) whatever that path has more to do than the step: a pending
+    :meth:`apply`, inputs that are not finite float64 arrays of the robot's shapes, a ``dt`` that is not a
+    float, a step that overflows or is past a stability bound. The Python path then runs, with its checks
+    and errors: the same bits and the same messages. ``_stepper`` is ``None`` (the Python path always) unless
+    the subclass sets one (:func:`steppable`).
+    """
+
+    _stepper: Any = None
+
+    def update(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike | None = None, dt: float | None = None) -> Vector:
+        """:meth:`Observer.update`: in one C++ call when the stepper takes the sample, else in Python."""
+        stepper = self._stepper
+        if stepper is not None:
+            estimate: Vector | None = stepper.update(self, q, v, tau, dt)
+            if estimate is not None:
+                return estimate
+        return super().update(q, v, tau, dt)
+
+    def apply(self, tau: ArrayLike) -> None:
+        """:meth:`Observer.apply`: in C++ for a finite float64 ``tau`` after a sample, else in Python."""
+        if self._stepper is None or not self._stepper.apply(self, tau):
+            super().apply(tau)
+
+
+def steppable(observer: Observer, cls: type[Observer], path: tuple[str, ...] = SAMPLE_PATH) -> bool:
+    """Whether a compiled stepper may take ``observer``'s samples: what it does is all the Python path does.
+
+    Sampled velocities (derived ones pair each step with a matched torque: :meth:`Observer._update_derived`),
+    a robot without unit blocks (``RobotModel.normalized``, ``pin.interpolate``), and no method of ``path``
+    (the sample's path through ``cls``) overridden by a subclass of ``cls`` (its own step or output).
+    """
+    return (
+        observer.velocity == "sampled"
+        and not observer.robot.unit_blocks
+        and all(getattr(type(observer), name) is getattr(cls, name) for name in path)
+    )

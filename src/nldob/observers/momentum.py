@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterable, Mapping
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -31,7 +32,8 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import StabilityError
 from nldob.model import RobotModel
-from nldob.observers import backends
+from nldob.observers import backends, samples
+from nldob.observers.base import SAMPLE_PATH, UNKEPT, SteppedObserver, steppable
 from nldob.observers.momentum_steps import (
     DISCRETIZATIONS,
     filter_gain,
@@ -45,7 +47,7 @@ from nldob.timing import VelocityScheme
 from nldob.typing import ArrayLike, Backend, Discretization, Matrix, OnUnstable, Vector
 
 
-class MomentumObserver(ResidualObserver):
+class MomentumObserver(SteppedObserver, ResidualObserver):
     """Generalized-momentum residual observer.
 
     Args:
@@ -66,7 +68,8 @@ class MomentumObserver(ResidualObserver):
             kernel computes p and beta in one O(n) pass (``kernels/src/momentum.cpp``): the same math,
             other roundings, so the estimates differ from Python's in the last bits
             (``tests/test_kernels_momentum.py``); ``update`` and a block run still agree bit for bit on
-            either backend.
+            either backend. With sampled velocities on a robot without unit blocks, ``update`` is one C++
+            call (:func:`_stepper`).
     """
 
     def __init__(
@@ -95,6 +98,7 @@ class MomentumObserver(ResidualObserver):
         self._filter, self._keep = np.zeros(robot.nv), np.ones(robot.nv)  # g and 1 - g for the cached step
         self._step_vector = np.full(robot.nv, self._dt)
         self._filter_for(self._dt)  # forward Euler's bound is checked now
+        self._stepper = _stepper(self, compiled)
 
     @property
     def backend(self) -> str:
@@ -216,6 +220,26 @@ class MomentumObserver(ResidualObserver):
             return gain, keep
         gains = filter_gain(self._discretization, self._gain, steps[:, np.newaxis], self._on_unstable)
         return gains, 1.0 - gains
+
+
+def _stepper(observer: MomentumObserver, compiled: ModuleType | None) -> Any:
+    """The compiled per-sample update (``nldob_kernels.MomentumStepper``) where it applies, else ``None``.
+
+    Every discretization with sampled velocities on a robot without unit blocks takes the sample in C++
+    (``kernels/src/momentum.cpp``, which reads and replaces this observer's attributes: one state); a step
+    of a new length gets its filter gain from :meth:`MomentumObserver._filter_for`, and forward Euler's past
+    its bound (``K dt >= 2``) goes to Python, which raises or warns. Derived velocities, unit blocks and a
+    subclass overriding a method of the sample's path (its own step or filter) run the Python path.
+    """
+    make = getattr(compiled, "MomentumStepper", None)  # None: no kernels, or a build without it
+    if make is None or not steppable(observer, MomentumObserver, _SAMPLE_PATH):
+        return None
+    euler = observer.discretization == "euler"
+    return make(observer._kernel, observer.robot, UNKEPT, samples.SAME_STEP, euler)
+
+
+#: The methods a sample of ``update`` passes through in Python: the base's and the filter's.
+_SAMPLE_PATH = (*SAMPLE_PATH, "_filter_for", "_filtered", "_reset_filter")
 
 
 def has_mimic_joints(robot: RobotModel) -> bool:

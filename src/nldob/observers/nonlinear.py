@@ -80,7 +80,7 @@ from nldob import _checks
 from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel, inertia_eigenvalue_range
 from nldob.observers import backends, samples
-from nldob.observers.base import Observer
+from nldob.observers.base import SteppedObserver, steppable
 from nldob.observers.ndob_steps import BackwardEuler, Exact, ForwardEuler
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
@@ -88,15 +88,13 @@ from nldob.typing import ArrayLike, Backend, BandwidthDirection, Discretization,
 
 #: What a kernel carries from step to step (replaced by each step, never written into).
 _KERNEL_HISTORY = ("carry", "last_effort", "warned")
-#: The methods a sample of ``update`` passes through in Python; what the compiled update does instead.
-_SAMPLE_PATH = ("_update_one", "_take", "_start", "_step", "_remember", "_output", "_history", "_restore")
 #: The NDOB's discretizations (the first is the default).
 DISCRETIZATIONS: tuple[Discretization, ...] = ("backward_euler", "exact", "euler")
 #: The directions a bandwidth can be set for (the first is the default; module docstring).
 BANDWIDTH_DIRECTIONS: tuple[BandwidthDirection, ...] = ("slowest", "fastest", "neutral")
 
 
-class NonlinearDisturbanceObserver(Observer):
+class NonlinearDisturbanceObserver(SteppedObserver):
     r"""Nonlinear disturbance observer with :math:`p(\dot q) = c\,\dot q` (Chen et al. 2000).
 
     Args:
@@ -192,26 +190,6 @@ class NonlinearDisturbanceObserver(Observer):
             f"NonlinearDisturbanceObserver({self.robot.name!r}, gain={self.gain:g}, dt={self.dt:g}, "
             f"discretization={self.discretization!r})"
         )
-
-    def update(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike | None = None, dt: float | None = None) -> Vector:
-        """:meth:`Observer.update`: in one C++ call (:func:`_stepper`) when it takes the sample, else in Python.
-
-        The compiled update works on this observer's own state and declines (changing nothing) whatever
-        the Python path has more to do than the step: a pending :meth:`apply`, inputs that are not finite
-        float64 arrays of the robot's shapes, a ``dt`` that is not a float, an overflowing step. The
-        Python path then runs, with its checks and errors: the same bits and the same messages.
-        """
-        stepper = self._stepper
-        if stepper is not None:
-            estimate: Vector | None = stepper.update(self, q, v, tau, dt)
-            if estimate is not None:
-                return estimate
-        return super().update(q, v, tau, dt)
-
-    def apply(self, tau: ArrayLike) -> None:
-        """:meth:`Observer.apply`: in C++ for a finite float64 ``tau`` after a sample, else in Python."""
-        if self._stepper is None or not self._stepper.apply(self, tau):
-            super().apply(tau)
 
     def _parameters_changed(self) -> None:
         self._kernel.configure(self._gain, self._dt)
@@ -310,9 +288,7 @@ def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None
     """
     kernel = observer._kernel
     make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
-    if make is None or isinstance(kernel, Exact) or observer.velocity != "sampled" or observer.robot.unit_blocks:
-        return None
-    if any(getattr(type(observer), name) is not getattr(NonlinearDisturbanceObserver, name) for name in _SAMPLE_PATH):
+    if make is None or isinstance(kernel, Exact) or not steppable(observer, NonlinearDisturbanceObserver):
         return None
     if isinstance(kernel, ForwardEuler):
         return make(kernel, observer.robot, kernel.model, kernel.data, samples.SAME_STEP, True)
