@@ -10,7 +10,8 @@ wherever it has more to do; ``tests/test_kernels_update.py``); the NDOB's ``"exa
 ``nonLinearEffects`` and Eigen's symmetric eigensolver instead of LAPACK's), the Python kernel's to
 round-off (``tests/test_kernels_exact.py``); and the momentum observer's step for every discretization,
 whose terms come from one O(n) pass instead of Python's three Pinocchio calls, equal to Python's to
-rounding (``tests/test_kernels_momentum.py``). They take the ``pin.Model`` object itself (through
+rounding (``tests/test_kernels_momentum.py``), and its whole per-sample ``update`` (``MomentumStepper``, on the
+NDOB stepper's machinery; ``tests/test_kernels_mstepper.py``). They take the ``pin.Model`` object itself (through
 boost.python), which ties them to the ``pin`` they were built against: they are used only when the
 module imports and the Pinocchio version compiled into it is the installed one's, and a model handed
 over reads back in C++.
