@@ -197,6 +197,38 @@ def test_the_pipeline_uses_the_chosen_kernels(variants, tmp_path):
     assert np.abs(streamed["python"]).max() > 0.0
 
 
+@needs_compiled
+@pytest.mark.slow
+def test_nldob_batch_runs_the_chosen_kernels_on_its_workers(tmp_path, capsys):
+    """``nldob batch --backend compiled`` on Dask worker processes: ``nldob estimate --backend compiled``'s bits.
+
+    The momentum observer's compiled terms round differently from Python's (``test_kernels_momentum.py``
+    bounds the difference), so a batch equal to the compiled estimate and not to the Python one shows
+    that the workers, separate processes, ran the compiled kernels and not the Python fallback.
+    """
+    from _batch import corpus, read_estimate
+    from nldob.batch.runner import local_cluster
+
+    distributed = pytest.importorskip("distributed", reason="nldob batch needs the batch extra (dask)")
+    log = corpus(tmp_path / "logs")["site2__run3.npz"]
+    figures = ["--robot", "ur5", "--observer", "momentum", "--bandwidth", "10", "--quiet"]
+    estimates = {}
+    for backend in ("python", "compiled"):
+        out = tmp_path / f"{backend}.parquet"
+        assert cli.main(["estimate", str(log), *figures, "--backend", backend, "-o", str(out)]) == 0
+        estimates[backend] = read_estimate(out)[1]
+    assert not np.array_equal(estimates["compiled"], estimates["python"])
+    cluster = local_cluster(1)
+    try:
+        with distributed.Client(cluster) as client:
+            arguments = [str(log), *figures, "--backend", "compiled", "--out-dir", str(tmp_path / "out")]
+            assert cli.main(["batch", *arguments, "--scheduler", client.scheduler.address]) == 0
+    finally:
+        cluster.close()
+    batch = read_estimate(tmp_path / "out" / "estimates" / "run3.npz.parquet")[1]
+    np.testing.assert_array_equal(batch, estimates["compiled"])
+
+
 # ------------------------------------------------------------ the choice, with or without the kernels
 @pytest.fixture
 def probe(monkeypatch):
