@@ -207,6 +207,7 @@ def test_nldob_batch_runs_the_chosen_kernels_on_its_workers(tmp_path, capsys):
     that the workers, separate processes, ran the compiled kernels and not the Python fallback.
     """
     from _batch import corpus, read_estimate
+
     from nldob.batch.runner import local_cluster
 
     distributed = pytest.importorskip("distributed", reason="nldob batch needs the batch extra (dask)")
