@@ -92,4 +92,6 @@ namespace nldob_kernels
   void add_update(nb::module_ & m);
   // momentum.cpp: the momentum observer's terms and steps.
   void add_momentum(nb::module_ & m);
+  // kalman.cpp: the Kalman momentum observer's steps.
+  void add_kalman(nb::module_ & m);
 } // namespace nldob_kernels

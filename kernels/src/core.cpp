@@ -12,4 +12,5 @@ NB_MODULE(_core, m)
   nldob_kernels::add_exact(m);
   nldob_kernels::add_update(m);
   nldob_kernels::add_momentum(m);
+  nldob_kernels::add_kalman(m);
 }

@@ -1,42 +1,18 @@
 // The generalized-momentum observer's step (nldob/observers/momentum_steps.py) in C++: its terms in one O(n)
 // pass, its residual and its filter.
 //
-// Terms. With the world-frame spatial velocity v_i of body i, its world-frame inertia I_i, the world-frame
-// motion subspace S_j of joint j (the columns of data.J) and the subtree momentum H_j = sum_{i in sub(j)} I_i v_i,
-//
-//   p_j = (D(q) v)_j = S_j . H_j + armature_j v_j,
-//   (C^T(q, v) v)_j = (v_j x S_j) . H_j,
-//   G_j = S_j . sum_{i in sub(j)} I_i a_g,        a_g = -gravity,
-//
-// The first is the RNEA of a gravity-free model at (q, 0, v) (Python: pin.rnea); the second is
-// dT/dq_j with T = 1/2 v^T D v, which equals C^T v for the Christoffel-form C of pin.computeCoriolisMatrix
-// (D' = C + C^T and C v the Coriolis force give C^T v = D' v - C v, and with S_j' = v_j x S_j and
-// D' v - C v = (v_j x S_j) . H_j); the third is pin.computeGeneralizedGravity. One
-// pinocchio::computeJointJacobians (libpinocchio_default's instantiation: oMi and J) and two loops over
-// the joints give all three: O(n), where computeCoriolisMatrix is O(n^2) and a product with v on top.
-// The same math as Python's three calls but other operations: the results differ in the last bits
-// (tests/test_kernels_momentum.py bounds them).
+// Terms: p = D v and beta = C^T v - G - F in one O(n) pass (momentum_terms.hpp, shared with kalman.cpp).
 //
 // Step from sample k-1 to k, elementwise in the order of momentum_steps.residual and filtered:
 //   beta_k = (C^T v - G) - F,   d_k = (p_k - p_{k-1}) / dt_k - tau_{k-1} - 0.5 (beta_{k-1} + beta_k),
 //   r_k = keep_k r_{k-1} + gain_k d_k.
 // The workspace is allocated once per observer (Momentum), nothing per sample.
-#include "common.hpp"
-
-#include <pinocchio/algorithm/jacobian.hpp>
-#include <pinocchio/spatial/force.hpp>
-#include <pinocchio/spatial/inertia.hpp>
-#include <pinocchio/spatial/motion.hpp>
-
-#include <vector>
+#include "momentum_terms.hpp"
 
 namespace nldob_kernels
 {
   namespace
   {
-    using Motion = pinocchio::Motion;
-    using Force = pinocchio::Force;
-
     class Momentum
     {
     public:
@@ -47,18 +23,10 @@ namespace nldob_kernels
       , data_(extract<Data>(data_object, "Data"))
       , nq_(static_cast<std::size_t>(model_.nq))
       , nv_(static_cast<std::size_t>(model_.nv))
-      , velocity_(static_cast<std::size_t>(model_.njoints))
-      , momentum_(static_cast<std::size_t>(model_.njoints))
-      , weight_(static_cast<std::size_t>(model_.njoints))
-      , p_(model_.nv)
-      , beta_(model_.nv)
+      , terms_(model_, data_, "momentum")
+      , p_(terms_.p)
+      , beta_(terms_.beta)
       {
-        // A mimic joint's motion is its primary's (no columns of its own in data.J): the recursion does not model it.
-        for (std::size_t i = 1; i < static_cast<std::size_t>(model_.njoints); ++i)
-          if (model_.joints[i].shortname().find("Mimic") != std::string::npos)
-            throw nb::value_error(
-              ("the compiled momentum kernel does not take mimic joints: joint " + model_.names[i] + " is one")
-                .c_str());
       }
 
       // p and beta = C^T v - G - F of one sample into p and b (F: friction, or none).
@@ -121,49 +89,7 @@ namespace nldob_kernels
       }
 
     private:
-      // p_ and beta_ at (q, v), minus the friction f if given (the module comment).
-      void compute(const double * q, const double * v, const double * f)
-      {
-        const Model & model = model_;
-        pinocchio::computeJointJacobians(model, data_, ConstRef(ConstMap(q, static_cast<Eigen::Index>(nq_))));
-        const auto & J = data_.J;
-        const Motion gravity(-model.gravity);
-        const auto joints = static_cast<std::size_t>(model.njoints);
-        velocity_[0].setZero();
-        for (std::size_t i = 1; i < joints; ++i)
-        {
-          const auto a = model.idx_vs[i], w = model.nvs[i];
-          const auto parent = static_cast<std::size_t>(model.parents[i]);
-          Motion & vi = velocity_[i];
-          vi = velocity_[parent];
-          for (int c = 0; c < w; ++c) // column by column: no dynamic-size product for a joint of one or few DoF
-            vi.toVector() += J.col(a + c) * v[a + c];
-          const pinocchio::Inertia inertia = data_.oMi[i].act(model.inertias[i]);
-          momentum_[i] = inertia * vi;
-          weight_[i] = inertia * gravity;
-        }
-        for (std::size_t i = joints - 1; i > 0; --i)
-        {
-          const auto a = model.idx_vs[i], w = model.nvs[i];
-          const Force &h = momentum_[i], &g = weight_[i];
-          for (int c = 0; c < w; ++c)
-          {
-            const auto j = static_cast<std::size_t>(a + c);
-            const Motion axis(J.col(a + c));
-            p_[j] = axis.dot(h) + model.armature[a + c] * v[j];
-            beta_[j] = velocity_[i].cross(axis).dot(h) - axis.dot(g);
-          }
-          const auto parent = static_cast<std::size_t>(model.parents[i]);
-          if (parent > 0)
-          {
-            momentum_[parent] += h;
-            weight_[parent] += g;
-          }
-        }
-        if (f != nullptr)
-          for (std::size_t j = 0; j < nv_; ++j)
-            beta_[j] -= f[j];
-      }
+      void compute(const double * q, const double * v, const double * f) { terms_.compute(q, v, f); }
 
       void copy(const Vector & from, Array & to, const char * name) const
       {
@@ -176,10 +102,8 @@ namespace nldob_kernels
       Model & model_;
       Data & data_;
       std::size_t nq_, nv_;
-      PINOCCHIO_ALIGNED_STD_VECTOR(Motion) velocity_;
-      PINOCCHIO_ALIGNED_STD_VECTOR(Force) momentum_;
-      PINOCCHIO_ALIGNED_STD_VECTOR(Force) weight_;
-      Vector p_, beta_;
+      MomentumTerms terms_;
+      const Vector &p_, &beta_; // terms_'s
     };
   } // namespace
 

@@ -1,5 +1,5 @@
 """nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample update,
-and the momentum observer's steps (``Momentum``) in C++.
+the momentum observer's steps (``Momentum``) and the Kalman observer's (``Kalman``) in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:
@@ -8,6 +8,6 @@ it loads ``libpinocchio_default`` and registers the ``pin.Model`` and ``pin.Data
 
 import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's converters)
 
-from nldob_kernels._core import PINOCCHIO_VERSION, Exact, Momentum, NdobStepper, backward, forward, nv
+from nldob_kernels._core import PINOCCHIO_VERSION, Exact, Kalman, Momentum, NdobStepper, backward, forward, nv
 
-__all__ = ["PINOCCHIO_VERSION", "Exact", "Momentum", "NdobStepper", "backward", "forward", "nv"]
+__all__ = ["PINOCCHIO_VERSION", "Exact", "Kalman", "Momentum", "NdobStepper", "backward", "forward", "nv"]

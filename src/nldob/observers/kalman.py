@@ -24,6 +24,10 @@ innovation :math:`z_k - \hat p^-`. The (nv, nv) blocks are kept apart (the joint
 only through :math:`R_k`). :attr:`KalmanDisturbanceObserver.covariance` is :math:`P_{dd}`.
 Sample 0 sets :math:`\hat p = z_0`, :math:`P_{pp} = R_0`, :math:`P_{pd} = 0`,
 :math:`P_{dd} = \sigma_0^2 I` (``initial_std``).
+
+The compiled backend (``backend=``, :mod:`nldob.observers.backends`) runs the steps after sample 0 in C++
+(``kernels/src/kalman.cpp``: the momentum kernel's one-pass terms, CRBA, the blocks' predict and
+update with a Cholesky solve of :math:`S`), one function for ``update`` and a block run.
 """
 
 from __future__ import annotations
@@ -37,11 +41,13 @@ import numpy as np
 from nldob import _checks
 from nldob.exceptions import DimensionError, InvalidParameterError
 from nldob.model import RobotModel
+from nldob.observers import backends
 from nldob.observers.base import UNKEPT, Observer
+from nldob.observers.momentum import has_mimic_joints
 from nldob.observers.momentum_steps import MomentumTerms
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
+from nldob.typing import ArrayLike, Backend, Discretization, Matrix, OnUnstable, Vector
 
 
 def rate_for_bandwidth(
@@ -139,6 +145,13 @@ class KalmanDisturbanceObserver(Observer):
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: Accepted for the common shape; the exact step is stable at every step.
         velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
+        backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
+            compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
+            ``"compiled"`` (not for a model with mimic joints). The compiled step
+            (``kernels/src/kalman.cpp``) does the same math with Eigen's products and Cholesky solve
+            instead of BLAS and LAPACK's LU, so the estimates and covariances differ from Python's in the
+            last bits (``tests/test_kernels_family.py``); ``update`` and a block run still agree bit for
+            bit on either backend.
     """
 
     #: What a step replaces, restored after a rejected call (the covariances are added by :meth:`_history`).
@@ -169,8 +182,10 @@ class KalmanDisturbanceObserver(Observer):
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
+        compiled = backends.resolve(backend, compiled=not has_mimic_joints(robot))
         super().__init__(robot, dt, limit, discretization, ("exact",), on_unstable, velocity)
         if velocity_noise is None:
             raise InvalidParameterError(
@@ -190,10 +205,19 @@ class KalmanDisturbanceObserver(Observer):
             _checks.positive_vector("disturbance_rate", rate, robot.nv),
         )
         self._initial_variance = _checks.positive("initial_std", initial_std) ** 2
-        self._terms = MomentumTerms(robot)
+        self._terms = MomentumTerms(robot, compiled)
         self._momentum_estimate = np.zeros(robot.nv)
         self._balance = np.zeros(robot.nv)
         self._noise.start(np.eye(robot.nv), self._initial_variance)
+        self._backend = "python" if compiled is None else "compiled"
+        self._kernel: Any = None
+        if compiled is not None:
+            self._kernel = compiled.Kalman(self._model, self._data, *self._noise.figures())
+
+    @property
+    def backend(self) -> str:
+        """The kernels that run the steps: ``"compiled"`` or ``"python"`` (what ``backend="auto"`` chose)."""
+        return self._backend
 
     @property
     def covariance(self) -> Matrix:
@@ -219,6 +243,10 @@ class KalmanDisturbanceObserver(Observer):
         return (UNKEPT, UNKEPT, tau.copy())
 
     def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
+        if self._kernel is not None:  # the block run's kernel, one step
+            stepped = np.empty(self.robot.nv)
+            self._run(q, v, previous[2], np.full(1, dt), stepped)
+            return stepped
         momentum, balance = self._terms.at(q, v)
         inertia = self.robot.inertia_unchecked(self._data, q)
         predicted = self._momentum_estimate + dt * (previous[2] + 0.5 * (self._balance + balance) + self._state)
@@ -228,6 +256,32 @@ class KalmanDisturbanceObserver(Observer):
         self._balance = balance
         estimate: Vector = self._state + gain_d @ innovation
         return estimate
+
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """The compiled kernel's steps for a block (sample 0 as :meth:`_start`); Python: the base's loop."""
+        if self._kernel is None:
+            super()._advance(Q, V, paired, steps, out, row)
+            return
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            self._state = self._initial.copy()
+            self._start(Q[0], V[0])
+            out[0] = self._state
+            Q, V, paired, steps, out = Q[1:], V[1:], paired[1:], steps[1:], out[1:]
+        if steps.size:
+            self._run(Q, V, paired, steps, out)
+
+    def _run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, out: Matrix) -> None:
+        """The compiled kernel's steps from the current state into ``out``; the state replaced (never written into)."""
+        noise, nv = self._noise, self.robot.nv
+        momentum, balance = np.empty(nv), np.empty(nv)
+        pp, pd, dd = np.empty((nv, nv)), np.empty((nv, nv)), np.empty((nv, nv))
+        friction = self.robot.friction_unchecked(V)
+        self._kernel.run(
+            self._momentum_estimate, self._balance, self._state, noise.pp, noise.pd, noise.dd,
+            Q, V, friction, T, steps, out, momentum, balance, pp, pd, dd,
+        )  # fmt: skip
+        self._momentum_estimate, self._balance = momentum, balance
+        noise.pp, noise.pd, noise.dd = pp, pd, dd
 
 
 def _standard_deviations(name: str, value: ArrayLike, size: int) -> Vector:
@@ -280,6 +334,7 @@ SPEC = ObserverSpec(
             INITIAL_STD,
             linear_unit="N",
         ),
+        backends.PARAMETER,
     ),
     discretizations=("exact",),
     from_bandwidth=_from_bandwidth,
