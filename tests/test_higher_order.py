@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from _backends import BACKENDS
 from _family import DT, SCALE, assert_estimate_is_updates, ramp_log, robot, ur5_log
 from conftest import ROBOTS
 from scipy import signal
@@ -34,17 +35,18 @@ def _step_response(order: int, x: np.ndarray) -> np.ndarray:
     return response
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("key", list(ROBOTS))
-def test_order_one_is_the_momentum_observer_bit_for_bit(key):
+def test_order_one_is_the_momentum_observer_bit_for_bit(key, backend):
     """order=1 at bandwidth f equals MomentumObserver(K = 2 pi f, exact) bit for bit, by estimate and by update.
 
-    The momentum observer's Python kernel, the family's (its compiled one differs in the last bits:
-    ``tests/test_kernels_momentum.py``).
+    On either backend, both observers on the same one (compiled: both run the momentum kernel; the
+    backends differ from each other in the last bits: ``tests/test_kernels_momentum.py``).
     """
     model = robot(key)
     Q, V, TAU = _log(key)
-    higher = nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=7.0, order=1)
-    first = nldob.MomentumObserver(model, gain=2 * math.pi * 7.0, dt=DT, backend="python")
+    higher = nldob.HigherOrderDisturbanceObserver(model, DT, bandwidth_hz=7.0, order=1, backend=backend)
+    first = nldob.MomentumObserver(model, gain=2 * math.pi * 7.0, dt=DT, backend=backend)
     np.testing.assert_array_equal(higher.estimate(Q, V, TAU), first.estimate(Q, V, TAU))
     higher.reset()
     first.reset()

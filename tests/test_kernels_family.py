@@ -44,6 +44,7 @@ on the compiled backend.
 from __future__ import annotations
 
 import importlib
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -56,8 +57,10 @@ from test_kernels_momentum import _log
 import nldob
 from nldob.exceptions import InvalidParameterError
 from nldob.io.log import JointLog
-from nldob.observers import backends, kalman
+from nldob.observers import backends, higher_order, kalman
+from nldob.observers.higher_order import HigherOrderDisturbanceObserver
 from nldob.observers.kalman import KalmanDisturbanceObserver
+from nldob.observers.momentum import MomentumObserver
 from nldob.observers.registry import make_observer
 from nldob.streaming import stream_estimate
 from nldob.timing import VelocityScheme, matched_torque
@@ -387,3 +390,153 @@ def test_mimic_joints_keep_the_kalman_in_python(monkeypatch):
     assert _kalman(robot, "auto").backend == "python"
     with pytest.raises(InvalidParameterError, match="no compiled kernel"):
         _kalman(robot, "compiled")
+
+
+# ------------------------------------------------------------ the higher-order observer
+def _higher_order(
+    robot: nldob.RobotModel, order: int, backend: Backend, velocity: VelocityScheme = "sampled"
+) -> HigherOrderDisturbanceObserver:
+    """A higher-order observer of ``order`` poles at -2 pi 15 Hz on ``backend``."""
+    return HigherOrderDisturbanceObserver(robot, DT, bandwidth_hz=15.0, order=order, backend=backend, velocity=velocity)
+
+
+def _higher_order_reference(
+    robot: nldob.RobotModel, order: int, Q: np.ndarray, V: np.ndarray, TAU: np.ndarray, steps: np.ndarray, velocity
+) -> tuple[np.ndarray, float]:
+    r"""The higher-order observer from ``higher_order.py``'s docstring, dense; and the bound of the section below.
+
+    The residual from CRBA times :math:`v`, :math:`C^\top v`, :math:`G`, :math:`F` of ``RobotModel``'s
+    public dynamics; :math:`\Phi, \Gamma` of each step from ``scipy.linalg.expm`` of the augmented
+    companion form (not the finite sum of :func:`~nldob.observers.higher_order.zero_order_hold`).
+    """
+    nv, n, omega = robot.nv, order, 2 * np.pi * 15.0
+    a = np.array([float(math.comb(n, i)) for i in range(n)])
+    A = np.eye(n, k=1)
+    A[n - 1] -= a
+    paired = matched_torque(TAU, velocity)
+    terms, scales = [], []
+    for q, v in zip(Q, V, strict=True):
+        D, C, G, F = robot.inertia(q), robot.coriolis_matrix(q, v), robot.gravity(q), robot.friction(v)
+        terms.append((D @ v, C.T @ v - G - F))
+        scales.append(((np.abs(D) @ np.abs(v)).max(), (np.abs(C.T) @ np.abs(v) + np.abs(G) + np.abs(F)).max()))
+    lengths, which = np.unique(omega * np.concatenate(([DT], steps[1:])), return_inverse=True)  # h per step
+    augmented = np.zeros((lengths.size, n + 1, n + 1))  # row 0: the nominal step
+    augmented[:, :n, :n], augmented[:, n - 1, n] = A * lengths[:, np.newaxis, np.newaxis], lengths
+    holds = scipy.linalg.expm(augmented)[which.ravel()]
+    x, out, residuals = np.zeros((n, nv)), np.zeros((len(Q), nv)), []
+    for k in range(1, len(Q)):
+        residual = (terms[k][0] - terms[k - 1][0]) / steps[k] - paired[k - 1] - 0.5 * (terms[k - 1][1] + terms[k][1])
+        residuals.append(np.abs(residual).max())
+        x = holds[k, :n, :n] @ x + holds[k, :n, n : n + 1] * residual
+        out[k] = a @ x
+    phi, gamma = holds[0, :n, :n], holds[0, :n, n]
+    impulse, rows, gains, power = 0.0, 0.0, np.zeros(n), np.eye(n)
+    for _ in range(3000):  # the l1 norms of C Phi^k Gamma, C Phi^k and Phi^k Gamma, to where they have decayed
+        impulse += abs(a @ power @ gamma)
+        rows += np.abs(a @ power).sum()
+        gains += np.abs(power @ gamma)
+        power = phi @ power
+    s_p, s_beta = np.max(scales, axis=0)
+    state = max(residuals) * gains.max()  # |x| <= sum_k |Phi^k Gamma| max |residual|
+    rounding = nv * ROUNDING
+    bound = rounding * (impulse * (2 * s_p / steps[1:].min() + s_beta) + n * rows * state)
+    return out, float(bound)
+
+
+@needs_compiled
+@pytest.mark.parametrize("velocity", ["sampled", "central_difference"])
+@pytest.mark.parametrize("jitter", [False, True])
+@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize("key", ["slider", "ur5", "panda"])
+def test_compiled_higher_order_is_the_block_run_and_python_and_the_reference_to_rounding(
+    variants, key, order, jitter, velocity
+):
+    r"""Compiled: estimate = update_block in uneven blocks = the update loop, bit for bit; order 1 the momentum's.
+
+    Bounded against Python and the dense reference (:func:`_higher_order_reference`): the terms differ by
+    :math:`\epsilon_c s_p` and :math:`\epsilon_c s_\beta` (``tests/test_kernels_momentum.py``), the residual by
+    :math:`\epsilon_c(2 s_p/\Delta t + s_\beta)`, which the filter passes with the l1 norm of its impulse response
+    :math:`\sum_k|C\Phi^k\Gamma|`; each step's sums (and the reference's ``expm``) round by
+    :math:`\epsilon_c` relative to :math:`|C||x|`, passed on by :math:`\sum_k|C\Phi^k|`, with
+    :math:`|x| \le \sum_k|\Phi^k\Gamma| \max|\bar d|`. Twice that between the backends. The observed
+    differences are 1e-2 to 1e-3 of it; a wrong term moves the results by its scale, far beyond.
+    """
+    robot = variants[key]
+    Q, V, TAU, t, steps = _log(robot, 200, jitter, seed=4)
+    python, compiled = (
+        _higher_order(robot, order, "python", velocity),
+        _higher_order(robot, order, "compiled", velocity),
+    )
+    assert (python.backend, compiled.backend) == ("python", "compiled")
+    expected = compiled.estimate(Q, V, TAU, t=t)
+    assert np.abs(expected).max() > 1.0
+    compiled.reset()
+    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 200))]
+    np.testing.assert_array_equal(np.concatenate(blocks), expected)
+    compiled.reset()
+    loop = [
+        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
+        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
+    ]
+    np.testing.assert_array_equal(np.array(loop), expected)
+    if order == 1:
+        first = MomentumObserver(robot, DT, gain=2 * np.pi * 15.0, backend="compiled", velocity=velocity)
+        np.testing.assert_array_equal(first.estimate(Q, V, TAU, t=t), expected)
+    reference, bound = _higher_order_reference(robot, order, Q, V, TAU, steps, velocity)
+    got = python.estimate(Q, V, TAU, t=t)
+    np.testing.assert_allclose(expected, got, rtol=0, atol=2 * bound)
+    np.testing.assert_allclose(expected, reference, rtol=0, atol=bound)
+    np.testing.assert_allclose(got, reference, rtol=0, atol=bound)
+
+
+@needs_compiled
+@pytest.mark.parametrize("order", [1, 3])
+def test_rejected_calls_leave_the_compiled_higher_order_state(variants, order):
+    """A rejected update (a NaN) and an overflowing block change nothing: the next updates are a clean run's."""
+    robot = variants["ur5"]
+    Q, V, TAU, _, _ = _log(robot, 40, False, seed=6)
+    clean, probed = _higher_order(robot, order, "compiled"), _higher_order(robot, order, "compiled")
+    expected = clean.update_block(Q, V, TAU)
+    got = [probed.update_block(Q[:15], V[:15], TAU[:15])]
+    with pytest.raises(nldob.NonFiniteError):
+        probed.update(Q[15], np.full(robot.nv, np.nan), TAU[15])
+    huge = V[15:20].copy()
+    huge[3] = 1e200  # finite input whose terms overflow at the block's row 3
+    with pytest.raises(nldob.NonFiniteError, match="row 3"):
+        probed.update_block(Q[15:20], huge, TAU[15:20], dt=np.array([DT, DT, 2 * DT, 2 * DT, DT]))
+    with pytest.raises(nldob.NonFiniteError):
+        probed.update(Q[15], huge[3], TAU[15])
+    got += [probed.update(Q[15], V[15], TAU[15])[np.newaxis], probed.update_block(Q[16:], V[16:], TAU[16:])]
+    np.testing.assert_array_equal(np.concatenate(got), expected)
+
+
+@needs_compiled
+def test_the_higher_order_kernel_checks_its_arguments_and_the_choice_reaches_it(monkeypatch):
+    """Wrong shapes: a one-line ValueError naming the array; auto picks the kernel; mimic joints stay in Python."""
+    kernels = importlib.import_module(backends.MODULE)
+    model = pin.buildSampleModelManipulator()
+    nq, nv = model.nq, model.nv
+    kernel = kernels.HigherOrder(model, model.createData(), 2)
+    vec, out = np.zeros(nv), np.zeros((3, nv))
+    rows = (np.zeros((3, nq)), np.zeros((3, nv)), None, np.zeros((3, nv)), np.full(3, DT))
+    hold = (np.eye(2), np.ones(2), np.ones(2))
+    with pytest.raises(ValueError, match=r"^X0 must hold 2 rows of 6 numbers$"):
+        kernel.run(vec, vec, np.zeros((3, nv)), *rows, *hold, out, vec.copy(), vec.copy(), np.zeros((2, nv)))
+    with pytest.raises(ValueError, match=r"^Phi must hold 2 rows of 2 numbers$"):
+        kernel.run(
+            vec, vec, np.zeros((2, nv)), *rows, np.eye(3), *hold[1:], out, vec.copy(), vec.copy(), np.zeros((2, nv))
+        )
+    with pytest.raises(ValueError, match=r"^order must be at least 1, got 0$"):
+        kernels.HigherOrder(model, model.createData(), 0)
+    mimic = pin.transformJointIntoMimic(pin.buildSampleModelManipulator(), 4, 5, 0.5, 0.1)
+    with pytest.raises(ValueError, match=r"^the compiled higher-order kernel does not take mimic joints"):
+        kernels.HigherOrder(mimic, mimic.createData(), 2)
+    np.testing.assert_array_equal(out, 0.0)
+    robot = nldob.load_robot("ur5")
+    assert HigherOrderDisturbanceObserver(robot, DT, gain=50.0).backend == "compiled"
+    made = make_observer(robot, "higher_order", DT, gain=50.0, order=3, backend="python")
+    assert made.backend == "python"  # type: ignore[attr-defined]
+    monkeypatch.setattr(higher_order, "has_mimic_joints", lambda robot: True)  # nldob's loaders refuse mimic joints
+    assert HigherOrderDisturbanceObserver(robot, DT, gain=50.0).backend == "python"
+    with pytest.raises(InvalidParameterError, match="no compiled kernel"):
+        HigherOrderDisturbanceObserver(robot, DT, gain=50.0, backend="compiled")

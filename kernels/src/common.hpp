@@ -94,4 +94,6 @@ namespace nldob_kernels
   void add_momentum(nb::module_ & m);
   // kalman.cpp: the Kalman momentum observer's steps.
   void add_kalman(nb::module_ & m);
+  // higher_order.cpp: the higher-order momentum observer's steps.
+  void add_higher_order(nb::module_ & m);
 } // namespace nldob_kernels

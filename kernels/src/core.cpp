@@ -13,4 +13,5 @@ NB_MODULE(_core, m)
   nldob_kernels::add_update(m);
   nldob_kernels::add_momentum(m);
   nldob_kernels::add_kalman(m);
+  nldob_kernels::add_higher_order(m);
 }

@@ -33,25 +33,32 @@ The eigenvalues of :math:`\Phi` are
 :math:`\hat d_k \to \bar d_k` (:math:`\Phi \to 0`, :math:`C\Gamma \to H(0) = 1`).
 For ``order=1`` the step is the momentum observer's own exact filter
 (:func:`~nldob.observers.momentum_steps.filtered`), so the two agree bit for bit.
+
+The compiled backend (``backend=``, :mod:`nldob.observers.backends`) runs the steps in C++: the terms,
+residual and filter of ``kernels/src/higher_order.cpp`` (order 1: the momentum kernel's run), one call
+for ``update`` and for each run of equal steps of a block.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterable
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError
+from nldob.exceptions import InvalidParameterError, NonFiniteError
 from nldob.model import RobotModel
-from nldob.observers.momentum import rate_cutoffs, rate_gain
+from nldob.observers import backends
+from nldob.observers.momentum import has_mimic_joints, rate_cutoffs, rate_gain
 from nldob.observers.momentum_steps import filter_gain, filtered
 from nldob.observers.residual import ResidualObserver
 from nldob.observers.spec import ObserverSpec, Parameter, gain_or_bandwidth
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Discretization, Matrix, OnUnstable, Vector
+from nldob.typing import ArrayLike, Backend, Discretization, Matrix, OnUnstable, Vector
 
 #: The largest order offered: beyond it the companion form loses digits (binomials up to 924) for no use.
 MAX_ORDER = 6
@@ -117,6 +124,12 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: Accepted for the common shape; the exact step is stable at every step.
         velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
+        backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
+            compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
+            ``"compiled"`` (not for a model with mimic joints). The compiled step computes the terms in
+            one O(n) pass and the filter's sums in order where Python calls BLAS, so the estimates differ
+            from Python's in the last bits (``tests/test_kernels_family.py``); ``update`` and a block run
+            still agree bit for bit on either backend (order 1: the compiled momentum observer's bits).
     """
 
     #: What a step replaces, restored after a rejected call: the filter state too.
@@ -134,9 +147,11 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, discretization, ("exact",), on_unstable, velocity)
+        compiled = backends.resolve(backend, compiled=not has_mimic_joints(robot))
+        super().__init__(robot, dt, limit, discretization, ("exact",), on_unstable, velocity, compiled)
         mapped = gain_or_bandwidth(
             type(self).__name__, "gain", gain, bandwidth_hz, lambda hz: rate_gain(robot, hz, self._dt, {})["gain"]
         )
@@ -148,6 +163,15 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         self._x = np.zeros((self._order, robot.nv))  # the filter state, one column per coordinate
         self._coefficients_dt = math.nan
         self._coefficients: tuple[Matrix, Matrix, Vector] = (np.eye(1), np.zeros((1, 1)), np.ones(1))
+        self._backend = "python" if compiled is None else "compiled"
+        self._kernel: Any = None  # order 1: the momentum kernel (self._terms.kernel) runs the steps
+        if compiled is not None and self._order > 1:
+            self._kernel = compiled.HigherOrder(self._terms.model, self._terms.data, self._order)
+
+    @property
+    def backend(self) -> str:
+        """The kernels that run the steps: ``"compiled"`` or ``"python"`` (what ``backend="auto"`` chose)."""
+        return self._backend
 
     @property
     def bandwidth(self) -> float:
@@ -203,6 +227,50 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         self._x = x
         return estimate
 
+    def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
+        if self._backend == "python":
+            return super()._step(previous, q, v, dt)
+        estimate = np.empty(self.robot.nv)
+        self._run(q, v, previous[2], np.full(1, dt), estimate)
+        return estimate
+
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """The compiled kernel over each run of equal steps (sample 0 as :meth:`_start`); Python: the family's."""
+        if self._backend == "python":
+            super()._advance(Q, V, paired, steps, out, row)
+            return
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            self._state = self._initial.copy()
+            try:
+                self._start(Q[0], V[0])
+            except NonFiniteError as error:
+                raise NonFiniteError(f"row {row}: {error}") from None
+            out[0] = self._state
+            Q, V, paired, steps, out = Q[1:], V[1:], paired[1:], steps[1:], out[1:]
+        edges = [0, *(np.flatnonzero(steps[1:] != steps[:-1]) + 1).tolist(), steps.size]
+        for a, b in itertools.pairwise(edges):
+            if b > a:
+                self._run(Q[a:b], V[a:b], paired[a:b], steps[a:b], out[a:b])
+
+    def _run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, out: Matrix) -> None:
+        """The compiled steps of one step length from the current state; the state replaced (never written into)."""
+        nv = self.robot.nv
+        phi, gamma, c = self._step_coefficients(float(steps[0]))
+        momentum, balance = np.empty(nv), np.empty(nv)
+        friction = self._terms.robot.friction_unchecked(V)
+        if self._kernel is None:  # order 1: the momentum kernel, gain phi and keep gamma (_step_coefficients)
+            self._terms.kernel.run(
+                self._momentum, self._balance, self._x[0], Q, V, friction, T, steps, phi, gamma, out, momentum, balance
+            )
+            x = out[-1][np.newaxis].copy() if out.ndim == 2 else out[np.newaxis].copy()
+        else:
+            x = np.empty((self._order, nv))
+            self._kernel.run(
+                self._momentum, self._balance, self._x, Q, V, friction, T, steps, phi, gamma.ravel(), c, out,
+                momentum, balance, x,
+            )  # fmt: skip
+        self._momentum, self._balance, self._x = momentum, balance, x
+
 
 SPEC = ObserverSpec(
     name="higher_order",
@@ -212,6 +280,7 @@ SPEC = ObserverSpec(
         Parameter(
             "order", "1", f"the number of poles, 1 to {MAX_ORDER} (the disturbance model's degree + 1)", 2, kind=int
         ),
+        backends.PARAMETER,
     ),
     discretizations=("exact",),
     from_bandwidth=rate_gain,
