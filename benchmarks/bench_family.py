@@ -1,6 +1,6 @@
 """Benchmark the family's observers on both backends: per sample, x one ``pinocchio.aba`` in the same run.
 
-The Kalman and higher-order observers (and the momentum observer for reference), ``update`` over a log,
+The Kalman, higher-order and sliding-mode observers (and the momentum observer for reference), ``update`` over a log,
 ``estimate`` and a jittered ``update_block``, the Python and compiled backends taken in turn, the best of
 ``--repeat`` rounds per row; the load average is printed (the machine may be shared). Run from a checkout::
 
@@ -27,6 +27,7 @@ OBSERVERS: dict[str, tuple[str, dict[str, Any]]] = {
     "kalman": ("kalman", {"velocity_noise": 1e-3, "disturbance_rate": 10.0, "torque_noise": 0.1, "initial_std": 1.0}),
     "higher_order 2": ("higher_order", {"gain": 50.0, "order": 2}),
     "higher_order 3": ("higher_order", {"gain": 50.0, "order": 3}),
+    "sliding_mode": ("sliding_mode", {"bandwidth_hz": 10.0, "amplitude": 1.0}),
     "momentum": ("momentum", {"gain": 50.0}),
 }
 

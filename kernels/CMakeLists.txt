@@ -26,7 +26,7 @@ find_package(nanobind CONFIG REQUIRED)
 # instantiating no Pinocchio algorithm itself. No -ffast-math and no FMA contraction, so that the
 # elementwise arithmetic rounds as numpy's does.
 nanobind_add_module(_core NB_STATIC src/core.cpp src/ndob.cpp src/exact.cpp src/update.cpp src/momentum.cpp src/kalman.cpp
-                     src/higher_order.cpp)
+                     src/higher_order.cpp src/sliding_mode.cpp)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio_default Boost::python311 Python::NumPy)  # NumPy: update.cpp's arrays
 target_compile_options(_core PRIVATE -ffp-contract=off)
 # Find libpinocchio_default and libboost_python next to pin's own at run time.

@@ -52,7 +52,7 @@ import pytest
 import scipy.linalg
 from _backends import needs_compiled
 from test_kernels import _variants
-from test_kernels_momentum import _log
+from test_kernels_momentum import _bound, _log
 
 import nldob
 from nldob.exceptions import InvalidParameterError
@@ -62,6 +62,7 @@ from nldob.observers.higher_order import HigherOrderDisturbanceObserver
 from nldob.observers.kalman import KalmanDisturbanceObserver
 from nldob.observers.momentum import MomentumObserver
 from nldob.observers.registry import make_observer
+from nldob.observers.sliding_mode import SlidingModeObserver
 from nldob.streaming import stream_estimate
 from nldob.timing import VelocityScheme, matched_torque
 from nldob.typing import Backend
@@ -540,3 +541,69 @@ def test_the_higher_order_kernel_checks_its_arguments_and_the_choice_reaches_it(
     assert HigherOrderDisturbanceObserver(robot, DT, gain=50.0).backend == "python"
     with pytest.raises(InvalidParameterError, match="no compiled kernel"):
         HigherOrderDisturbanceObserver(robot, DT, gain=50.0, backend="compiled")
+
+
+# ------------------------------------------------------------ the sliding-mode observer
+def _sliding_mode(
+    robot: nldob.RobotModel, backend: Backend, velocity: VelocityScheme = "sampled"
+) -> SlidingModeObserver:
+    """A super-twisting observer for a 10 Hz sine of 20 N m on ``backend`` (reaching, then sliding)."""
+    return SlidingModeObserver(robot, DT, bandwidth_hz=10.0, amplitude=20.0, backend=backend, velocity=velocity)
+
+
+@needs_compiled
+@pytest.mark.parametrize("velocity", ["sampled", "central_difference"])
+@pytest.mark.parametrize("jitter", [False, True])
+@pytest.mark.parametrize("key", ["slider", "ur5", "panda"])
+def test_compiled_sliding_mode_is_the_block_run_and_python_to_rounding(variants, key, jitter, velocity):
+    r"""Compiled: estimate = update_block in uneven blocks = the update loop, bit for bit; Python's to a bound.
+
+    The step is elementwise in numpy's order (the same bits from the same residual); the residuals differ
+    by the terms' rounding, at most ``_bound`` of ``tests/test_kernels_momentum.py``. The implicit step
+    passes it on with gain 1 while sliding (:math:`\sigma_k = \bar d_k + e_{k-1}/\Delta t`, :math:`e = 0`) and
+    not at all while reaching (:math:`\sigma` moves by :math:`\pm k_2\Delta t`, :math:`e` 1-Lipschitz in
+    :math:`a_k = e + \Delta t(\bar d - \sigma)`), so 4 x that bound covers a reaching phase's accumulation in
+    :math:`e` re-entering the slide; the observed differences are below 1e-2 of it. On the slider the
+    compiled terms are Python's bits, and so are the estimates: the step's elementwise order is numpy's.
+    """
+    robot = variants[key]
+    Q, V, TAU, t, steps = _log(robot, 200, jitter, seed=9)
+    python, compiled = _sliding_mode(robot, "python", velocity), _sliding_mode(robot, "compiled", velocity)
+    assert (python.backend, compiled.backend) == ("python", "compiled")
+    expected = compiled.estimate(Q, V, TAU, t=t)
+    assert np.abs(expected).max() > 1.0
+    compiled.reset()
+    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 200))]
+    np.testing.assert_array_equal(np.concatenate(blocks), expected)
+    compiled.reset()
+    loop = [
+        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
+        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
+    ]
+    np.testing.assert_array_equal(np.array(loop), expected)
+    got = python.estimate(Q, V, TAU, t=t)
+    np.testing.assert_allclose(expected, got, rtol=0, atol=4 * _bound(robot, Q, V, steps))
+    if key == "slider":  # one prismatic joint: the terms are Python's bits, so the whole step is
+        np.testing.assert_array_equal(expected, got)
+
+
+@needs_compiled
+def test_rejected_calls_leave_the_compiled_sliding_mode_state(variants):
+    """A NaN and an overflow of the terms (which the step's slew limit would hide) are refused, naming the row."""
+    robot = variants["ur5"]
+    Q, V, TAU, _, _ = _log(robot, 40, False, seed=6)
+    clean, probed = _sliding_mode(robot, "compiled"), _sliding_mode(robot, "compiled")
+    expected = clean.update_block(Q, V, TAU)
+    got = [probed.update_block(Q[:15], V[:15], TAU[:15])]
+    with pytest.raises(nldob.NonFiniteError):
+        probed.update(Q[15], np.full(robot.nv, np.nan), TAU[15])
+    huge = V[15:20].copy()
+    huge[3] = 1e200  # finite input whose terms overflow at the block's row 3
+    with pytest.raises(nldob.NonFiniteError, match="momentum terms of row 3 are not finite"):
+        probed.update_block(Q[15:20], huge, TAU[15:20])
+    with pytest.raises(nldob.NonFiniteError, match="momentum terms of this sample are not finite"):
+        probed.update(Q[15], huge[3], TAU[15])
+    got += [probed.update(Q[15], V[15], TAU[15])[np.newaxis], probed.update_block(Q[16:], V[16:], TAU[16:])]
+    np.testing.assert_array_equal(np.concatenate(got), expected)
+    assert make_observer(robot, "sliding_mode", DT, rate_bound=10.0, backend="python").backend == "python"  # type: ignore[attr-defined]
+    assert SlidingModeObserver(robot, DT, rate_bound=10.0).backend == "compiled"

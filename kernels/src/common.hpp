@@ -96,4 +96,6 @@ namespace nldob_kernels
   void add_kalman(nb::module_ & m);
   // higher_order.cpp: the higher-order momentum observer's steps.
   void add_higher_order(nb::module_ & m);
+  // sliding_mode.cpp: the super-twisting momentum observer's steps.
+  void add_sliding_mode(nb::module_ & m);
 } // namespace nldob_kernels

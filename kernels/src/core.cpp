@@ -14,4 +14,5 @@ NB_MODULE(_core, m)
   nldob_kernels::add_momentum(m);
   nldob_kernels::add_kalman(m);
   nldob_kernels::add_higher_order(m);
+  nldob_kernels::add_sliding_mode(m);
 }

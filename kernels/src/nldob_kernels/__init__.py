@@ -1,6 +1,6 @@
 """nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample update,
-the momentum observer's steps (``Momentum``), the Kalman observer's (``Kalman``) and the higher-order
-observer's (``HigherOrder``) in C++.
+the momentum observer's steps (``Momentum``), the Kalman observer's (``Kalman``), the higher-order
+observer's (``HigherOrder``) and the sliding-mode observer's (``SlidingMode``) in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:
@@ -9,6 +9,6 @@ it loads ``libpinocchio_default`` and registers the ``pin.Model`` and ``pin.Data
 
 import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's converters)
 
-from nldob_kernels._core import PINOCCHIO_VERSION, Exact, HigherOrder, Kalman, Momentum, NdobStepper, backward, forward, nv
+from nldob_kernels._core import PINOCCHIO_VERSION, Exact, HigherOrder, Kalman, Momentum, NdobStepper, SlidingMode, backward, forward, nv
 
-__all__ = ["PINOCCHIO_VERSION", "Exact", "HigherOrder", "Kalman", "Momentum", "NdobStepper", "backward", "forward", "nv"]
+__all__ = ["PINOCCHIO_VERSION", "Exact", "HigherOrder", "Kalman", "Momentum", "NdobStepper", "SlidingMode", "backward", "forward", "nv"]

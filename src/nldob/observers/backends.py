@@ -10,10 +10,11 @@ wherever it has more to do; ``tests/test_kernels_update.py``); the NDOB's ``"exa
 ``nonLinearEffects`` and Eigen's symmetric eigensolver instead of LAPACK's), the Python kernel's to
 round-off (``tests/test_kernels_exact.py``); and the momentum observer's step for every discretization,
 whose terms come from one O(n) pass instead of Python's three Pinocchio calls, equal to Python's to
-rounding (``tests/test_kernels_momentum.py``). They take the ``pin.Model`` object itself (through
-boost.python), which ties them to the ``pin`` they were built against: they are used only when the
-module imports and the Pinocchio version compiled into it is the installed one's, and a model handed
-over reads back in C++.
+rounding (``tests/test_kernels_momentum.py``); and the Kalman, higher-order and sliding-mode
+observers' steps on those terms, equal to Python's to rounding (``tests/test_kernels_family.py``).
+They take the ``pin.Model`` object itself (through boost.python), which ties them to the ``pin`` they
+were built against: they are used only when the module imports and the Pinocchio version compiled into
+it is the installed one's, and a model handed over reads back in C++.
 
 ``backend="auto"`` (the default) takes them when usable, Python otherwise (with one
 :class:`~nldob.exceptions.BackendWarning` per process if they are installed but unusable);
@@ -42,7 +43,7 @@ PARAMETER = Parameter(
     "1",
     "the kernels that run the steps: auto (compiled when installed by `pip install ./kernels`, else python), "
     "python or compiled; the NDOB's backward and forward Euler the same bits either way, its exact and the "
-    "momentum observer to round-off",
+    "momentum family to round-off",
     default="auto",
     kind=str,
 )

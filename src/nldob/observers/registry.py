@@ -137,8 +137,8 @@ class ObserverOptions:
         amplitude: ``"sliding_mode"``: with a bandwidth, the amplitude of the fastest sine to follow (N m).
         bandwidth_direction: ``"ndob"``: with a bandwidth, the direction whose cut-off it sets
             (``"slowest"``, ``"fastest"`` or ``"neutral"``; ``None``: ``"slowest"``).
-        backend: ``"ndob"``, ``"momentum"``, ``"higher_order"`` and ``"kalman"``: the kernels that run their
-            steps, ``"auto"``, ``"python"`` or ``"compiled"`` (:mod:`nldob.observers.backends`; ``None``: ``"auto"``).
+        backend: every observer's kernels that run its steps, ``"auto"``, ``"python"`` or ``"compiled"``
+            (:mod:`nldob.observers.backends`; ``None``: ``"auto"``).
     """
 
     order: int = 2

@@ -34,6 +34,10 @@ Chattering bound: :math:`|\sigma_k - \sigma_{k-1}| \le k_2\Delta t` at every ste
 limit), and once :math:`e = 0` is reached with :math:`|\bar d_k - \bar d_{k-1}| \le k_2 \Delta t` it
 stays there with :math:`\sigma_k = \bar d_k` exactly: no chattering (unlike explicit Euler,
 whose :math:`\sigma` oscillates by :math:`O(k_2\Delta t)`), stable at every step.
+
+The compiled backend (``backend=``, :mod:`nldob.observers.backends`) runs the steps in C++: the terms,
+residual and implicit step in ``kernels/src/sliding_mode.cpp``, one call
+for ``update`` and for a block (any step lengths).
 """
 
 from __future__ import annotations
@@ -45,12 +49,14 @@ from typing import Any
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError
+from nldob.exceptions import InvalidParameterError, NonFiniteError
 from nldob.model import RobotModel
-from nldob.observers.residual import ResidualObserver
+from nldob.observers import backends
+from nldob.observers.momentum import has_mimic_joints
+from nldob.observers.residual import ResidualObserver, check_terms
 from nldob.observers.spec import ObserverSpec, Parameter
 from nldob.timing import VelocityScheme
-from nldob.typing import ArrayLike, Discretization, OnUnstable, Vector
+from nldob.typing import ArrayLike, Backend, Discretization, Matrix, OnUnstable, Vector
 
 #: The Moreno-Osorio factors: k1 = 1.5 sqrt(L), k2 = 1.1 L.
 K1_FACTOR, K2_FACTOR = 1.5, 1.1
@@ -97,6 +103,11 @@ class SlidingModeObserver(ResidualObserver):
         limit: Optional output saturation, a scalar or one value per coordinate.
         on_unstable: Accepted for the common shape; the implicit step is stable at every step.
         velocity: How ``v`` was obtained (:mod:`nldob.timing`), as for the other observers.
+        backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
+            compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
+            ``"compiled"`` (not for a model with mimic joints). The compiled terms differ from Python's in
+            the last bits, so the estimates do (``tests/test_kernels_family.py``); ``update`` and a block
+            run still agree bit for bit on either backend.
     """
 
     #: What a step replaces, restored after a rejected call: the super-twisting states too.
@@ -116,9 +127,11 @@ class SlidingModeObserver(ResidualObserver):
         limit: ArrayLike | None = None,
         on_unstable: OnUnstable = "raise",
         velocity: VelocityScheme = "sampled",
+        backend: Backend = "auto",
     ) -> None:
         """Create the observer; see the class docstring for the arguments."""
-        super().__init__(robot, dt, limit, discretization, ("backward_euler",), on_unstable, velocity)
+        compiled = backends.resolve(backend, compiled=not has_mimic_joints(robot))
+        super().__init__(robot, dt, limit, discretization, ("backward_euler",), on_unstable, velocity, compiled)
         given = [name for name, value in (("rate_bound", rate_bound), ("k1", k1), ("k2", k2)) if value is not None]
         if bandwidth_hz is not None:
             given.append("bandwidth_hz")
@@ -141,6 +154,15 @@ class SlidingModeObserver(ResidualObserver):
         self._k2 = _checks.positive_vector("k2", k2, robot.nv)  # type: ignore[arg-type]
         self._error = np.zeros(robot.nv)  # e = p - p_hat
         self._sigma = np.zeros(robot.nv)
+        self._backend = "python" if compiled is None else "compiled"
+        self._kernel: Any = None
+        if compiled is not None:
+            self._kernel = compiled.SlidingMode(self._model, self._terms.data, self._k1, self._k2)
+
+    @property
+    def backend(self) -> str:
+        """The kernels that run the steps: ``"compiled"`` or ``"python"`` (what ``backend="auto"`` chose)."""
+        return self._backend
 
     @property
     def k1(self) -> Vector:
@@ -172,6 +194,47 @@ class SlidingModeObserver(ResidualObserver):
         estimate: Vector = sigma.copy()
         return estimate
 
+    def _step(self, previous: tuple[Vector, Vector, Vector], q: Vector, v: Vector, dt: float) -> Vector:
+        if self._kernel is None:
+            return super()._step(previous, q, v, dt)
+        estimate = np.empty(self.robot.nv)
+        self._run(q[np.newaxis], v[np.newaxis], previous[2][np.newaxis], np.full(1, dt), estimate[np.newaxis], None)
+        return estimate
+
+    def _advance(self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int) -> None:
+        """The compiled kernel over the block, any step lengths (sample 0 as :meth:`_start`); Python: the family's."""
+        if self._kernel is None:
+            super()._advance(Q, V, paired, steps, out, row)
+            return
+        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
+            self._state = self._initial.copy()
+            try:
+                self._start(Q[0], V[0])
+            except NonFiniteError as error:
+                raise NonFiniteError(f"row {row}: {error}") from None
+            out[0] = self._state
+            Q, V, paired, steps, out, row = Q[1:], V[1:], paired[1:], steps[1:], out[1:], row + 1
+        if steps.size:
+            self._run(Q, V, paired, steps, out, row)
+
+    def _run(self, Q: Matrix, V: Matrix, T: Matrix, steps: Vector, out: Matrix, row: int | None) -> None:
+        """The compiled steps from the current state; the state replaced (never written into), or the call refused.
+
+        A row whose terms are not finite stops the kernel: :func:`~nldob.observers.residual.check_terms` names it.
+        """
+        nv = self.robot.nv
+        momentum, balance, error, sigma = np.empty(nv), np.empty(nv), np.empty(nv), np.empty(nv)
+        friction = self._terms.robot.friction_unchecked(V)
+        done = self._kernel.run(
+            self._momentum, self._balance, self._error, self._sigma, Q, V, friction, T, steps, out,
+            momentum, balance, error, sigma,
+        )  # fmt: skip
+        if done < Q.shape[0]:
+            where = "this sample" if row is None else f"row {row + done}"
+            check_terms(*self._terms.at(Q[done], V[done]), V[done], where)
+            raise NonFiniteError(f"the momentum terms of {where} are not finite")  # check_terms raised already
+        self._momentum, self._balance, self._error, self._sigma = momentum, balance, error, sigma
+
 
 def _from_bandwidth(robot: RobotModel, bandwidth_hz: float, dt: float, parameters: Mapping[str, Any]) -> dict[str, Any]:
     r"""The rate bound :math:`L = 2\pi f A` of a sine of amplitude :math:`A` (``amplitude``) at :math:`f` Hz."""
@@ -195,6 +258,7 @@ SPEC = ObserverSpec(
             None,
             with_bandwidth=True,
         ),
+        backends.PARAMETER,
     ),
     discretizations=("backward_euler",),
     from_bandwidth=_from_bandwidth,
