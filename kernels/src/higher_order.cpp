@@ -14,19 +14,14 @@ namespace nldob_kernels
 {
   namespace
   {
-    class HigherOrder
+    class HigherOrder : Handed
     {
     public:
       HigherOrder(nb::handle model_object, nb::handle data_object, std::size_t order)
-      : model_object_(nb::borrow(model_object))
-      , data_object_(nb::borrow(data_object))
-      , model_(extract<Model>(model_object, "Model"))
-      , data_(extract<Data>(data_object, "Data"))
-      , nq_(static_cast<std::size_t>(model_.nq))
-      , nv_(static_cast<std::size_t>(model_.nv))
+      : Handed(model_object, data_object)
       , order_(order)
-      , terms_(model_, data_, "higher-order")
-      , x_(order * nv_)
+      , terms_(model, data, "higher-order")
+      , x_(order * nv)
       , next_(order)
       {
         if (order < 1)
@@ -42,24 +37,24 @@ namespace nldob_kernels
         Array X1)
       {
         const std::size_t s = Q.ndim() == 1 ? 1 : Q.shape(0), n = order_;
-        const double *q = rows_of(Q, s, nq_, "Q"), *v = rows_of(V, s, nv_, "V"), *tau = rows_of(T, s, nv_, "T");
-        const double *friction = F ? rows_of(*F, s, nv_, "F") : nullptr, *step = rows_of(S, 1, s, "S");
+        const double *q = rows_of(Q, s, nq, "Q"), *v = rows_of(V, s, nv, "V"), *tau = rows_of(T, s, nv, "T");
+        const double *friction = F ? rows_of(*F, s, nv, "F") : nullptr, *step = rows_of(S, 1, s, "S");
         const double *phi = rows_of(Phi, n, n, "Phi"), *gamma = rows_of(Gamma, 1, n, "Gamma"), *c = rows_of(C, 1, n, "C");
-        double * o = const_cast<double *>(rows_of(out, s, nv_, "out"));
-        const double *pb = rows_of(p0, 1, nv_, "p0"), *bb = rows_of(b0, 1, nv_, "b0");
-        const double * x0 = rows_of(X0, n, nv_, "X0");
-        double *pe = const_cast<double *>(rows_of(p1, 1, nv_, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv_, "b1"));
-        double * xe = const_cast<double *>(rows_of(X1, n, nv_, "X1"));
-        for (std::size_t i = 0; i < n * nv_; ++i)
+        double * o = const_cast<double *>(rows_of(out, s, nv, "out"));
+        const double *pb = rows_of(p0, 1, nv, "p0"), *bb = rows_of(b0, 1, nv, "b0");
+        const double * x0 = rows_of(X0, n, nv, "X0");
+        double *pe = const_cast<double *>(rows_of(p1, 1, nv, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv, "b1"));
+        double * xe = const_cast<double *>(rows_of(X1, n, nv, "X1"));
+        for (std::size_t i = 0; i < n * nv; ++i)
           x_[static_cast<Eigen::Index>(i)] = x0[i]; // row i of X: x_[i * nv + j]
         const Vector &p = terms_.p, &beta = terms_.beta;
-        for (std::size_t k = 0; k < s; ++k, q += nq_, v += nv_, tau += nv_, o += nv_)
+        for (std::size_t k = 0; k < s; ++k, q += nq, v += nv, tau += nv, o += nv)
         {
           terms_.compute(q, v, friction);
           if (friction != nullptr)
-            friction += nv_;
+            friction += nv;
           const double dt = step[k];
-          for (std::size_t j = 0; j < nv_; ++j)
+          for (std::size_t j = 0; j < nv; ++j)
           {
             const auto J = static_cast<Eigen::Index>(j);
             const double residual = (p[J] - pb[j]) / dt - tau[j] - 0.5 * (bb[j] + beta[J]);
@@ -67,18 +62,18 @@ namespace nldob_kernels
             {
               double sum = 0.0;
               for (std::size_t l = 0; l < n; ++l)
-                sum += phi[i * n + l] * x_[static_cast<Eigen::Index>(l * nv_ + j)];
+                sum += phi[i * n + l] * x_[static_cast<Eigen::Index>(l * nv + j)];
               next_[static_cast<Eigen::Index>(i)] = sum + gamma[i] * residual;
             }
             double estimate = 0.0;
             for (std::size_t i = 0; i < n; ++i)
             {
-              x_[static_cast<Eigen::Index>(i * nv_ + j)] = next_[static_cast<Eigen::Index>(i)];
+              x_[static_cast<Eigen::Index>(i * nv + j)] = next_[static_cast<Eigen::Index>(i)];
               estimate += c[i] * next_[static_cast<Eigen::Index>(i)];
             }
             o[j] = estimate;
           }
-          for (std::size_t j = 0; j < nv_; ++j)
+          for (std::size_t j = 0; j < nv; ++j)
           {
             pe[j] = p[static_cast<Eigen::Index>(j)];
             be[j] = beta[static_cast<Eigen::Index>(j)];
@@ -86,15 +81,12 @@ namespace nldob_kernels
           pb = pe;
           bb = be;
         }
-        for (std::size_t i = 0; i < n * nv_; ++i)
+        for (std::size_t i = 0; i < n * nv; ++i)
           xe[i] = x_[static_cast<Eigen::Index>(i)];
       }
 
     private:
-      nb::object model_object_, data_object_; // keep the pin.Model and pin.Data alive
-      Model & model_;
-      Data & data_;
-      std::size_t nq_, nv_, order_;
+      std::size_t order_;
       MomentumTerms terms_;
       Vector x_, next_;
     };

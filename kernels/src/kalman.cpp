@@ -40,7 +40,7 @@ namespace nldob_kernels
     using RowMap = Eigen::Map<RowMajor>;
     using ConstRowMap = Eigen::Map<const RowMajor>;
 
-    class Kalman
+    class Kalman : Handed
     {
     public:
       Kalman(
@@ -49,21 +49,16 @@ namespace nldob_kernels
         ConstArray torque_variance,
         ConstArray velocity_variance,
         ConstArray intensity)
-      : model_object_(nb::borrow(model_object))
-      , data_object_(nb::borrow(data_object))
-      , model_(extract<Model>(model_object, "Model"))
-      , data_(extract<Data>(data_object, "Data"))
-      , nq_(static_cast<std::size_t>(model_.nq))
-      , nv_(static_cast<std::size_t>(model_.nv))
-      , terms_(model_, data_, "Kalman")
-      , torque_(ConstMap(rows_of(torque_variance, 1, nv_, "torque_variance"), model_.nv))
-      , velocity_(ConstMap(rows_of(velocity_variance, 1, nv_, "velocity_variance"), model_.nv))
-      , intensity_(ConstMap(rows_of(intensity, 1, nv_, "intensity"), model_.nv))
-      , m_(model_.nv), b_(model_.nv), predicted_(model_.nv), innovation_(model_.nv), product_(model_.nv)
-      , pp_(model_.nv, model_.nv), pd_(model_.nv, model_.nv), dd_(model_.nv, model_.nv)
-      , D_(model_.nv, model_.nv), scaled_(model_.nv, model_.nv), S_(model_.nv, model_.nv)
-      , solved_(model_.nv, 2 * model_.nv), gain_p_(model_.nv, model_.nv), gain_d_(model_.nv, model_.nv)
-      , new_(model_.nv, model_.nv), llt_(model_.nv)
+      : Handed(model_object, data_object)
+      , terms_(model, data, "Kalman")
+      , torque_(ConstMap(rows_of(torque_variance, 1, nv, "torque_variance"), model.nv))
+      , velocity_(ConstMap(rows_of(velocity_variance, 1, nv, "velocity_variance"), model.nv))
+      , intensity_(ConstMap(rows_of(intensity, 1, nv, "intensity"), model.nv))
+      , m_(model.nv), b_(model.nv), predicted_(model.nv), innovation_(model.nv), product_(model.nv)
+      , pp_(model.nv, model.nv), pd_(model.nv, model.nv), dd_(model.nv, model.nv)
+      , D_(model.nv, model.nv), scaled_(model.nv, model.nv), S_(model.nv, model.nv)
+      , solved_(model.nv, 2 * model.nv), gain_p_(model.nv, model.nv), gain_d_(model.nv, model.nv)
+      , new_(model.nv, model.nv), llt_(model.nv)
       {
       }
 
@@ -76,25 +71,25 @@ namespace nldob_kernels
         Array out, Array m1, Array b1, Array PP1, Array PD1, Array DD1)
       {
         const std::size_t s = Q.ndim() == 1 ? 1 : Q.shape(0);
-        const double *q = rows_of(Q, s, nq_, "Q"), *v = rows_of(V, s, nv_, "V"), *tau = rows_of(T, s, nv_, "T");
-        const double *friction = F ? rows_of(*F, s, nv_, "F") : nullptr, *step = rows_of(S, 1, s, "S");
-        double * o = const_cast<double *>(rows_of(out, s, nv_, "out"));
-        const Eigen::Index n = model_.nv;
-        m_ = ConstMap(rows_of(m0, 1, nv_, "m0"), n);
-        b_ = ConstMap(rows_of(b0, 1, nv_, "b0"), n);
-        pp_ = ConstRowMap(rows_of(PP0, nv_, nv_, "PP0"), n, n);
-        pd_ = ConstRowMap(rows_of(PD0, nv_, nv_, "PD0"), n, n);
-        dd_ = ConstRowMap(rows_of(DD0, nv_, nv_, "DD0"), n, n);
-        double *me = const_cast<double *>(rows_of(m1, 1, nv_, "m1")), *be = const_cast<double *>(rows_of(b1, 1, nv_, "b1"));
-        double * ppe = const_cast<double *>(rows_of(PP1, nv_, nv_, "PP1"));
-        double * pde = const_cast<double *>(rows_of(PD1, nv_, nv_, "PD1"));
-        double * dde = const_cast<double *>(rows_of(DD1, nv_, nv_, "DD1"));
-        const double * r = rows_of(r0, 1, nv_, "r0");
-        for (std::size_t k = 0; k < s; ++k, q += nq_, v += nv_, tau += nv_, o += nv_)
+        const double *q = rows_of(Q, s, nq, "Q"), *v = rows_of(V, s, nv, "V"), *tau = rows_of(T, s, nv, "T");
+        const double *friction = F ? rows_of(*F, s, nv, "F") : nullptr, *step = rows_of(S, 1, s, "S");
+        double * o = const_cast<double *>(rows_of(out, s, nv, "out"));
+        const Eigen::Index n = model.nv;
+        m_ = ConstMap(rows_of(m0, 1, nv, "m0"), n);
+        b_ = ConstMap(rows_of(b0, 1, nv, "b0"), n);
+        pp_ = ConstRowMap(rows_of(PP0, nv, nv, "PP0"), n, n);
+        pd_ = ConstRowMap(rows_of(PD0, nv, nv, "PD0"), n, n);
+        dd_ = ConstRowMap(rows_of(DD0, nv, nv, "DD0"), n, n);
+        double *me = const_cast<double *>(rows_of(m1, 1, nv, "m1")), *be = const_cast<double *>(rows_of(b1, 1, nv, "b1"));
+        double * ppe = const_cast<double *>(rows_of(PP1, nv, nv, "PP1"));
+        double * pde = const_cast<double *>(rows_of(PD1, nv, nv, "PD1"));
+        double * dde = const_cast<double *>(rows_of(DD1, nv, nv, "DD1"));
+        const double * r = rows_of(r0, 1, nv, "r0");
+        for (std::size_t k = 0; k < s; ++k, q += nq, v += nv, tau += nv, o += nv)
         {
           this->step(q, v, friction, tau, step[k], r, o, k);
           if (friction != nullptr)
-            friction += nv_;
+            friction += nv;
           r = o;
         }
         Map(me, n) = m_;
@@ -110,10 +105,10 @@ namespace nldob_kernels
         const double * q, const double * v, const double * f, const double * tau, double dt, const double * r,
         double * o, std::size_t k)
       {
-        const Eigen::Index n = model_.nv;
+        const Eigen::Index n = model.nv;
         terms_.compute(q, v, f);
         const Vector &p = terms_.p, &beta = terms_.beta;
-        const Matrix & M = pinocchio::crba(model_, data_, ConstRef(ConstMap(q, static_cast<Eigen::Index>(nq_))));
+        const Matrix & M = pinocchio::crba(model, data, ConstRef(ConstMap(q, static_cast<Eigen::Index>(nq))));
         D_ = M;
         D_.triangularView<Eigen::StrictlyLower>() = M.transpose();
         for (Eigen::Index j = 0; j < n; ++j)
@@ -161,10 +156,6 @@ namespace nldob_kernels
         b_ = beta;
       }
 
-      nb::object model_object_, data_object_; // keep the pin.Model and pin.Data alive
-      Model & model_;
-      Data & data_;
-      std::size_t nq_, nv_;
       MomentumTerms terms_;
       const Vector torque_, velocity_, intensity_;
       Vector m_, b_, predicted_, innovation_, product_;

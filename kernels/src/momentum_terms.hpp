@@ -29,6 +29,26 @@
 
 namespace nldob_kernels
 {
+  // A pin.Model and a pin.Data of it handed over from Python: kept alive, read as the C++ objects (the base of
+  // the family's kernel classes).
+  struct Handed
+  {
+    Handed(nb::handle model_object, nb::handle data_object)
+    : model_object(nb::borrow(model_object))
+    , data_object(nb::borrow(data_object))
+    , model(extract<Model>(model_object, "Model"))
+    , data(extract<Data>(data_object, "Data"))
+    , nq(static_cast<std::size_t>(model.nq))
+    , nv(static_cast<std::size_t>(model.nv))
+    {
+    }
+
+    nb::object model_object, data_object;
+    Model & model;
+    Data & data;
+    std::size_t nq, nv;
+  };
+
   class MomentumTerms
   {
   public:

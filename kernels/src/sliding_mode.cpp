@@ -17,21 +17,16 @@ namespace nldob_kernels
 {
   namespace
   {
-    class SlidingMode
+    class SlidingMode : Handed
     {
     public:
       SlidingMode(nb::handle model_object, nb::handle data_object, ConstArray k1, ConstArray k2)
-      : model_object_(nb::borrow(model_object))
-      , data_object_(nb::borrow(data_object))
-      , model_(extract<Model>(model_object, "Model"))
-      , data_(extract<Data>(data_object, "Data"))
-      , nq_(static_cast<std::size_t>(model_.nq))
-      , nv_(static_cast<std::size_t>(model_.nv))
-      , terms_(model_, data_, "sliding-mode")
-      , k1_(ConstMap(rows_of(k1, 1, nv_, "k1"), model_.nv))
-      , k2_(ConstMap(rows_of(k2, 1, nv_, "k2"), model_.nv))
-      , e_(model_.nv)
-      , s_(model_.nv)
+      : Handed(model_object, data_object)
+      , terms_(model, data, "sliding-mode")
+      , k1_(ConstMap(rows_of(k1, 1, nv, "k1"), model.nv))
+      , k2_(ConstMap(rows_of(k2, 1, nv, "k2"), model.nv))
+      , e_(model.nv)
+      , s_(model.nv)
       {
       }
 
@@ -43,21 +38,21 @@ namespace nldob_kernels
         std::optional<ConstArray> F, ConstArray T, ConstArray S, Array out, Array p1, Array b1, Array e1, Array s1)
       {
         const std::size_t s = Q.ndim() == 1 ? 1 : Q.shape(0);
-        const double *q = rows_of(Q, s, nq_, "Q"), *v = rows_of(V, s, nv_, "V"), *tau = rows_of(T, s, nv_, "T");
-        const double *friction = F ? rows_of(*F, s, nv_, "F") : nullptr, *step = rows_of(S, 1, s, "S");
-        double * o = const_cast<double *>(rows_of(out, s, nv_, "out"));
-        const Eigen::Index n = model_.nv;
-        const double *pb = rows_of(p0, 1, nv_, "p0"), *bb = rows_of(b0, 1, nv_, "b0");
-        e_ = ConstMap(rows_of(e0, 1, nv_, "e0"), n);
-        s_ = ConstMap(rows_of(s0, 1, nv_, "s0"), n);
-        double *pe = const_cast<double *>(rows_of(p1, 1, nv_, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv_, "b1"));
-        double *ee = const_cast<double *>(rows_of(e1, 1, nv_, "e1")), *se = const_cast<double *>(rows_of(s1, 1, nv_, "s1"));
+        const double *q = rows_of(Q, s, nq, "Q"), *v = rows_of(V, s, nv, "V"), *tau = rows_of(T, s, nv, "T");
+        const double *friction = F ? rows_of(*F, s, nv, "F") : nullptr, *step = rows_of(S, 1, s, "S");
+        double * o = const_cast<double *>(rows_of(out, s, nv, "out"));
+        const Eigen::Index n = model.nv;
+        const double *pb = rows_of(p0, 1, nv, "p0"), *bb = rows_of(b0, 1, nv, "b0");
+        e_ = ConstMap(rows_of(e0, 1, nv, "e0"), n);
+        s_ = ConstMap(rows_of(s0, 1, nv, "s0"), n);
+        double *pe = const_cast<double *>(rows_of(p1, 1, nv, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv, "b1"));
+        double *ee = const_cast<double *>(rows_of(e1, 1, nv, "e1")), *se = const_cast<double *>(rows_of(s1, 1, nv, "s1"));
         const Vector &p = terms_.p, &beta = terms_.beta;
-        for (std::size_t k = 0; k < s; ++k, q += nq_, v += nv_, tau += nv_, o += nv_)
+        for (std::size_t k = 0; k < s; ++k, q += nq, v += nv, tau += nv, o += nv)
         {
           terms_.compute(q, v, friction);
           if (friction != nullptr)
-            friction += nv_;
+            friction += nv;
           double momentum = 0.0, balance = 0.0;
           for (Eigen::Index j = 0; j < n; ++j)
           {
@@ -82,7 +77,7 @@ namespace nldob_kernels
             s_[j] = s_[j] + dt * k2_[j] * (inside ? a / floor : sign);
             o[J] = s_[j];
           }
-          for (std::size_t j = 0; j < nv_; ++j)
+          for (std::size_t j = 0; j < nv; ++j)
           {
             pe[j] = p[static_cast<Eigen::Index>(j)];
             be[j] = beta[static_cast<Eigen::Index>(j)];
@@ -96,10 +91,6 @@ namespace nldob_kernels
       }
 
     private:
-      nb::object model_object_, data_object_; // keep the pin.Model and pin.Data alive
-      Model & model_;
-      Data & data_;
-      std::size_t nq_, nv_;
       MomentumTerms terms_;
       const Vector k1_, k2_;
       Vector e_, s_;

@@ -445,6 +445,23 @@ class Observer(ABC):
             previous = self._remember(Q[k], V[k], paired[k])  # its torque: replaced by the next row's paired one
             out[k] = self._state
 
+    def _start_block(
+        self, Q: Matrix, V: Matrix, paired: Matrix, steps: Vector, out: Matrix, row: int
+    ) -> tuple[Matrix, Matrix, Matrix, Vector, Matrix, int]:
+        """Row 0 as sample 0 (:meth:`_start`) if no sample was taken yet; the rest of the block and its first row.
+
+        For a subclass whose kernel runs a block's steps itself (the compiled ones): it steps on from here.
+        """
+        if self._previous is not None:
+            return Q, V, paired, steps, out, row
+        self._state = self._initial.copy()
+        try:
+            self._start(Q[0], V[0])
+        except NonFiniteError as error:  # its terms overflowed: say which row
+            raise NonFiniteError(f"row {row}: {error}") from None
+        out[0] = self._state
+        return Q[1:], V[1:], paired[1:], steps[1:], out[1:], row + 1
+
     def _take(self, q: Vector, v: Vector, tau: Vector, dt: float, row: int | None = None) -> Vector:
         """One checked sample: start or step, remember it, return the output.
 

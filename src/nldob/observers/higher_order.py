@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from nldob import _checks
-from nldob.exceptions import InvalidParameterError, NonFiniteError
+from nldob.exceptions import InvalidParameterError
 from nldob.model import RobotModel
 from nldob.observers import backends
 from nldob.observers.momentum import has_mimic_joints, rate_cutoffs, rate_gain
@@ -239,14 +239,7 @@ class HigherOrderDisturbanceObserver(ResidualObserver):
         if self._backend == "python":
             super()._advance(Q, V, paired, steps, out, row)
             return
-        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
-            self._state = self._initial.copy()
-            try:
-                self._start(Q[0], V[0])
-            except NonFiniteError as error:
-                raise NonFiniteError(f"row {row}: {error}") from None
-            out[0] = self._state
-            Q, V, paired, steps, out = Q[1:], V[1:], paired[1:], steps[1:], out[1:]
+        Q, V, paired, steps, out, row = self._start_block(Q, V, paired, steps, out, row)
         edges = [0, *(np.flatnonzero(steps[1:] != steps[:-1]) + 1).tolist(), steps.size]
         for a, b in itertools.pairwise(edges):
             if b > a:

@@ -262,11 +262,7 @@ class KalmanDisturbanceObserver(Observer):
         if self._kernel is None:
             super()._advance(Q, V, paired, steps, out, row)
             return
-        if self._previous is None:  # row 0 is sample 0: the steps are those into rows 1 ..
-            self._state = self._initial.copy()
-            self._start(Q[0], V[0])
-            out[0] = self._state
-            Q, V, paired, steps, out = Q[1:], V[1:], paired[1:], steps[1:], out[1:]
+        Q, V, paired, steps, out, row = self._start_block(Q, V, paired, steps, out, row)
         if steps.size:
             self._run(Q, V, paired, steps, out)
 
