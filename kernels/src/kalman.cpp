@@ -19,10 +19,11 @@
 // covariance plus D Sigma_v D, D positive definite and Sigma_v > 0), so Cholesky exists, is backward stable
 // without pivoting and costs half of an LU (Python's np.linalg.solve: LAPACK's gesv, an LU with partial
 // pivoting); LDLT's pivoting buys nothing on a positive definite matrix. LLT reads S's lower triangle only.
-// A step whose S is numerically not positive definite is refused (ValueError) before any output is written
-// past the rows already done. Elementwise operations are in numpy's order, the products and the solve are
+// A step whose S is numerically not positive definite is refused (ValueError naming its row): the state
+// outputs m1 .. DD1 are then not written (nldob discards the call's rows and keeps its state). Elementwise operations are in numpy's order, the products and the solve are
 // Eigen's (not BLAS's and LAPACK's): the results equal Python's to rounding (tests/test_kernels_family.py).
-// Every vector and matrix is allocated with the object (Kalman); a step allocates nothing on the heap.
+// Every vector and matrix is allocated with the object (Kalman); a step allocates nothing on the heap (Eigen's
+// product blocking lives on the stack at these sizes).
 #include "momentum_terms.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
