@@ -92,4 +92,10 @@ namespace nldob_kernels
   void add_update(nb::module_ & m);
   // momentum.cpp: the momentum observer's terms and steps.
   void add_momentum(nb::module_ & m);
+  // kalman.cpp: the Kalman momentum observer's steps.
+  void add_kalman(nb::module_ & m);
+  // higher_order.cpp: the higher-order momentum observer's steps.
+  void add_higher_order(nb::module_ & m);
+  // sliding_mode.cpp: the super-twisting momentum observer's steps.
+  void add_sliding_mode(nb::module_ & m);
 } // namespace nldob_kernels

@@ -12,4 +12,7 @@ NB_MODULE(_core, m)
   nldob_kernels::add_exact(m);
   nldob_kernels::add_update(m);
   nldob_kernels::add_momentum(m);
+  nldob_kernels::add_kalman(m);
+  nldob_kernels::add_higher_order(m);
+  nldob_kernels::add_sliding_mode(m);
 }

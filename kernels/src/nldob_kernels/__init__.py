@@ -1,5 +1,7 @@
 """nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample update,
-and the momentum observer's steps (``Momentum``) and per-sample update (``MomentumStepper``) in C++.
+the momentum observer's steps (``Momentum``) and per-sample update (``MomentumStepper``), the Kalman
+observer's (``Kalman``), the higher-order observer's (``HigherOrder``) and the sliding-mode observer's
+(``SlidingMode``) in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
 (:mod:`nldob.observers.backends`), and its Python kernels otherwise. ``pinocchio`` is imported first:
@@ -11,12 +13,27 @@ import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's 
 from nldob_kernels._core import (
     PINOCCHIO_VERSION,
     Exact,
+    HigherOrder,
+    Kalman,
     Momentum,
     MomentumStepper,
     NdobStepper,
+    SlidingMode,
     backward,
     forward,
     nv,
 )
 
-__all__ = ["PINOCCHIO_VERSION", "Exact", "Momentum", "MomentumStepper", "NdobStepper", "backward", "forward", "nv"]
+__all__ = [
+    "PINOCCHIO_VERSION",
+    "Exact",
+    "HigherOrder",
+    "Kalman",
+    "Momentum",
+    "MomentumStepper",
+    "NdobStepper",
+    "SlidingMode",
+    "backward",
+    "forward",
+    "nv",
+]
