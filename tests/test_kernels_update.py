@@ -262,7 +262,7 @@ def _assert_friction_changes_alike(pair: Any, viscous: float, coulomb: float) ->
 
 
 def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_updates):
-    """No stepper for exact, derived velocities, unit blocks, a subclass's own step or Python; the same results.
+    """No stepper for derived velocities, unit blocks, a subclass's own step or Python; the same results.
 
     The continuous-joint pendulum's (cos, sin) pairs (normalized q, ``pin.interpolate`` midpoints) and the
     derived velocities' matched torques stay in Python, compiled ABA loop or not; their updates still
@@ -277,7 +277,7 @@ def test_the_python_path_runs_where_the_stepper_does_not_apply(robots, python_up
     assert make(panda, "compiled")._stepper is not None
     assert make(panda, "python")._stepper is None
     assert make(panda, "compiled", discretization="euler")._stepper is not None
-    assert make(panda, "auto", discretization="exact")._stepper is None
+    assert make(panda, "auto", discretization="exact")._stepper is not None  # ExactStepper: test_kernels_exactstep
     assert make(panda, "compiled", velocity="backward_difference")._stepper is None
     pendulum = robots["double_pendulum_continuous"]
     assert make(pendulum, "compiled")._stepper is None

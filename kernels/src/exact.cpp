@@ -15,7 +15,16 @@
 // results differ from the Python kernel's in the last bits (tests/test_kernels_exact.py bounds them); so do
 // numpy's expm1 (SIMD loops) and the C library's, by an ulp for a few percent of arguments.
 // Every vector and matrix is allocated once, with the kernel object (eigen_decompose: not even Eigen's workspace).
-#include "common.hpp"
+//
+// ExactStepper: the per-sample update of an "exact" NDOB in one C++ call (base.py's update -> _update_one ->
+// _take with Exact.step's compiled branch), on the Python observer's own state as stepper.hpp says (its
+// intake, decline rules and commit). Its step is the observer's kernel's own ExactKernel::step (the object
+// Exact.kernel holds, its work space and pin.Data), the function Exact.step and Exact.run call: update,
+// update_block and estimate are the same bits. q~ = (q0 + q1) / 2 (RobotModel.midpoint of a vector space:
+// robots with unit blocks get no stepper). Besides Stepper's, a call declines a step whose estimate is not
+// finite (an overflow, or the eigensolver not converging: the Python path raises NonFiniteError naming the
+// inputs). The arrays handed back are the only allocations.
+#include "stepper.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
@@ -30,15 +39,7 @@ namespace nldob_kernels
 {
   namespace
   {
-    using Matrix = Eigen::MatrixXd;
-
-    // numpy.sign: -1, 0 or 1, and NaN for NaN.
-    double sign(double x)
-    {
-      if (std::isnan(x))
-        return x;
-      return static_cast<double>((x > 0.0) - (x < 0.0));
-    }
+    using Matrix = Eigen::MatrixXd;  // sign: np.sign (stepper.hpp)
 
     // The zero-order-hold kernel of one model: its pin.Model and pin.Data (kept alive) and the work space.
     class ExactKernel
@@ -65,6 +66,11 @@ namespace nldob_kernels
       , solver_(model_.nv)
 #endif
       {
+      }
+
+      Eigen::Index nv() const
+      {
+        return model_.nv;
       }
 
       // The steps between rows: step k from (Q[k] the midpoint configuration, V0[k], V1[k], T[k], S[k]) and the
@@ -119,7 +125,8 @@ namespace nldob_kernels
           const_cast<double *>(rows_of(out, 1, nv_, "out")));
       }
 
-    private:
+      // Step k from the midpoint configuration q, velocities v0 and v1, torque tau over dt seconds, the friction
+      // coefficients b, f (nullptr: the term left out) and the estimate d0 into d1 (NaN: not finite).
       void step(
         const double * q,
         const double * v0,
@@ -171,6 +178,7 @@ namespace nldob_kernels
           d1[j] = d0[j] + residual_[j];
       }
 
+    private:
       // D = U diag(lambda) U^T into U_, lambda_ (ascending): what Eigen's SelfAdjointEigenSolver::compute does
       // (scale to [-1, 1], Householder tridiagonalization, implicit symmetric QR), the same bits, but with the
       // Householder workspace preallocated: compute() allocates one vector per call. Other Eigen versions: compute().
@@ -218,10 +226,76 @@ namespace nldob_kernels
       Eigen::SelfAdjointEigenSolver<Matrix> solver_;
 #endif
     };
+
+    // The compiled kernel an Exact (its instance dictionary) holds in its attribute kernel.
+    nb::object compiled_of(const nb::object & kernel)
+    {
+      PyObject * found = item(kernel, interned("kernel"));
+      if (found == nullptr || !nb::isinstance<ExactKernel>(nb::handle(found)))
+        throw nb::type_error("ExactStepper: kernel.kernel is not an nldob_kernels.Exact");
+      return nb::borrow(found);
+    }
+
+    // The "exact" NDOB's per-sample update on the observer's own state (above; stepper.hpp).
+    class ExactStepper : public Stepper
+    {
+    public:
+      ExactStepper(nb::handle kernel, nb::handle robot, nb::handle model, double same_step)
+      : Stepper(robot, static_cast<std::size_t>(extract<Model>(model, "Model").nq),
+                static_cast<std::size_t>(extract<Model>(model, "Model").nv), same_step)
+      , kernel_(dict_of(kernel))
+      , exact_object_(compiled_of(kernel_))
+      , exact_(nb::cast<ExactKernel &>(exact_object_))
+      , q_mid_(nq_)
+      {
+        if (nq_ != nv_)
+          throw nb::value_error("ExactStepper: the robot has unit blocks (nq != nv): the Python path updates it");
+        if (static_cast<std::size_t>(exact_.nv()) != nv_)
+          throw nb::value_error("ExactStepper: the kernel's Exact is not of this model");
+      }
+
+      // The estimate at this sample (a new array, clipped to limit), or None: declined, nothing changed.
+      nb::object update(nb::handle observer, nb::handle q, nb::handle v, nb::handle tau, nb::handle dt)
+      {
+        Sample s;
+        if (!intake(observer, q, v, tau, dt, s))
+          return nb::none();
+        nb::object state;
+        if (s.previous == Py_None)
+          state = initial(s);  // sample 0: the initial estimate (Exact.start carries nothing)
+        else
+        {
+          const double * q0 = s.kept(0, nq_);
+          const double * v0 = s.kept(1, nv_);
+          const double * d0 = numbers(item(s.obs, keys_.state), nv_, false);
+          const double gain = float_of(item(kernel_, keys_.gain));  // Exact.gain, what Exact.step passes
+          const double *viscous, *coulomb;
+          if (q0 == nullptr || v0 == nullptr || d0 == nullptr || !std::isfinite(gain) || !friction_terms(viscous, coulomb))
+            return nb::none();
+          for (std::size_t j = 0; j < nq_; ++j)
+            q_mid_[j] = 0.5 * (q0[j] + s.q[j]);  // RobotModel.midpoint: half * (q0 + q1)
+          Fresh d(nv_);
+          exact_.step(q_mid_.data(), v0, s.v, s.tau0, s.step, gain, viscous, coulomb, d0, d.data);
+          if (!finite(d.data, nv_))  // an overflow: the Python path raises NonFiniteError naming the inputs
+            return nb::none();
+          state = std::move(d.object);
+        }
+        if (!state.is_valid())
+          return nb::none();
+        return commit(s, state, Fresh(nq_, s.q).object, Fresh(nv_, s.v).object, [] {});
+      }
+
+    private:
+      nb::object kernel_;  // the Python Exact's instance dictionary
+      nb::object exact_object_;  // its compiled ExactKernel (Exact.kernel), kept alive
+      ExactKernel & exact_;
+      Vector q_mid_;
+    };
   } // namespace
 
   void add_exact(nb::module_ & m)
   {
+    import_numpy();
     nb::class_<ExactKernel>(m, "Exact", "The NDOB's zero-order-hold step for one pin.Model and its pin.Data.")
       .def(nb::init<nb::object, nb::object>(), nb::arg("model"), nb::arg("data"))
       .def(
@@ -234,5 +308,20 @@ namespace nldob_kernels
         "step", &ExactKernel::one, nb::arg("d"), nb::arg("q"), nb::arg("v0"), nb::arg("v1"), nb::arg("tau"),
         nb::arg("dt"), nb::arg("gain"), nb::arg("viscous").none(), nb::arg("coulomb").none(),
         nb::arg("out").noconvert(), "One exact step into out from the estimate d (the vectors of run's rows).");
+    nb::class_<ExactStepper>(
+      m, "ExactStepper", "The exact NDOB's per-sample update in one call, on the observer's own state (exact.cpp).")
+      .def(
+        nb::init<nb::handle, nb::handle, nb::handle, double>(), nb::arg("kernel"), nb::arg("robot"), nb::arg("model"),
+        nb::arg("same_step"),
+        "For an observer's Exact kernel (its compiled Exact in kernel.kernel; model: its pin.Model), its robot (no "
+        "unit blocks) and samples.SAME_STEP.")
+      .def(
+        "update", &ExactStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(),
+        nb::arg("tau").none(), nb::arg("dt").none(),
+        "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
+      .def(
+        "apply", [](ExactStepper & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
+        nb::arg("observer"), nb::arg("tau").none(),
+        "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
   }
 } // namespace nldob_kernels

@@ -103,9 +103,11 @@ namespace nldob_kernels
       return object != nullptr && PyFloat_CheckExact(object) ? PyFloat_AS_DOUBLE(object) : std::nan("");
     }
 
-    // np.sign: -1, 0 or 1 (0 for -0.0 too).
+    // np.sign: -1, 0 or 1 (0 for -0.0 too), NaN for NaN.
     double sign(double x)
     {
+      if (std::isnan(x))
+        return x;
       return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0);
     }
 
@@ -277,14 +279,10 @@ namespace nldob_kernels
       // not all zero, in its order); f = nullptr: no friction. false: declined (an attribute of an unexpected kind).
       bool friction(const double * v, double * work, const double *& f)
       {
-        PyObject * kind_object = item(robot_, keys_.friction_kind);
-        if (kind_object == nullptr || !PyLong_CheckExact(kind_object))
+        const double *viscous, *coulomb;
+        if (!friction_terms(viscous, coulomb))
           return false;
-        const long kind = PyLong_AsLong(kind_object);
-        const double * viscous = numbers(item(robot_, keys_.viscous), nv_, false);
-        const double * coulomb = numbers(item(robot_, keys_.coulomb), nv_, false);
-        if (((kind & VISCOUS) && viscous == nullptr) || ((kind & COULOMB) && coulomb == nullptr))
-          return false;
+        const long kind = (viscous != nullptr ? VISCOUS : 0) | (coulomb != nullptr ? COULOMB : 0);
         f = kind == 0 ? nullptr : work;
         for (std::size_t j = 0; j < nv_ && kind != 0; ++j)
         {
@@ -296,6 +294,19 @@ namespace nldob_kernels
             work[j] = viscous[j] * v[j] + coulomb[j] * sign(v[j]);
         }
         return true;
+      }
+
+      // RobotModel.friction_terms: the viscous and Coulomb coefficients of the terms friction_unchecked forms
+      // (nullptr for a term it leaves out). false: declined (an attribute of an unexpected kind).
+      bool friction_terms(const double *& viscous, const double *& coulomb)
+      {
+        PyObject * kind_object = item(robot_, keys_.friction_kind);
+        if (kind_object == nullptr || !PyLong_CheckExact(kind_object))
+          return false;
+        const long kind = PyLong_AsLong(kind_object);
+        viscous = (kind & VISCOUS) ? numbers(item(robot_, keys_.viscous), nv_, false) : nullptr;
+        coulomb = (kind & COULOMB) ? numbers(item(robot_, keys_.coulomb), nv_, false) : nullptr;
+        return !(((kind & VISCOUS) && viscous == nullptr) || ((kind & COULOMB) && coulomb == nullptr));
       }
 
       Keys keys_;

@@ -1,4 +1,4 @@
-"""nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample update,
+"""nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample updates,
 and the momentum observer's steps (``Momentum``) and per-sample update (``MomentumStepper``) in C++.
 
 Optional: nldob uses them when this package is installed and was built for the installed ``pin``
@@ -11,6 +11,7 @@ import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's 
 from nldob_kernels._core import (
     PINOCCHIO_VERSION,
     Exact,
+    ExactStepper,
     Momentum,
     MomentumStepper,
     NdobStepper,
@@ -19,4 +20,14 @@ from nldob_kernels._core import (
     nv,
 )
 
-__all__ = ["PINOCCHIO_VERSION", "Exact", "Momentum", "MomentumStepper", "NdobStepper", "backward", "forward", "nv"]
+__all__ = [
+    "PINOCCHIO_VERSION",
+    "Exact",
+    "ExactStepper",
+    "Momentum",
+    "MomentumStepper",
+    "NdobStepper",
+    "backward",
+    "forward",
+    "nv",
+]

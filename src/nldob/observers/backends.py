@@ -8,7 +8,9 @@ the order numpy does them, so that their results are the Python kernels' bit for
 (``NdobStepper``: checks, step and state in one call on the observer's own attributes, the Python path
 wherever it has more to do; ``tests/test_kernels_update.py``); the NDOB's ``"exact"`` step (CRBA,
 ``nonLinearEffects`` and Eigen's symmetric eigensolver instead of LAPACK's), the Python kernel's to
-round-off (``tests/test_kernels_exact.py``); and the momentum observer's step for every discretization,
+round-off (``tests/test_kernels_exact.py``), and its per-sample ``update`` in one call too (``ExactStepper``,
+on the same machinery and step: update, block and estimate the same bits; ``tests/test_kernels_exactstep.py``);
+and the momentum observer's step for every discretization,
 whose terms come from one O(n) pass instead of Python's three Pinocchio calls, equal to Python's to
 rounding (``tests/test_kernels_momentum.py``), and its whole per-sample ``update`` (``MomentumStepper``, on the
 NDOB stepper's machinery; ``tests/test_kernels_mstepper.py``). They take the ``pin.Model`` object itself (through

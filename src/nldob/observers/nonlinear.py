@@ -117,9 +117,9 @@ class NonlinearDisturbanceObserver(SteppedObserver):
             with the torque that matches it (:mod:`nldob.timing`), not tau_{k-1} alone.
         backend: Which kernels run the steps (:mod:`nldob.observers.backends`): ``"auto"`` (default: the
             compiled ones of ``pip install ./kernels`` when usable, else Python), ``"python"`` or
-            ``"compiled"``. Every discretization has compiled kernels (``"backward_euler"`` and ``"euler"``
-            also ``update`` in one C++ call, with sampled velocities on robots without unit blocks); they give
-            the same bits either way, ``"exact"`` the same to round-off (Eigen's eigensolver, not LAPACK's).
+            ``"compiled"``. Every discretization has compiled kernels, and ``update`` in one C++ call with
+            sampled velocities on robots without unit blocks; they give the same bits either way,
+            ``"exact"`` the same to round-off (Eigen's eigensolver, not LAPACK's).
 
     """
 
@@ -276,19 +276,28 @@ def _cutoffs(robot: RobotModel, keywords: Mapping[str, Any]) -> tuple[float, flo
 
 
 def _stepper(observer: NonlinearDisturbanceObserver, compiled: ModuleType | None) -> Any:
-    """The compiled per-sample update (``nldob_kernels.NdobStepper``) where it applies, else ``None``.
+    """The compiled per-sample update (``nldob_kernels.NdobStepper``, ``ExactStepper``) where it applies, else ``None``.
 
-    Paths of ``update``: backward and forward Euler with sampled velocities on a robot without unit
-    blocks take the sample in C++ (``kernels/src/update.cpp``, which reads and replaces this observer's
-    attributes: one state); forward Euler's stability check per step stays Python's where a Cholesky
-    does not prove the step stable. Derived velocities (the matched torque of
-    :meth:`Observer._update_derived`), unit blocks (``RobotModel.normalized``, ``pin.interpolate``
-    midpoints) and ``"exact"`` run the Python path (with the compiled ABA loops where the kernel has them),
-    and so does a subclass that overrides a method of the sample's path (its own step or output).
+    Paths of ``update``: every discretization with sampled velocities on a robot without unit blocks
+    takes the sample in C++ (``kernels/src/update.cpp``, ``exact.cpp``: they read and replace this
+    observer's attributes, one state); forward Euler's stability check per step stays Python's where a
+    Cholesky does not prove the step stable. Derived velocities (the matched torque of
+    :meth:`Observer._update_derived`) and unit blocks (``RobotModel.normalized``, ``pin.interpolate``
+    midpoints) run the Python path (with the compiled kernels' steps), and so does a subclass that
+    overrides a method of the sample's path (its own step or output).
     """
     kernel = observer._kernel
-    make = getattr(compiled, "NdobStepper", None)  # None: no kernels, or a build without it
-    if make is None or isinstance(kernel, Exact) or not steppable(observer, NonlinearDisturbanceObserver):
+    if compiled is None or not steppable(observer, NonlinearDisturbanceObserver):
+        return None
+    if isinstance(kernel, Exact):  # its step: the compiled Exact the kernel holds (None: a build without it)
+        exact = getattr(compiled, "ExactStepper", None)
+        return (
+            None
+            if exact is None or kernel.kernel is None
+            else exact(kernel, observer.robot, kernel.model, samples.SAME_STEP)
+        )
+    make = getattr(compiled, "NdobStepper", None)  # None: a build without it
+    if make is None:
         return None
     if isinstance(kernel, ForwardEuler):
         return make(kernel, observer.robot, kernel.model, kernel.data, samples.SAME_STEP, True)
