@@ -14,6 +14,7 @@ a stepper declining everything cannot pass for an equal one.
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -200,3 +201,108 @@ def test_rejected_calls_raise_the_python_messages(variants):
             _assert_same(outcomes, expected)
     assert all(isinstance(x, tuple) for x in expected[:-1]) and isinstance(expected[-1], np.ndarray)
     assert expected[-2][0] is nldob.NonFiniteError  # type: ignore[index]
+
+
+def _near_bound(robot: nldob.RobotModel, samples: int, seed: int, tightest: float = 1e-12) -> tuple[Any, ...]:
+    """A log, a gain and steps putting the ratio alpha / lambda_min(D) of each row's step at 2 (1 + eps).
+
+    ``row_steps[k]``: the step of a check at row k (lambda_min by LAPACK's eigvalsh of D(q_k)); ``steps``:
+    the observer's (the step into row k + 1 is checked at row k). |eps| is log-uniform from ``tightest`` to
+    1e-2, negative (stable) on 80 % of the rows: many rows within any tolerance of the bound, on both sides.
+    """
+    Q, V, TAU, _ = _log(robot, samples, False, seed)
+    rng = np.random.default_rng(seed)
+    smallest = np.array([np.linalg.eigvalsh(robot.inertia(q))[0] for q in Q])
+    gain = 2.0 * float(np.median(smallest)) / DT
+    eps = 10.0 ** rng.uniform(np.log10(tightest), -2.0, samples) * np.where(rng.random(samples) < 0.8, -1.0, 1.0)
+    row_steps = 2.0 * smallest * (1.0 + eps) / gain
+    steps = np.concatenate(([DT], row_steps[:-1]))
+    return Q, V, TAU, steps, row_steps, gain, smallest
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_forward_unproven_leaves_exactly_the_rows_near_or_past_the_bound(variants, key):
+    """forward_unproven: every row LAPACK puts at a ratio of 2 or more, and otherwise only rows within 1e-9 of 2.
+
+    The first half is the proof's soundness (a Cholesky of D - (alpha/2 + delta) I that succeeds means
+    eigvalsh's ratio is below 2: no row C++ passes would have raised); the second that its margin delta
+    = 64 (nv + 1) eps tr(D) is small (a ratio 1e-9 from 2 is far more than the margin on these robots).
+    """
+    from nldob.observers import backends
+
+    compiled = backends.resolve("compiled")
+    assert compiled is not None
+    robot = variants[key]
+    Q, _, _, _, steps, gain, smallest = _near_bound(robot, 200, seed=8)
+    ratios = gain * steps / smallest
+    assert (ratios >= 2.0).sum() > 10 and (ratios < 2.0).sum() > 10 and (np.abs(ratios - 2.0) < 1e-9).sum() > 10
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the check at the neutral configuration, at construction
+        observer = nldob.NonlinearDisturbanceObserver(
+            robot, DT, gain=gain, discretization="euler", backend="compiled", on_unstable="warn"
+        )
+    kernel: Any = observer._kernel
+    rows = compiled.forward_unproven(kernel.model, kernel.data, Q, gain * steps)
+    assert rows == sorted(rows)
+    assert set(np.flatnonzero(ratios >= 2.0).tolist()) <= set(rows)
+    assert (ratios[rows] > 2.0 - 1e-9).all()
+    with pytest.raises(ValueError, match="alpha must hold"):
+        compiled.forward_unproven(kernel.model, kernel.data, Q, gain * steps[:-1])
+    with pytest.raises(ValueError, match="Q must hold"):
+        compiled.forward_unproven(kernel.model, kernel.data, Q[:, :-1], gain * steps)
+
+
+@pytest.mark.parametrize("on_unstable", ["raise", "warn"])
+@pytest.mark.parametrize("key", KEYS)
+def test_forward_euler_block_bound_is_decided_as_in_python(variants, key, on_unstable, monkeypatch):
+    """Blocks near the bound (estimate, update_block): Python's errors, warnings (and where), results and state.
+
+    Bit for bit against the Python backend (forward Euler's compiled block loop is its bits). C++ proves the
+    rows it can and LAPACK's eigvalsh sees only the others: the rows handed to it are counted, all of a block
+    whose Cholesky fails in Python, the few near or past the bound with the kernels. (Steps within SAME_STEP
+    of DT would be DT: ratios of the slider exactly 2, so the relative margins here start above it.)
+    """
+    from nldob.observers import ndob_steps
+
+    robot = variants[key]
+    Q, V, TAU, steps, _, gain, _ = _near_bound(robot, 200, seed=8, tightest=1e-5)  # above SAME_STEP: not DT
+    first_unstable = ndob_steps.ForwardEuler._first_unstable
+    examined = [0]
+
+    def counted(self, Q, steps, D):
+        examined[0] += len(Q)
+        return first_unstable(self, Q, steps, D)
+
+    monkeypatch.setattr(ndob_steps.ForwardEuler, "_first_unstable", counted)
+    seen = {}
+    for backend in ("python", "compiled"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the check at the neutral configuration, at construction
+            observer = nldob.NonlinearDisturbanceObserver(
+                robot, DT, gain=gain, discretization="euler", backend=backend, on_unstable="warn"
+            )
+        observer.on_unstable = on_unstable
+        examined[0] = 0
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            outcomes = [_outcome(lambda o=observer: o.estimate(Q, V, TAU, np.cumsum(steps)))]
+            observer.reset()
+            outcomes += [
+                _outcome(lambda r=slice(a, a + 9), o=observer: o.update_block(Q[r], V[r], TAU[r], steps[r]))
+                for a in range(0, 200, 9)
+            ]
+        seen[backend] = (
+            outcomes,
+            [(str(w.message), w.filename, w.lineno) for w in caught],
+            _state(observer),
+            examined[0],
+        )
+    _assert_same(list(seen["compiled"][:3]), list(seen["python"][:3]))
+    outcomes, messages = seen["python"][:2]
+    if on_unstable == "raise":
+        assert outcomes[0][0] is nldob.StabilityError
+        assert sum(isinstance(x, tuple) and x[0] is nldob.StabilityError for x in outcomes[1:]) > 5
+    else:
+        assert len(messages) == 2 and all("unstable" in m[0] for m in messages)  # estimate's, and the blocks' one
+        assert isinstance(outcomes[0], np.ndarray)
+    assert seen["compiled"][3] < 0.5 * seen["python"][3]

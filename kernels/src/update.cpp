@@ -30,6 +30,8 @@
 // so lambda_min(D) > alpha/2 + delta - (nv + 1) eps tr(D), and eigvalsh's lambda_min is within a few
 // nv eps |D|_2 <= nv eps tr(D) of it: Python's ratio is below 2 too, and its check would do nothing. If the
 // Cholesky fails (the step near or past its bound) the call declines and Python decides, with its numbers.
+// forward_unproven applies the same proof (provably_stable) to every row of a forward-Euler block run, so that
+// ForwardEuler.check_rows computes eigenvalues only for the rows it leaves.
 // The arrays handed back (the estimate and what the observer keeps) are the only allocations; the
 // temporaries are the object's.
 #include "stepper.hpp"
@@ -45,6 +47,42 @@ namespace nldob_kernels
 {
   namespace
   {
+  // Whether the forward-Euler step with alpha = c dt at a configuration whose CRBA (its upper triangle) is M is
+  // certainly stable, alpha / lambda_min(D) < 2 for LAPACK's eigvalsh too: a Cholesky of D - (alpha/2 + delta) I
+  // with delta = 64 (nv + 1) eps tr(D) succeeds (above). shifted, cholesky: the caller's work space.
+  bool provably_stable(
+    const Eigen::MatrixXd & M, double alpha, Eigen::MatrixXd & shifted, Eigen::LLT<Eigen::MatrixXd, Eigen::Upper> & cholesky)
+  {
+    const double eps = std::numeric_limits<double>::epsilon();
+    const double trace = M.diagonal().sum();
+    const double shift = 0.5 * alpha + 64.0 * static_cast<double>(M.rows() + 1) * eps * trace;
+    shifted.triangularView<Eigen::Upper>() = M.triangularView<Eigen::Upper>();
+    shifted.diagonal().array() -= shift;
+    cholesky.compute(shifted);
+    return std::isfinite(trace) && std::isfinite(alpha) && cholesky.info() == Eigen::Success;
+  }
+
+  // The rows k of a forward-Euler block (configurations Q[k], alpha[k] = c dt_k) that provably_stable cannot prove
+  // stable, in order: ForwardEuler.check_rows hands them to LAPACK's eigvalsh, which decides (raises, warns or
+  // passes). The model is the kernel's plain one, data its pin.Data (the CRBA's).
+  nb::list forward_unproven(nb::handle model_object, nb::handle data_object, ConstArray Q, ConstArray alpha)
+  {
+    Run run(model_object, data_object, Q);
+    const double * a = rows_of(alpha, 1, run.steps, "alpha");
+    const Eigen::Index n = static_cast<Eigen::Index>(run.nv);
+    Eigen::MatrixXd shifted(n, n);
+    Eigen::LLT<Eigen::MatrixXd, Eigen::Upper> cholesky(n);
+    nb::list unproven;
+    const double * q = run.q;
+    for (std::size_t k = 0; k < run.steps; ++k, q += run.nq)
+    {
+      const Eigen::MatrixXd & M = pinocchio::crba(run.model, run.data, ConstRef(ConstMap(q, run.nq)));
+      if (!provably_stable(M, a[k], shifted, cholesky))
+        unproven.append(k);
+    }
+    return unproven;
+  }
+
   class NdobStepper : public Stepper
   {
   public:
@@ -211,13 +249,7 @@ namespace nldob_kernels
       const double alpha = gain * step;  // ForwardEuler.check's gain * dt
       const ConstRef q(ConstMap(q0, nq_)), v(ConstMap(v0, nv_));
       const Eigen::MatrixXd & M = pinocchio::crba(unfolded_, unfolded_data_, q);  // the upper triangle
-      const double eps = std::numeric_limits<double>::epsilon();
-      const double trace = M.diagonal().sum();
-      const double shift = 0.5 * alpha + 64.0 * static_cast<double>(nv_ + 1) * eps * trace;
-      shifted_.triangularView<Eigen::Upper>() = M.triangularView<Eigen::Upper>();
-      shifted_.diagonal().array() -= shift;
-      cholesky_.compute(shifted_);
-      if (!std::isfinite(trace) || cholesky_.info() != Eigen::Success)
+      if (!provably_stable(M, alpha, shifted_, cholesky_))
         return false;  // near or past the bound: ForwardEuler.check decides (raises, warns or passes)
       double * e = w_.data();  // E_k (w_ is free: the folded step's velocity goes into v_mid_)
       if (!effort_into(tau0, v0, e))
@@ -289,6 +321,9 @@ namespace nldob_kernels
   void add_update(nb::module_ & m)
   {
     import_numpy();
+    m.def(
+      "forward_unproven", &forward_unproven, nb::arg("model"), nb::arg("data"), nb::arg("Q"), nb::arg("alpha"),
+      "The rows of a forward-Euler block (Q[k], alpha[k] = gain * dt_k) a Cholesky does not prove stable, in order.");
     nb::class_<NdobStepper>(
       m, "NdobStepper",
       "The NDOB's per-sample backward- or forward-Euler update in one call, on the observer's own state (update.cpp).")

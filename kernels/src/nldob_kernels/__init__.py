@@ -15,8 +15,10 @@ from nldob_kernels._core import (
     Momentum,
     MomentumStepper,
     NdobStepper,
+    forward_unproven,
     backward,
     forward,
+    forward_unproven,
     nv,
 )
 
@@ -29,5 +31,6 @@ __all__ = [
     "NdobStepper",
     "backward",
     "forward",
+    "forward_unproven",
     "nv",
 ]

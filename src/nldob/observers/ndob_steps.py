@@ -378,21 +378,42 @@ class ForwardEuler(_FirstOrder):
         ``alpha / lambda_min < 2`` exactly when ``D - alpha/2 I`` is positive
         definite; only if the Cholesky fails are the eigenvalues computed, and
         :meth:`check` raises or warns at the first row that violates the bound.
+        With the compiled kernels, C++ proves each row stable by a Cholesky of
+        D - (alpha_k/2 + delta) I (``nldob_kernels.forward_unproven``: a margin
+        delta that LAPACK's eigenvalues cannot cross) and the eigenvalues are
+        computed for the rows it cannot prove alone: the same decisions.
         """
         if self.warned:
             return
+        first = None
+        if self.compiled is not None:
+            rows = self.compiled.forward_unproven(self.model, self.data, Q, self.gain * steps)
+            if rows:
+                first = self._first_unstable(Q[rows], steps[rows], self._inertias(Q[rows]))
+        else:
+            D = self._inertias(Q)
+            half_alpha = (0.5 * self.gain * steps)[:, np.newaxis, np.newaxis]
+            try:
+                np.linalg.cholesky(D - half_alpha * np.eye(self.robot.nv))
+            except np.linalg.LinAlgError:
+                first = self._first_unstable(Q, steps, D)
+        if first is not None:  # called from here: check's warning points at the caller of update_block / estimate
+            self.check(*first, where="at the previous sample")
+
+    def _inertias(self, Q: Matrix) -> Matrix:
+        """D(q) at every row of ``Q``, (m, nv, nv)."""
         D = np.empty((Q.shape[0], self.robot.nv, self.robot.nv))
         for q, row in zip(Q, D, strict=True):
             row[...] = self.robot.inertia_unchecked(self.data, q)
-        half_alpha = (0.5 * self.gain * steps)[:, np.newaxis, np.newaxis]
-        try:
-            np.linalg.cholesky(D - half_alpha * np.eye(self.robot.nv))
-        except np.linalg.LinAlgError:
-            smallest = np.linalg.eigvalsh(D)[:, 0]
-            for q, lam, dt in zip(Q, smallest, steps.tolist(), strict=True):
-                if self.gain * dt / lam >= 2.0:
-                    self.check(q, dt, where="at the previous sample")
-                    return
+        return D
+
+    def _first_unstable(self, Q: Matrix, steps: Vector, D: Matrix) -> tuple[Vector, float] | None:
+        """The first row (q, dt) whose ratio by a batched ``eigvalsh`` of ``D`` is 2 or more, if any."""
+        smallest = np.linalg.eigvalsh(D)[:, 0]
+        for q, lam, dt in zip(Q, smallest, steps.tolist(), strict=True):
+            if self.gain * dt / lam >= 2.0:
+                return q, dt
+        return None
 
 
 def _forward(model: pin.Model, data: pin.Data, d: Vector, steps: Iterable[_ForwardStep]) -> Vector:
