@@ -386,8 +386,9 @@ class ForwardEuler(_FirstOrder):
         if self.warned:
             return
         first = None
-        if self.compiled is not None:
-            rows = self.compiled.forward_unproven(self.model, self.data, Q, self.gain * steps)
+        unproven = getattr(self.compiled, "forward_unproven", None)  # None: no kernels, or a build without it
+        if unproven is not None:
+            rows = unproven(self.model, self.data, Q, self.gain * steps)
             if rows:
                 first = self._first_unstable(Q[rows], steps[rows], self._inertias(Q[rows]))
         else:
