@@ -1,4 +1,4 @@
-"""nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps, its per-sample update,
+"""nldob's compiled kernels: the NDOB's backward-Euler, forward-Euler and exact steps and per-sample updates,
 the momentum observer's steps (``Momentum``) and per-sample update (``MomentumStepper``), the Kalman
 observer's (``Kalman``), the higher-order observer's (``HigherOrder``) and the sliding-mode observer's
 (``SlidingMode``) in C++.
@@ -13,6 +13,7 @@ import pinocchio  # noqa: F401  (before _core: the libraries and boost.python's 
 from nldob_kernels._core import (
     PINOCCHIO_VERSION,
     Exact,
+    ExactStepper,
     HigherOrder,
     Kalman,
     Momentum,
@@ -21,12 +22,14 @@ from nldob_kernels._core import (
     SlidingMode,
     backward,
     forward,
+    forward_unproven,
     nv,
 )
 
 __all__ = [
     "PINOCCHIO_VERSION",
     "Exact",
+    "ExactStepper",
     "HigherOrder",
     "Kalman",
     "Momentum",
@@ -35,5 +38,6 @@ __all__ = [
     "SlidingMode",
     "backward",
     "forward",
+    "forward_unproven",
     "nv",
 ]
