@@ -175,7 +175,7 @@ def run(
         tell(label, finished, total)
         results.append(bench_robot(label, robot, samples, repeat, backend=backend))
     kernels = "compiled" if backends.resolve(backend) is not None else "python"
-    title = f"nldob bench ({'quick' if quick else 'full'}, NDOB kernels {kernels}): {machine()}"
+    title = f"nldob bench ({'quick' if quick else 'full'}, kernels {kernels}): {machine()}"
     parts = [title, "", format_robot_table(results)]
     tell("cost against DoF", len(loaded), total)
     if dof_table:
