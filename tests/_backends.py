@@ -7,8 +7,10 @@ not usable (``pip install ./kernels``), so without them the suite costs what it 
 
 from __future__ import annotations
 
+import itertools
 import os
 
+import numpy as np
 import pytest
 
 from nldob.observers import backends
@@ -21,3 +23,28 @@ if MISSING and os.environ.get("NLDOB_REQUIRE_KERNELS") == "1":
 needs_compiled = pytest.mark.skipif(bool(MISSING), reason=f"compiled kernels: {MISSING} (pip install ./kernels)")
 #: Parametrize values of ``backend``.
 BACKENDS = ["python", pytest.param("compiled", marks=needs_compiled)]
+
+
+def in_blocks(observer, Q, V, TAU, steps, cuts):
+    """The observer's estimates of a log from a reset, by ``update_block`` in the blocks between ``cuts``.
+
+    ``cuts``: the rows where a block ends and the next begins (``(1, 40)``: rows 0, 1-39, 40-end), so that
+    uneven blocks, a block of one row and the block boundaries the carry must cross are all taken;
+    ``steps[k]``: the step into row k (row 0's unused).
+    """
+    observer.reset()
+    edges = [0, *cuts, len(Q)]
+    return np.concatenate(
+        [observer.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in itertools.pairwise(edges)]
+    )
+
+
+def by_updates(observer, Q, V, TAU, steps):
+    """The observer's estimates of a log from a reset, sample by sample by ``update`` (``dt=steps[k]`` after row 0)."""
+    observer.reset()
+    return np.array(
+        [
+            observer.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
+            for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
+        ]
+    )

@@ -16,7 +16,7 @@ import importlib
 import numpy as np
 import pinocchio as pin
 import pytest
-from _backends import needs_compiled
+from _backends import by_updates, in_blocks, needs_compiled
 
 import nldob
 from nldob.apps import bench, cli
@@ -90,15 +90,8 @@ def test_compiled_is_python_bit_for_bit(variants, key, discretization, jitter):
     assert np.abs(expected).max() > 0.0
     np.testing.assert_array_equal(compiled.estimate(Q, V, TAU, t=t), expected)
     steps = np.diff(t, prepend=t[0] - DT)
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 300))]
-    np.testing.assert_array_equal(np.concatenate(blocks), expected)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), expected)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), expected)
 
 
 @needs_compiled
@@ -119,9 +112,7 @@ def test_derived_velocities_match_python(variants, discretization, velocity):
     compiled = make("compiled")
     np.testing.assert_array_equal(compiled.estimate(Q, V, TAU, t=t), expected)
     steps = np.diff(t, prepend=t[0] - DT)
-    compiled.reset()
-    got = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 7), (7, 8), (8, 200))]
-    np.testing.assert_array_equal(np.concatenate(got), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (7, 8)), expected)
 
 
 @needs_compiled

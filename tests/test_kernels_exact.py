@@ -50,7 +50,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import scipy.linalg
-from _backends import BACKENDS, needs_compiled
+from _backends import BACKENDS, by_updates, in_blocks, needs_compiled
 from test_kernels import _log  # the benchmark's smooth log, its stamps DT or jittered by +- 20 us
 
 import nldob
@@ -146,15 +146,8 @@ def test_compiled_exact_is_python_within_its_bound(robots, key, jitter):
     steps = np.diff(t, prepend=t[0] - DT)
     bound = _bound(robot, python.gain, Q, V, TAU, steps, expected)
     _assert_within(got, expected, bound)
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 300))]
-    np.testing.assert_array_equal(np.concatenate(blocks), got)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), got)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), got)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), got)
 
 
 @needs_compiled
@@ -221,9 +214,7 @@ def test_derived_velocities(robots, velocity):
     got = compiled.estimate(Q, V, TAU, t=t)
     steps = np.diff(t, prepend=t[0] - DT)
     _assert_within(got, expected, _bound(robot, compiled.gain, Q, V, matched_torque(TAU, velocity), steps, expected))
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 7), (7, 8), (8, 200))]
-    np.testing.assert_array_equal(np.concatenate(blocks), got)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (7, 8)), got)
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -50,7 +50,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import scipy.linalg
-from _backends import needs_compiled
+from _backends import by_updates, in_blocks, needs_compiled
 from test_kernels import _variants
 from test_kernels_momentum import _bound, _log
 
@@ -186,16 +186,9 @@ def test_compiled_kalman_is_the_block_run_and_python_and_the_reference_to_roundi
     expected = compiled.estimate(Q, V, TAU, t=t)
     covariance = compiled.covariance
     assert np.abs(expected).max() > 1.0
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 200))]
-    np.testing.assert_array_equal(np.concatenate(blocks), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), expected)
     np.testing.assert_array_equal(compiled.covariance, covariance)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), expected)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), expected)
     np.testing.assert_array_equal(compiled.covariance, covariance)
     reference, reference_dd, memory, delta, kappa = _reference(robot, Q, V, TAU, steps, velocity)
     bound, covariance_bound = _bounds(robot, memory, delta, kappa, reference_dd)
@@ -471,15 +464,8 @@ def test_compiled_higher_order_is_the_block_run_and_python_and_the_reference_to_
     assert (python.backend, compiled.backend) == ("python", "compiled")
     expected = compiled.estimate(Q, V, TAU, t=t)
     assert np.abs(expected).max() > 1.0
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 200))]
-    np.testing.assert_array_equal(np.concatenate(blocks), expected)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), expected)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), expected)
     if order == 1:
         first = MomentumObserver(robot, DT, gain=2 * np.pi * 15.0, backend="compiled", velocity=velocity)
         np.testing.assert_array_equal(first.estimate(Q, V, TAU, t=t), expected)
@@ -572,15 +558,8 @@ def test_compiled_sliding_mode_is_the_block_run_and_python_to_rounding(variants,
     assert (python.backend, compiled.backend) == ("python", "compiled")
     expected = compiled.estimate(Q, V, TAU, t=t)
     assert np.abs(expected).max() > 1.0
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 200))]
-    np.testing.assert_array_equal(np.concatenate(blocks), expected)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), expected)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), expected)
     got = python.estimate(Q, V, TAU, t=t)
     np.testing.assert_allclose(expected, got, rtol=0, atol=4 * _bound(robot, Q, V, steps))
     if key == "slider":  # one prismatic joint: the terms are Python's bits, so the whole step is

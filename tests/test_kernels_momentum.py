@@ -33,7 +33,7 @@ import importlib
 import numpy as np
 import pinocchio as pin
 import pytest
-from _backends import needs_compiled
+from _backends import by_updates, in_blocks, needs_compiled
 from test_kernels import _log as _kernels_log
 from test_kernels import _variants
 
@@ -148,15 +148,8 @@ def test_compiled_update_is_the_block_run_and_python_to_rounding(variants, key, 
     assert (python.backend, compiled.backend) == ("python", "compiled")
     expected = compiled.estimate(Q, V, TAU, t=t)
     assert np.abs(expected).max() > 1.0
-    compiled.reset()
-    blocks = [compiled.update_block(Q[a:b], V[a:b], TAU[a:b], dt=steps[a:b]) for a, b in ((0, 1), (1, 40), (40, 300))]
-    np.testing.assert_array_equal(np.concatenate(blocks), expected)
-    compiled.reset()
-    loop = [
-        compiled.update(q, v, tau, dt=None if k == 0 else float(steps[k]))
-        for k, (q, v, tau) in enumerate(zip(Q, V, TAU, strict=True))
-    ]
-    np.testing.assert_array_equal(np.array(loop), expected)
+    np.testing.assert_array_equal(in_blocks(compiled, Q, V, TAU, steps, (1, 40)), expected)
+    np.testing.assert_array_equal(by_updates(compiled, Q, V, TAU, steps), expected)
     np.testing.assert_allclose(expected, python.estimate(Q, V, TAU, t=t), rtol=0, atol=_bound(robot, Q, V, steps))
 
 
