@@ -308,20 +308,13 @@ namespace nldob_kernels
         "step", &ExactKernel::one, nb::arg("d"), nb::arg("q"), nb::arg("v0"), nb::arg("v1"), nb::arg("tau"),
         nb::arg("dt"), nb::arg("gain"), nb::arg("viscous").none(), nb::arg("coulomb").none(),
         nb::arg("out").noconvert(), "One exact step into out from the estimate d (the vectors of run's rows).");
-    nb::class_<ExactStepper>(
-      m, "ExactStepper", "The exact NDOB's per-sample update in one call, on the observer's own state (exact.cpp).")
-      .def(
-        nb::init<nb::handle, nb::handle, nb::handle, double>(), nb::arg("kernel"), nb::arg("robot"), nb::arg("model"),
-        nb::arg("same_step"),
-        "For an observer's Exact kernel (its compiled Exact in kernel.kernel; model: its pin.Model), its robot (no "
-        "unit blocks) and samples.SAME_STEP.")
-      .def(
-        "update", &ExactStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(),
-        nb::arg("tau").none(), nb::arg("dt").none(),
-        "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
-      .def(
-        "apply", [](ExactStepper & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
-        nb::arg("observer"), nb::arg("tau").none(),
-        "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
+    nb::class_<ExactStepper> exactstepper_class(
+      m, "ExactStepper", "The exact NDOB's per-sample update in one call, on the observer's own state (exact.cpp).");
+    exactstepper_class.def(
+      nb::init<nb::handle, nb::handle, nb::handle, double>(), nb::arg("kernel"), nb::arg("robot"), nb::arg("model"),
+      nb::arg("same_step"),
+      "For an observer's Exact kernel (its compiled Exact in kernel.kernel; model: its pin.Model), its robot (no "
+      "unit blocks) and samples.SAME_STEP.");
+    define_stepper_methods(exactstepper_class);
   }
 } // namespace nldob_kernels

@@ -258,21 +258,14 @@ namespace nldob_kernels
         nb::arg("F").none(), nb::arg("T"), nb::arg("S"), nb::arg("G"), nb::arg("K"), nb::arg("out").noconvert(),
         nb::arg("p1").noconvert(), nb::arg("b1").noconvert(),
         "The filter's steps into out (a row per step) from p0, b0, r0; the last p and beta into p1 and b1.");
-    nb::class_<MomentumStepper>(
+    nb::class_<MomentumStepper> momentumstepper_class(
       m, "MomentumStepper",
-      "The momentum observer's per-sample update in one call, on the observer's own state (momentum.cpp).")
-      .def(
-        nb::init<nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
-        nb::arg("unkept"), nb::arg("same_step"), nb::arg("euler"),
-        "For an observer's Momentum kernel, its robot (no unit blocks), base.UNKEPT, samples.SAME_STEP and "
-        "whether its discretization is forward Euler.")
-      .def(
-        "update", &MomentumStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(),
-        nb::arg("tau").none(), nb::arg("dt").none(),
-        "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
-      .def(
-        "apply", [](MomentumStepper & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
-        nb::arg("observer"), nb::arg("tau").none(),
-        "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
+      "The momentum observer's per-sample update in one call, on the observer's own state (momentum.cpp).");
+    momentumstepper_class.def(
+      nb::init<nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
+      nb::arg("unkept"), nb::arg("same_step"), nb::arg("euler"),
+      "For an observer's Momentum kernel, its robot (no unit blocks), base.UNKEPT, samples.SAME_STEP and "
+      "whether its discretization is forward Euler.");
+    define_stepper_methods(momentumstepper_class);
   }
 } // namespace nldob_kernels

@@ -315,5 +315,20 @@ namespace nldob_kernels
       double same_step_;
       Vector zeros_;  // tau of update(q, v) (Observer._no_torque)
     };
+
+    // The two methods every stepper's Python class has, with their one documentation: its own update and
+    // Stepper's apply.
+    template<typename T>
+    void define_stepper_methods(nb::class_<T> & cls)
+    {
+      cls.def(
+           "update", &T::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(), nb::arg("tau").none(),
+           nb::arg("dt").none(),
+           "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
+        .def(
+          "apply", [](T & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
+          nb::arg("observer"), nb::arg("tau").none(),
+          "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
+    }
   } // namespace
 } // namespace nldob_kernels

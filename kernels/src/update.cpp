@@ -324,21 +324,14 @@ namespace nldob_kernels
     m.def(
       "forward_unproven", &forward_unproven, nb::arg("model"), nb::arg("data"), nb::arg("Q"), nb::arg("alpha"),
       "The rows of a forward-Euler block (Q[k], alpha[k] = gain * dt_k) a Cholesky does not prove stable, in order.");
-    nb::class_<NdobStepper>(
+    nb::class_<NdobStepper> ndobstepper_class(
       m, "NdobStepper",
-      "The NDOB's per-sample backward- or forward-Euler update in one call, on the observer's own state (update.cpp).")
-      .def(
-        nb::init<nb::handle, nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
-        nb::arg("unfolded"), nb::arg("unfolded_data"), nb::arg("same_step"), nb::arg("forward"),
-        "For an observer's BackwardEuler kernel (forward=False; its unfolded model and data) or ForwardEuler "
-        "kernel (forward=True; its plain model and data), its robot (no unit blocks) and samples.SAME_STEP.")
-      .def(
-        "update", &NdobStepper::update, nb::arg("observer"), nb::arg("q").none(), nb::arg("v").none(), nb::arg("tau").none(),
-        nb::arg("dt").none(),
-        "The estimate of Observer.update(q, v, tau, dt), or None: declined (nothing changed; run the Python path).")
-      .def(
-        "apply", [](NdobStepper & self, nb::handle observer, nb::handle tau) { return self.apply(observer, tau); },
-        nb::arg("observer"), nb::arg("tau").none(),
-        "Observer.apply(tau) for a clean tau after a sample: True; else False (nothing changed).");
+      "The NDOB's per-sample backward- or forward-Euler update in one call, on the observer's own state (update.cpp).");
+    ndobstepper_class.def(
+      nb::init<nb::handle, nb::handle, nb::handle, nb::handle, double, bool>(), nb::arg("kernel"), nb::arg("robot"),
+      nb::arg("unfolded"), nb::arg("unfolded_data"), nb::arg("same_step"), nb::arg("forward"),
+      "For an observer's BackwardEuler kernel (forward=False; its unfolded model and data) or ForwardEuler "
+      "kernel (forward=True; its plain model and data), its robot (no unit blocks) and samples.SAME_STEP.");
+    define_stepper_methods(ndobstepper_class);
   }
 } // namespace nldob_kernels
