@@ -16,17 +16,12 @@ namespace nldob_kernels
 {
   namespace
   {
-    class Momentum
+    class Momentum : public Handed
     {
     public:
       Momentum(nb::handle model_object, nb::handle data_object)
-      : model_object_(nb::borrow(model_object))
-      , data_object_(nb::borrow(data_object))
-      , model_(extract<Model>(model_object, "Model"))
-      , data_(extract<Data>(data_object, "Data"))
-      , nq_(static_cast<std::size_t>(model_.nq))
-      , nv_(static_cast<std::size_t>(model_.nv))
-      , terms_(model_, data_, "momentum")
+      : Handed(model_object, data_object)
+      , terms_(model, data, "momentum")
       , p_(terms_.p)
       , beta_(terms_.beta)
       {
@@ -35,8 +30,8 @@ namespace nldob_kernels
       // p and beta = C^T v - G - F of one sample into p and b (F: friction, or none).
       void terms(ConstArray q, ConstArray v, std::optional<ConstArray> f, Array p, Array b)
       {
-        const double * friction = f ? rows_of(*f, 1, nv_, "f") : nullptr;
-        compute(rows_of(q, 1, nq_, "q"), rows_of(v, 1, nv_, "v"), friction);
+        const double * friction = f ? rows_of(*f, 1, nv, "f") : nullptr;
+        compute(rows_of(q, 1, nq, "q"), rows_of(v, 1, nv, "v"), friction);
         copy(p_, p, "p");
         copy(beta_, b, "b");
       }
@@ -60,21 +55,21 @@ namespace nldob_kernels
         Array b1)
       {
         const std::size_t s = Q.ndim() == 1 ? 1 : Q.shape(0);
-        const double *q = rows_of(Q, s, nq_, "Q"), *v = rows_of(V, s, nv_, "V"), *tau = rows_of(T, s, nv_, "T");
-        const double *friction = F ? rows_of(*F, s, nv_, "F") : nullptr, *step = rows_of(S, 1, s, "S");
+        const double *q = rows_of(Q, s, nq, "Q"), *v = rows_of(V, s, nv, "V"), *tau = rows_of(T, s, nv, "T");
+        const double *friction = F ? rows_of(*F, s, nv, "F") : nullptr, *step = rows_of(S, 1, s, "S");
         const std::size_t gains = G.ndim() == 2 && G.shape(0) == s && s != 1 ? s : 1;
-        const double *gain = rows_of(G, gains, nv_, "G"), *keep = rows_of(K, gains, nv_, "K");
-        const std::size_t stride = gains == 1 ? 0 : nv_;
-        double * o = const_cast<double *>(rows_of(out, s, nv_, "out"));
-        const double *pb = rows_of(p0, 1, nv_, "p0"), *bb = rows_of(b0, 1, nv_, "b0"), *r = rows_of(r0, 1, nv_, "r0");
-        double *pe = const_cast<double *>(rows_of(p1, 1, nv_, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv_, "b1"));
-        for (std::size_t k = 0; k < s; ++k, q += nq_, v += nv_, tau += nv_, o += nv_, gain += stride, keep += stride)
+        const double *gain = rows_of(G, gains, nv, "G"), *keep = rows_of(K, gains, nv, "K");
+        const std::size_t stride = gains == 1 ? 0 : nv;
+        double * o = const_cast<double *>(rows_of(out, s, nv, "out"));
+        const double *pb = rows_of(p0, 1, nv, "p0"), *bb = rows_of(b0, 1, nv, "b0"), *r = rows_of(r0, 1, nv, "r0");
+        double *pe = const_cast<double *>(rows_of(p1, 1, nv, "p1")), *be = const_cast<double *>(rows_of(b1, 1, nv, "b1"));
+        for (std::size_t k = 0; k < s; ++k, q += nq, v += nv, tau += nv, o += nv, gain += stride, keep += stride)
         {
           advance(q, v, friction, pb, bb, r, tau, step[k], gain, keep, o);
           if (friction != nullptr)
-            friction += nv_;
+            friction += nv;
           // this step's p and beta are the next one's p_{k-1} and beta_{k-1}: kept in p1 and b1
-          for (std::size_t j = 0; j < nv_; ++j)
+          for (std::size_t j = 0; j < nv; ++j)
           {
             pe[j] = p_[j];
             be[j] = beta_[j];
@@ -101,15 +96,13 @@ namespace nldob_kernels
         double * o)
       {
         compute(q, v, f);
-        for (std::size_t j = 0; j < nv_; ++j)
+        for (std::size_t j = 0; j < nv; ++j)
         {
           const double residual = (p_[j] - pb[j]) / dt - tau[j] - 0.5 * (bb[j] + beta_[j]);
           o[j] = keep[j] * r[j] + gain[j] * residual;
         }
       }
 
-      std::size_t nq() const { return nq_; }
-      std::size_t nv() const { return nv_; }
       const Vector & momentum() const { return p_; }
       const Vector & balance() const { return beta_; }
 
@@ -119,15 +112,11 @@ namespace nldob_kernels
     private:
       void copy(const Vector & from, Array & to, const char * name) const
       {
-        double * d = const_cast<double *>(rows_of(to, 1, nv_, name));
-        for (std::size_t j = 0; j < nv_; ++j)
+        double * d = const_cast<double *>(rows_of(to, 1, nv, name));
+        for (std::size_t j = 0; j < nv; ++j)
           d[j] = from[static_cast<Eigen::Index>(j)];
       }
 
-      nb::object model_object_, data_object_; // keep the pin.Model and pin.Data alive
-      Model & model_;
-      Data & data_;
-      std::size_t nq_, nv_;
       MomentumTerms terms_;
       const Vector &p_, &beta_; // terms_'s
     };
@@ -154,7 +143,7 @@ namespace nldob_kernels
     {
     public:
       MomentumStepper(nb::handle kernel, nb::handle robot, nb::handle unkept, double same_step, bool euler)
-      : Stepper(robot, momentum_of(kernel).nq(), momentum_of(kernel).nv(), same_step)
+      : Stepper(robot, momentum_of(kernel).nq, momentum_of(kernel).nv, same_step)
       , kernel_object_(nb::borrow(kernel))
       , momentum_(momentum_of(kernel))
       , unkept_(nb::borrow(unkept))
