@@ -506,8 +506,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--backend",
         choices=BACKENDS,
         default="auto",
-        help="the NDOB's and the momentum observer's kernels: auto (compiled when installed by "
-        "`pip install ./kernels`), python or compiled",
+        help="the NDOB's and the momentum observer's kernels in the robot and DoF tables: auto (compiled when "
+        "installed by `pip install ./kernels`), python or compiled; the contact detector's rows run auto's",
     )
     add_quiet(bench)
     bench.set_defaults(func=cmd_bench)
